@@ -1,0 +1,3 @@
+from cforce.cli import main
+
+raise SystemExit(main())

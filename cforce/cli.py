@@ -1,0 +1,28 @@
+"""The ``cforce`` command: depth-map C-obstacles, C-force simulations and benchmarks.
+
+Each subcommand lives in :mod:`cforce.commands`; this module only assembles them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from cforce.clikit import run_cli
+from cforce.errors import CForceError
+
+COMMANDS: list[str] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cforce`` console script."""
+    return run_cli(
+        "cforce",
+        __doc__.splitlines()[0],
+        COMMANDS,
+        argv,
+        usage_errors=(CForceError, ValueError, FileNotFoundError),
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""Small shared pieces of the command-line tools (``cforce`` and ``safe-brachistochrone``).
+
+Exit codes mean the same in every command: 0 success, 1 a failed solve or
+check, 2 bad usage or bad input (the message names the bad value).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+
+
+class CommandFailed(Exception):
+    """Raised by a command whose solve or check failed (exit code 1)."""
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Turn numpy scalars and arrays, tuples and non-finite floats into plain JSON values.
+
+    ``NaN`` and infinities become ``null``: JSON has no spelling for them.
+    """
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.bool_ | bool):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating | float):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    """Print ``obj`` as one JSON document on standard output."""
+    json.dump(to_jsonable(obj), sys.stdout, indent=2, allow_nan=False)
+    sys.stdout.write("\n")
+
+
+def run_cli(
+    prog: str,
+    description: str,
+    command_modules: Sequence[str],
+    argv: Sequence[str] | None,
+    usage_errors: tuple[type[BaseException], ...],
+) -> int:
+    """Build an argparse tool from command modules and run it.
+
+    Each module in ``command_modules`` defines ``register(subparsers)``, which
+    adds its subparser and sets ``run=callable(args) -> int | None`` as a
+    default. Exceptions in ``usage_errors`` exit with code 2 and their message;
+    :class:`CommandFailed` exits with code 1.
+    """
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in command_modules:
+        importlib.import_module(name).register(sub)
+    args = parser.parse_args(argv)
+    run: Callable[[argparse.Namespace], int | None] | None = getattr(args, "run", None)
+    if run is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        code = run(args)
+    except CommandFailed as exc:
+        print(f"{prog} {args.command}: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except usage_errors as exc:
+        print(f"{prog} {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_OK if code is None else int(code)
+
+
+def add_subcommand(
+    subparsers: argparse._SubParsersAction,
+    name: str,
+    help: str,
+    examples: str,
+    run: Callable[[argparse.Namespace], int | None],
+) -> argparse.ArgumentParser:
+    """Add a subcommand whose ``--help`` ends with usage examples."""
+    parser = subparsers.add_parser(
+        name,
+        help=help,
+        description=help,
+        epilog="examples:\n" + examples,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.set_defaults(run=run)
+    return parser

@@ -1,0 +1,1 @@
+"""Subcommands of ``cforce``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,32 @@
+"""Passive compliance: variable stiffness actuators, injury models and the safe brachistochrone.
+
+Implements Section IV and the experiments of Section VI of Schiavi, Flacco and
+Bicchi (ICRA 2009), with the safe brachistochrone of Tonietti, Schiavi and
+Bicchi (ICRA 2005) solved by CasADi as the reference every stiffness law is
+measured against.
+"""
+
+from safe_brachistochrone.actuators import McKibbenPair
+from safe_brachistochrone.arm import Arm, available_arms, load_arm, load_arm_from_files
+from safe_brachistochrone.errors import (
+    InfeasibleProblem,
+    InvalidInputError,
+    ModelError,
+    NonFiniteStateError,
+    SafeBrachistochroneError,
+    SolverError,
+)
+
+__all__ = [
+    "Arm",
+    "InfeasibleProblem",
+    "InvalidInputError",
+    "McKibbenPair",
+    "ModelError",
+    "NonFiniteStateError",
+    "SafeBrachistochroneError",
+    "SolverError",
+    "available_arms",
+    "load_arm",
+    "load_arm_from_files",
+]

@@ -1,0 +1,3 @@
+from safe_brachistochrone.cli import main
+
+raise SystemExit(main())

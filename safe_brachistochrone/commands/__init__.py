@@ -1,0 +1,1 @@
+"""Subcommands of ``safe-brachistochrone``: one module each, with ``register(subparsers)``."""
