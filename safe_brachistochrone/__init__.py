@@ -16,6 +16,7 @@ from safe_brachistochrone.errors import (
     SafeBrachistochroneError,
     SolverError,
 )
+from safe_brachistochrone.vsa import VSAJoint
 
 __all__ = [
     "Arm",
@@ -26,6 +27,7 @@ __all__ = [
     "NonFiniteStateError",
     "SafeBrachistochroneError",
     "SolverError",
+    "VSAJoint",
     "available_arms",
     "load_arm",
     "load_arm_from_files",

@@ -1,0 +1,73 @@
+"""The variable-stiffness joint of the safe brachistochrone: rotor, spring, link.
+
+Model (REFERENCE.md; Tonietti, Schiavi and Bicchi, ICRA 2005):
+
+.. math::
+    J_l \\ddot q = \\sigma (\\theta - q), \\qquad
+    J_r \\ddot\\theta = u - \\sigma (\\theta - q),
+
+with the rotor torque ``|u| <= torque_max``, the stiffness
+``sigma_min <= sigma <= sigma_max`` (N m/rad) and, optionally,
+``|d sigma / dt| <= sigma_rate_max``. The elastic torque ``sigma (theta - q)``
+is what the joint transmits to the link.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from safe_brachistochrone.errors import ModelError
+
+
+@dataclass(frozen=True)
+class VSAJoint:
+    """One variable-stiffness joint (SI units).
+
+    Attributes:
+        link_inertia: ``J_l``, kg m^2 (the link's inertia about the joint axis).
+        rotor_inertia: ``J_r``, kg m^2 (the actuator side of the spring).
+        torque_max: bound on the rotor torque ``|u|``, N m.
+        sigma_min: softest stiffness, N m/rad.
+        sigma_max: stiffest stiffness, N m/rad.
+        sigma_rate_max: bound on ``|d sigma/dt|``, N m/(rad s); ``None`` for none.
+        damping: viscous damping on the link, N m s/rad (0 in the optimiser's model).
+    """
+
+    link_inertia: float
+    rotor_inertia: float
+    torque_max: float
+    sigma_min: float
+    sigma_max: float
+    sigma_rate_max: float | None = None
+    damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("link_inertia", "rotor_inertia", "torque_max", "sigma_min", "sigma_max"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+                raise ModelError(f"VSAJoint.{name} must be a positive finite number, got {value!r}")
+        if self.sigma_min > self.sigma_max:
+            raise ModelError(
+                f"VSAJoint needs sigma_min <= sigma_max, got {self.sigma_min} > {self.sigma_max} N m/rad"
+            )
+        if self.sigma_rate_max is not None and not (
+            math.isfinite(self.sigma_rate_max) and self.sigma_rate_max > 0
+        ):
+            raise ModelError(
+                f"VSAJoint.sigma_rate_max must be positive and finite or None, got {self.sigma_rate_max!r}"
+            )
+        if not math.isfinite(self.damping) or self.damping < 0:
+            raise ModelError(f"VSAJoint.damping must be non-negative, got {self.damping!r}")
+
+    @property
+    def total_inertia(self) -> float:
+        """``J_l + J_r``, kg m^2: the inertia a rigid joint would move."""
+        return self.link_inertia + self.rotor_inertia
+
+    def natural_frequency(self, sigma: float) -> float:
+        """Frequency of the rotor-link oscillation at stiffness ``sigma``, rad/s.
+
+        ``sqrt(sigma (1/J_l + 1/J_r))``: the relative mode of the free two-inertia system.
+        """
+        return math.sqrt(sigma * (1.0 / self.link_inertia + 1.0 / self.rotor_inertia))
