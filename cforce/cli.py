@@ -10,7 +10,9 @@ from collections.abc import Sequence
 from cforce.clikit import run_cli
 from cforce.errors import CForceError
 
-COMMANDS: list[str] = []
+COMMANDS: list[str] = [
+    "cforce.commands.bench",
+]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

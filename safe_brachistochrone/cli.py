@@ -14,6 +14,7 @@ from safe_brachistochrone.errors import SafeBrachistochroneError
 
 COMMANDS: list[str] = [
     "safe_brachistochrone.commands.arm",
+    "safe_brachistochrone.commands.bench",
 ]
 
 

@@ -1,0 +1,1 @@
+"""Benchmarks of ``cforce bench``: one module each, with ``run(quick=False) -> dict``."""

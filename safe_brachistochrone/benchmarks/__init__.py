@@ -1,0 +1,1 @@
+"""Benchmarks of ``safe-brachistochrone bench``: one module each, with ``run(quick=False) -> dict``."""
