@@ -1,0 +1,44 @@
+"""Sphinx configuration: API reference from docstrings, and a gallery of executed examples."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+project = "safe-coexistence"
+author = "The safe-coexistence developers"
+copyright = "2026, the safe-coexistence developers"
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+    "sphinx_gallery.gen_gallery",
+]
+
+autosummary_generate = True
+autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
+autodoc_typehints = "description"
+napoleon_google_docstring = True
+napoleon_numpy_docstring = False
+nitpicky = False
+
+sphinx_gallery_conf = {
+    "examples_dirs": "examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "abort_on_example_error": True,
+}
+
+exclude_patterns = ["_build", "examples/*", "gen_modules/*.__main__.rst", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]
+html_theme = "alabaster"
+
+# cforce and safe_brachistochrone each have an InvalidInputError and a
+# ModelError; a docstring's bare "Raises: ModelError" names the one of its own
+# package, which Sphinx's resolver cannot tell. Silence only that ambiguity.
+suppress_warnings = ["ref.python"]
