@@ -6,8 +6,10 @@ Active and Passive Compliance Control for Safe Human-Robot Coexistence"
 ``GeometryModel``.
 """
 
+from cforce.camera import PinholeCamera
 from cforce.errors import CacheError, CForceError, InvalidInputError, ModelError
 from cforce.grid import CGrid
+from cforce.raycast import ray_intervals
 
 __all__ = [
     "CForceError",
@@ -15,4 +17,6 @@ __all__ = [
     "CacheError",
     "InvalidInputError",
     "ModelError",
+    "PinholeCamera",
+    "ray_intervals",
 ]
