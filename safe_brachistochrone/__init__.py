@@ -16,18 +16,36 @@ from safe_brachistochrone.errors import (
     SafeBrachistochroneError,
     SolverError,
 )
+from safe_brachistochrone.laws import (
+    BlendedVST,
+    CForceVST,
+    ConstantStiffness,
+    MaxStiffness,
+    MinStiffness,
+    StiffnessLaw,
+    StiffnessRange,
+    VelocityVST,
+)
 from safe_brachistochrone.vsa import VSAJoint
 
 __all__ = [
     "Arm",
+    "BlendedVST",
+    "CForceVST",
+    "ConstantStiffness",
     "InfeasibleProblem",
     "InvalidInputError",
+    "MaxStiffness",
     "McKibbenPair",
+    "MinStiffness",
     "ModelError",
     "NonFiniteStateError",
     "SafeBrachistochroneError",
     "SolverError",
+    "StiffnessLaw",
+    "StiffnessRange",
     "VSAJoint",
+    "VelocityVST",
     "available_arms",
     "load_arm",
     "load_arm_from_files",
