@@ -1,0 +1,123 @@
+"""The safety campaign: statistics, executor plumbing (process pool and Dask), and short real campaigns."""
+
+import concurrent.futures as cf
+import math
+
+import numpy as np
+import pytest
+
+from safe_brachistochrone.campaign import (
+    TrialSummary,
+    collision_rate_by_speed,
+    executor_name,
+    map_on_executor,
+    summarize,
+    summarize_by_group,
+    trial_seeds,
+)
+
+
+def _trial(k, speed, collided, reached=True, peak=0.0, dist=0.05, method="md", law="blended"):
+    return TrialSummary(
+        index=k,
+        method=method,
+        law=law,
+        fault="none",
+        fallback=True,
+        speed=speed,
+        outcome="collided" if collided else ("reached" if reached else "timeout"),
+        collided=collided,
+        min_distance=-0.002 if collided else dist,
+        peak_force=peak if collided else 0.0,
+        impulse=0.1 if collided else 0.0,
+        hic=0.0,
+        reached=reached,
+        time_to_target=2.0 if reached else math.nan,
+        sim_time=3.0,
+        wall_time=1.0,
+    )
+
+
+def test_collision_rate_by_speed_counts_each_bin():
+    trials = [
+        _trial(0, 0.05, False),
+        _trial(1, 0.15, False),
+        _trial(2, 0.18, True, peak=50.0),
+        _trial(3, 0.5, True, peak=120.0),
+        _trial(4, 0.55, False),
+        _trial(5, 2.0, True, peak=200.0),
+    ]
+    rows = collision_rate_by_speed(trials)
+    assert [(r["lo"], r["n"], r["collisions"]) for r in rows] == [(0.0, 1, 0), (0.1, 2, 1), (0.4, 2, 1), (1.5, 1, 1)]
+    assert rows[1]["rate"] == pytest.approx(0.5)
+    assert rows[1]["speed"] == pytest.approx(0.165)
+    assert rows[-1]["hi"] == math.inf
+
+
+def test_summary_quantiles_count_contacts_only():
+    trials = [_trial(k, 0.1 * (k + 1), k % 2 == 1, peak=10.0 * k) for k in range(6)]
+    s = summarize(trials)
+    assert s["collisions"] == 3
+    assert s["peak_force_N"]["count"] == 3
+    assert s["peak_force_N"]["q00"] == pytest.approx(10.0)
+    assert s["peak_force_N"]["q100"] == pytest.approx(50.0)
+    assert s["peak_force_N"]["q50"] == pytest.approx(30.0)
+    assert s["min_distance_m"]["q00"] == pytest.approx(-0.002)
+    assert s["completed"] == 6
+    assert s["slow_person"] == {"max_speed": 0.2, "n": 2, "collisions": 1}
+    assert s["outcomes"] == {"reached": 3, "collided": 3}
+
+
+def test_summary_of_no_contacts_has_empty_force_quantiles():
+    s = summarize([_trial(0, 0.1, False)])
+    assert s["peak_force_N"]["count"] == 0 and s["peak_force_N"]["q50"] is None
+
+
+def test_groups_split_by_method_and_law():
+    trials = [_trial(0, 0.1, False, method="md"), _trial(1, 0.1, True, method="pd", peak=5.0)]
+    groups = summarize_by_group(trials)
+    assert set(groups) == {"md/blended", "pd/blended"}
+    assert groups["pd/blended"]["collisions"] == 1
+
+
+def test_trial_seeds_are_reproducible_and_distinct():
+    a = trial_seeds(7, 50)
+    assert a == trial_seeds(7, 50)
+    assert len(set(a)) == 50
+    assert trial_seeds(7, 10) == a[:10]  # trial k's seed does not depend on n
+
+
+@pytest.mark.parametrize("kind", ["process", "thread"])
+def test_map_keeps_the_order_of_items(kind):
+    items = list(range(12))
+    executor = cf.ProcessPoolExecutor(2) if kind == "process" else cf.ThreadPoolExecutor(2)
+    with executor:
+        out = map_on_executor(math.factorial, items, executor)
+        assert executor_name(executor) == kind
+    assert out == [math.factorial(k) for k in items]
+
+
+def test_map_default_executor_is_a_process_pool():
+    assert map_on_executor(math.isqrt, [4, 9, 16]) == [2, 3, 4]
+
+
+def test_map_names_the_failing_item():
+    with pytest.raises(RuntimeError, match="work item 1"):
+        map_on_executor(math.sqrt, [4.0, -1.0], cf.ThreadPoolExecutor(1))
+
+
+def test_map_on_dask_executor():
+    distributed = pytest.importorskip("distributed")
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+        executor = client.get_executor()
+        assert executor_name(executor) == "dask"
+        assert map_on_executor(math.factorial, list(range(8)), executor) == [math.factorial(k) for k in range(8)]
+
+
+def test_quantiles_match_numpy():
+    rng = np.random.default_rng(0)
+    d = rng.normal(0.05, 0.02, 40)
+    trials = [_trial(k, 0.3, False, dist=float(x)) for k, x in enumerate(d)]
+    s = summarize(trials)["min_distance_m"]
+    assert s["q50"] == pytest.approx(float(np.median(d)))
+    assert s["q05"] == pytest.approx(float(np.quantile(d, 0.05)))
