@@ -6,8 +6,9 @@ Bicchi (ICRA 2005) solved by CasADi as the reference every stiffness law is
 measured against.
 """
 
-from safe_brachistochrone.actuators import McKibbenPair
+from safe_brachistochrone.actuators import McKibbenBank, McKibbenPair, PressureSolution
 from safe_brachistochrone.arm import Arm, available_arms, load_arm, load_arm_from_files
+from safe_brachistochrone.dynamics import CasadiDynamics
 from safe_brachistochrone.errors import (
     InfeasibleProblem,
     InvalidInputError,
@@ -32,14 +33,17 @@ __all__ = [
     "Arm",
     "BlendedVST",
     "CForceVST",
+    "CasadiDynamics",
     "ConstantStiffness",
     "InfeasibleProblem",
     "InvalidInputError",
     "MaxStiffness",
+    "McKibbenBank",
     "McKibbenPair",
     "MinStiffness",
     "ModelError",
     "NonFiniteStateError",
+    "PressureSolution",
     "SafeBrachistochroneError",
     "SolverError",
     "StiffnessLaw",

@@ -2,14 +2,35 @@
 
 Tondu-Lopez muscle model (REFERENCE.md; Tondu and Lopez, IEEE Control Systems
 Magazine 20(2), 2000): a muscle of initial radius ``r0`` and braid angle
-``alpha0`` at gauge pressure ``P`` and contraction ratio ``eps`` pulls with
+``alpha0`` at gauge pressure ``P`` (Pa) and contraction ratio ``eps`` pulls with
 
 .. math:: F = \\pi r_0^2 P \\left[a (1 - \\epsilon)^2 - b\\right], \\quad
           a = 3 / \\tan^2\\alpha_0, \\quad b = 1 / \\sin^2\\alpha_0 .
 
 Two muscles act on a pulley of radius ``r`` in opposition. Muscle 1 pulls the
 joint towards positive ``q``: its contraction is ``eps1 = eps0 + r q / L0``,
-and the other's is ``eps2 = eps0 - r q / L0``.
+and the other's is ``eps2 = eps0 - r q / L0``. With ``f(eps) = a (1 - eps)^2 - b``,
+``c = pi r0^2 r`` and ``k0 = 2 a pi r0^2 r^2 / L0``:
+
+.. math::
+    \\tau = c \\,[P_1 f(\\epsilon_1) - P_2 f(\\epsilon_2)], \\qquad
+    \\sigma = -\\frac{d\\tau}{dq} = k_0 \\,[P_1 (1 - \\epsilon_1) + P_2 (1 - \\epsilon_2)].
+
+At ``q = 0`` the stiffness is ``k0 (1 - eps0) P_t`` with ``P_t = P1 + P2``: it is
+set by the total pressure (paper, Sec. IV; Bicchi and Tonietti, IEEE RAM 2004),
+and the largest torque at a given stiffness is reached with one muscle empty,
+so a softer joint is a weaker one. The *simplified* joint used by the optimiser
+(:meth:`McKibbenPair.to_vsa_joint`) keeps only the terms linear in ``q``::
+
+    sigma_s = k0 (1 - eps0) P_t,      tau_s = c f(eps0) (P1 - P2) - sigma_s q,
+
+which differs from the full model by exactly (derived by expanding ``f``, with
+``d = r q / L0``)::
+
+    tau - tau_s = c a d^2 (P1 - P2),      sigma - sigma_s = -k0 d (P1 - P2),
+
+so ``|sigma - sigma_s| / sigma_s <= d / (1 - eps0)`` and
+``|tau - tau_s| <= a d^2 / f(eps0)`` times the torque capacity at 100 %.
 """
 
 from __future__ import annotations
@@ -19,11 +40,310 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from safe_brachistochrone.errors import ModelError
+import numpy as np
+
+from safe_brachistochrone.errors import InvalidInputError, ModelError
+from safe_brachistochrone.vsa import VSAJoint
+
+
+_TOL = 1e-9  # relative slack before a bound counts as hit (round-off of the 2x2 solve)
 
 
 @dataclass(frozen=True)
-class McKibbenPair:
+class PressureSolution:
+    """Muscle pressures realising a torque and stiffness command, and what saturated.
+
+    Every field has the broadcast shape of the command. Units: Pa, N m, N m/rad.
+
+    Attributes:
+        P1: pressure of muscle 1 (pulls towards +q), Pa.
+        P2: pressure of muscle 2, Pa.
+        tau: torque these pressures give at ``q``, N m (the command when nothing saturated).
+        sigma: stiffness they give at ``q``, N m/rad.
+        stiffness_saturated: the commanded stiffness lay outside the range the
+            pair reaches at ``q`` and was clamped to it.
+        torque_saturated: the commanded torque exceeded the torque capacity at
+            the (clamped) stiffness and was clamped to it.
+        pressure_saturated: the exact solution of the command had ``P1`` or
+            ``P2`` outside ``[0, muscle_pressure_max]``.
+        total_pressure_saturated: the exact solution had ``P_t = P1 + P2``
+            outside ``[total_pressure_min, total_pressure_max]``.
+    """
+
+    P1: np.ndarray
+    P2: np.ndarray
+    tau: np.ndarray
+    sigma: np.ndarray
+    stiffness_saturated: np.ndarray
+    torque_saturated: np.ndarray
+    pressure_saturated: np.ndarray
+    total_pressure_saturated: np.ndarray
+
+    @property
+    def total_pressure(self) -> np.ndarray:
+        """``P_t = P1 + P2``, Pa."""
+        return self.P1 + self.P2
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """True where the command could not be realised exactly."""
+        return (
+            self.stiffness_saturated
+            | self.torque_saturated
+            | self.pressure_saturated
+            | self.total_pressure_saturated
+        )
+
+
+class _PairPhysics:
+    """The antagonistic pair's equations (module docstring), vectorised with numpy.
+
+    Shared by :class:`McKibbenPair` (float parameters, one joint) and
+    :class:`McKibbenBank` (array parameters, one entry per joint): every
+    method broadcasts its arguments against the parameters.
+    """
+
+    pulley_radius: Any
+    muscle_rest_length: Any
+    rest_contraction: Any
+    max_contraction: Any
+    muscle_pressure_max: Any
+    total_pressure_max: Any
+    total_pressure_min: Any
+    a: Any
+    b: Any
+    _c: Any  # pi r0^2 r, m^3
+    _k0: Any  # 2 a pi r0^2 r^2 / L0, m^3
+    _rL: Any  # r / L0, 1/rad
+
+    @property
+    def valid_angle(self) -> Any:
+        """Largest ``|q|`` (rad) keeping both contractions in ``[0, max_contraction]``."""
+        eps0 = self.rest_contraction
+        return np.minimum(eps0, self.max_contraction - eps0) / self._rL
+
+    def contractions(self, q: Any, clip: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``(eps1, eps2) = eps0 +- r q / L0`` for joint angles ``q`` (rad).
+
+        Raises:
+            InvalidInputError: a contraction leaves ``[0, max_contraction]`` and
+                ``clip`` is False; with ``clip`` it is clamped to that range.
+        """
+        d = self._rL * np.asarray(q, dtype=float)
+        eps1 = self.rest_contraction + d
+        eps2 = self.rest_contraction - d
+        if clip:
+            return (np.clip(eps1, 0.0, self.max_contraction), np.clip(eps2, 0.0, self.max_contraction))
+        self._check_contraction(eps1, eps2, q)
+        return eps1, eps2
+
+    def _check_contraction(self, eps1: np.ndarray, eps2: np.ndarray, q: Any) -> None:
+        bad = (eps1 < 0) | (eps1 > self.max_contraction) | (eps2 < 0) | (eps2 > self.max_contraction)
+        if np.any(bad) or not np.all(np.isfinite(eps1)):
+            qa = np.broadcast_to(np.asarray(q, dtype=float), np.shape(bad))
+            raise InvalidInputError(
+                f"joint angle(s) {qa[bad].tolist() or np.asarray(q).tolist()} rad take a muscle out of the "
+                f"contraction range [0, {self.max_contraction}] where the Tondu-Lopez model holds "
+                f"(|q| <= {np.round(self.valid_angle, 4).tolist()} rad); pass clip=True to clamp"
+            )
+
+    def _f(self, eps: np.ndarray) -> np.ndarray:
+        return self.a * (1.0 - eps) ** 2 - self.b
+
+    def muscle_force(self, P: Any, eps: Any, clip: bool = False) -> np.ndarray:
+        """Tondu-Lopez pull ``F = pi r0^2 P [a (1 - eps)^2 - b]`` of one muscle, N.
+
+        Args:
+            P: gauge pressure, Pa (>= 0).
+            eps: contraction ratio; must lie in ``[0, max_contraction]`` unless ``clip``.
+        """
+        P = np.asarray(P, dtype=float)
+        eps = np.asarray(eps, dtype=float)
+        if not np.all(np.isfinite(P)) or np.any(P < 0):
+            raise InvalidInputError(f"muscle pressure must be finite and >= 0 Pa, got {P.tolist()}")
+        if clip:
+            eps = np.clip(eps, 0.0, self.max_contraction)
+        elif not np.all(np.isfinite(eps)) or np.any((eps < 0) | (eps > self.max_contraction)):
+            raise InvalidInputError(
+                f"contraction {eps.tolist()} is outside [0, {self.max_contraction}] where the "
+                "Tondu-Lopez model holds; pass clip=True to clamp"
+            )
+        return (self._c / self.pulley_radius) * P * self._f(eps)
+
+    def torque(self, P1: Any, P2: Any, q: Any, clip: bool = False) -> np.ndarray:
+        """Joint torque ``tau = r (F1 - F2)`` of the pair at pressures ``P1, P2`` (Pa), angle ``q`` (rad), N m."""
+        eps1, eps2 = self.contractions(q, clip)
+        return self._c * (P1 * self._f(eps1) - P2 * self._f(eps2))
+
+    def stiffness(self, P1: Any, P2: Any, q: Any, clip: bool = False) -> np.ndarray:
+        """Joint stiffness ``sigma = -d tau / d q = k0 [P1 (1 - eps1) + P2 (1 - eps2)]``, N m/rad.
+
+        With ``clip``, a muscle held at a contraction bound contributes nothing
+        (its contraction no longer changes with ``q``), so this stays the exact
+        derivative of :meth:`torque`.
+        """
+        d = self._rL * np.asarray(q, dtype=float)
+        eps1 = self.rest_contraction + d
+        eps2 = self.rest_contraction - d
+        if clip:
+            in1 = (eps1 >= 0) & (eps1 <= self.max_contraction)
+            in2 = (eps2 >= 0) & (eps2 <= self.max_contraction)
+            return self._k0 * (P1 * (1.0 - eps1) * in1 + P2 * (1.0 - eps2) * in2)
+        self._check_contraction(eps1, eps2, q)
+        return self._k0 * (P1 * (1.0 - eps1) + P2 * (1.0 - eps2))
+
+    def elastic_energy(self, P1: Any, P2: Any, q: Any) -> np.ndarray:
+        """Potential ``V(q) = -int_0^q tau dq`` of the pair at constant pressures, J.
+
+        With ``F(eps) = -a (1 - eps)^3 / 3 - b eps`` (so ``F' = f``):
+        ``V = -(c / (r / L0)) [P1 (F(eps1) - F(eps0)) + P2 (F(eps2) - F(eps0))]``.
+        """
+        eps1, eps2 = self.contractions(q)
+
+        def F(eps: Any) -> Any:
+            return -self.a * (1.0 - eps) ** 3 / 3.0 - self.b * eps
+
+        F0 = F(self.rest_contraction)
+        return -(self._c / self._rL) * (P1 * (F(eps1) - F0) + P2 * (F(eps2) - F0))
+
+    def stiffness_range(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Softest and stiffest ``sigma`` (N m/rad) reachable at ``q`` within the pressure bounds.
+
+        ``sigma / k0 = (1 - eps1) P1 + (1 - eps2) P2`` is linear in the
+        pressures, so its extremes over the polygon ``0 <= P_i <= muscle_pressure_max``,
+        ``total_pressure_min <= P1 + P2 <= total_pressure_max`` lie at its vertices.
+        """
+        eps1, eps2 = self.contractions(q, clip=True)
+        g1, g2 = 1.0 - eps1, 1.0 - eps2
+        pm, lo_t, hi_t = self.muscle_pressure_max, self.total_pressure_min, self.total_pressure_max
+        zero = 0.0 * g1
+        candidates = [(zero, zero), (zero + pm, zero), (zero, zero + pm), (zero + pm, zero + pm)]
+        for total in (lo_t, hi_t):
+            candidates += [
+                (zero, zero + total),
+                (zero + total, zero),
+                (zero + pm, zero + total - pm),
+                (zero + total - pm, zero + pm),
+            ]
+        p1 = np.stack([np.broadcast_to(c[0], np.shape(g1)) for c in candidates])
+        p2 = np.stack([np.broadcast_to(c[1], np.shape(g1)) for c in candidates])
+        slack = _TOL * pm
+        ok = (
+            (p1 >= -slack) & (p2 >= -slack) & (p1 <= pm + slack) & (p2 <= pm + slack)
+            & (p1 + p2 >= lo_t - slack) & (p1 + p2 <= hi_t + slack)
+        )
+        s = g1 * p1 + g2 * p2
+        lo = np.where(ok, s, np.inf).min(axis=0)
+        hi = np.where(ok, s, -np.inf).max(axis=0)
+        return self._k0 * lo, self._k0 * hi
+
+    def _p1_interval(self, s: Any, g1: Any, g2: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Range of ``P1`` on the line ``g1 P1 + g2 P2 = s`` inside the pressure polygon."""
+        pm = self.muscle_pressure_max
+        lo = np.maximum(0.0, (s - g2 * pm) / g1)
+        hi = np.minimum(pm, s / g1)
+        # P1 + P2 = alpha P1 + beta must lie in [total_pressure_min, total_pressure_max].
+        alpha = 1.0 - g1 / g2
+        beta = s / g2
+        flat = np.abs(alpha) < 1e-14
+        safe = np.where(flat, 1.0, alpha)
+        b1 = (self.total_pressure_min - beta) / safe
+        b2 = (self.total_pressure_max - beta) / safe
+        lo = np.where(flat, lo, np.maximum(lo, np.minimum(b1, b2)))
+        hi = np.where(flat, hi, np.minimum(hi, np.maximum(b1, b2)))
+        return lo, np.maximum(lo, hi)
+
+    def torque_range(self, sigma: Any, q: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Most negative and most positive torque (N m) at stiffness ``sigma`` (N m/rad) and angle ``q``.
+
+        ``sigma`` is first clamped to :meth:`stiffness_range`. On the line of
+        constant stiffness the torque is increasing in ``P1``, so its range is
+        given by the ends of the pressure interval on that line.
+        """
+        eps1, eps2 = self.contractions(q, clip=True)
+        g1, g2 = 1.0 - eps1, 1.0 - eps2
+        lo_s, hi_s = self.stiffness_range(q)
+        s = np.clip(sigma, lo_s, hi_s) / self._k0
+        p_lo, p_hi = self._p1_interval(s, g1, g2)
+        f1, f2 = self._f(eps1), self._f(eps2)
+
+        def tau(p1: Any) -> Any:
+            return self._c * (p1 * f1 - (s - g1 * p1) / g2 * f2)
+
+        return tau(p_lo), tau(p_hi)
+
+    def torque_capacity(self, sigma: Any, q: Any = 0.0) -> np.ndarray:
+        """Largest torque (N m) the pair gives at stiffness ``sigma`` (N m/rad) and angle ``q`` (rad).
+
+        At ``q = 0`` it is ``torque_per_stiffness * sigma`` (one muscle empty)
+        as long as ``sigma`` lies in the stiffness range: softer is weaker. By
+        symmetry the most negative torque at ``q`` is ``-torque_capacity(sigma, -q)``.
+        """
+        return self.torque_range(sigma, q)[1]
+
+    def pressures_for(self, tau: Any, sigma: Any, q: Any) -> PressureSolution:
+        """Pressures giving torque ``tau`` (N m) and stiffness ``sigma`` (N m/rad) at ``q`` (rad).
+
+        The exact solution of the 2x2 linear system
+        ``[c f1, -c f2; k0 g1, k0 g2] [P1, P2] = [tau, sigma]`` (``g = 1 - eps``)
+        is returned when it lies within the pressure bounds. Otherwise the
+        stiffness is clamped to :meth:`stiffness_range` first, then the torque
+        to :meth:`torque_range` at that stiffness (the stiffness is kept, the
+        torque gives way), and the flags of the result say what saturated.
+        Angles outside :attr:`valid_angle` are evaluated at the nearest valid
+        contraction.
+        """
+        tau = np.asarray(tau, dtype=float)
+        sigma = np.asarray(sigma, dtype=float)
+        eps1, eps2 = self.contractions(q, clip=True)
+        g1, g2 = 1.0 - eps1, 1.0 - eps2
+        f1, f2 = self._f(eps1), self._f(eps2)
+        c, k0 = self._c, self._k0
+        det = c * k0 * (f1 * g2 + f2 * g1)
+        p1u = (k0 * g2 * tau + c * f2 * sigma) / det
+        p2u = (c * f1 * sigma - k0 * g1 * tau) / det
+        pm = self.muscle_pressure_max
+        slack = _TOL * pm
+        pressure_sat = (p1u < -slack) | (p2u < -slack) | (p1u > pm + slack) | (p2u > pm + slack)
+        ptu = p1u + p2u
+        total_sat = (ptu < self.total_pressure_min - slack) | (ptu > self.total_pressure_max + slack)
+
+        lo_s, hi_s = self.stiffness_range(q)
+        stiff_sat = (sigma < lo_s * (1 - _TOL)) | (sigma > hi_s * (1 + _TOL))
+        s = np.clip(sigma, lo_s, hi_s) / k0
+        p_lo, p_hi = self._p1_interval(s, g1, g2)
+        p1 = (tau / c + s * f2 / g2) / (f1 + f2 * g1 / g2)
+        torque_sat = (p1 < p_lo - slack) | (p1 > p_hi + slack)
+        p1 = np.clip(np.clip(p1, p_lo, p_hi), 0.0, pm)  # the outer clip only trims round-off
+        p2 = np.clip((s - g1 * p1) / g2, 0.0, pm)
+        return PressureSolution(
+            P1=p1,
+            P2=p2,
+            tau=c * (p1 * f1 - p2 * f2),
+            sigma=self.stiffness(p1, p2, q, clip=True),
+            stiffness_saturated=np.asarray(stiff_sat),
+            torque_saturated=np.asarray(torque_sat),
+            pressure_saturated=np.asarray(pressure_sat),
+            total_pressure_saturated=np.asarray(total_sat),
+        )
+
+    def simplified_stiffness(self, P1: Any, P2: Any) -> np.ndarray:
+        """The optimiser's stiffness ``sigma_s = k0 (1 - eps0) P_t``, N m/rad (independent of ``q``)."""
+        return self._k0 * (1.0 - self.rest_contraction) * (np.asarray(P1) + np.asarray(P2))
+
+    def simplified_torque(self, P1: Any, P2: Any, q: Any) -> np.ndarray:
+        """The optimiser's linear torque ``tau_s = c f(eps0) (P1 - P2) - sigma_s q``, N m.
+
+        It is the rotor-spring-link torque ``sigma_s (theta - q)`` of
+        :class:`~safe_brachistochrone.vsa.VSAJoint` with the rotor angle
+        ``theta = c f(eps0) (P1 - P2) / sigma_s``.
+        """
+        f0 = self._f(self.rest_contraction)
+        return self._c * f0 * (np.asarray(P1) - np.asarray(P2)) - self.simplified_stiffness(P1, P2) * q
+
+
+@dataclass(frozen=True)
+class McKibbenPair(_PairPhysics):
     """Parameters of one joint's antagonistic McKibben pair (SI units, gauge pressures).
 
     Attributes:
@@ -125,6 +445,18 @@ class McKibbenPair:
         return 1.0 / math.sin(math.radians(self.braid_angle_deg)) ** 2
 
     @property
+    def _c(self) -> float:
+        return math.pi * self.muscle_radius**2 * self.pulley_radius
+
+    @property
+    def _k0(self) -> float:
+        return 2.0 * self.a * self._c * self.pulley_radius / self.muscle_rest_length
+
+    @property
+    def _rL(self) -> float:
+        return self.pulley_radius / self.muscle_rest_length
+
+    @property
     def free_contraction(self) -> float:
         """Contraction at which a pressurised muscle pulls with zero force."""
         return 1.0 - math.sqrt(self.b / self.a)
@@ -164,3 +496,48 @@ class McKibbenPair:
     def stiffness_fraction(self, fraction: float) -> float:
         """Stiffness at ``fraction`` of the largest total pressure (1.0 = 100 %), N m/rad."""
         return self.sigma_max * fraction
+
+    def to_vsa_joint(self, link_inertia: float, sigma_rate_max: float | None = None) -> VSAJoint:
+        """The simplified rotor-spring-link joint of the optimiser (module docstring).
+
+        Stiffness ``sigma_s = stiffness_per_pressure * P_t`` in
+        ``[sigma_min, sigma_max]``, rotor inertia ``rotor_inertia``, rotor torque
+        bound the capacity at 100 % (``torque_per_stiffness * sigma_max``, N m) and
+        the pair's damping.
+
+        Args:
+            link_inertia: ``J_l``, the link inertia about the joint axis, kg m^2.
+            sigma_rate_max: bound on ``|d sigma / dt|``, N m/(rad s), or None.
+        """
+        return VSAJoint(
+            link_inertia=float(link_inertia),
+            rotor_inertia=self.rotor_inertia,
+            torque_max=self.torque_per_stiffness * self.sigma_max,
+            sigma_min=self.sigma_min,
+            sigma_max=self.sigma_max,
+            sigma_rate_max=sigma_rate_max,
+            damping=self.damping,
+        )
+
+
+class McKibbenBank(_PairPhysics):
+    """The McKibben pairs of all joints as arrays: the same equations, vectorised over joints.
+
+    Every parameter of :class:`McKibbenPair` becomes an array of shape
+    ``(n_joints,)``; the methods take per-joint arrays (or arrays whose last
+    axis is the joint). The simulator uses this to evaluate all joints in one
+    numpy expression.
+    """
+
+    def __init__(self, pairs: tuple[McKibbenPair, ...] | list[McKibbenPair]) -> None:
+        if len(pairs) == 0 or not all(isinstance(p, McKibbenPair) for p in pairs):
+            raise InvalidInputError(f"McKibbenBank needs McKibbenPair objects, got {pairs!r}")
+        self.pairs = tuple(pairs)
+        for f in fields(McKibbenPair):
+            setattr(self, f.name, np.array([getattr(p, f.name) for p in pairs], dtype=float))
+        for name in ("a", "b", "_c", "_k0", "_rL", "sigma_max", "sigma_min", "torque_per_stiffness",
+                     "stiffness_per_pressure"):
+            setattr(self, name, np.array([getattr(p, name) for p in pairs], dtype=float))
+
+    def __len__(self) -> int:
+        return len(self.pairs)
