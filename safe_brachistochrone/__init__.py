@@ -27,6 +27,7 @@ from safe_brachistochrone.laws import (
     StiffnessRange,
     VelocityVST,
 )
+from safe_brachistochrone.safety_filter import FilterResult, SafetyFilter
 from safe_brachistochrone.vsa import VSAJoint
 
 __all__ = [
@@ -35,6 +36,7 @@ __all__ = [
     "CForceVST",
     "CasadiDynamics",
     "ConstantStiffness",
+    "FilterResult",
     "InfeasibleProblem",
     "InvalidInputError",
     "MaxStiffness",
@@ -45,6 +47,7 @@ __all__ = [
     "NonFiniteStateError",
     "PressureSolution",
     "SafeBrachistochroneError",
+    "SafetyFilter",
     "SolverError",
     "StiffnessLaw",
     "StiffnessRange",

@@ -1,0 +1,80 @@
+"""The OSQP safety filter: microseconds per control step, warm-started, against a fresh set-up per step.
+
+Two input streams of the shipped arm under the linear injury bound
+``sigma |qdot| <= 6 N m/s``: a smooth one (a 1 kHz control loop along a
+sinusoidal motion, the case warm starting is for) and a random one (each step
+unrelated to the last, the worst case). The baseline sets up a new OSQP
+problem for every step of the same stream; ``ratio`` is baseline over filter.
+The goal is at most 50 microseconds a step.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from safe_brachistochrone.arm import load_arm
+from safe_brachistochrone.laws import VelocityVST
+from safe_brachistochrone.safety_filter import SafetyFilter
+
+
+def _smooth_stream(arm, steps: int, dt: float = 1e-3):
+    law = VelocityVST.from_injury_bound(6.0, lo=0.3, actuators=arm)
+    t = np.arange(steps) * dt
+    w = np.array([2.0, 3.0, 4.0])  # rad/s
+    qdot = 2.0 * np.cos(t[:, None] * w)  # rad/s
+    tau = 20.0 * np.sin(t[:, None] * w + 0.3)  # N m, past capacity at times
+    F_R = np.zeros_like(tau)
+    sigma = law.stiffness(qdot)
+    return list(zip(tau, F_R, sigma, qdot, strict=True))
+
+
+def _random_stream(arm, steps: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return [
+        (
+            rng.normal(scale=15.0, size=3),
+            rng.normal(scale=5.0, size=3),
+            arm.sigma_max * rng.uniform(0.3, 1.0, size=3),
+            rng.normal(scale=1.5, size=3),
+        )
+        for _ in range(steps)
+    ]
+
+
+def _time_per_step(fn, stream) -> float:
+    start = time.perf_counter()
+    for step in stream:
+        fn(*step)
+    return (time.perf_counter() - start) / len(stream)
+
+
+def run(quick: bool = False) -> dict:
+    """Figures: microseconds per step of the filter and of the fresh-set-up baseline, and their ratio."""
+    arm = load_arm()
+    steps = 300 if quick else 5000
+    baseline_steps = 100 if quick else 1000
+    out: dict = {"steps": steps}
+    for name, stream in (("smooth", _smooth_stream(arm, steps)), ("random", _random_stream(arm, steps))):
+        filt = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3)
+        filt.filter(*stream[0])
+        results = []
+
+        def step(*args, filt=filt, results=results):
+            results.append(filt.filter(*args))
+
+        per_step = _time_per_step(step, stream)
+        baseline = _time_per_step(filt.fresh_solve, stream[:baseline_steps])
+        closed = _time_per_step(filt.reference, stream)
+        out[name] = {
+            "filter_us_per_step": per_step * 1e6,
+            "fresh_setup_us_per_step": baseline * 1e6,
+            "ratio": baseline / per_step,
+            "closed_form_us_per_step": closed * 1e6,
+            "mean_iterations": float(np.mean([r.iterations for r in results])),
+            "fallbacks": sum(r.fallback for r in results),
+            "goal_us": 50.0,
+            "meets_goal": per_step * 1e6 <= 50.0,
+        }
+    return out

@@ -1,0 +1,404 @@
+"""A per-step safety filter on torque and stiffness: one small OSQP problem, built once.
+
+At each control step the controller asks for the torque ``tau_C + F_R``
+(Arimoto torque plus the repulsive C-force, Section III) and a stiffness law
+asks for ``sigma_law`` (Section IV). The filter returns the pair
+``(tau, sigma)`` per joint closest to both in the weighted sense
+
+.. math::
+    \\min_{\\tau, \\sigma} \\sum_j w_{\\tau,j} (\\tau_j - \\tau_{C,j} - F_{R,j})^2
+        + w_{\\sigma,j} (\\sigma_j - \\sigma_{law,j})^2
+
+subject to, for each joint ``j``:
+
+* the injury bound at the measured speed, linear in stiffness: the paper's
+  suboptimal rule ``f(sigma, v) = sigma v <= K_sigma`` (Eq. 1) gives the row
+  ``|qdot_j| sigma_j <= K_j``, whose coefficient is the measured speed; any
+  other injury model enters as ``sigma_j <= sigma_bound_j(|qdot_j|)``;
+* the stiffness-dependent torque capacity of the McKibben pair,
+  ``|tau_j| <= c_j sigma_j`` (two linear rows, ``c`` the arm's
+  ``torque_per_stiffness``, rad);
+* the stiffness range ``sigma_lo_j <= sigma_j <= sigma_hi_j`` (N m/rad).
+
+The QP is set up once (OSQP, Stellato et al., Math. Prog. Comp. 2020);
+each step updates the linear cost ``q``, the bounds ``l, u`` and the speed
+entries of ``A`` in place and solves warm-started. When no stiffness in the
+range meets the injury bound (the joint is already too fast), the bound is
+relaxed to the softest stiffness, ``sigma_lo``, and the step reports
+``bound_met = False`` for that joint: no stiffness can do better and only
+braking can. When OSQP does not report "solved", the exact closed-form
+solution (:func:`closed_form_solution`) is used and the step reports
+``fallback = True``. OSQP's answer is then projected onto the constraints
+(a correction of the order of its tolerance, reported as ``raw_violation``),
+so the returned ``(tau, sigma)`` meets every bound exactly.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from safe_brachistochrone.errors import InvalidInputError
+
+SigmaBound = Callable[[np.ndarray], np.ndarray]
+_SOLVED = osqp.SolverStatus.OSQP_SOLVED
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """One filtered step.
+
+    Attributes:
+        tau: joint torque to apply, N m.
+        sigma: joint stiffness to apply, N m/rad.
+        status: OSQP's status string (``"solved"``) or why the fallback ran.
+        fallback: ``True`` when the closed form replaced OSQP's answer.
+        bound_met: per joint, ``False`` where no stiffness in range meets the
+            injury bound at this speed (``sigma`` is then ``sigma_lo``).
+        iterations: OSQP iterations.
+        raw_violation: largest constraint violation of OSQP's raw answer,
+            before the projection (N m or N m/rad; about OSQP's ``eps_abs``).
+        solve_time: wall time of the update and solve, s.
+    """
+
+    tau: np.ndarray
+    sigma: np.ndarray
+    status: str
+    fallback: bool
+    bound_met: np.ndarray
+    iterations: int
+    raw_violation: float
+    solve_time: float
+
+
+def closed_form_solution(
+    tau_desired: np.ndarray,
+    sigma_desired: np.ndarray,
+    sigma_lower: np.ndarray,
+    sigma_upper: np.ndarray,
+    capacity: np.ndarray,
+    weight_tau: np.ndarray,
+    weight_sigma: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact solution of the filter's QP, joint by joint, by enumerating active sets.
+
+    Per joint the QP is ``min w_t (t - t_d)^2 + w_s (s - s_d)^2`` over
+    ``|t| <= c s``, ``s_lo <= s <= s_up`` with ``0 < s_lo <= s_up``. A strictly
+    convex QP's minimiser solves the equality-constrained problem of its active
+    set, so the cheapest feasible candidate among all active sets is the
+    minimiser: none; ``s = s_lo``; ``s = s_up``; ``t = k s`` for ``k = +-c``
+    (``s = (w_t k t_d + w_s s_d) / (w_t k^2 + w_s)``); and ``t = k s`` with
+    ``s`` at a bound. Vectorised over joints; units as the filter's.
+    """
+    td, sd = np.asarray(tau_desired, float), np.asarray(sigma_desired, float)
+    lo, up, c = np.asarray(sigma_lower, float), np.asarray(sigma_upper, float), np.asarray(capacity, float)
+    wt, ws = np.asarray(weight_tau, float), np.asarray(weight_sigma, float)
+    cands_t, cands_s = [td, td, td], [sd, lo, up]
+    for k in (c, -c):
+        s_free = (wt * k * td + ws * sd) / (wt * k * k + ws)
+        cands_t += [k * s_free, k * lo, k * up]
+        cands_s += [s_free, lo, up]
+    T, S = np.array(cands_t), np.array(cands_s)
+    scale = np.maximum(1.0, np.maximum(np.abs(td), c * up))
+    tol = 1e-12 * scale
+    feasible = (S >= lo - 1e-12 * up) & (S <= up + 1e-12 * up) & (np.abs(T) <= c * S + tol)
+    cost = np.where(feasible, wt * (T - td) ** 2 + ws * (S - sd) ** 2, np.inf)
+    best = np.argmin(cost, axis=0)
+    cols = np.arange(td.shape[0])
+    return T[best, cols], S[best, cols]
+
+
+class SafetyFilter:
+    """Torque-and-stiffness safety filter of one arm (see the module docstring).
+
+    Args:
+        sigma_lo, sigma_hi: stiffness range per joint, N m/rad.
+        torque_per_stiffness: ``c``, the torque capacity per unit stiffness, rad
+            (``|tau| <= c sigma``).
+        K_sigma: the linear injury bound ``sigma |qdot| <= K_sigma`` per joint,
+            N m/s (scalar or per joint). Exactly one of ``K_sigma`` and
+            ``sigma_bound`` is given.
+        sigma_bound: any other injury model: ``sigma_bound(speed)`` returns the
+            largest safe stiffness per joint (N m/rad) at ``speed = |qdot|``
+            (rad/s); ``inf`` where unbounded.
+        weight_tau, weight_sigma: cost weights per joint, 1/(N m)^2 and
+            (rad/(N m))^2; default: each term normalised by its range,
+            ``1/(c sigma_hi)^2`` and ``1/sigma_hi^2``.
+        eps_abs, eps_rel, polishing, max_iter: OSQP settings.
+    """
+
+    def __init__(
+        self,
+        sigma_lo,
+        sigma_hi,
+        torque_per_stiffness,
+        K_sigma=None,
+        sigma_bound: SigmaBound | None = None,
+        weight_tau=None,
+        weight_sigma=None,
+        eps_abs: float = 1e-6,
+        eps_rel: float = 1e-6,
+        polishing: bool = False,
+        max_iter: int = 4000,
+    ) -> None:
+        self.sigma_lo = _positive(sigma_lo, "sigma_lo")
+        n = self.sigma_lo.shape[0]
+        self.n = n
+        self.sigma_hi = _positive(sigma_hi, "sigma_hi", n)
+        self.capacity = _positive(torque_per_stiffness, "torque_per_stiffness", n)
+        if np.any(self.sigma_lo > self.sigma_hi):
+            raise InvalidInputError(
+                f"SafetyFilter needs sigma_lo <= sigma_hi, got {self.sigma_lo} and {self.sigma_hi} N m/rad"
+            )
+        if (K_sigma is None) == (sigma_bound is None):
+            raise InvalidInputError("SafetyFilter needs exactly one of K_sigma (N m/s) and sigma_bound (callable)")
+        self.K_sigma = None if K_sigma is None else _positive(K_sigma, "K_sigma", n)
+        if sigma_bound is not None and not callable(sigma_bound):
+            raise InvalidInputError(f"sigma_bound must be callable speed -> sigma, got {sigma_bound!r}")
+        self.sigma_bound = sigma_bound
+        self.weight_tau = (
+            1.0 / (self.capacity * self.sigma_hi) ** 2 if weight_tau is None else _positive(weight_tau, "weight_tau", n)
+        )
+        self.weight_sigma = (
+            1.0 / self.sigma_hi**2 if weight_sigma is None else _positive(weight_sigma, "weight_sigma", n)
+        )
+        self._setup(eps_abs, eps_rel, polishing, max_iter)
+
+    @classmethod
+    def from_arm(cls, arm, K_sigma=None, sigma_bound=None, lo: float = 0.3, hi: float = 1.0, **kwargs) -> SafetyFilter:
+        """A filter for ``arm`` with the range ``[lo, hi]`` in fractions of each joint's 100 %."""
+        if not 0 < lo <= hi <= 1:
+            raise InvalidInputError(f"need 0 < lo <= hi <= 1 (fractions of 100 %), got lo={lo}, hi={hi}")
+        floor = arm.sigma_min / arm.sigma_max
+        if np.any(lo < floor - 1e-12):
+            raise InvalidInputError(f"lo={lo} is below the actuators' softest setting {floor}")
+        return cls(
+            lo * arm.sigma_max,
+            hi * arm.sigma_max,
+            arm.torque_per_stiffness,
+            K_sigma=K_sigma,
+            sigma_bound=sigma_bound,
+            **kwargs,
+        )
+
+    # -- set-up ---------------------------------------------------------------
+    #
+    # OSQP works on normalised variables x = (tau / (c sigma_hi), sigma / sigma_hi),
+    # all of order one, so that its default step size rho suits every arm. Rows,
+    # in blocks of n:  tau' - sigma' <= 0 | tau' + sigma' >= 0 | sigma' in range |
+    # a sigma' <= b, the injury row. For the linear rule a = |qdot| sigma_hi / K_sigma
+    # (the measured speed over the speed at which 100 % becomes unsafe) and b = 1;
+    # for any other model a = 1 and b = sigma_bound(|qdot|) / sigma_hi.
+
+    def _setup(self, eps_abs: float, eps_rel: float, polishing: bool, max_iter: int) -> None:
+        n = self.n
+        rows, cols, vals = [], [], []
+        for j in range(n):
+            rows += [j, n + j, j, n + j, 2 * n + j, 3 * n + j]
+            cols += [j, j, n + j, n + j, n + j, n + j]
+            vals += [1.0, 1.0, -1.0, 1.0, 1.0, 1.0]
+        A = sp.csc_matrix((vals, (rows, cols)), shape=(4 * n, 2 * n))
+        A.sort_indices()
+        self._A = A
+        self._A_data = A.data.copy()
+        # Position in A.data of each joint's injury coefficient (column n+j, row 3n+j).
+        self._injury_idx = np.array(
+            [
+                next(k for k in range(A.indptr[n + j], A.indptr[n + j + 1]) if A.indices[k] == 3 * n + j)
+                for j in range(n)
+            ]
+        )
+        self._tau_scale = self.capacity * self.sigma_hi
+        self._P_diag = 2.0 * np.r_[self.weight_tau * self._tau_scale**2, self.weight_sigma * self.sigma_hi**2]
+        self._P = sp.diags(self._P_diag).tocsc()
+        inf = np.inf
+        self._lo_n = self.sigma_lo / self.sigma_hi
+        self._l = np.r_[np.full(n, -inf), np.zeros(n), self._lo_n, np.full(n, -inf)]
+        self._u = np.r_[np.zeros(n), np.full(n, inf), np.ones(n), np.ones(n)]
+        self._q = np.zeros(2 * n)
+        self._q_tau = -self._P_diag[:n] / self._tau_scale
+        self._q_sigma = -self._P_diag[n:] / self.sigma_hi
+        self.settings = {
+            "eps_abs": eps_abs,
+            "eps_rel": eps_rel,
+            "polishing": polishing,
+            "max_iter": max_iter,
+            "verbose": False,
+        }
+        self._solver = osqp.OSQP()
+        self._solver.setup(self._P, self._q, A, self._l, self._u, warm_starting=True, **self.settings)
+        infinity = self._solver.constant("OSQP_INFTY")
+        np.clip(self._l, -infinity, infinity, out=self._l)
+        np.clip(self._u, -infinity, infinity, out=self._u)
+        # OSQP.solve() copies some twenty info fields into a Namespace on every
+        # call (about half of a step's time here); the compiled solver it wraps
+        # gives status, iterations and x directly. Public path if it is absent.
+        core = getattr(self._solver, "_solver", None)
+        needed = ("solve", "info", "solution", "update_data_vec", "update_data_mat")
+        self._core = core if all(hasattr(core, a) for a in needed) else None
+
+    def _rows(self, speed: np.ndarray, limit: np.ndarray, met: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficient and bound of the injury rows (normalised, see above)."""
+        if self.K_sigma is not None:
+            coef = speed * self.sigma_hi / self.K_sigma
+            bound = np.where(met, 1.0, self._lo_n * coef)
+        else:
+            coef = np.ones(self.n)
+            bound = limit / self.sigma_hi
+        return coef, bound
+
+    # -- one step -------------------------------------------------------------
+
+    def injury_limit(self, qdot) -> tuple[np.ndarray, np.ndarray]:
+        """The largest stiffness the injury bound allows at speed ``|qdot|`` (N m/rad), and where it is met.
+
+        Where that limit is below ``sigma_lo`` the bound cannot be met; the
+        limit is then ``sigma_lo`` and ``met`` is ``False``.
+        """
+        limit = self._raw_limit(np.abs(self._joint(qdot, "qdot")))
+        met = limit >= self.sigma_lo
+        return np.maximum(limit, self.sigma_lo), met
+
+    def _raw_limit(self, speed: np.ndarray) -> np.ndarray:
+        if self.K_sigma is not None:
+            limit = np.full(self.n, np.inf)
+            np.divide(self.K_sigma, speed, out=limit, where=speed > 0)
+            return limit
+        limit = np.array(self.sigma_bound(speed), dtype=float)
+        if limit.shape != (self.n,) or np.isnan(limit).any():
+            raise InvalidInputError(f"sigma_bound must return {self.n} stiffness values (N m/rad), got {limit!r}")
+        return limit
+
+    def filter(self, tau_C, F_R, sigma_law, qdot) -> FilterResult:
+        """Filter one step.
+
+        Args:
+            tau_C: the free-motion controller's torque, N m, per joint.
+            F_R: the repulsive C-force, N m, per joint (zeros when nothing is seen).
+            sigma_law: the stiffness law's reference, N m/rad, per joint.
+            qdot: the measured joint speed, rad/s, per joint.
+        """
+        start = time.perf_counter()
+        n = self.n
+        # One conversion and one finiteness check for all four inputs (this is the hot path).
+        try:
+            step = np.array((tau_C, F_R, sigma_law, qdot), dtype=float)
+        except ValueError:
+            step = None
+        if step is None or step.shape != (4, n) or not np.isfinite(step).all():
+            for value, name in ((tau_C, "tau_C"), (F_R, "F_R"), (sigma_law, "sigma_law"), (qdot, "qdot")):
+                self._joint(value, name)
+        tau_d = step[0] + step[1]
+        sigma_d = step[2]
+        speed = np.abs(step[3])
+        limit = self._raw_limit(speed)
+        met = limit >= self.sigma_lo
+        np.maximum(limit, self.sigma_lo, out=limit)
+        upper = np.minimum(limit, self.sigma_hi)
+        q = self._q
+        q[:n] = self._q_tau * tau_d
+        q[n:] = self._q_sigma * sigma_d
+        coef, bound = self._rows(speed, limit, met)
+        self._A_data[self._injury_idx] = coef
+        self._u[3 * n :] = bound
+        core = self._core
+        if core is not None:
+            # The bounds are kept within +-OSQP_INFTY, as OSQP.update would clamp them.
+            core.update_data_vec(q=q, l=None, u=self._u)
+            core.update_data_mat(P_x=None, P_i=None, A_x=self._A_data, A_i=None)
+            core.solve()
+            info = core.info
+            x = np.array(core.solution.x, dtype=float)
+        else:
+            self._solver.update(q=q, u=self._u, Ax=self._A_data)
+            result = self._solver.solve(raise_error=False)
+            info = result.info
+            x = np.array(result.x, dtype=float)
+        status_val, iterations = info.status_val, int(info.iter)
+        ok = status_val == _SOLVED and bool(np.isfinite(x).all())
+        if ok:
+            status = "solved"
+            tau = x[:n] * self._tau_scale
+            sigma = x[n:] * self.sigma_hi
+            cap = self.capacity * sigma
+            raw_violation = max(
+                0.0,
+                float((self.sigma_lo - sigma).max()),
+                float((sigma - upper).max()),
+                float((np.abs(tau) - cap).max()),
+            )
+            # Project onto the constraints: moves the answer by about OSQP's tolerance.
+            np.minimum(np.maximum(sigma, self.sigma_lo, out=sigma), upper, out=sigma)
+            cap = self.capacity * sigma
+            np.minimum(np.maximum(tau, -cap, out=tau), cap, out=tau)
+        else:
+            status = f"OSQP status {osqp.SolverStatus(status_val).name}: closed-form fallback"
+            raw_violation = float("nan")
+            tau, sigma = closed_form_solution(
+                tau_d, sigma_d, self.sigma_lo, upper, self.capacity, self.weight_tau, self.weight_sigma
+            )
+        return FilterResult(
+            tau=tau,
+            sigma=sigma,
+            status=status,
+            fallback=not ok,
+            bound_met=met,
+            iterations=iterations,
+            raw_violation=raw_violation,
+            solve_time=time.perf_counter() - start,
+        )
+
+    __call__ = filter
+
+    def reference(self, tau_C, F_R, sigma_law, qdot) -> tuple[np.ndarray, np.ndarray]:
+        """The exact solution of the same step's QP (closed form), for checks: ``(tau, sigma)``."""
+        tau_d = self._joint(tau_C, "tau_C") + self._joint(F_R, "F_R")
+        limit, _ = self.injury_limit(qdot)
+        upper = np.minimum(limit, self.sigma_hi)
+        sigma_d = self._joint(sigma_law, "sigma_law")
+        return closed_form_solution(
+            tau_d, sigma_d, self.sigma_lo, upper, self.capacity, self.weight_tau, self.weight_sigma
+        )
+
+    def fresh_solve(self, tau_C, F_R, sigma_law, qdot) -> tuple[np.ndarray, np.ndarray]:
+        """The same step solved by a newly set-up OSQP problem (the benchmark's baseline)."""
+        n = self.n
+        tau_d = self._joint(tau_C, "tau_C") + self._joint(F_R, "F_R")
+        sigma_d = self._joint(sigma_law, "sigma_law")
+        speed = np.abs(self._joint(qdot, "qdot"))
+        limit, met = self.injury_limit(speed)
+        coef, bound = self._rows(speed, limit, met)
+        data = self._A.data.copy()
+        data[self._injury_idx] = coef
+        u = self._u.copy()
+        u[3 * n :] = bound
+        A = sp.csc_matrix((data, self._A.indices, self._A.indptr), shape=self._A.shape)
+        q = -self._P_diag * np.r_[tau_d / self._tau_scale, sigma_d / self.sigma_hi]
+        solver = osqp.OSQP()
+        solver.setup(self._P, q, A, self._l, u, **self.settings)
+        x = np.array(solver.solve(raise_error=False).x)
+        return x[:n] * self._tau_scale, x[n:] * self.sigma_hi
+
+    def _joint(self, value, name: str) -> np.ndarray:
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != (self.n,):
+            raise InvalidInputError(f"{name} must have one entry per joint ({self.n}), got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InvalidInputError(f"{name} must be finite, got {arr}")
+        return arr
+
+
+def _positive(value, name: str, n: int | None = None) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if n is not None and arr.shape == (1,):
+        arr = np.full(n, arr[0])
+    if arr.ndim != 1 or (n is not None and arr.shape != (n,)):
+        raise InvalidInputError(f"{name} must be a scalar or one value per joint ({n}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise InvalidInputError(f"{name} must be positive and finite, got {arr}")
+    return arr
