@@ -1,0 +1,100 @@
+"""Coal's exact distance between the arm and the person: the closed loop's ground truth.
+
+The depth-map C-obstacle is what the robot believes; this is what is true.
+:class:`TrueDistance` returns the smallest signed distance (m, negative when
+penetrating) between any collision shape of the arm at ``q`` and any
+primitive of the person, with ``coal.distance``. Pairs are visited in the
+order of a bounding-sphere lower bound and skipped once the bound exceeds the
+best exact distance found, so the minimum is exact while most pairs cost one
+subtraction (:meth:`TrueDistance.exhaustive` computes every pair, for tests).
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+
+def bounding_radius(shape) -> float:
+    """Radius of a sphere about the shape's local origin that contains it, m."""
+    if isinstance(shape, coal.Capsule):
+        return float(shape.radius + shape.halfLength)
+    if isinstance(shape, coal.Cylinder):
+        return float(np.hypot(shape.radius, shape.halfLength))
+    if isinstance(shape, coal.Sphere):
+        return float(shape.radius)
+    if isinstance(shape, coal.Box):
+        return float(np.linalg.norm(shape.halfSide))
+    shape.computeLocalAABB()
+    return float(shape.aabb_radius)
+
+
+def _transform(placement: pin.SE3) -> coal.Transform3s:
+    return coal.Transform3s(placement.rotation, placement.translation)
+
+
+class TrueDistance:
+    """Signed distance between an arm (Pinocchio model + collision model) and obstacles.
+
+    Args:
+        model: Pinocchio model of the arm.
+        collision_model: its geometry (Coal shapes).
+    """
+
+    def __init__(self, model: pin.Model, collision_model: pin.GeometryModel) -> None:
+        self.model = model
+        self.collision_model = collision_model
+        self._data = model.createData()
+        self._gdata = pin.GeometryData(collision_model)
+        self._shapes = [o.geometry for o in collision_model.geometryObjects]
+        self._radii = np.array([bounding_radius(s) for s in self._shapes])
+        self._request = coal.DistanceRequest()
+        self._result = coal.DistanceResult()
+        self.pair_calls = 0
+
+    def _arm(self, q: np.ndarray) -> list[pin.SE3]:
+        pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
+        pin.updateGeometryPlacements(self.model, self._data, self.collision_model, self._gdata)
+        return [self._gdata.oMg[i] for i in range(len(self._shapes))]
+
+    def _pair(self, a, Ta: coal.Transform3s, b, Tb: coal.Transform3s) -> float:
+        self._result.clear()
+        self.pair_calls += 1
+        return float(coal.distance(a, Ta, b, Tb, self._request, self._result))
+
+    def __call__(self, q: np.ndarray, primitives) -> tuple[float, int, int]:
+        """``(distance m, arm object index, obstacle index)`` of the closest pair at ``q``.
+
+        ``primitives``: ``(coal shape, world SE3)`` pairs of the obstacles.
+        """
+        arm = self._arm(q)
+        if not primitives:
+            return np.inf, -1, -1
+        centres_a = np.array([p.translation for p in arm])
+        centres_b = np.array([T.translation for _, T in primitives])
+        radii_b = np.array([bounding_radius(s) for s, _ in primitives])
+        gap = np.linalg.norm(centres_a[:, None, :] - centres_b[None, :, :], axis=2)
+        bound = gap - self._radii[:, None] - radii_b[None, :]
+        order = np.argsort(bound, axis=None)
+        best, best_i, best_j = np.inf, -1, -1
+        for flat in order:
+            i, j = divmod(int(flat), len(primitives))
+            if bound[i, j] >= best:
+                break
+            d = self._pair(self._shapes[i], _transform(arm[i]), primitives[j][0], _transform(primitives[j][1]))
+            if d < best:
+                best, best_i, best_j = d, i, j
+        return best, best_i, best_j
+
+    def exhaustive(self, q: np.ndarray, primitives) -> float:
+        """The same minimum from every pair (the obvious, slow reference)."""
+        arm = self._arm(q)
+        return min(
+            (
+                self._pair(a, _transform(Ta), b, _transform(Tb))
+                for a, Ta in zip(self._shapes, arm, strict=True)
+                for b, Tb in primitives
+            ),
+            default=np.inf,
+        )

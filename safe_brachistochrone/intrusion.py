@@ -1,0 +1,184 @@
+"""A person's intrusion into the arm's task: the hand reaches in, holds, and withdraws.
+
+The paper's experiment VI-C has "a human [entering] the task space during the
+task execution" with the hand (Fig. 12). An :class:`Intrusion` is that event
+as plain data (picklable, so a campaign can ship it to a worker): the
+fingertip moves on a straight line from ``start`` to ``target`` at ``speed``,
+arriving at ``t_arrive``, holds for ``hold`` seconds, then retraces its path
+at the same speed. :meth:`Intrusion.human` builds the
+:class:`cforce.human.HumanArm` (three capsules) that the camera sees and the
+simulator collides with.
+
+:func:`sample_intrusions` draws intrusions from a seeded distribution around
+the arm's path (the distribution is stated in its docstring).
+
+Body regions and contact stiffness: ISO/TS 15066 as quoted in REFERENCE.md
+(upper arm 30 N/mm, lower arm 40 N/mm, hand 75 N/mm); contact damping gives
+the damping ratio :data:`CONTACT_DAMPING_RATIO` with the region's effective
+mass (upper arm 3 kg, lower arm 2 kg, hand 0.6 kg).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from safe_brachistochrone.errors import InvalidInputError
+
+#: ISO/TS 15066 regions of the person's three capsules: (name, stiffness N/m, effective mass kg).
+BODY_REGIONS = (("upper_arm", 30e3, 3.0), ("forearm", 40e3, 2.0), ("hand", 75e3, 0.6))
+CONTACT_DAMPING_RATIO = 0.1
+
+
+@dataclass(frozen=True)
+class Intrusion:
+    """The person's hand reaching into the workspace (SI units, world frame).
+
+    Attributes:
+        start: fingertip at rest before the reach, m.
+        target: where the fingertip stops, m.
+        speed: fingertip speed along the line, m/s.
+        t_arrive: time the fingertip reaches ``target``, s.
+        hold: time it stays there before withdrawing, s (``inf``: stays).
+        height: the person's body height, m (sets the segment lengths).
+    """
+
+    start: tuple[float, float, float]
+    target: tuple[float, float, float]
+    speed: float
+    t_arrive: float
+    hold: float = 1.0
+    height: float = 1.75
+
+    def __post_init__(self) -> None:
+        for name in ("start", "target"):
+            v = getattr(self, name)
+            if len(v) != 3 or not all(math.isfinite(float(x)) for x in v):
+                raise InvalidInputError(f"Intrusion.{name} must be three finite coordinates (m), got {v!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise InvalidInputError(f"Intrusion.speed must be a positive speed (m/s), got {self.speed!r}")
+        if not math.isfinite(self.t_arrive):
+            raise InvalidInputError(f"Intrusion.t_arrive must be finite (s), got {self.t_arrive!r}")
+        if not self.hold >= 0:
+            raise InvalidInputError(f"Intrusion.hold must be >= 0 s, got {self.hold!r}")
+        if self.length == 0:
+            raise InvalidInputError("Intrusion.start and target coincide")
+
+    @property
+    def length(self) -> float:
+        """Length of the reach, m."""
+        return float(np.linalg.norm(np.subtract(self.target, self.start)))
+
+    @property
+    def t_start(self) -> float:
+        """Time the hand starts moving in, s (may be negative: already moving at 0)."""
+        return self.t_arrive - self.length / self.speed
+
+    @property
+    def t_leave(self) -> float:
+        """Time the hand starts withdrawing, s."""
+        return self.t_arrive + self.hold
+
+    @property
+    def t_end(self) -> float:
+        """Time the hand is back at ``start``, s (``inf`` if it never withdraws)."""
+        return self.t_leave + self.length / self.speed
+
+    def fingertip(self, t: float) -> np.ndarray:
+        """Fingertip position at time ``t`` (s), m."""
+        a, b = np.asarray(self.start), np.asarray(self.target)
+        return a + self._progress(t) * (b - a)
+
+    def fingertip_speed(self, t: float) -> float:
+        """Fingertip speed at time ``t`` (s), m/s."""
+        moving = self.t_start < t < self.t_arrive or self.t_leave < t < self.t_end
+        return self.speed if moving else 0.0
+
+    def _progress(self, t: float) -> float:
+        """Fraction of the path covered at ``t``: 0 at ``start``, 1 at ``target``."""
+        duration = self.length / self.speed
+        if t <= self.t_leave:
+            return min(max((t - self.t_start) / duration, 0.0), 1.0)
+        return min(max(1.0 - (t - self.t_leave) / duration, 0.0), 1.0)
+
+    def human(self):
+        """The :class:`cforce.human.HumanArm` performing this intrusion.
+
+        The reach is :meth:`HumanArm.reaching` (two-link inverse kinematics,
+        elbow hanging down, the shoulder behind ``start``); the withdrawal
+        replays it backwards in time.
+        """
+        from cforce.human import ArmDimensions, HumanArm
+
+        dims = ArmDimensions.from_height(self.height)
+        reach = HumanArm.reaching(self.start, self.target, self.speed, self.t_start, dims=dims)
+        duration = self.length / self.speed
+
+        def points_at(t: float) -> np.ndarray:
+            return reach.points(self.t_start + self._progress(t) * duration)
+
+        human = HumanArm(points_at, dims)
+        human.t_end = self.t_end
+        return human
+
+
+def sample_intrusions(
+    rng: np.random.Generator,
+    n: int,
+    config=None,
+    speed_range: tuple[float, float] = (0.05, 1.0),
+) -> list[Intrusion]:
+    """``n`` intrusions into the arm's task, drawn from ``rng``.
+
+    The distribution (around the default task, a base-yaw sweep of the arm
+    from yaw -0.9 to +0.9 rad with the forearm pointing down in front):
+
+    * the fingertip's target lies near the arm's path: at a yaw uniform in
+      ``[-0.45, 0.45]`` rad about the base, a horizontal radius uniform in
+      ``[0.35, 0.62]`` m and a height uniform in ``[0.22, 0.50]`` m;
+    * it comes from outside: the reach direction is the outward horizontal
+      radial direction turned by a uniform ``[-0.5, 0.5]`` rad in azimuth and
+      ``[-0.3, 0.5]`` rad in elevation (from above more often), over a length
+      uniform in ``[0.25, 0.42]`` m;
+    * the speed is uniform in ``speed_range`` (m/s), the arrival time uniform
+      in ``[0.4, 2.0]`` s, the hold uniform in ``[0.5, 2.0]`` s.
+    """
+    lo, hi = speed_range
+    if not (0 < lo <= hi and math.isfinite(hi)):
+        raise InvalidInputError(f"speed_range must satisfy 0 < lo <= hi (m/s), got {speed_range!r}")
+    if n < 0:
+        raise InvalidInputError(f"n must be >= 0, got {n}")
+    out = []
+    for _ in range(n):
+        yaw = rng.uniform(-0.45, 0.45)
+        radius = rng.uniform(0.35, 0.62)
+        z = rng.uniform(0.22, 0.50)
+        target = np.array([radius * math.cos(yaw), radius * math.sin(yaw), z])
+        azimuth = yaw + rng.uniform(-0.5, 0.5)
+        elevation = rng.uniform(-0.3, 0.5)
+        u = np.array(
+            [math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)]
+        )
+        length = rng.uniform(0.25, 0.42)
+        start = target + length * u
+        speed = rng.uniform(lo, hi)
+        out.append(
+            Intrusion(
+                start=tuple(start),
+                target=tuple(target),
+                speed=float(speed),
+                t_arrive=float(rng.uniform(0.4, 2.0)),
+                hold=float(rng.uniform(0.5, 2.0)),
+            )
+        )
+    return out
+
+
+def contact_parameters() -> list[tuple[str, float, float]]:
+    """``(name, stiffness N/m, damping N s/m)`` of the person's three capsules (ISO/TS 15066)."""
+    return [
+        (name, k, 2.0 * CONTACT_DAMPING_RATIO * math.sqrt(k * m)) for name, k, m in BODY_REGIONS
+    ]
