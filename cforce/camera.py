@@ -215,14 +215,18 @@ class PinholeCamera:
             position = _vector(table["position"], "position")
             if "rotation" in table:
                 if "look_at" in table or "up" in table:
-                    raise InvalidInputError("give either 'rotation' or 'look_at' (+ 'up'), not both")
+                    raise InvalidInputError(
+                        "give either 'rotation' or 'look_at' (+ 'up'), not both"
+                    )
                 R = np.asarray(table["rotation"], dtype=float)
                 if R.shape != (3, 3):
                     raise InvalidInputError(f"'rotation' must be 3 x 3, got shape {R.shape}")
                 pose = pin.SE3(R, position)
             elif "look_at" in table:
                 up = table.get("up", (0.0, 0.0, 1.0))
-                pose = look_at_pose(position, _vector(table["look_at"], "look_at"), _vector(up, "up"))
+                pose = look_at_pose(
+                    position, _vector(table["look_at"], "look_at"), _vector(up, "up")
+                )
             else:
                 raise InvalidInputError("the pose needs 'look_at' (+ optional 'up') or 'rotation'")
             return cls(*(table[k] for k in _INTRINSIC_KEYS), pose=pose)
@@ -245,7 +249,9 @@ class PinholeCamera:
         return cls.from_table(data[table], source=f"{path} [{table}]")
 
 
-def look_at_pose(position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> pin.SE3:
+def look_at_pose(
+    position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)
+) -> pin.SE3:
     """``world_T_camera`` of an OpenCV camera at ``position`` looking at ``target`` (m)."""
     c = _vector(position, "position")
     z = _vector(target, "target") - c
@@ -257,7 +263,9 @@ def look_at_pose(position: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0
     down = -(upv - (upv @ z) * z)
     nd = np.linalg.norm(down)
     if nd < 1e-9 * max(np.linalg.norm(upv), 1e-300):
-        raise InvalidInputError(f"'up' {upv.tolist()} is parallel to the view direction {z.tolist()}")
+        raise InvalidInputError(
+            f"'up' {upv.tolist()} is parallel to the view direction {z.tolist()}"
+        )
     y = down / nd
     x = np.cross(y, z)
     return pin.SE3(np.column_stack([x, y, z]), c)

@@ -124,8 +124,16 @@ def test_from_toml_look_at_and_rotation(tmp_path):
     )
     assert cam == ref
     R = ref.pose.rotation
-    table = dict(width=160, height=120, fx=150.0, fy=150.0, cx=79.5, cy=59.5,
-                 position=[2.0, -1.0, 1.0], rotation=R.tolist())
+    table = dict(
+        width=160,
+        height=120,
+        fx=150.0,
+        fy=150.0,
+        cx=79.5,
+        cy=59.5,
+        position=[2.0, -1.0, 1.0],
+        rotation=R.tolist(),
+    )
     assert PinholeCamera.from_table(table).pose.isApprox(ref.pose, 1e-12)
 
 
