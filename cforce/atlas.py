@@ -213,6 +213,54 @@ class ManipulatorDepthAtlas:
         self.build_seconds = float(build_seconds)
         self.arm_depth = None  # an ArmDepth when built in this process (used by self_filter)
         _check_layers(self)
+        self._pack()
+
+    def _pack(self) -> None:
+        """Put the layers' entry arrays end to end in shared buffers (the layers keep views),
+        so that the local query gathers the entries of all layers in one indexing."""
+        self._buffers: dict[str, NDArray] = {}
+        for name in ("pixel", "far", "near"):
+            parts = [getattr(layer, name) for layer in self.layers]
+            if len(parts) == 1:
+                self._buffers[name] = parts[0]
+                continue
+            dtype = parts[0].dtype if parts else np.uint16
+            buffer = np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+            start = 0
+            for layer in self.layers:
+                object.__setattr__(layer, name, buffer[start : start + layer.n_entries])
+                start += layer.n_entries
+            self._buffers[name] = buffer
+
+    @property
+    def entry_arrays(self) -> tuple[NDArray, NDArray]:
+        """``(pixel, far)`` of all layers end to end, layer after layer (cell-major)."""
+        return self._buffers["pixel"], self._buffers["far"]
+
+    @cached_property
+    def pair_tables(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+        """``(strides, offsets, indptr)`` indexing every (layer, sub-cell) pair globally.
+
+        The pair id of full-grid multi-indices ``cells`` (``(M, N)``) in layer
+        ``l`` is ``(cells @ strides)[:, l] + offsets[l]``; pair ``p`` owns the
+        entries ``indptr[p]:indptr[p + 1]`` of :attr:`entry_arrays`.
+        """
+        n = self.grid.ndim
+        strides = np.zeros((n, len(self.layers)), dtype=np.int64)
+        offsets = np.zeros(len(self.layers), dtype=np.int64)
+        parts = []
+        pairs = entries = 0
+        for l, layer in enumerate(self.layers):
+            step = 1
+            for a, size in zip(reversed(layer.axes), reversed(layer.shape), strict=True):
+                strides[a, l] = step
+                step *= size
+            offsets[l] = pairs
+            parts.append(layer.indptr[:-1] + entries)
+            pairs += layer.n_sub
+            entries += layer.n_entries
+        parts.append(np.array([entries], dtype=np.int64))
+        return strides, offsets, np.concatenate(parts)
 
     # ------------------------------------------------------------------ sizes
     @property

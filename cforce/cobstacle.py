@@ -232,6 +232,56 @@ class LocalCells:
     n_checked: int
 
 
+@dataclass(frozen=True)
+class _LocalPlan:
+    """Everything of a local query that does not depend on the depth image, for the cells
+    within ``radius`` of any point of one grid cell (a superset, cut per call)."""
+
+    cells: NDArray[np.int64]  # (K, N) multi-indices
+    centers: NDArray[np.float64]  # (K, N)
+    inverse: NDArray[np.int64]  # (K, layers) index of each cell's (layer, sub-cell) pair in the plan
+    pair_start: NDArray[np.int64]  # (P + 1,) entry offsets of the plan's pairs
+    entry_far: NDArray[np.float64]  # (E,) far depth of each entry, m
+    entry_upix: NDArray[np.int64]  # (E,) index of the entry's pixel in ``pixels``
+    pixels: NDArray[np.int64]  # (U,) the distinct pixels of the plan
+
+
+_PLAN_CACHE_SIZE = 64
+
+
+def _local_plan(atlas: ManipulatorDepthAtlas, index: tuple[int, ...], radius: float) -> _LocalPlan:
+    cache = atlas.__dict__.setdefault("_local_plans", {})
+    key = (index, radius)
+    plan = cache.get(key)
+    if plan is not None:
+        return plan
+    grid = atlas.grid
+    cells = np.asarray(index) + grid.neighborhood_offsets(radius)
+    cells = cells[np.all((cells >= 0) & (cells < np.asarray(grid.shape)), axis=1)]
+    strides, offsets, indptr = atlas.pair_tables
+    pairs = cells @ strides + offsets
+    unique, inverse = np.unique(pairs, return_inverse=True)
+    lo = indptr[unique]
+    lengths = indptr[unique + 1] - lo
+    total = int(lengths.sum())
+    entries = np.repeat(lo - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
+    pixel, far = atlas.entry_arrays
+    pixels, entry_upix = np.unique(pixel[entries], return_inverse=True)
+    plan = _LocalPlan(
+        cells=cells.astype(np.int64),
+        centers=grid.lower + (cells + 0.5) * grid.cell_size,
+        inverse=inverse.reshape(pairs.shape).astype(np.int64),
+        pair_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        entry_far=atlas.depth_of(far[entries]),
+        entry_upix=entry_upix.astype(np.int64),
+        pixels=pixels.astype(np.int64),
+    )
+    if len(cache) >= _PLAN_CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = plan
+    return plan
+
+
 def local_cells(
     atlas: ManipulatorDepthAtlas,
     depth: ArrayLike,
@@ -243,39 +293,56 @@ def local_cells(
     """Eq. 2 on the cells whose centres lie within ``radius`` (rad, Euclidean) of ``q`` only.
 
     Agrees with ``c_obstacle(atlas, depth, eps, invalid)`` on those cells; the
-    work is proportional to the pixels the arm covers in them.
+    work is proportional to the pixels the arm covers in them. Only those
+    pixels of ``depth`` are read (and checked for negative values). The part
+    that does not depend on the image (which cells, pairs and pixels) is cached
+    per grid cell of ``q`` and radius, so a control loop pays it once per cell.
     """
     eps = check_eps(eps)
+    if invalid not in INVALID_POLICIES:
+        raise InvalidInputError(f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}")
+    try:
+        radius = float(radius)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"radius must be a number (rad), got {radius!r}") from exc
+    if not math.isfinite(radius) or radius <= 0:
+        raise InvalidInputError(f"radius must be positive and finite (rad), got {radius}")
+    arr = np.asarray(depth)
+    if arr.shape != atlas.image_shape:
+        raise InvalidInputError(
+            f"depth image has shape {arr.shape}, the atlas camera's image is {atlas.image_shape} (H, W)"
+        )
     grid = atlas.grid
     qq = np.asarray(q, dtype=float).reshape(-1)
-    cache = atlas.__dict__.setdefault("_offsets", {})
-    offsets = cache.get(float(radius))
-    if offsets is None:
-        offsets = cache[float(radius)] = grid.neighborhood_offsets(radius)
-    cells = np.asarray(grid.index_of(qq)) + offsets
-    inside = np.all((cells >= 0) & (cells < np.asarray(grid.shape)), axis=1)
-    cells = cells[inside]
-    centers = grid.lower + (cells + 0.5) * grid.cell_size
-    dist = np.sqrt(((centers - qq) ** 2).sum(axis=1))
-    near = dist <= radius
-    cells, centers, dist = cells[near], centers[near], dist[near]
-    obs = observed_depth(atlas, depth, invalid)
-    occ = np.zeros(len(cells), dtype=bool)
-    for layer in atlas.layers:
-        sub = layer.sub_index(cells)
-        usub, inverse = np.unique(sub, return_inverse=True)
-        lo = layer.indptr[usub]
-        lengths = layer.indptr[usub + 1] - lo
-        total = int(lengths.sum())
-        if total == 0:
-            continue
-        shift = lo - (np.cumsum(lengths) - lengths)
-        entries = np.repeat(shift, lengths) + np.arange(total)
-        hit = atlas.depth_of(layer.far[entries]) >= obs[layer.pixel[entries]] - eps
-        owner = np.repeat(np.arange(usub.size), lengths)
-        occ_sub = np.zeros(usub.size, dtype=bool)
-        occ_sub[owner[hit]] = True
-        occ |= occ_sub[inverse]
+    plan = _local_plan(atlas, grid.index_of(qq), radius)
+    diff = plan.centers - qq
+    dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    near = np.flatnonzero(dist <= radius)
+    inverse = plan.inverse[near]
+    needed = np.zeros(plan.pair_start.size - 1, dtype=bool)
+    needed[inverse.reshape(-1)] = True
+    chosen = np.flatnonzero(needed)
+    lo = plan.pair_start[chosen]
+    lengths = plan.pair_start[chosen + 1] - lo
+    total = int(lengths.sum())
+    entries = np.repeat(lo - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
+    obs = np.asarray(arr.reshape(-1)[plan.pixels], dtype=np.float64)
+    if np.any(obs < 0):
+        k = int(plan.pixels[np.argmax(obs < 0)])
+        raise InvalidInputError(
+            f"depth must be >= 0 (m) or NaN/inf; pixel (row {k // atlas.image_shape[1]}, "
+            f"col {k % atlas.image_shape[1]}) holds {arr.reshape(-1)[k]}"
+        )
+    unknown = np.isnan(obs) | (obs == 0.0)
+    if unknown.any():
+        obs[unknown] = 0.0 if invalid == "occupied" else np.inf
+    hit = plan.entry_far[entries] >= (obs - eps)[plan.entry_upix[entries]]
+    occ_pair = np.zeros(needed.size, dtype=bool)
+    occ_pair[chosen[np.repeat(np.arange(chosen.size), lengths)[hit]]] = True
+    occ = occ_pair[inverse].any(axis=1)
+    cells = plan.cells[near]
+    centers = plan.centers[near]
+    dist = dist[near]
     return LocalCells(
         indices=cells[occ].astype(np.int64),
         centers=centers[occ],

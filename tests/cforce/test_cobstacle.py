@@ -206,6 +206,10 @@ def test_bad_inputs_are_refused_with_clear_messages() -> None:
         c_obstacle(atlas, good, 0.0, invalid="unknown")
     with pytest.raises(InvalidInputError, match="radius"):
         local_cells(atlas, good, [0.0, 0.0, 0.0], -1.0)
+    with pytest.raises(InvalidInputError, match=r"\(7, 6\).*\(6, 7\)"):
+        local_cells(atlas, good.T, [0.0, 0.0, 0.0], 1.0)
+    with pytest.raises(InvalidInputError, match=">= 0"):
+        local_cells(atlas, np.full(atlas.image_shape, -1.0), [0.0, 0.0, 0.0], 5.0)
 
 
 @settings(max_examples=25, deadline=None)
