@@ -8,6 +8,8 @@ measured against.
 
 from safe_brachistochrone.actuators import McKibbenBank, McKibbenPair, PressureSolution
 from safe_brachistochrone.arm import Arm, available_arms, load_arm, load_arm_from_files
+from safe_brachistochrone.contact import ContactBody, ForceSensor
+from safe_brachistochrone.controllers import ArimotoController
 from safe_brachistochrone.dynamics import CasadiDynamics
 from safe_brachistochrone.errors import (
     InfeasibleProblem,
@@ -28,15 +30,21 @@ from safe_brachistochrone.laws import (
     VelocityVST,
 )
 from safe_brachistochrone.safety_filter import FilterResult, SafetyFilter
+from safe_brachistochrone.simulator import ArmSimulator, Command, Trajectory
 from safe_brachistochrone.vsa import VSAJoint
 
 __all__ = [
+    "ArimotoController",
     "Arm",
+    "ArmSimulator",
     "BlendedVST",
     "CForceVST",
     "CasadiDynamics",
+    "Command",
     "ConstantStiffness",
+    "ContactBody",
     "FilterResult",
+    "ForceSensor",
     "InfeasibleProblem",
     "InvalidInputError",
     "MaxStiffness",
@@ -51,6 +59,7 @@ __all__ = [
     "SolverError",
     "StiffnessLaw",
     "StiffnessRange",
+    "Trajectory",
     "VSAJoint",
     "VelocityVST",
     "available_arms",

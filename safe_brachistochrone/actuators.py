@@ -206,78 +206,111 @@ class _PairPhysics:
         F0 = F(self.rest_contraction)
         return -(self._c / self._rL) * (P1 * (F(eps1) - F0) + P2 * (F(eps2) - F0))
 
+    def _polygon(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vertices of the pressure polygon: ``(P1, P2, is_vertex)``, each ``(15, *parameter shape)``.
+
+        The polygon is ``0 <= P_i <= muscle_pressure_max``,
+        ``total_pressure_min <= P1 + P2 <= total_pressure_max``; each vertex is
+        the crossing of two of its six boundary lines (15 pairs; parallel pairs
+        and crossings outside are masked). It does not depend on ``q``: cached.
+        """
+        cached = self.__dict__.get("_polygon_cache")
+        if cached is not None:
+            return cached
+        pm = np.asarray(self.muscle_pressure_max, dtype=float)
+        one, zero = np.ones(pm.shape), np.zeros(pm.shape)
+        lines = [
+            (one, zero, zero), (one, zero, pm), (zero, one, zero), (zero, one, pm),
+            (one, one, self.total_pressure_min * one), (one, one, self.total_pressure_max * one),
+        ]
+        p1s, p2s = [], []
+        for i in range(len(lines)):
+            for j in range(i + 1, len(lines)):
+                (a1, a2, b), (c1, c2, d) = lines[i], lines[j]
+                det = a1 * c2 - c1 * a2
+                safe = np.where(det == 0, 1.0, det)
+                p1s.append(np.where(det == 0, -1.0, (b * c2 - d * a2) / safe))
+                p2s.append(np.where(det == 0, -1.0, (a1 * d - c1 * b) / safe))
+        p1, p2 = np.stack(p1s), np.stack(p2s)
+        ok = self._in_polygon(p1, p2)
+        cached = (np.where(ok, p1, 0.0), np.where(ok, p2, 0.0), ok)
+        self.__dict__["_polygon_cache"] = cached
+        return cached
+
+    def _in_polygon(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
+        pm = self.muscle_pressure_max
+        slack = _TOL * pm
+        with np.errstate(invalid="ignore"):
+            total = p1 + p2
+            return (
+                (p1 >= -slack) & (p2 >= -slack) & (p1 <= pm + slack) & (p2 <= pm + slack)
+                & (total >= self.total_pressure_min - slack) & (total <= self.total_pressure_max + slack)
+            )
+
     def stiffness_range(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """Softest and stiffest ``sigma`` (N m/rad) reachable at ``q`` within the pressure bounds.
 
         ``sigma / k0 = (1 - eps1) P1 + (1 - eps2) P2`` is linear in the
-        pressures, so its extremes over the polygon ``0 <= P_i <= muscle_pressure_max``,
-        ``total_pressure_min <= P1 + P2 <= total_pressure_max`` lie at its vertices.
+        pressures, so its extremes over the pressure polygon lie at its vertices.
         """
         eps1, eps2 = self.contractions(q, clip=True)
-        g1, g2 = 1.0 - eps1, 1.0 - eps2
-        pm, lo_t, hi_t = self.muscle_pressure_max, self.total_pressure_min, self.total_pressure_max
-        zero = 0.0 * g1
-        candidates = [(zero, zero), (zero + pm, zero), (zero, zero + pm), (zero + pm, zero + pm)]
-        for total in (lo_t, hi_t):
-            candidates += [
-                (zero, zero + total),
-                (zero + total, zero),
-                (zero + pm, zero + total - pm),
-                (zero + total - pm, zero + pm),
-            ]
-        p1 = np.stack([np.broadcast_to(c[0], np.shape(g1)) for c in candidates])
-        p2 = np.stack([np.broadcast_to(c[1], np.shape(g1)) for c in candidates])
-        slack = _TOL * pm
-        ok = (
-            (p1 >= -slack) & (p2 >= -slack) & (p1 <= pm + slack) & (p2 <= pm + slack)
-            & (p1 + p2 >= lo_t - slack) & (p1 + p2 <= hi_t + slack)
-        )
-        s = g1 * p1 + g2 * p2
-        lo = np.where(ok, s, np.inf).min(axis=0)
-        hi = np.where(ok, s, -np.inf).max(axis=0)
-        return self._k0 * lo, self._k0 * hi
+        return self._stiffness_range(1.0 - eps1, 1.0 - eps2)
 
-    def _p1_interval(self, s: Any, g1: Any, g2: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Range of ``P1`` on the line ``g1 P1 + g2 P2 = s`` inside the pressure polygon."""
-        pm = self.muscle_pressure_max
-        lo = np.maximum(0.0, (s - g2 * pm) / g1)
-        hi = np.minimum(pm, s / g1)
-        # P1 + P2 = alpha P1 + beta must lie in [total_pressure_min, total_pressure_max].
-        alpha = 1.0 - g1 / g2
-        beta = s / g2
-        flat = np.abs(alpha) < 1e-14
-        safe = np.where(flat, 1.0, alpha)
-        b1 = (self.total_pressure_min - beta) / safe
-        b2 = (self.total_pressure_max - beta) / safe
-        lo = np.where(flat, lo, np.maximum(lo, np.minimum(b1, b2)))
-        hi = np.where(flat, hi, np.minimum(hi, np.maximum(b1, b2)))
-        return lo, np.maximum(lo, hi)
+    def _polygon_for(self, ndim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The polygon's vertices shaped to broadcast against arrays of ``ndim`` dimensions."""
+        v1, v2, ok = self._polygon()
+        extra = ndim - (v1.ndim - 1)
+        if extra <= 0:
+            return v1, v2, ok
+        shape = (v1.shape[0],) + (1,) * extra + v1.shape[1:]
+        return v1.reshape(shape), v2.reshape(shape), ok.reshape(shape)
+
+    def _stiffness_range(self, g1: Any, g2: Any) -> tuple[np.ndarray, np.ndarray]:
+        v1, v2, ok = self._polygon_for(np.ndim(g1))
+        s = g1 * v1 + g2 * v2
+        return self._k0 * np.where(ok, s, np.inf).min(axis=0), self._k0 * np.where(ok, s, -np.inf).max(axis=0)
+
+    def _torque_range(self, g1: Any, g2: Any, f1: Any, f2: Any, s: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Torque extremes over the polygon cut by ``g1 P1 + g2 P2 <= s`` (``s = sigma / k0``).
+
+        Its vertices are the polygon's own vertices below the cut and the
+        crossings of the cut's line with the six boundary lines.
+        """
+        v1, v2, ok = self._polygon_for(max(np.ndim(g1), np.ndim(s)))
+        ok = ok & (g1 * v1 + g2 * v2 <= s * (1 + _TOL))
+        tv = self._c * (v1 * f1 - v2 * f2)
+        pm, lo_t, hi_t = self.muscle_pressure_max, self.total_pressure_min, self.total_pressure_max
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_lo = (s - g2 * lo_t) / (g1 - g2)
+            x_hi = (s - g2 * hi_t) / (g1 - g2)
+            x1 = np.stack(np.broadcast_arrays(0.0 * s, pm + 0.0 * s, s / g1, (s - g2 * pm) / g1, x_lo, x_hi))
+            x2 = np.stack(np.broadcast_arrays(s / g2, (s - g1 * pm) / g2, 0.0 * s, pm + 0.0 * s, lo_t - x_lo, hi_t - x_hi))
+            okx = self._in_polygon(x1, x2) & np.isfinite(x1)
+            tx = self._c * (x1 * f1 - x2 * f2)
+        lo = np.minimum(np.where(ok, tv, np.inf).min(axis=0), np.where(okx, tx, np.inf).min(axis=0))
+        hi = np.maximum(np.where(ok, tv, -np.inf).max(axis=0), np.where(okx, tx, -np.inf).max(axis=0))
+        return lo, hi
 
     def torque_range(self, sigma: Any, q: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Most negative and most positive torque (N m) at stiffness ``sigma`` (N m/rad) and angle ``q``.
+        """Most negative and most positive torque (N m) at a stiffness of at most ``sigma`` (N m/rad), angle ``q``.
 
-        ``sigma`` is first clamped to :meth:`stiffness_range`. On the line of
-        constant stiffness the torque is increasing in ``P1``, so its range is
-        given by the ends of the pressure interval on that line.
+        The pressures allowed are those of the polygon whose stiffness does not
+        exceed ``sigma`` (clamped first to :meth:`stiffness_range`): never
+        stiffer than asked. The torque is linear in the pressures, so its
+        extremes lie at the vertices of that region.
         """
         eps1, eps2 = self.contractions(q, clip=True)
         g1, g2 = 1.0 - eps1, 1.0 - eps2
-        lo_s, hi_s = self.stiffness_range(q)
+        lo_s, hi_s = self._stiffness_range(g1, g2)
         s = np.clip(sigma, lo_s, hi_s) / self._k0
-        p_lo, p_hi = self._p1_interval(s, g1, g2)
-        f1, f2 = self._f(eps1), self._f(eps2)
-
-        def tau(p1: Any) -> Any:
-            return self._c * (p1 * f1 - (s - g1 * p1) / g2 * f2)
-
-        return tau(p_lo), tau(p_hi)
+        return self._torque_range(g1, g2, self._f(eps1), self._f(eps2), s)
 
     def torque_capacity(self, sigma: Any, q: Any = 0.0) -> np.ndarray:
-        """Largest torque (N m) the pair gives at stiffness ``sigma`` (N m/rad) and angle ``q`` (rad).
+        """Largest torque (N m) the pair gives at a stiffness of at most ``sigma`` (N m/rad), angle ``q`` (rad).
 
         At ``q = 0`` it is ``torque_per_stiffness * sigma`` (one muscle empty)
-        as long as ``sigma`` lies in the stiffness range: softer is weaker. By
-        symmetry the most negative torque at ``q`` is ``-torque_capacity(sigma, -q)``.
+        for ``sigma`` in the stiffness range: softer is weaker. By symmetry the
+        most negative torque at ``q`` is ``-torque_capacity(sigma, -q)``.
         """
         return self.torque_range(sigma, q)[1]
 
@@ -287,11 +320,13 @@ class _PairPhysics:
         The exact solution of the 2x2 linear system
         ``[c f1, -c f2; k0 g1, k0 g2] [P1, P2] = [tau, sigma]`` (``g = 1 - eps``)
         is returned when it lies within the pressure bounds. Otherwise the
-        stiffness is clamped to :meth:`stiffness_range` first, then the torque
-        to :meth:`torque_range` at that stiffness (the stiffness is kept, the
-        torque gives way), and the flags of the result say what saturated.
-        Angles outside :attr:`valid_angle` are evaluated at the nearest valid
-        contraction.
+        joint is never made stiffer than asked: ``sigma`` is clamped to
+        :meth:`stiffness_range`, ``tau`` to :meth:`torque_range` at that
+        stiffness (the stiffness-dependent capacity), and of the pressures
+        giving that torque the stiffest one not above ``sigma`` is taken (on a
+        line of constant torque the stiffness grows with ``P1``). The flags of
+        the result say what saturated. Angles outside :attr:`valid_angle` are
+        evaluated at the nearest valid contraction.
         """
         tau = np.asarray(tau, dtype=float)
         sigma = np.asarray(sigma, dtype=float)
@@ -300,29 +335,44 @@ class _PairPhysics:
         f1, f2 = self._f(eps1), self._f(eps2)
         c, k0 = self._c, self._k0
         det = c * k0 * (f1 * g2 + f2 * g1)
-        p1u = (k0 * g2 * tau + c * f2 * sigma) / det
-        p2u = (c * f1 * sigma - k0 * g1 * tau) / det
+        p1 = (k0 * g2 * tau + c * f2 * sigma) / det
+        p2 = (c * f1 * sigma - k0 * g1 * tau) / det
         pm = self.muscle_pressure_max
         slack = _TOL * pm
-        pressure_sat = (p1u < -slack) | (p2u < -slack) | (p1u > pm + slack) | (p2u > pm + slack)
-        ptu = p1u + p2u
-        total_sat = (ptu < self.total_pressure_min - slack) | (ptu > self.total_pressure_max + slack)
-
-        lo_s, hi_s = self.stiffness_range(q)
-        stiff_sat = (sigma < lo_s * (1 - _TOL)) | (sigma > hi_s * (1 + _TOL))
-        s = np.clip(sigma, lo_s, hi_s) / k0
-        p_lo, p_hi = self._p1_interval(s, g1, g2)
-        p1 = (tau / c + s * f2 / g2) / (f1 + f2 * g1 / g2)
-        torque_sat = (p1 < p_lo - slack) | (p1 > p_hi + slack)
-        p1 = np.clip(np.clip(p1, p_lo, p_hi), 0.0, pm)  # the outer clip only trims round-off
-        p2 = np.clip((s - g1 * p1) / g2, 0.0, pm)
+        pressure_sat = (p1 < -slack) | (p2 < -slack) | (p1 > pm + slack) | (p2 > pm + slack)
+        total = p1 + p2
+        total_sat = (total < self.total_pressure_min - slack) | (total > self.total_pressure_max + slack)
+        exact = ~(pressure_sat | total_sat)
+        shape = np.shape(exact)
+        stiff_sat = np.zeros(shape, dtype=bool)
+        torque_sat = np.zeros(shape, dtype=bool)
+        if not np.all(exact):
+            lo_s, hi_s = self._stiffness_range(g1, g2)
+            sigma_c = np.clip(sigma, lo_s, hi_s)
+            s = sigma_c / k0
+            t_lo, t_hi = self._torque_range(g1, g2, f1, f2, s)
+            tau_slack = _TOL * (np.abs(t_hi) + np.abs(t_lo))
+            torque_sat = ~exact & ((tau < t_lo - tau_slack) | (tau > t_hi + tau_slack))
+            tau_c = np.clip(tau, t_lo, t_hi)
+            # On the line of constant torque P2 = (P1 f1 - u) / f2, u = tau_c / c: P1's range in the polygon.
+            u = tau_c / c
+            lo = np.maximum(np.maximum(0.0, u / f1), (self.total_pressure_min + u / f2) / (1 + f1 / f2))
+            hi = np.minimum(np.minimum(pm, (pm * f2 + u) / f1), (self.total_pressure_max + u / f2) / (1 + f1 / f2))
+            p1_at_s = (s + g2 * u / f2) / (g1 + g2 * f1 / f2)
+            p1_c = np.clip(np.clip(np.minimum(p1_at_s, hi), lo, np.maximum(lo, hi)), 0.0, pm)
+            p2_c = np.clip((p1_c * f1 - u) / f2, 0.0, pm)
+            p1 = np.where(exact, p1, p1_c)
+            p2 = np.where(exact, p2, p2_c)
+        realised = self.stiffness(p1, p2, q, clip=True)
+        if not np.all(exact):
+            stiff_sat = ~exact & (np.abs(realised - sigma) > 1e-6 * (np.abs(sigma) + k0 * pm))
         return PressureSolution(
             P1=p1,
             P2=p2,
             tau=c * (p1 * f1 - p2 * f2),
-            sigma=self.stiffness(p1, p2, q, clip=True),
-            stiffness_saturated=np.asarray(stiff_sat),
-            torque_saturated=np.asarray(torque_sat),
+            sigma=realised,
+            stiffness_saturated=stiff_sat,
+            torque_saturated=torque_sat,
             pressure_saturated=np.asarray(pressure_sat),
             total_pressure_saturated=np.asarray(total_sat),
         )

@@ -140,41 +140,51 @@ def test_saturation_is_reported(pair):
 
 
 def test_saturated_solution_matches_brute_force(pair):
-    """Clamped commands against a dense search of the pressure polygon (slow, obvious)."""
+    """Clamped commands against dense searches of the pressure polygon (slow, obvious)."""
     rng = np.random.default_rng(6)
-    grid = np.linspace(0.0, pair.muscle_pressure_max, 801)
+    pm = pair.muscle_pressure_max
+    grid = np.linspace(0.0, pm, 801)
     g1, g2 = np.meshgrid(grid, grid, indexing="ij")
     inside = (g1 + g2 >= pair.total_pressure_min) & (g1 + g2 <= pair.total_pressure_max)
     P1, P2 = g1[inside], g2[inside]
-    for _ in range(12):
+    step = grid[1] - grid[0]
+    # Moving one grid step in one pressure changes sigma by at most k0 step and tau by
+    # at most c max(f) step: the grid's extremes are that close to the true ones.
+    sigma_cell = pair._k0 * step
+    tau_cell = pair._c * pair._f(0.0) * step
+    line_p1 = np.linspace(0.0, pm, 400001)
+    for _ in range(25):
         q = rng.uniform(-1.5, 1.5)
         sigma_all = pair.stiffness(P1, P2, q)
+        tau_all = pair.torque(P1, P2, q)
         lo, hi = pair.stiffness_range(q)
-        # The grid's extremes approach the vertices from inside: within one grid cell.
-        cell = (grid[1] - grid[0]) * pair._k0 * 2
-        assert sigma_all.min() >= lo - 1e-9 and sigma_all.min() <= lo + cell
-        assert sigma_all.max() <= hi + 1e-9 and sigma_all.max() >= hi - cell
+        assert lo - 1e-9 <= sigma_all.min() <= lo + 2 * sigma_cell
+        assert hi - 2 * sigma_cell <= sigma_all.max() <= hi + 1e-9
         sigma = rng.uniform(0.5 * lo, 1.2 * hi)
         tau = rng.uniform(-40.0, 40.0)
-        sol = pair.pressures_for(tau, sigma, q)
         sigma_c = min(max(sigma, lo), hi)
-        assert sol.sigma == pytest.approx(sigma_c, rel=1e-9)
-        # Torques along the line of constant stiffness, sampled densely in P1.
-        e1, e2 = pair.contractions(q)
-        line_p1 = np.linspace(0.0, pair.muscle_pressure_max, 200001)
-        line_p2 = (sigma_c / pair._k0 - (1 - e1) * line_p1) / (1 - e2)
-        ok = (line_p2 >= 0) & (line_p2 <= pair.muscle_pressure_max)
-        ok &= (line_p1 + line_p2 >= pair.total_pressure_min * (1 - 1e-12))
-        ok &= (line_p1 + line_p2 <= pair.total_pressure_max * (1 + 1e-12))
-        torques = pair.torque(line_p1[ok], line_p2[ok], q)
         t_lo, t_hi = pair.torque_range(sigma_c, q)
-        # One sample step in P1 moves the torque by at most c (f1 + f2 g1/g2) * step.
-        tol = pair._c * 2 * pair.a * (line_p1[1] - line_p1[0]) * 2 + 1e-9
-        assert abs(torques.max() - t_hi) <= tol and abs(torques.min() - t_lo) <= tol
+        allowed = sigma_all <= sigma_c
+        if allowed.sum() > 100:  # the region is not a sliver the grid misses
+            assert t_hi - 2 * tau_cell <= tau_all[allowed].max() <= t_hi + 1e-9
+            assert t_lo - 1e-9 <= tau_all[allowed].min() <= t_lo + 2 * tau_cell
+        sol = pair.pressures_for(tau, sigma, q)
         assert sol.tau == pytest.approx(min(max(tau, t_lo), t_hi), abs=1e-9)
         assert sol.torque_saturated == (not t_lo <= tau <= t_hi)
-        assert 0 <= sol.P1 <= pair.muscle_pressure_max and 0 <= sol.P2 <= pair.muscle_pressure_max
+        assert sol.sigma <= sigma_c * (1 + 1e-9)  # never stiffer than asked
+        assert 0 <= sol.P1 <= pm and 0 <= sol.P2 <= pm
         assert pair.total_pressure_min * (1 - 1e-9) <= sol.total_pressure <= pair.total_pressure_max * (1 + 1e-9)
+        # The stiffest pressures on the line of constant torque, not above sigma_c.
+        e1, e2 = pair.contractions(q)
+        f1, f2 = pair._f(e1), pair._f(e2)
+        line_p2 = (line_p1 * f1 - sol.tau / pair._c) / f2
+        ok = (line_p2 >= 0) & (line_p2 <= pm)
+        ok &= (line_p1 + line_p2 >= pair.total_pressure_min) & (line_p1 + line_p2 <= pair.total_pressure_max)
+        line_sigma = pair.stiffness(line_p1[ok], line_p2[ok], q)
+        line_step = (line_p1[1] - line_p1[0]) * pair._k0 * 2
+        # No admissible point on the line is stiffer than the solution (up to one sample step).
+        assert not np.any((line_sigma > sol.sigma + line_step) & (line_sigma <= sigma_c))
+        assert sol.stiffness_saturated == (abs(sol.sigma - sigma) > 1e-6 * (sigma + pair._k0 * pm))
 
 
 def test_torque_capacity_softer_is_weaker(pair):

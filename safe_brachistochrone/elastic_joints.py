@@ -1,0 +1,302 @@
+"""The two elastic joint models of the arm simulator, vectorised over the arm's joints.
+
+Both turn a controller's command (desired joint torque ``tau``, N m, and
+stiffness ``sigma``, N m/rad) into the torque the actuator applies to the link,
+and both realise the torque only within the stiffness-dependent capacity
+(softer is weaker, paper Sec. IV).
+
+* :class:`McKibbenJoints`: each joint is an antagonistic McKibben pair
+  (:mod:`safe_brachistochrone.actuators`). At every control tick the command is
+  turned into pressure set points with ``pressures_for(tau, sigma, q)`` at the
+  measured ``q``; each pressure follows its set point with first-order dynamics
+  ``T dP/dt = P_cmd - P`` (integrated exactly: ``P <- P_cmd + (P - P_cmd) e^(-dt/T)``);
+  the link feels ``torque(P1, P2, q)``. Between ticks, and during an impact,
+  the pressures cannot follow, so the passive stiffness of the muscles acts.
+  The muscles and pulley move with the link: their inertia is added to the
+  link model as armature.
+* :class:`VSAJoints`: the rotor-spring-link joint of
+  :class:`~safe_brachistochrone.vsa.VSAJoint` (REFERENCE.md),
+  ``J_r theta'' = u - sigma (theta - q)``, the link feeling ``sigma (theta - q)``.
+  A low-level rotor loop realises the commanded elastic torque:
+  ``u = tau_d + K_r (q + tau_d / sigma - theta) - D_r (theta' - q')`` with
+  ``tau_d`` the command clamped to ``|tau_d| <= torque_per_stiffness * sigma``
+  and ``|u|`` clamped to the same capacity; ``K_r = J_r w^2 - sigma_max`` and
+  ``D_r = 2 zeta J_r w`` place the rotor error's poles at ``w`` (the loop
+  bandwidth) with damping ratio ``zeta``. The stiffness follows its command
+  (clamped to ``[sigma_min, sigma_max]``) with a first-order lag and an
+  optional rate limit.
+
+In a *passive* run (no controller) the actuator inputs are frozen: constant
+pressures, or a free rotor (``u = 0``) at constant stiffness, so the arm plus
+its springs is a conservative system.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from safe_brachistochrone.actuators import McKibbenBank, McKibbenPair
+from safe_brachistochrone.errors import InvalidInputError
+
+
+class _PairScalars:
+    """One McKibben pair's equations in plain floats: the simulator's fast path.
+
+    For a 3-joint arm, Python float arithmetic beats numpy on 3-element arrays
+    by about ten times; the results equal :class:`McKibbenPair`'s to round-off
+    (tested in ``tests/safe_brachistochrone/test_simulator.py``).
+    """
+
+    __slots__ = ("c", "k0", "rL", "eps0", "emax", "a", "b", "pm", "pt_lo", "pt_hi", "vertices", "slack")
+
+    def __init__(self, pair: McKibbenPair) -> None:
+        self.c, self.k0, self.rL = pair._c, pair._k0, pair._rL
+        self.eps0, self.emax = pair.rest_contraction, pair.max_contraction
+        self.a, self.b = pair.a, pair.b
+        self.pm, self.pt_lo, self.pt_hi = pair.muscle_pressure_max, pair.total_pressure_min, pair.total_pressure_max
+        v1, v2, ok = pair._polygon()
+        self.vertices = [(float(x), float(y)) for x, y, k in zip(v1, v2, ok, strict=True) if k]
+        self.slack = 1e-9 * self.pm
+
+    def _eps(self, q: float) -> tuple[float, float]:
+        d = self.rL * q
+        e1 = min(max(self.eps0 + d, 0.0), self.emax)
+        e2 = min(max(self.eps0 - d, 0.0), self.emax)
+        return e1, e2
+
+    def torque(self, p1: float, p2: float, q: float) -> float:
+        e1, e2 = self._eps(q)
+        a, b = self.a, self.b
+        return self.c * (p1 * (a * (1.0 - e1) ** 2 - b) - p2 * (a * (1.0 - e2) ** 2 - b))
+
+    def stiffness(self, p1: float, p2: float, q: float) -> float:
+        d = self.rL * q
+        e1, e2 = self.eps0 + d, self.eps0 - d
+        s = 0.0
+        if 0.0 <= e1 <= self.emax:
+            s += p1 * (1.0 - e1)
+        if 0.0 <= e2 <= self.emax:
+            s += p2 * (1.0 - e2)
+        return self.k0 * s
+
+    def _inside(self, p1: float, p2: float) -> bool:
+        sl, pm = self.slack, self.pm
+        return -sl <= p1 <= pm + sl and -sl <= p2 <= pm + sl and self.pt_lo - sl <= p1 + p2 <= self.pt_hi + sl
+
+    def pressures(self, tau: float, sigma: float, q: float) -> tuple[float, float, bool]:
+        """``(P1, P2, torque_saturated)``: the algorithm of :meth:`McKibbenPair.pressures_for`."""
+        e1, e2 = self._eps(q)
+        g1, g2 = 1.0 - e1, 1.0 - e2
+        f1, f2 = self.a * g1 * g1 - self.b, self.a * g2 * g2 - self.b
+        c, k0 = self.c, self.k0
+        det = c * k0 * (f1 * g2 + f2 * g1)
+        p1 = (k0 * g2 * tau + c * f2 * sigma) / det
+        p2 = (c * f1 * sigma - k0 * g1 * tau) / det
+        if self._inside(p1, p2):
+            return p1, p2, False
+        values = [g1 * x + g2 * y for x, y in self.vertices]
+        s = min(max(sigma / k0, min(values)), max(values))
+        torques = [c * (x * f1 - y * f2) for (x, y), v in zip(self.vertices, values) if v <= s * (1 + 1e-9)]
+        pm, lo_t, hi_t = self.pm, self.pt_lo, self.pt_hi
+        crossings = [(0.0, s / g2), (pm, (s - g1 * pm) / g2), (s / g1, 0.0), ((s - g2 * pm) / g1, pm)]
+        if g1 != g2:
+            x_lo, x_hi = (s - g2 * lo_t) / (g1 - g2), (s - g2 * hi_t) / (g1 - g2)
+            crossings += [(x_lo, lo_t - x_lo), (x_hi, hi_t - x_hi)]
+        torques += [c * (x * f1 - y * f2) for x, y in crossings if self._inside(x, y)]
+        t_lo, t_hi = min(torques), max(torques)
+        tau_slack = 1e-9 * (abs(t_lo) + abs(t_hi))
+        saturated = tau < t_lo - tau_slack or tau > t_hi + tau_slack
+        u = min(max(tau, t_lo), t_hi) / c
+        lo = max(0.0, u / f1, (lo_t + u / f2) / (1 + f1 / f2))
+        hi = min(pm, (pm * f2 + u) / f1, (hi_t + u / f2) / (1 + f1 / f2))
+        p1 = (s + g2 * u / f2) / (g1 + g2 * f1 / f2)
+        p1 = min(max(min(p1, hi), lo), max(lo, hi))
+        p1 = min(max(p1, 0.0), pm)
+        p2 = min(max((p1 * f1 - u) / f2, 0.0), pm)
+        return p1, p2, saturated
+
+
+class McKibbenJoints:
+    """Antagonistic McKibben pairs with first-order pressure dynamics (module docstring)."""
+
+    name = "mckibben"
+
+    def __init__(self, actuators: Sequence[McKibbenPair], physics_dt: float) -> None:
+        self.bank = McKibbenBank(actuators)
+        self.n = len(self.bank)
+        self.decay = np.exp(-physics_dt / self.bank.pressure_time_constant)
+        self.P = np.zeros((2, self.n))
+        self.P_cmd = np.zeros((2, self.n))
+        self.passive = False
+        self._pairs = [_PairScalars(p) for p in actuators]
+        self._flags = np.zeros(self.n, dtype=bool)
+        self._tau = np.zeros(self.n)
+
+    def link_model(self, model: pin.Model) -> pin.Model:
+        """A copy of ``model`` whose armature carries the muscles' and pulley's inertia."""
+        model = pin.Model(model)
+        model.armature = np.asarray(model.armature) + self.bank.rotor_inertia
+        return model
+
+    def reset(self, q: np.ndarray, tau: np.ndarray, sigma: np.ndarray, passive: bool) -> np.ndarray:
+        """Start at the pressures that realise ``(tau, sigma)`` at ``q``; return torque-saturation flags."""
+        self.passive = passive
+        saturated = self.command(tau, sigma, q, q)
+        self.P[:] = self.P_cmd
+        return saturated
+
+    def command(self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """New pressure set points for the command at the measured ``q``; return torque-saturation flags."""
+        flags = self._flags
+        for j, pair in enumerate(self._pairs):
+            self.P_cmd[0, j], self.P_cmd[1, j], flags[j] = pair.pressures(float(tau[j]), float(sigma[j]), float(q[j]))
+        return flags
+
+    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Muscle torque on the link, N m."""
+        p1, p2 = self.P[0].tolist(), self.P[1].tolist()
+        ql = q.tolist()
+        out = self._tau
+        for j, pair in enumerate(self._pairs):
+            out[j] = pair.torque(p1[j], p2[j], ql[j])
+        return out
+
+    def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Pressures over one physics step (exact for the first-order lag)."""
+        if not self.passive:
+            self.P -= self.P_cmd
+            self.P *= self.decay
+            self.P += self.P_cmd
+
+    def stiffness(self, q: np.ndarray) -> np.ndarray:
+        """Actual joint stiffness ``-d tau / d q`` at the current pressures, N m/rad."""
+        p1, p2 = self.P[0].tolist(), self.P[1].tolist()
+        return np.array([pair.stiffness(p1[j], p2[j], float(q[j])) for j, pair in enumerate(self._pairs)])
+
+    def state(self) -> np.ndarray:
+        """The actuator state (pressures, Pa) for logging and finiteness checks."""
+        return self.P
+
+    def stored_energy(self, q: np.ndarray) -> float:
+        """Elastic energy of the muscles at the current (frozen) pressures, J."""
+        return float(np.sum(self.bank.elastic_energy(self.P[0], self.P[1], q)))
+
+
+class VSAJoints:
+    """Rotor-spring-link joints with a low-level rotor torque loop (module docstring).
+
+    Args:
+        actuators: one McKibben pair per joint: rotor inertia, stiffness range,
+            torque per stiffness and time constant come from it.
+        physics_dt: integration step, s.
+        rotor_bandwidth: ``w / (2 pi)`` of the rotor loop, Hz.
+        damping_ratio: ``zeta`` of the rotor loop.
+        stiffness_time_constant: first-order lag of the stiffness, s (default:
+            each actuator's ``pressure_time_constant``, the same physics).
+        sigma_rate_max: bound on ``|d sigma / dt|``, N m/(rad s), or None.
+    """
+
+    name = "vsa"
+
+    def __init__(
+        self,
+        actuators: Sequence[McKibbenPair],
+        physics_dt: float,
+        rotor_bandwidth: float = 30.0,
+        damping_ratio: float = 0.7,
+        stiffness_time_constant: float | None = None,
+        sigma_rate_max: float | None = None,
+    ) -> None:
+        bank = McKibbenBank(actuators)
+        self.n = len(bank)
+        for label, value in (("rotor_bandwidth", rotor_bandwidth), ("damping_ratio", damping_ratio)):
+            if not math.isfinite(value) or value <= 0:
+                raise InvalidInputError(f"{label} must be positive and finite, got {value!r}")
+        self.J_r = bank.rotor_inertia
+        self.sigma_min = bank.sigma_min
+        self.sigma_max = bank.sigma_max
+        self.torque_per_stiffness = bank.torque_per_stiffness
+        w = 2 * math.pi * rotor_bandwidth
+        self.K_r = np.maximum(self.J_r * w**2 - self.sigma_max, 0.0)
+        self.D_r = 2 * damping_ratio * self.J_r * w
+        tc = bank.pressure_time_constant if stiffness_time_constant is None else stiffness_time_constant
+        if np.any(np.asarray(tc) <= 0):
+            raise InvalidInputError(f"stiffness_time_constant must be positive, got {tc!r}")
+        self.decay = np.exp(-physics_dt / np.asarray(tc, dtype=float)) * np.ones(self.n)
+        if sigma_rate_max is not None and not (math.isfinite(sigma_rate_max) and sigma_rate_max > 0):
+            raise InvalidInputError(f"sigma_rate_max must be positive or None, got {sigma_rate_max!r}")
+        self.sigma_step_max = None if sigma_rate_max is None else sigma_rate_max * physics_dt
+        self.theta = np.zeros(self.n)
+        self.theta_v = np.zeros(self.n)
+        self.sigma = np.array(self.sigma_max)
+        self.sigma_cmd = np.array(self.sigma_max)
+        self.tau_cmd = np.zeros(self.n)
+        self.passive = False
+        self._state = np.zeros((3, self.n))
+
+    def link_model(self, model: pin.Model) -> pin.Model:
+        """The link model as is: the rotor is a separate body behind the spring."""
+        return model
+
+    def _saturation(self, tau: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Commanded torque beyond the capacity at the commanded (clamped) stiffness."""
+        cap = self.torque_per_stiffness * np.clip(sigma, self.sigma_min, self.sigma_max)
+        return np.abs(tau) > cap
+
+    def reset(self, q: np.ndarray, tau: np.ndarray, sigma: np.ndarray, passive: bool) -> np.ndarray:
+        """Start at rest at the rotor angle that gives ``tau`` through the spring ``sigma``."""
+        self.passive = passive
+        self.sigma = np.clip(sigma, self.sigma_min, self.sigma_max)
+        self.sigma_cmd = self.sigma.copy()
+        cap = self.torque_per_stiffness * self.sigma
+        self.tau_cmd = np.asarray(tau, dtype=float).copy()
+        self.theta = q + np.clip(self.tau_cmd, -cap, cap) / self.sigma
+        self.theta_v = np.zeros(self.n)
+        return self._saturation(tau, sigma)
+
+    def command(self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Take a new torque and stiffness command; return saturation flags."""
+        self.sigma_cmd = np.clip(sigma, self.sigma_min, self.sigma_max)
+        self.tau_cmd = tau
+        return self._saturation(tau, sigma)
+
+    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Elastic torque ``sigma (theta - q)`` on the link, N m."""
+        return self.sigma * (self.theta - q)
+
+    def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Rotor and stiffness over one step (semi-implicit Euler, link state ``q, v`` of step start)."""
+        s = self.sigma
+        spring = s * (self.theta - q)
+        if self.passive:
+            u = 0.0
+        else:
+            cap = self.torque_per_stiffness * s
+            tau_d = np.clip(self.tau_cmd, -cap, cap)
+            u = tau_d + self.K_r * (q + tau_d / s - self.theta) - self.D_r * (self.theta_v - v)
+            u = np.clip(u, -cap, cap)
+        self.theta_v += dt * (u - spring) / self.J_r
+        self.theta += dt * self.theta_v
+        if not self.passive:
+            step = (self.sigma_cmd - s) * (1.0 - self.decay)
+            if self.sigma_step_max is not None:
+                step = np.clip(step, -self.sigma_step_max, self.sigma_step_max)
+            self.sigma = s + step
+
+    def stiffness(self, q: np.ndarray) -> np.ndarray:
+        """Actual joint stiffness, N m/rad."""
+        return self.sigma
+
+    def state(self) -> np.ndarray:
+        """Rotor angle (rad), rotor velocity (rad/s) and stiffness (N m/rad), stacked."""
+        self._state[0], self._state[1], self._state[2] = self.theta, self.theta_v, self.sigma
+        return self._state
+
+    def stored_energy(self, q: np.ndarray) -> float:
+        """Spring energy plus rotor kinetic energy, J."""
+        spring = 0.5 * self.sigma * (self.theta - q) ** 2
+        return float(np.sum(spring + 0.5 * self.J_r * self.theta_v**2))

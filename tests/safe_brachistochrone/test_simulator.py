@@ -1,0 +1,256 @@
+"""The arm simulator: energy, contact statics, the Arimoto controller, bad input, fast paths."""
+
+from __future__ import annotations
+
+import math
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from safe_brachistochrone import load_arm
+from safe_brachistochrone.actuators import McKibbenBank
+from safe_brachistochrone.contact import ContactBody, ForceSensor
+from safe_brachistochrone.controllers import ArimotoController
+from safe_brachistochrone.elastic_joints import McKibbenJoints
+from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
+from safe_brachistochrone.simulator import ArmSimulator, Command
+
+JOINT_MODELS = ("mckibben", "vsa")
+KP = np.array([10.0, 20.0, 8.0])  # N m/rad
+KD = np.array([2.5, 3.0, 0.8])  # N m s/rad
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm()
+
+
+def _fastest_mode(sim: ArmSimulator, q: np.ndarray, sigma: np.ndarray) -> float:
+    """Largest natural frequency (rad/s) of the linearised link-spring(-rotor) system at q."""
+    mass = pin.crba(sim.model, sim.model.createData(), q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    if sim.joint_model == "mckibben":
+        return float(np.sqrt(np.max(np.linalg.eigvals(np.linalg.solve(mass, np.diag(sigma))).real)))
+    # Rotor-spring-link: the relative mode of each joint, with the link's diagonal inertia.
+    return float(np.max(np.sqrt(sigma * (1 / np.diag(mass) + 1 / sim.joints.J_r))))
+
+
+@pytest.mark.parametrize("joint_model", JOINT_MODELS)
+def test_energy_is_conserved_without_control_and_damping(arm, joint_model):
+    """Passive run: link KE + gravity PE + spring (and rotor) energy stays constant.
+
+    Semi-implicit Euler is first order, so the energy error over a fixed time
+    shrinks in proportion to the step: the test runs two steps and asks for
+    the ratio 2 (a missing or wrong term in the model or in the energy would
+    leave an error that does not shrink). The size bound: relative to the
+    largest kinetic energy, the error stays below ``w_max dt`` (w_max the
+    fastest mode), the order of the per-step phase error of the scheme; it is
+    measured at 0.3-0.5 of that.
+    """
+    q0 = np.array([0.2, 1.2, 0.3])  # hanging down: a swing of a few tenths of a radian
+    command0 = Command(np.array([0.0, -1.0, 0.5]), 0.7 * arm.sigma_max)
+    errors = []
+    for dt in (5e-4, 2.5e-4):
+        sim = ArmSimulator(arm, joint_model, physics_dt=dt, damping=0.0)
+        traj = sim.run(q0, 1.0, None, qdot0=np.array([1.0, 1.0, -1.0]), command0=command0)
+        energy = sim.energy(traj)
+        mass = [pin.crba(sim.model, sim.model.createData(), q) for q in traj.q[::50]]
+        kinetic = max(0.5 * v @ (np.triu(m) + np.triu(m, 1).T) @ v for m, v in zip(mass, traj.qdot[::50], strict=True))
+        rel = np.max(np.abs(energy - energy[0])) / kinetic
+        assert rel <= _fastest_mode(sim, q0, traj.sigma[0]) * dt
+        errors.append(rel)
+    assert 1.8 <= errors[0] / errors[1] <= 2.2
+
+
+def _contact_setup(arm):
+    model, data = arm.model, arm.model.createData()
+    q_touch = np.array([0.0, 0.3, 0.6])
+    pin.framesForwardKinematics(model, data, q_touch)
+    tip = data.oMf[model.getFrameId("tool")].translation
+    # Box top 1 cm below the forearm capsule (radius 4 cm) at q_touch.
+    sensor = ForceSensor(position=tip + np.array([0.0, 0.0, -0.04 - 0.04 - 0.01]), size=(0.08, 0.08, 0.08))
+    return q_touch, sensor
+
+
+@pytest.mark.parametrize("joint_model", JOINT_MODELS)
+def test_link_pressed_on_the_sensor_settles_at_the_static_torque_balance(arm, joint_model):
+    """At rest, J_p^T F = g(q) - tau_act = -Kp (q_ref - q): the force the balance predicts.
+
+    The prediction is computed here from the final posture alone (Coal's
+    witness point and normal, Pinocchio's Jacobian, the controller's gains),
+    not from the simulator's force log. At rest the only differences left are
+    the residual motion and the pressure lag, both decayed after 4 s: held to
+    1e-6 relative.
+    """
+    q_touch, sensor = _contact_setup(arm)
+    sim = ArmSimulator(arm, joint_model, contacts=[sensor])
+    q_ref = q_touch + np.array([0.0, 0.25, 0.0])
+    traj = sim.run(np.array([0.0, 0.0, 0.6]), 4.0, ArimotoController(arm, q_ref, KP, KD))
+    q = traj.q[-1]
+    assert np.max(np.abs(traj.qdot[-1])) < 1e-6
+    model, data = arm.model, arm.model.createData()
+    gm = arm.collision_model
+    gd = gm.createData()
+    pin.updateGeometryPlacements(model, data, gm, gd, q)
+    gid = gm.getGeometryId("forearm_0")
+    res = coal.DistanceResult()
+    depth = -coal.distance(gm.geometryObjects[gid].geometry, gd.oMg[gid], sensor.shape, sensor.placement,
+                           coal.DistanceRequest(), res)
+    assert 0 < depth < 1e-3  # a stiff sensor: a fraction of a millimetre
+    n, p = np.array(res.normal), np.array(res.getNearestPoint1())
+    pin.computeJointJacobians(model, data, q)
+    joint = gm.geometryObjects[gid].parentJoint
+    jac = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+    jp = jac[:3] - np.cross(p - data.oMi[joint].translation, jac[3:].T).T
+    lever = jp.T @ n
+    pd_torque = KP * (q_ref - q)
+    predicted = lever @ pd_torque / (lever @ lever)
+    assert np.linalg.norm(lever * predicted - pd_torque) <= 1e-6 * np.linalg.norm(pd_torque)
+    assert traj.contact_force[-1, 0] == pytest.approx(predicted, rel=1e-6)
+    assert traj.contact_force[-1, 0] == pytest.approx(sensor.stiffness * depth, rel=1e-6)
+    assert np.allclose(traj.contact_force_vector[-1, 0] / traj.contact_force[-1, 0], -n, atol=1e-9)
+    assert traj.peak_contact_force()[0] > traj.contact_force[-1, 0]  # the impact peaks above the static force
+    assert traj.impulse(3.0)[0] > 0
+
+
+@pytest.mark.parametrize("joint_model", JOINT_MODELS)
+def test_arimoto_reaches_its_reference(arm, joint_model):
+    q_ref = np.array([0.5, -0.4, 0.8])
+    sim = ArmSimulator(arm, joint_model)
+    traj = sim.run(np.zeros(3), 3.0, ArimotoController(arm, q_ref, KP, KD))
+    assert np.all(traj.final_error(q_ref) < 2e-3)
+    assert not traj.saturated.any()
+    assert traj.q.shape == (3001, 3) and traj.t[-1] == pytest.approx(3.0)
+    assert np.allclose(traj.sigma_cmd, arm.sigma_max)
+    # Away from q = 0 the pair cannot hold exactly sigma_max while giving torque; at rest it
+    # is never stiffer than asked, and within the simplified model's 15 % below it.
+    assert np.all(traj.sigma[-1] <= traj.sigma_cmd[-1] * (1 + 1e-6))
+    assert np.all(traj.sigma[-1] >= traj.sigma_cmd[-1] * 0.85)
+    if joint_model == "mckibben":
+        assert traj.pressures.shape == (3001, 3, 2) and traj.rotor_angle is None
+    else:
+        assert traj.rotor_angle.shape == (3001, 3) and traj.pressures is None
+
+
+def test_soft_and_weak_saturates_and_logs_it(arm):
+    """At 30 % stiffness the shoulder cannot give the torque a stiff PD asks for."""
+    sim = ArmSimulator(arm, "mckibben")
+    ctrl = ArimotoController(arm, np.array([0.0, -1.0, 0.0]), 40.0, 4.0, sigma=0.3 * arm.sigma_max)
+    traj = sim.run(np.zeros(3), 0.2, ctrl)
+    assert traj.saturated[:, 1].any()
+    capacity = arm.actuators[1].torque_capacity(0.3 * arm.sigma_max[1], traj.q[:, 1])
+    assert np.all(np.abs(traj.tau[:, 1]) <= capacity * 1.05)  # pressures lag their set points a little
+
+
+def test_moving_body_and_time_varying_reference(arm):
+    """A sphere moving into the resting forearm pushes it; q_ref and sigma may be schedules."""
+    model, data = arm.model, arm.model.createData()
+    q0 = np.array([0.0, 0.0, 0.0])
+    pin.framesForwardKinematics(model, data, q0)
+    tip = data.oMf[model.getFrameId("tool")].translation.copy()
+
+    def placement(t):
+        return pin.SE3(np.eye(3), tip + np.array([0.0, 0.0, -0.2 + 0.1 * t]))
+
+    hand = ContactBody(coal.Sphere(0.05), placement, stiffness=2e4, damping=20.0, name="hand")
+    ctrl = ArimotoController(arm, lambda t: q0, KP, KD, sigma=lambda t: arm.sigma_max * 0.8)
+    traj = ArmSimulator(arm, "mckibben", contacts=[hand]).run(q0, 1.5, ctrl)
+    assert traj.contact_names == ("hand",)
+    assert traj.contact_force[:, 0].max() > 1.0
+    assert traj.contact_force[: int(0.5 / 1e-3), 0].max() == 0.0  # 6 cm apart until t = 0.6 s
+    assert traj.contact_force_vector[traj.contact_force[:, 0].argmax(), 0, 2] > 0  # it pushes up
+
+
+def test_non_finite_inputs_raise(arm):
+    sim = ArmSimulator(arm, "mckibben")
+    ctrl = ArimotoController(arm, np.zeros(3), KP, KD)
+    with pytest.raises(NonFiniteStateError, match=r"t = 0.0000 s: q0"):
+        sim.run(np.array([0.0, np.nan, 0.0]), 0.1, ctrl)
+    with pytest.raises(NonFiniteStateError, match="qdot0"):
+        sim.run(np.zeros(3), 0.1, ctrl, qdot0=np.array([np.inf, 0.0, 0.0]))
+
+    def bad(t, q, qdot):
+        return Command(np.array([0.0, np.nan if t >= 0.05 else 0.0, 0.0]), arm.sigma_max)
+
+    with pytest.raises(NonFiniteStateError, match=r"t = 0.0500 s: command tau"):
+        sim.run(np.zeros(3), 0.1, bad)
+
+    def bad_sigma(t, q, qdot):
+        return Command(np.zeros(3), np.inf)
+
+    with pytest.raises(NonFiniteStateError, match="command sigma"):
+        sim.run(np.zeros(3), 0.1, bad_sigma)
+
+
+def test_diverging_state_raises_before_nan_spreads(arm):
+    """A physics step far too large for the contact: the state blows up and is caught."""
+    q_touch, _ = _contact_setup(arm)
+    model, data = arm.model, arm.model.createData()
+    pin.framesForwardKinematics(model, data, q_touch)
+    tip = data.oMf[model.getFrameId("tool")].translation
+    brick = ForceSensor(position=tip, stiffness=1e12, damping=0.0, name="brick")  # the tip starts inside
+    sim = ArmSimulator(arm, "vsa", physics_dt=1e-3, contacts=[brick])
+    with pytest.raises(NonFiniteStateError, match=r"t = \d+\.\d+ s: the state is not finite"):
+        sim.run(q_touch, 1.0, ArimotoController(arm, q_touch, KP, KD))
+
+
+def test_bad_arguments(arm):
+    with pytest.raises(InvalidInputError, match="joint_model"):
+        ArmSimulator(arm, "rigid")
+    with pytest.raises(InvalidInputError, match="whole multiple"):
+        ArmSimulator(arm, physics_dt=3e-4)
+    sim = ArmSimulator(arm)
+    with pytest.raises(InvalidInputError, match=r"q0 must have shape \(3,\)"):
+        sim.run(np.zeros(2), 0.1, None)
+    with pytest.raises(InvalidInputError, match="duration"):
+        sim.run(np.zeros(3), -1.0, None)
+    with pytest.raises(InvalidInputError, match="must return a Command"):
+        sim.run(np.zeros(3), 0.1, lambda t, q, v: np.zeros(3))
+    with pytest.raises(InvalidInputError, match="distinct names"):
+        ArmSimulator(arm, contacts=[ForceSensor([1, 0, 0]), ForceSensor([2, 0, 0])])
+    with pytest.raises(InvalidInputError, match="stiffness"):
+        ContactBody(coal.Sphere(0.1), pin.SE3.Identity(), stiffness=-1.0)
+
+
+def test_fast_mckibben_path_matches_the_vectorised_pairs(arm):
+    """The simulator's float-by-float McKibben equations against McKibbenBank (numpy)."""
+    joints = McKibbenJoints(arm.actuators, 5e-4)
+    bank = McKibbenBank(arm.actuators)
+    rng = np.random.default_rng(9)
+    for _ in range(300):
+        q = rng.uniform(-2.0, 2.0, 3)  # beyond the valid angle too (clipped contractions)
+        tau = rng.uniform(-30.0, 30.0, 3)
+        sigma = rng.uniform(0.0, 1.3, 3) * arm.sigma_max
+        flags = joints.command(tau, sigma, q, q).copy()
+        ref = bank.pressures_for(tau, sigma, q)
+        scale = arm.actuators[0].muscle_pressure_max
+        assert np.allclose(joints.P_cmd[0], ref.P1, rtol=0, atol=1e-9 * scale)
+        assert np.allclose(joints.P_cmd[1], ref.P2, rtol=0, atol=1e-9 * scale)
+        assert np.array_equal(flags, ref.torque_saturated)
+        joints.P[:] = joints.P_cmd
+        assert np.allclose(joints.torque(q, q), bank.torque(ref.P1, ref.P2, q, clip=True), rtol=1e-12, atol=1e-9)
+        assert np.allclose(joints.stiffness(q), bank.stiffness(ref.P1, ref.P2, q, clip=True), rtol=1e-12, atol=1e-9)
+
+
+def test_pressures_lag_their_set_points_first_order(arm):
+    """A step in the yaw joint's stiffness command: P_t follows 1 - exp(-t / T) exactly.
+
+    Zero torque at q = 0 asks for P1 = P2 = P_t / 2; the yaw joint stays at 0
+    (the pitch joints' motion in the vertical plane exerts no yaw torque), so
+    the set point is constant after the step and the exact exponential update
+    leaves only round-off.
+    """
+    sim = ArmSimulator(arm, "mckibben")
+
+    def ctrl(t, q, qdot):
+        return Command(np.zeros(3), arm.sigma_max * (0.5 if t == 0 else 1.0))
+
+    traj = sim.run(np.zeros(3), 0.1, ctrl)
+    assert np.all(traj.q[:, 0] == 0.0)
+    total = traj.pressures[:, 0, :].sum(axis=1)
+    pair = arm.actuators[0]
+    k = int(round(pair.pressure_time_constant / 1e-3))  # the step is commanded at tick 1
+    frac = (total[1 + k] - total[0]) / (pair.total_pressure_max - total[0])
+    assert frac == pytest.approx(1 - math.exp(-1), abs=1e-9)
