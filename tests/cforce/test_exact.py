@@ -4,6 +4,8 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cforce import CGrid, InvalidInputError, PinholeCamera, exact_c_obstacle, ray_intervals
 from cforce.exact import arm_depth_bound, covering_points, shadow_volume
@@ -235,3 +237,86 @@ def test_bad_input():
         exact_c_obstacle(model, gm, CAM, [(coal.Sphere(0.5), _at([0.0, -2.0, 0.5]))], grid)
     occ, dist = exact_c_obstacle(model, gm, CAM, [], grid, return_distance=True)
     assert not occ.any() and np.all(np.isinf(dist))
+
+
+def _depth_map_c_obstacle(model, gm, cam, obstacles, grid):
+    """Eq. 2 with eps = 0 by brute ray casting: the arm's far depth against the rendered O_dm.
+
+    Also returns, per cell, the arm's largest depth (m), for the validation band.
+    """
+    from cforce import render_depth
+
+    O = render_depth(cam, obstacles).reshape(-1)
+    rays = cam.rays().reshape(-1, 3)
+    data, gdata = model.createData(), pin.GeometryData(gm)
+    occ = np.zeros(grid.n_cells, bool)
+    zmax = np.zeros(grid.n_cells)
+    for k, q in enumerate(grid.centers):
+        pin.updateGeometryPlacements(model, data, gm, gdata, q)
+        M = np.full(rays.shape[0], -np.inf)
+        for i, g in enumerate(gm.geometryObjects):
+            _, far = ray_intervals(g.geometry, cam.camera_T_world * gdata.oMg[i], rays)
+            M = np.maximum(M, far)
+        occ[k] = np.any(M >= O)
+        zmax[k] = M[np.isfinite(M)].max() if np.isfinite(M).any() else 0.0
+    return occ.reshape(grid.shape), zmax.reshape(grid.shape)
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    kinds=st.lists(st.sampled_from(["sphere", "capsule", "box"]), min_size=1, max_size=3),
+    seed=st.integers(0, 10_000),
+)
+def test_random_scenes_agree_with_the_ray_cast_depth_map_outside_the_band(kinds, seed):
+    """Coal on shadow polytopes vs analytic ray casting (Eq. 2, eps = 0): no miss and no
+    false alarm on cells whose exact distance exceeds two pixel footprints at the arm's
+    largest depth (pixel centres sample the image, so thin regions fall between them)."""
+    arm = load_arm()
+    rng = np.random.default_rng(seed)
+    cam = PinholeCamera.look_at(
+        [0.5 + rng.uniform(-0.3, 0.3), -1.8, 1.1],
+        [0.35, 0.0, 0.35],
+        width=48,
+        height=36,
+        fx=45.0,
+        fy=45.0,
+        cx=23.5,
+        cy=17.5,
+    )
+    obstacles = []
+    for kind in kinds:
+        centre = rng.uniform([0.25, -0.6, 0.1], [0.7, 0.2, 0.7])
+        R = pin.exp3(rng.normal(size=3))
+        size = rng.uniform(0.04, 0.12, 3)
+        if kind == "sphere":
+            shape = coal.Sphere(size[0])
+        elif kind == "capsule":
+            shape = coal.Capsule(size[0] / 2, 3 * size[1])
+        else:
+            shape = coal.Box(*(2 * size))
+        obstacles.append((shape, _at(centre, R)))
+    grid = CGrid(arm.model.lowerPositionLimit, arm.model.upperPositionLimit, (4, 5, 4))
+    occ, dist = exact_c_obstacle(
+        arm.model, arm.collision_model, cam, obstacles, grid, return_distance=True
+    )
+    dm, zmax = _depth_map_c_obstacle(arm.model, arm.collision_model, cam, obstacles, grid)
+    outside = np.abs(dist) > 2 * cam.pixel_footprint(zmax)
+    assert np.array_equal(occ[outside], dm[outside])
+
+
+def test_default_scene_agrees_with_the_ray_cast_depth_map():
+    """The same check on the shipped scene (160 x 120 camera, human arm, box), 6^3 cells."""
+    from cforce import load_scene
+
+    arm = load_arm()
+    scene = load_scene("default")
+    grid = CGrid(arm.model.lowerPositionLimit, arm.model.upperPositionLimit, (6, 6, 6))
+    obstacles = scene.primitives()
+    occ, dist = exact_c_obstacle(
+        arm.model, arm.collision_model, scene.camera, obstacles, grid, return_distance=True
+    )
+    dm, zmax = _depth_map_c_obstacle(arm.model, arm.collision_model, scene.camera, obstacles, grid)
+    outside = np.abs(dist) > 2 * scene.camera.pixel_footprint(zmax)
+    assert np.array_equal(occ[outside], dm[outside])
+    assert outside.mean() > 0.8
+    assert occ[outside].sum() > 5 and (~occ[outside]).sum() > 100
