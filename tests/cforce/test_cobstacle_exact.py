@@ -70,6 +70,7 @@ def _check(rig, obstacles, t=0.0, label=""):
     model, geometry, cam, grid, atlas = rig
     depth = render_depth(cam, obstacles, t)
     assert np.isfinite(depth).any(), "the camera must see the obstacles"
+    assert not (depth == 0).any(), "no obstacle may contain the camera"
     occupied = c_obstacle(atlas, depth, 0.0)
     _, distance = exact_c_obstacle(
         model, geometry, cam, obstacles, grid, eps=0.0, shadow=True, return_distance=True, t=t
@@ -133,7 +134,9 @@ def in_view(cam: PinholeCamera, shape, placement: pin.SE3, margin: float = 1.0) 
 
 primitive = st.tuples(
     st.sampled_from(["sphere", "capsule", "box", "cylinder"]),
-    st.tuples(*[st.floats(0.02, 0.12)] * 3),
+    # at least 6 cm across: over two pixel footprints (2.7 cm at 2 m here); thinner
+    # objects can fall between the pixel rays entirely, which no depth camera sees
+    st.tuples(*[st.floats(0.03, 0.12)] * 3),
     # in reach of the arm, mostly beside or behind it as the camera sees it, so that
     # few obstacles hide the fixed base (which would put every cell in the C-obstacle)
     st.tuples(st.floats(0.2, 0.8), st.floats(-0.25, 0.6), st.floats(0.0, 0.9)),
@@ -145,7 +148,7 @@ def make(kind, size, position, rpy):
     if kind == "sphere":
         shape = coal.Sphere(size[0])
     elif kind == "capsule":
-        shape = coal.Capsule(size[0] / 2, 4 * size[1])
+        shape = coal.Capsule(size[0], 4 * size[1])
     elif kind == "cylinder":
         shape = coal.Cylinder(size[0], 3 * size[1])
     else:
