@@ -241,6 +241,10 @@ def exact_c_obstacle(
         ``occupied`` (bool, ``grid.shape``), or ``(occupied, distance)``. With no
         obstacle every distance is ``+inf``.
 
+    The shadow is the obstacle's whole geometric shadow; a depth image sees
+    only what lies in the field of view, so compare with the depth-map
+    C-obstacle on obstacles fully in view (:func:`cforce.render.in_view`).
+
     Accuracy: with ``shadow=True`` the distances are at most the polytope
     excess (module docstring) below the exact shadow's; Coal's GJK/EPA run at
     tolerance 1e-8 m. (Coal 3.0.3's penetration depth of a point deep inside

@@ -127,6 +127,30 @@ def pixel_window(
     return slice(v0, v1), slice(u0, u1)
 
 
+def in_view(cam: PinholeCamera, shape: coal.ShapeBase, world_T_shape: pin.SE3) -> bool:
+    """Whether the whole primitive lies inside the camera's field of view.
+
+    Conservative: true when the image of the shape's local bounding box (the
+    hull of its 8 projected corners) lies in front of the camera and inside
+    the image area ``[-0.5, W - 0.5] x [-0.5, H - 0.5]`` (pixels). An obstacle
+    reaching out of the view is only partly seen, so its depth-map C-obstacle
+    covers only the seen part, while :func:`cforce.exact_c_obstacle` uses the
+    whole obstacle.
+    """
+    e = local_half_extents(shape)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * e
+    pw = corners @ np.asarray(world_T_shape.rotation).T + np.asarray(world_T_shape.translation)
+    uv, z = cam.project(pw)
+    if np.any(z <= 0.0):
+        return False
+    return bool(
+        np.all(uv[:, 0] >= -0.5)
+        and np.all(uv[:, 0] <= cam.width - 0.5)
+        and np.all(uv[:, 1] >= -0.5)
+        and np.all(uv[:, 1] <= cam.height - 0.5)
+    )
+
+
 def render_depth(
     cam: PinholeCamera, obstacles: Sequence[ObstacleLike], t: float = 0.0
 ) -> NDArray[np.float64]:
@@ -167,6 +191,7 @@ __all__ = [
     "ObstacleLike",
     "Primitive",
     "as_primitives",
+    "in_view",
     "local_half_extents",
     "pixel_window",
     "render_depth",

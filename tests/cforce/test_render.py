@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cforce import HumanArm, InvalidInputError, PinholeCamera, ray_intervals, render_depth
-from cforce.render import Obstacle, as_primitives
+from cforce.render import Obstacle, as_primitives, in_view
 
 
 def _cam(pose=None, w=64, h=48, f=60.0):
@@ -162,3 +162,14 @@ def test_bad_obstacles():
     with pytest.raises(InvalidInputError, match="PinholeCamera"):
         render_depth("cam", [pair])
     assert len(as_primitives([pair, pair])) == 2
+
+
+def test_in_view():
+    cam = _cam()
+    sphere = coal.Sphere(0.1)
+    assert in_view(cam, sphere, pin.SE3(np.eye(3), np.array([0, 0, 2.0])))
+    # Its image reaches past the right edge (u = fx x / z + cx > W - 0.5).
+    x_edge = (cam.width - 0.5 - cam.cx) / cam.fx * 2.0
+    assert not in_view(cam, sphere, pin.SE3(np.eye(3), np.array([x_edge, 0, 2.0])))
+    assert not in_view(cam, sphere, pin.SE3(np.eye(3), np.array([0, 0, 0.05])))
+    assert not in_view(cam, sphere, pin.SE3(np.eye(3), np.array([0, 0, -2.0])))

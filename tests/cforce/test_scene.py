@@ -178,3 +178,14 @@ def test_unknown_names_and_missing_files(tmp_path):
         load_scene("no_such_scene")
     with pytest.raises(ModelError, match="not found"):
         load_scene(tmp_path / "missing.toml")
+
+
+@pytest.mark.parametrize("name", ["default", "two_cameras"])
+def test_shipped_obstacles_stay_in_view(name):
+    """Every camera sees every obstacle whole, all along the reach (see render.in_view)."""
+    from cforce.render import in_view
+
+    s = load_scene(name)
+    for t in np.linspace(0.0, 2.0, 9):
+        for cam in s.cameras:
+            assert all(in_view(cam, shape, M) for shape, M in s.primitives(t)), (t, cam)
