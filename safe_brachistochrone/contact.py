@@ -154,21 +154,30 @@ class ContactSet:
 
     def min_distance(self, q: np.ndarray, t: float) -> float:
         """Smallest signed distance (m) between the arm and any body at ``q``, time ``t``."""
+        return min(self.pair_distances(q, t), default=math.inf)
+
+    def pair_distances(self, q: np.ndarray, t: float) -> list[float]:
+        """Signed distance (m) of every (body, arm object) pair, body-major, at ``q`` and ``t``."""
         if not self.bodies:
-            return math.inf
+            return []
         pin.updateGeometryPlacements(self.model, self.data, self.collision_model, self.geom_data, q)
-        best = math.inf
         res, req = self._result, self._request
+        out = []
         for body in self.bodies:
             placement = body.placement_at(t)
             for gid, shape, _ in self.objects:
                 res.clear()
-                d = coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res)
-                best = min(best, d)
-        return best
+                out.append(coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res))
+        return out
 
     def forces(
-        self, q: np.ndarray, v: np.ndarray, t: float, tau_out: np.ndarray, force_out: np.ndarray
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        t: float,
+        tau_out: np.ndarray,
+        force_out: np.ndarray,
+        active: list[bool] | None = None,
     ) -> None:
         """Add the generalized contact force to ``tau_out`` (N m) and store each body's force vector.
 
@@ -178,15 +187,21 @@ class ContactSet:
             tau_out: ``(nv,)`` array the generalized force is added to.
             force_out: ``(n_bodies, 3)`` array overwritten with the force of each
                 body on the arm, world frame, N.
+            active: per (body, object) pair in :meth:`pair_distances` order,
+                whether to query it (default all): the caller's broad phase.
         """
         force_out[:] = 0.0
         model, data = self.model, self.data
         pin.updateGeometryPlacements(model, data, self.collision_model, self.geom_data, q)
         res, req = self._result, self._request
         jacobians_ready = False
+        k = -1
         for b, body in enumerate(self.bodies):
             placement = body.placement_at(t)
             for gid, shape, joint in self.objects:
+                k += 1
+                if active is not None and not active[k]:
+                    continue
                 res.clear()
                 d = coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res)
                 if d >= 0.0:
@@ -194,22 +209,22 @@ class ContactSet:
                 if not jacobians_ready:
                     pin.computeJointJacobians(model, data, q)
                     jacobians_ready = True
-                n = np.array(res.normal)
-                p = np.array(res.getNearestPoint1())
+                n = res.normal
+                p = res.getNearestPoint1()
                 jac = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
                 r = p - data.oMi[joint].translation
-                # v_p = v_o + w x r  ->  J_p = J_lin - [r]x J_ang
-                jp = jac[:3] - np.cross(r, jac[3:].T).T
-                v_point = jp @ v
+                # Point velocity v_p = v_o + w x r; J_p^T F = J_lin^T F + J_ang^T (r x F).
+                vo = jac[:3] @ v
+                w = jac[3:] @ v
+                v_point = vo + _cross(w, r)
                 if body.moving:
                     v_point = v_point - self._body_point_velocity(body, t, placement, p)
-                depth_rate = float(n @ v_point)
-                fn = body.stiffness * (-d) + body.damping * depth_rate
+                fn = body.stiffness * (-d) + body.damping * float(n @ v_point)
                 if fn <= 0.0:
                     continue
                 force = -fn * n
                 force_out[b] += force
-                tau_out += jp.T @ force
+                tau_out += jac[:3].T @ force + jac[3:].T @ _cross(r, force)
 
     def _body_point_velocity(self, body: ContactBody, t: float, placement: pin.SE3, p: np.ndarray) -> np.ndarray:
         """Velocity (m/s) of the body's material point now at ``p``: central difference in time."""
@@ -218,3 +233,10 @@ class ContactSet:
         ahead = body.placement_at(t + h).act(local)
         behind = body.placement_at(t - h).act(local)
         return (ahead - behind) / (2 * h)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for 3-vectors (numpy's cross costs ten times more on one pair)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))

@@ -121,11 +121,19 @@ class _PairScalars:
 
 
 class McKibbenJoints:
-    """Antagonistic McKibben pairs with first-order pressure dynamics (module docstring)."""
+    """Antagonistic McKibben pairs with first-order pressure dynamics (module docstring).
+
+    Args:
+        actuators: one pair per joint.
+        physics_dt: integration step, s.
+        vectorised: evaluate the pairs through :class:`McKibbenBank` (numpy)
+            instead of the float-by-float fast path: the slow, obvious
+            reference the fast path is checked and benchmarked against.
+    """
 
     name = "mckibben"
 
-    def __init__(self, actuators: Sequence[McKibbenPair], physics_dt: float) -> None:
+    def __init__(self, actuators: Sequence[McKibbenPair], physics_dt: float, vectorised: bool = False) -> None:
         self.bank = McKibbenBank(actuators)
         self.n = len(self.bank)
         self.decay = np.exp(-physics_dt / self.bank.pressure_time_constant)
@@ -135,6 +143,7 @@ class McKibbenJoints:
         self._pairs = [_PairScalars(p) for p in actuators]
         self._flags = np.zeros(self.n, dtype=bool)
         self._tau = np.zeros(self.n)
+        self.vectorised = vectorised
 
     def link_model(self, model: pin.Model) -> pin.Model:
         """A copy of ``model`` whose armature carries the muscles' and pulley's inertia."""
@@ -151,6 +160,10 @@ class McKibbenJoints:
 
     def command(self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """New pressure set points for the command at the measured ``q``; return torque-saturation flags."""
+        if self.vectorised:
+            sol = self.bank.pressures_for(tau, sigma, q)
+            self.P_cmd[0], self.P_cmd[1] = sol.P1, sol.P2
+            return sol.torque_saturated
         flags = self._flags
         for j, pair in enumerate(self._pairs):
             self.P_cmd[0, j], self.P_cmd[1, j], flags[j] = pair.pressures(float(tau[j]), float(sigma[j]), float(q[j]))
@@ -158,6 +171,8 @@ class McKibbenJoints:
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Muscle torque on the link, N m."""
+        if self.vectorised:
+            return self.bank.torque(self.P[0], self.P[1], q, clip=True)
         p1, p2 = self.P[0].tolist(), self.P[1].tolist()
         ql = q.tolist()
         out = self._tau
@@ -174,6 +189,8 @@ class McKibbenJoints:
 
     def stiffness(self, q: np.ndarray) -> np.ndarray:
         """Actual joint stiffness ``-d tau / d q`` at the current pressures, N m/rad."""
+        if self.vectorised:
+            return self.bank.stiffness(self.P[0], self.P[1], q, clip=True)
         p1, p2 = self.P[0].tolist(), self.P[1].tolist()
         return np.array([pair.stiffness(p1[j], p2[j], float(q[j])) for j, pair in enumerate(self._pairs)])
 

@@ -26,8 +26,9 @@ and 0.1-0.3 kg effective mass, so the default ``physics_dt = 0.5 ms`` keeps
 ``(w dt)^2 / 24``, at most 1 %).
 
 Speed: Pinocchio's ABA directly, the joints' equations on whole arrays,
-preallocated logs, and Coal queried once per control tick unless the arm is
-within ``contact_margin`` of a body (then at every physics step).
+preallocated logs, and Coal queried once per control tick for every pair of
+an arm object and a body, then at every physics step only for the pairs
+closer than ``contact_margin``.
 
 Non-finite states and commands raise
 :class:`~safe_brachistochrone.errors.NonFiniteStateError` naming the time and
@@ -156,6 +157,13 @@ class Trajectory:
 _JOINT_MODELS = ("mckibben", "vsa")
 
 
+def _reference_forward_dynamics(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``M(q)^-1 (tau - nle(q, v))`` the plain way: CRBA, RNEA and a dense solve."""
+    mass = pin.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    return np.linalg.solve(mass, tau - pin.nonLinearEffects(model, data, q, v))
+
+
 class ArmSimulator:
     """Simulate an arm with elastic variable-stiffness joints (module docstring).
 
@@ -174,6 +182,11 @@ class ArmSimulator:
         rotor_bandwidth: VSA rotor loop bandwidth, Hz.
         stiffness_time_constant: VSA stiffness lag, s (default: pressure time constant).
         sigma_rate_max: VSA bound on ``|d sigma/dt|``, N m/(rad s), or None.
+        reference: switch every speed-up off: forward dynamics by
+            ``M(q)^-1 (tau - nle)`` (Pinocchio's CRBA and a numpy solve),
+            the McKibben equations through numpy arrays, and Coal queried for
+            every pair at every physics step. The same model, for checks and
+            as the benchmark's baseline.
     """
 
     def __init__(
@@ -188,6 +201,7 @@ class ArmSimulator:
         rotor_bandwidth: float = 30.0,
         stiffness_time_constant: float | None = None,
         sigma_rate_max: float | None = None,
+        reference: bool = False,
     ) -> None:
         if joint_model not in _JOINT_MODELS:
             raise InvalidInputError(f"joint_model must be one of {_JOINT_MODELS}, got {joint_model!r}")
@@ -205,7 +219,9 @@ class ArmSimulator:
         self.control_dt = float(control_dt)
         self.substeps = int(round(ratio))
         if joint_model == "mckibben":
-            self.joints: McKibbenJoints | VSAJoints = McKibbenJoints(arm.actuators, physics_dt)
+            self.joints: McKibbenJoints | VSAJoints = McKibbenJoints(
+                arm.actuators, physics_dt, vectorised=reference
+            )
         else:
             self.joints = VSAJoints(
                 arm.actuators,
@@ -215,6 +231,7 @@ class ArmSimulator:
                 sigma_rate_max=sigma_rate_max,
             )
         self.joint_model = joint_model
+        self.reference = bool(reference)
         self.model = self.joints.link_model(arm.model)
         self.data = self.model.createData()
         damping = arm.damping if damping is None else damping
@@ -275,6 +292,8 @@ class ArmSimulator:
         dt = self.physics_dt
         damping = self.damping
         passive = controller is None
+        margin = self.contact_margin
+        near, active = False, None
 
         def get_command(t: float) -> tuple[np.ndarray, np.ndarray]:
             if passive:
@@ -299,7 +318,7 @@ class ArmSimulator:
         start = time.perf_counter()
         tau_cmd, sigma_cmd = get_command(0.0)
         sat = joints.reset(q, tau_cmd, sigma_cmd, passive)
-        aba = pin.aba
+        aba = _reference_forward_dynamics if self.reference else pin.aba
         for k in range(n_rows):
             t = k * self.control_dt
             if k > 0:
@@ -311,7 +330,11 @@ class ArmSimulator:
                 tau_cmd, sigma_cmd = get_command(t)
                 if not passive:
                     sat = joints.command(tau_cmd, sigma_cmd, q, v)
-            near = nb > 0 and contacts.min_distance(q, t) <= self.contact_margin
+            if nb and self.reference:
+                near, active = True, None
+            elif nb:
+                active = [d <= margin for d in contacts.pair_distances(q, t)]
+                near = any(active)
             # Log the tick.
             log["q"][k], log["qdot"][k] = q, v
             log["tau_cmd"][k], log["sigma_cmd"][k] = tau_cmd, sigma_cmd
@@ -322,7 +345,7 @@ class ArmSimulator:
             if k == steps:
                 if near:
                     tau_c[:] = 0.0
-                    contacts.forces(q, v, t, tau_c, forces_now)
+                    contacts.forces(q, v, t, tau_c, forces_now, active)
                     force_vec[k] = forces_now
                 break
             for s in range(self.substeps):
@@ -330,7 +353,7 @@ class ArmSimulator:
                 tau_total -= damping * v
                 if near:
                     tau_c[:] = 0.0
-                    contacts.forces(q, v, t + s * dt, tau_c, forces_now)
+                    contacts.forces(q, v, t + s * dt, tau_c, forces_now, active)
                     tau_total += tau_c
                     if s == 0:
                         force_vec[k] = forces_now

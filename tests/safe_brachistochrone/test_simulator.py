@@ -254,3 +254,22 @@ def test_pressures_lag_their_set_points_first_order(arm):
     k = int(round(pair.pressure_time_constant / 1e-3))  # the step is commanded at tick 1
     frac = (total[1 + k] - total[0]) / (pair.total_pressure_max - total[0])
     assert frac == pytest.approx(1 - math.exp(-1), abs=1e-9)
+
+
+@pytest.mark.parametrize("joint_model", JOINT_MODELS)
+def test_fast_simulator_matches_the_reference_path(arm, joint_model):
+    """Every speed-up on (ABA, float McKibben path, broad phase) against every one off.
+
+    The two compute the same equations in different operation orders, so the
+    trajectories differ by round-off carried through a stable closed loop and
+    an impact on the sensor: measured about 1e-14 rad, held to 1e-9.
+    """
+    q_touch, sensor = _contact_setup(arm)
+    ctrl = ArimotoController(arm, q_touch + np.array([0.0, 0.25, 0.0]), KP, KD)
+    runs = [
+        ArmSimulator(arm, joint_model, contacts=[sensor], reference=ref).run(np.array([0.0, 0.1, 0.6]), 0.6, ctrl)
+        for ref in (False, True)
+    ]
+    assert runs[0].contact_force.max() > 10.0  # the impact happened
+    assert np.max(np.abs(runs[0].q - runs[1].q)) < 1e-9
+    assert np.max(np.abs(runs[0].contact_force - runs[1].contact_force)) < 1e-8 * runs[1].contact_force.max() + 1e-9
