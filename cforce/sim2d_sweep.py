@@ -1,0 +1,114 @@
+"""Where a C-force starts to fail: a sweep of obstacle speed against ``Delta t`` (paper, Section V-2).
+
+"The C-Obstacle can be avoided if its velocity is less than a threshold that
+depends on the Delta t value." :func:`speed_threshold_sweep` runs a moving
+scenario over a grid of obstacle speeds and frame periods, the obstacle
+keeping its line of motion and its pose at ``t_ref`` (so every run meets the
+point at the same place and time), and records which runs collide. The
+threshold for one ``Delta t`` is the slowest swept speed that collides.
+
+Between two frames the obstacle moves ``v Delta t`` unseen; if the static
+C-force holds the point at a clearance ``c`` from the last frame, a collision
+needs ``v Delta t > c`` roughly, so the threshold should fall like ``c / Delta t``.
+:attr:`SweepResult.fit_clearance` is the least-squares ``c`` of that law.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cforce.errors import InvalidInputError
+from cforce.sim2d import Scenario, load_scenario, simulate
+
+
+@dataclass
+class SweepResult:
+    """Collisions over obstacle speed and frame period.
+
+    Attributes:
+        scenario: scenario name.
+        method: the C-force swept.
+        speeds: obstacle speeds (rad/s), ``(n_v,)``, increasing.
+        delta_ts: frame periods (s), ``(n_dt,)``, increasing.
+        collided: ``(n_dt, n_v)``: whether the run collided.
+        reached: ``(n_dt, n_v)``: whether the run reached the target.
+        min_clearance: ``(n_dt, n_v)``: least signed clearance (rad).
+        threshold: ``(n_dt,)``: slowest colliding speed (rad/s), NaN if none.
+        fit_clearance: ``c`` (rad) of the fit ``threshold = c / Delta t``.
+    """
+
+    scenario: str
+    method: str
+    speeds: NDArray[np.float64]
+    delta_ts: NDArray[np.float64]
+    collided: NDArray[np.bool_]
+    reached: NDArray[np.bool_]
+    min_clearance: NDArray[np.float64]
+    threshold: NDArray[np.float64]
+    fit_clearance: float
+
+    def to_dict(self) -> dict:
+        """JSON-ready figures."""
+        return {
+            "scenario": self.scenario,
+            "method": self.method,
+            "speeds": self.speeds,
+            "delta_ts": self.delta_ts,
+            "collided": self.collided,
+            "threshold": self.threshold,
+            "fit_clearance": self.fit_clearance,
+        }
+
+    def plot(self, path: str | Path) -> Path:
+        """Save the collision map and the threshold curve as an image."""
+        from cforce.sim2d_plot import plot_sweep
+
+        return plot_sweep(self, path)
+
+
+def speed_threshold_sweep(
+    scenario: Scenario | str | Path = "moving",
+    speeds: ArrayLike | None = None,
+    delta_ts: ArrayLike | None = None,
+    method: str = "static",
+    progress: bool = False,
+) -> SweepResult:
+    """Run ``scenario`` for every (``Delta t``, obstacle speed) pair with C-force ``method``.
+
+    Args:
+        scenario: a moving scenario (name, path or :class:`Scenario`).
+        speeds: obstacle speeds (rad/s); default 12 values from 0.2 to 1.6.
+        delta_ts: frame periods (s); default 0.05 to 0.3 in steps of 0.05.
+            Each must be a multiple of the control period ``dt``.
+        method: the C-force (static, cog, md, pd).
+        progress: show a progress bar on standard error.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    v = np.sort(np.asarray(np.linspace(0.2, 1.6, 12) if speeds is None else speeds, dtype=float).reshape(-1))
+    dts = np.sort(np.asarray(np.arange(1, 7) * 0.05 if delta_ts is None else delta_ts, dtype=float).reshape(-1))
+    if v.size == 0 or dts.size == 0 or np.any(v <= 0) or np.any(dts <= 0):
+        raise InvalidInputError(f"speeds and delta_ts must be non-empty and positive, got {v}, {dts}")
+    steps = dts / sc.dt
+    if np.any(np.abs(steps - np.round(steps)) > 1e-9):
+        raise InvalidInputError(f"every delta_t must be a multiple of the control period dt = {sc.dt} s, got {dts}")
+    shape = (dts.size, v.size)
+    collided = np.zeros(shape, dtype=bool)
+    reached = np.zeros(shape, dtype=bool)
+    clearance = np.zeros(shape)
+    pairs = [(i, j) for i in range(dts.size) for j in range(v.size)]
+    if progress:
+        from tqdm import tqdm
+
+        pairs = tqdm(pairs, desc=f"sweep {method}", unit="run")
+    for i, j in pairs:
+        run = simulate(sc.with_obstacle_speed(v[j]).replace(delta_t=float(dts[i])), method)
+        collided[i, j], reached[i, j], clearance[i, j] = run.collided, run.reached, run.min_clearance
+    threshold = np.array([v[row][0] if row.any() else np.nan for row in collided])
+    ok = np.isfinite(threshold)
+    x = 1.0 / dts[ok]
+    fit = float(x @ threshold[ok] / (x @ x)) if ok.any() else float("nan")
+    return SweepResult(sc.name, method, v, dts, collided, reached, clearance, threshold, fit)
