@@ -249,14 +249,36 @@ class _LocalPlan:
 _PLAN_CACHE_SIZE = 64
 
 
-def _local_plan(atlas: ManipulatorDepthAtlas, index: tuple[int, ...], radius: float) -> _LocalPlan:
+def _grid_last(grid) -> NDArray[np.int64]:
+    last = grid.__dict__.get("_last_index")
+    if last is None:
+        last = grid.__dict__["_last_index"] = np.asarray(grid.shape, dtype=np.int64) - 1
+    return last
+
+
+def _local_plan(
+    atlas: ManipulatorDepthAtlas, index: tuple[int, ...], radius: float, q: NDArray[np.float64]
+) -> _LocalPlan:
+    """The plan for ``q`` in cell ``index``; cached when ``q`` lies inside the grid's box."""
+    grid = atlas.grid
+    inside = bool(np.all(q >= grid.lower) and np.all(q <= grid.upper))
     cache = atlas.__dict__.setdefault("_local_plans", {})
     key = (index, radius)
-    plan = cache.get(key)
+    plan = cache.get(key) if inside else None
     if plan is not None:
         return plan
-    grid = atlas.grid
-    cells = np.asarray(index) + grid.neighborhood_offsets(radius)
+    if inside:
+        # every point of the cell is within half a diagonal of its centre, which the
+        # offsets' reach (radius + one diagonal) covers
+        cells = np.asarray(index) + grid.neighborhood_offsets(radius)
+    else:
+        # q off the grid: all cells whose index box can reach within radius of q
+        lo = np.floor((q - radius - grid.lower) / grid.cell_size - 0.5).astype(np.int64)
+        hi = np.ceil((q + radius - grid.lower) / grid.cell_size - 0.5).astype(np.int64)
+        lo = np.clip(lo, 0, np.asarray(grid.shape) - 1)
+        hi = np.clip(hi, 0, np.asarray(grid.shape) - 1)
+        mesh = np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(lo, hi, strict=True)], indexing="ij")
+        cells = np.stack([m.reshape(-1) for m in mesh], axis=1)
     cells = cells[np.all((cells >= 0) & (cells < np.asarray(grid.shape)), axis=1)]
     strides, offsets, indptr = atlas.pair_tables
     pairs = cells @ strides + offsets
@@ -276,9 +298,10 @@ def _local_plan(atlas: ManipulatorDepthAtlas, index: tuple[int, ...], radius: fl
         entry_upix=entry_upix.astype(np.int64),
         pixels=pixels.astype(np.int64),
     )
-    if len(cache) >= _PLAN_CACHE_SIZE:
-        cache.pop(next(iter(cache)))
-    cache[key] = plan
+    if inside:
+        if len(cache) >= _PLAN_CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        cache[key] = plan
     return plan
 
 
@@ -314,7 +337,11 @@ def local_cells(
         )
     grid = atlas.grid
     qq = np.asarray(q, dtype=float).reshape(-1)
-    plan = _local_plan(atlas, grid.index_of(qq), radius)
+    if qq.size != grid.ndim or not np.isfinite(qq).all():
+        raise InvalidInputError(f"q must hold {grid.ndim} finite values (rad), got {qq}")
+    # grid.index_of(qq), inlined: the cell containing q, clipped onto the grid
+    index = np.minimum(np.maximum(((qq - grid.lower) // grid.cell_size).astype(np.int64), 0), _grid_last(grid))
+    plan = _local_plan(atlas, tuple(index.tolist()), radius, qq)
     diff = plan.centers - qq
     dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
     near = np.flatnonzero(dist <= radius)

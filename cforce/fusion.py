@@ -79,10 +79,12 @@ def grey_area_reduction(
 
     Returns:
         ``per_camera_grey`` (list of counts), ``fused_grey``, ``best_single_grey``
-        (the smallest single-camera count), ``reduction`` (``1 - fused /
-        best_single``, the fraction of the best single camera's grey area that
-        fusion removes), ``missed_touching`` (cells touching an obstacle that the
-        fused C-obstacle misses; 0 unless a camera's Eq. 2 misses), ``n_cells``.
+        (the smallest single-camera count), ``reduction_vs_first`` (``1 - fused /
+        per_camera[0]``: the share of the first camera's grey area that adding
+        the others removes), ``reduction_vs_best`` (the same against the best
+        single camera), ``missed_touching`` (cells touching an obstacle that the
+        fused C-obstacle misses: only where a sliver of contact falls between
+        pixel rays, see :mod:`cforce.validation`), ``n_cells``.
     """
     views = list(views)
     touch = np.asarray(touching, dtype=bool)
@@ -98,7 +100,8 @@ def grey_area_reduction(
         "fused_occupied": int(fused.sum()),
         "touching": int(touch.sum()),
         "best_single_grey": best,
-        "reduction": (1.0 - fused_grey / best) if best else 0.0,
+        "reduction_vs_first": (1.0 - fused_grey / grey[0]) if grey[0] else 0.0,
+        "reduction_vs_best": (1.0 - fused_grey / best) if best else 0.0,
         "missed_touching": int((touch & ~fused).sum()),
         "n_cells": int(touch.size),
     }

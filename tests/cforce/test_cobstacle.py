@@ -163,8 +163,10 @@ def test_local_cells_agree_with_full_grid(seed: int) -> None:
     full = c_obstacle(atlas, depth, 0.01)
     grid = atlas.grid
     rng = np.random.default_rng(seed)
-    for _ in range(5):
-        q = rng.uniform(grid.lower, grid.upper)
+    for k in range(8):
+        span = grid.upper - grid.lower
+        # inside the box, and (last three) outside it, where the plan is not cached
+        q = rng.uniform(grid.lower, grid.upper) if k < 5 else grid.upper + rng.uniform(0, 0.3) * span
         radius = float(rng.uniform(0.3, 1.5))
         local = local_cells(atlas, depth, q, radius, 0.01)
         centers = grid.centers
