@@ -37,7 +37,7 @@ from safe_brachistochrone.errors import InvalidInputError
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 #: Edges of the person's speed bins, m/s (the last bin is open).
-SPEED_EDGES = (0.0, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5)
+SPEED_EDGES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
 
 
 @dataclass(frozen=True)
@@ -265,7 +265,7 @@ def run_campaign(
     config=None,
     executor: cf.Executor | None = None,
     max_workers: int = 2,
-    speed_range: tuple[float, float] = (0.05, 1.0),
+    speed_range: tuple[float, float] = (0.05, 2.0),
     fault: str = "none",
     fallback: bool = True,
     progress: bool = False,

@@ -7,9 +7,17 @@ One control step (every ``control_dt = 1 ms``, :class:`ClosedLoopController`):
    the injected faults, and queued; a frame arriving after its latency goes to
    the watchdog, is self-filtered and turned into the C-obstacle (Eq. 2),
    which the C-force observes at the frame's capture time.
-2. **Active compliance**: ``tau = tau_C + F_R(q)`` (Section III), ``tau_C``
+2. **Active compliance**: ``tau = tau_C + tau_R`` (Section III), ``tau_C``
    the Arimoto controller (PD plus gravity compensation), ``F_R`` the C-force
-   (``static``, ``cog``, ``md`` or ``pd``).
+   (``static``, ``cog``, ``md`` or ``pd``) and ``tau_R`` its torque. The grid
+   measures C-space in radians per joint, and a force there needs a metric to
+   become a torque: with ``force_metric="inertia"`` (default) ``tau_R =
+   M(q) F_R / m_ref``, the kinetic-energy metric, so that the repulsion
+   accelerates the arm along ``F_R`` whatever the joint's inertia (``m_ref``
+   is the largest diagonal entry of ``M(q0)``: the heavy joints feel about
+   ``F_R``, the light elbow proportionally less); ``"identity"`` is the
+   paper's literal ``tau = tau_C + F_R``, which kicks the light elbow about
+   seven times harder than the base.
 3. **Passive compliance**: the stiffness law (MAX, MIN, V-VST, CF-VST a/b or
    blended, Section IV) maps ``qdot`` and ``|F_R|`` to the joint stiffness.
 4. **Fallback** (when the watchdog declares perception degraded and the
@@ -25,7 +33,8 @@ One control step (every ``control_dt = 1 ms``, :class:`ClosedLoopController`):
 6. **Outcome** (:class:`OutcomeMonitor`): ``reached``, ``collided``,
    ``stalled_balance`` (the repulsion balancing the controller: the paper's
    first "undesired stability condition", Sec. VI-B), ``target_unreachable``
-   (the target inside the C-obstacle with no progress: the second), or
+   (the target cell inside the C-obstacle for ``stall_time`` while the arm is
+   stalled or makes no progress: the second), or
    ``timeout``. A run stops as soon as its outcome is settled.
 
 The simulator is :class:`safe_brachistochrone.simulator.ArmSimulator`.
@@ -38,6 +47,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import pinocchio as pin
 
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.faults import PerceptionWatchdog, first_fault_start, named_fault
@@ -65,6 +75,7 @@ class ClosedLoopConfig:
         move_time: the controller's reference moves from ``q0`` to ``q_target``
             on a minimum-jerk profile in this time, s (0: a step, as in Table I).
         Kp, Kd: Arimoto gains, N m/rad and N m s/rad.
+        force_metric: ``"inertia"`` or ``"identity"``: how ``F_R`` becomes a torque (module docstring).
         K_S: static C-force gain (N m per unit of ``1/d``).
         K_velocity: gain of the velocity term of the cog and md forces (N m per rad/s).
         K_derivative: gain of the pd force's derivative term, s.
@@ -75,7 +86,9 @@ class ClosedLoopConfig:
         F_blind: risk added to ``|F_R|`` by the fallback, N m.
         fallback_gain: scale of ``Kp`` in fallback.
         fallback_damping: damping added in fallback, N m s/rad.
-        duration: longest run, s.
+        duration: longest run, s, extended to the person's withdrawal plus 0.5 s
+            but not beyond ``max_duration``.
+        max_duration: hard limit of a run, s.
         reach_tol, reach_speed: reached when ``|q - q_target| < reach_tol`` (rad) and ``|qdot| < reach_speed`` (rad/s).
         stall_speed, stall_error, stall_time: a stall is ``|qdot| < stall_speed`` with
             ``|q - q_target| > stall_error`` for ``stall_time`` s.
@@ -94,8 +107,9 @@ class ClosedLoopConfig:
     q0: tuple[float, float, float] = (-0.9, -0.3, 0.9)
     q_target: tuple[float, float, float] = (0.9, -0.3, 0.9)
     move_time: float = 2.5
-    Kp: tuple[float, float, float] = (6.0, 12.0, 6.0)
-    Kd: tuple[float, float, float] = (2.0, 3.0, 1.0)
+    Kp: tuple[float, float, float] = (6.0, 12.0, 3.0)
+    Kd: tuple[float, float, float] = (2.0, 3.0, 0.6)
+    force_metric: str = "inertia"
     K_S: float = 0.4
     K_velocity: float = 2.0
     K_derivative: float = 0.05
@@ -107,6 +121,7 @@ class ClosedLoopConfig:
     fallback_gain: float = 0.5
     fallback_damping: float = 1.0
     duration: float = 6.0
+    max_duration: float = 12.0
     reach_tol: float = 0.06
     reach_speed: float = 0.15
     stall_speed: float = 0.05
@@ -122,6 +137,8 @@ class ClosedLoopConfig:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
     def __post_init__(self) -> None:
+        if self.force_metric not in ("inertia", "identity"):
+            raise InvalidInputError(f"force_metric must be 'inertia' or 'identity', got {self.force_metric!r}")
         if self.joint_model not in ("mckibben", "vsa"):
             raise InvalidInputError(f"joint_model must be 'mckibben' or 'vsa', got {self.joint_model!r}")
         for name in ("physics_dt", "control_dt", "duration"):
@@ -178,6 +195,21 @@ def make_force(method: str, grid, config: ClosedLoopConfig):
     raise InvalidInputError(f"unknown C-force method {method!r}; known: {', '.join(METHOD_NAMES)}")
 
 
+def reference(config: ClosedLoopConfig, t: float) -> np.ndarray:
+    """The controller's set point at ``t`` (s), rad: minimum jerk from ``q0`` to ``q_target`` in ``move_time``.
+
+    ``q0 + (q_target - q0) (10 s^3 - 15 s^4 + 6 s^5)``, ``s = t / move_time``
+    clipped to ``[0, 1]`` (Flash and Hogan's minimum-jerk profile).
+    """
+    q0 = np.asarray(config.q0, dtype=float)
+    qT = np.asarray(config.q_target, dtype=float)
+    T = config.move_time
+    if T <= 0 or t >= T:
+        return qT
+    s = max(t, 0.0) / T
+    return q0 + s**3 * (10.0 - 15.0 * s + 6.0 * s * s) * (qT - q0)
+
+
 class PersonMotion:
     """The person's capsules with their placements memoised by time.
 
@@ -228,8 +260,14 @@ class OutcomeMonitor:
     contact_at: float = math.nan
     outcome: str | None = None
     _slow_since: float = math.nan
+    _blocked_since: float = math.nan
     _best_error: float = math.inf
     _best_at: float = 0.0
+
+    @property
+    def reached(self) -> bool:
+        """The target was reached at some time (``reached_at`` is set)."""
+        return not math.isnan(self.reached_at)
 
     def update(self, t: float, q, qdot, F_R, tau_pd, target_occupied: bool, in_contact: bool) -> str | None:
         """Feed one control step; return the settled outcome, or ``None`` while running."""
@@ -255,9 +293,15 @@ class OutcomeMonitor:
                 self._slow_since = t
         else:
             self._slow_since = math.nan
+        if target_occupied:
+            if math.isnan(self._blocked_since):
+                self._blocked_since = t
+        else:
+            self._blocked_since = math.nan
         stalled = not math.isnan(self._slow_since) and t - self._slow_since >= c.stall_time
         no_progress = t - self._best_at >= c.progress_time and err > c.stall_error
-        if target_occupied and (stalled or no_progress):
+        blocked = not math.isnan(self._blocked_since) and t - self._blocked_since >= c.stall_time
+        if blocked and (stalled or no_progress):
             self.outcome = "target_unreachable"
         elif stalled and np.linalg.norm(F_R) >= c.balance_ratio * np.linalg.norm(tau_pd):
             self.outcome = "stalled_balance"
@@ -372,6 +416,8 @@ class ClosedLoopController:
         self.truth = TrueDistance(arm.model, arm.collision_model)
         self.q_target = np.asarray(config.q_target, dtype=float)
         self.q0 = np.asarray(config.q0, dtype=float)
+        M0 = pin.crba(arm.model, arm.model.createData(), self.q0)
+        self.m_ref = float(np.max(np.diag(M0)))
         self.Kp = np.asarray(config.Kp, dtype=float)
         self.Kd = np.asarray(config.Kd, dtype=float)
         self._model = arm.model
@@ -432,18 +478,11 @@ class ClosedLoopController:
 
     # ------------------------------------------------------------------ control
     def reference(self, t: float) -> np.ndarray:
-        """The Arimoto set point at ``t`` (s): minimum jerk from ``q0`` to the target in ``move_time``."""
-        T = self.config.move_time
-        if T <= 0 or t >= T:
-            return self.q_target
-        s = t / T
-        blend = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
-        return self.q0 + blend * (self.q_target - self.q0)
+        """The Arimoto set point at ``t`` (s), :func:`reference`."""
+        return reference(self.config, t)
 
     def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray):
         from safe_brachistochrone.simulator import Command
-
-        import pinocchio as pin
 
         start = time.perf_counter()
         q = np.asarray(q, dtype=float)
@@ -465,7 +504,13 @@ class ClosedLoopController:
             sigma = self.fallback_law.stiffness(qdot, risk)
         else:
             sigma = self.law.stiffness(qdot, F_R)
-        tau = tau_C + F_R
+        if self.config.force_metric == "inertia":
+            M = pin.crba(self._model, self._data, q)
+            M = np.triu(M) + np.triu(M, 1).T
+            tau_R = M @ F_R / self.m_ref
+        else:
+            tau_R = F_R
+        tau = tau_C + tau_R
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(sigma))):
             raise NonFiniteStateError(f"non-finite command at t={t} s: tau={tau}, sigma={sigma}")
         t3 = time.perf_counter()
@@ -582,7 +627,8 @@ def run_closed_loop(
     pipeline = DepthPipeline(arm, cam, grid, atlas, config.perception, faults, seed)
     person = PersonMotion(intrusion.human())
     monitor = OutcomeMonitor(config, np.asarray(config.q_target, dtype=float), intrusion.t_end)
-    n_steps = int(math.ceil(config.duration / config.control_dt))
+    duration = min(max(config.duration, intrusion.t_end + 0.5), config.max_duration)
+    n_steps = int(math.ceil(duration / config.control_dt))
     controller = ClosedLoopController(
         config,
         arm,
@@ -604,7 +650,7 @@ def run_closed_loop(
     )
     controller.contacts = sim.contacts
     start = time.perf_counter()
-    _simulate(sim, config.q0, config.duration, controller)
+    _simulate(sim, config.q0, duration, controller)
     wall = time.perf_counter() - start
     log = controller.logged()
     metrics = [
@@ -614,7 +660,7 @@ def run_closed_loop(
     peak = max(m[0] for m in metrics)
     impulse = sum(m[1] for m in metrics)
     hic_value = max(m[2] for m in metrics)
-    outcome = monitor.outcome or "timeout"
+    outcome = monitor.outcome or ("reached" if monitor.reached else "timeout")
     if peak > 0 or (log["distance"].size and log["distance"].min() < 0):
         outcome = "collided"
     start_fault = first_fault_start(faults)

@@ -125,56 +125,105 @@ class Intrusion:
         return human
 
 
+def planned_points(config, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Shoulder, elbow and tool positions (m) of the arm at its reference configuration at ``t`` (s).
+
+    The reference is the closed loop's minimum-jerk set point
+    (:func:`safe_brachistochrone.closed_loop.reference`): where the arm will
+    be if nothing pushes it away.
+    """
+    import pinocchio as pin
+
+    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.closed_loop import reference
+
+    arm = load_arm(config.arm)
+    model, data = arm.model, arm.model.createData()
+    pin.framesForwardKinematics(model, data, reference(config, t))
+    tool = data.oMf[model.getFrameId("tool")].translation.copy()
+    return data.oMi[2].translation.copy(), data.oMi[3].translation.copy(), tool
+
+
 def sample_intrusions(
     rng: np.random.Generator,
     n: int,
     config=None,
     speed_range: tuple[float, float] = (0.05, 1.0),
 ) -> list[Intrusion]:
-    """``n`` intrusions into the arm's task, drawn from ``rng``.
+    """``n`` intrusions into the arm's task, drawn from ``rng`` (a seeded Generator).
 
-    The distribution (around the default task, a base-yaw sweep of the arm
-    from yaw -0.9 to +0.9 rad with the forearm pointing down in front):
+    The distribution, for the task of ``config`` (a
+    :class:`~safe_brachistochrone.closed_loop.ClosedLoopConfig`; default its defaults):
 
-    * the fingertip's target lies near the arm's path: at a yaw uniform in
-      ``[-0.45, 0.45]`` rad about the base, a horizontal radius uniform in
-      ``[0.35, 0.62]`` m and a height uniform in ``[0.22, 0.50]`` m;
-    * it comes from outside: the reach direction is the outward horizontal
-      radial direction turned by a uniform ``[-0.5, 0.5]`` rad in azimuth and
-      ``[-0.3, 0.5]`` rad in elevation (from above more often), over a length
-      uniform in ``[0.25, 0.42]`` m;
-    * the speed is uniform in ``speed_range`` (m/s), the arrival time uniform
-      in ``[0.4, 2.0]`` s, the hold uniform in ``[0.5, 2.0]`` s.
+    * the hand starts from rest at ``t >= 0``: the arrival time ``t_arrive``
+      is uniform in ``[0.5, move_time + 0.5]`` s (the arm on its way) or, if
+      later, the reach's duration plus a uniform ``[0, 0.3]`` s (a slow hand
+      arrives late, when the arm is parked at its target);
+    * the fingertip's target aims at the arm: a point on the arm's axis at its
+      reference configuration at ``t_arrive`` (the forearm with probability
+      0.75, else the upper arm, uniformly along the outer 80 % of the link),
+      moved by a uniform random offset of at most 0.12 m in a uniformly drawn
+      direction, and kept at least 0.1 m above the table;
+    * the hand comes from outside: the reach direction is the outward
+      horizontal radial direction at the target, turned by a uniform
+      ``[-0.6, 0.6]`` rad in azimuth and ``[-0.2, 0.6]`` rad in elevation,
+      over a length uniform in ``[0.25, 0.42]`` m;
+    * the speed is uniform in ``speed_range`` (m/s); the hold uniform in ``[0.5, 2.0]`` s.
+
+    Draws that the human arm model cannot reach, or whose person starts
+    closer than 0.15 m to the arm, are redrawn.
     """
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig
+
+    config = ClosedLoopConfig() if config is None else config
     lo, hi = speed_range
     if not (0 < lo <= hi and math.isfinite(hi)):
         raise InvalidInputError(f"speed_range must satisfy 0 < lo <= hi (m/s), got {speed_range!r}")
     if n < 0:
         raise InvalidInputError(f"n must be >= 0, got {n}")
-    out = []
-    for _ in range(n):
-        yaw = rng.uniform(-0.45, 0.45)
-        radius = rng.uniform(0.35, 0.62)
-        z = rng.uniform(0.22, 0.50)
-        target = np.array([radius * math.cos(yaw), radius * math.sin(yaw), z])
-        azimuth = yaw + rng.uniform(-0.5, 0.5)
-        elevation = rng.uniform(-0.3, 0.5)
+    out: list[Intrusion] = []
+    while len(out) < n:
+        speed = float(rng.uniform(lo, hi))
+        length = float(rng.uniform(0.25, 0.42))
+        t_arrive = float(rng.uniform(0.5, config.move_time + 0.5))
+        t_arrive = max(t_arrive, length / speed + float(rng.uniform(0.0, 0.3)))
+        shoulder, elbow, tool = planned_points(config, t_arrive)
+        a, b = (elbow, tool) if rng.random() < 0.75 else (shoulder, elbow)
+        on_arm = a + rng.uniform(0.2, 1.0) * (b - a)
+        direction = rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        target = on_arm + rng.uniform(0.0, 0.12) * direction
+        target[2] = max(target[2], 0.1)
+        azimuth = math.atan2(target[1], target[0]) + rng.uniform(-0.6, 0.6)
+        elevation = rng.uniform(-0.2, 0.6)
         u = np.array(
             [math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)]
         )
-        length = rng.uniform(0.25, 0.42)
         start = target + length * u
-        speed = rng.uniform(lo, hi)
-        out.append(
-            Intrusion(
-                start=tuple(start),
-                target=tuple(target),
-                speed=float(speed),
-                t_arrive=float(rng.uniform(0.4, 2.0)),
-                hold=float(rng.uniform(0.5, 2.0)),
-            )
+        intrusion = Intrusion(
+            start=tuple(start),
+            target=tuple(target),
+            speed=speed,
+            t_arrive=t_arrive,
+            hold=float(rng.uniform(0.5, 2.0)),
         )
+        try:
+            human = intrusion.human()
+        except InvalidInputError:
+            continue
+        if _initial_distance(config, human) < 0.15:
+            continue
+        out.append(intrusion)
     return out
+
+
+def _initial_distance(config, human) -> float:
+    """True distance (m) between the arm at ``q0`` and the person at ``t = 0``."""
+    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.ground_truth import TrueDistance
+
+    arm = load_arm(config.arm)
+    return TrueDistance(arm.model, arm.collision_model)(np.asarray(config.q0, dtype=float), human.primitives(0.0))[0]
 
 
 def contact_parameters() -> list[tuple[str, float, float]]:

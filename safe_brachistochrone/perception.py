@@ -60,14 +60,15 @@ class PerceptionConfig:
         fx, fy, cx, cy: intrinsics, pixels.
         position, look_at: camera centre and the point it looks at, m (world).
         grid_shape: cells per joint of the C-space grid over the joint limits.
-        eps: safety margin of Eq. 2, m.
+        eps: safety margin of Eq. 2 beyond the grid's cell footprint, m: the
+            margin used is ``eps + cell_footprint(arm, grid)`` (see :func:`cell_footprint`).
         frame_rate: camera frame rate, Hz.
         latency: capture-to-arrival delay, s.
         noise_a, noise_b: sensor noise ``sigma = a + b z^2`` (m, 1/m).
         quantisation: depth step, m.
         dropout_rate: fraction of pixels lost per frame.
         self_filter_margin: depth tolerance of the self-filter, m.
-        eps_fallback: the margin used while perception is degraded, m.
+        eps_fallback: the margin beyond the footprint while perception is degraded, m.
         min_usable_fraction: frames with fewer valid pixels are not used while degraded.
         dilate_period: the held C-obstacle grows one cell per this many seconds of age.
         max_dilation: largest dilation of the held C-obstacle, cells.
@@ -81,8 +82,8 @@ class PerceptionConfig:
     cy: float = 29.5
     position: tuple[float, float, float] = (-0.8, -0.6, 1.5)
     look_at: tuple[float, float, float] = (0.45, 0.0, 0.35)
-    grid_shape: tuple[int, int, int] = (16, 16, 16)
-    eps: float = 0.03
+    grid_shape: tuple[int, int, int] = (24, 24, 24)
+    eps: float = 0.02
     frame_rate: float = 30.0
     latency: float = 0.03
     noise_a: float = 0.0025
@@ -90,7 +91,7 @@ class PerceptionConfig:
     quantisation: float = 0.001
     dropout_rate: float = 0.005
     self_filter_margin: float = 0.05
-    eps_fallback: float = 0.06
+    eps_fallback: float = 0.05
     min_usable_fraction: float = 0.5
     dilate_period: float = 0.25
     max_dilation: int = 2
@@ -162,8 +163,43 @@ def shared_atlas(arm_name: str, config: PerceptionConfig, progress: bool = False
             cam = config.camera()
             grid = config.grid(arm.model)
             atlas = ManipulatorDepthAtlas.build(arm.model, arm.collision_model, cam, grid, progress=progress)
+            atlas.cell_footprint = cell_footprint(arm, grid)
             hit = _ATLAS_CACHE[key] = (arm, cam, grid, atlas)
         return hit
+
+
+def cell_footprint(arm, grid, samples: int = 64, seed: int = 0) -> float:
+    """How far the arm's far tip moves within half a grid cell, m (largest over sampled cells).
+
+    A cell stands for its centre (DESIGN.md), so a configuration inside a free
+    cell can put the arm up to this distance closer to an obstacle than the
+    centre is. Eq. 2 with ``eps`` plus this footprint makes the C-obstacle
+    cover every configuration whose arm comes within ``eps`` of what is seen
+    (to first order: the tip is the arm's fastest-moving point). The tip is
+    the end of the last link's collision capsule: the ``tool`` frame plus the
+    capsule radius along the link.
+    """
+    import itertools
+
+    model = arm.model
+    data = model.createData()
+    frame = model.getFrameId("tool") if model.existFrame("tool") else model.nframes - 1
+    radius = max(float(getattr(o.geometry, "radius", 0.0)) for o in arm.collision_model.geometryObjects)
+    half = 0.5 * np.asarray(grid.cell_size)
+    rng = np.random.default_rng(seed)
+    centres = grid.lower + (rng.integers(0, grid.shape, size=(samples, grid.ndim)) + 0.5) * grid.cell_size
+
+    def tip(q):
+        pin.framesForwardKinematics(model, data, q)
+        placement = data.oMf[frame]
+        return placement.translation + radius * placement.rotation[:, 0]
+
+    worst = 0.0
+    for c in centres:
+        p0 = tip(c)
+        for signs in itertools.product((-1.0, 1.0), repeat=grid.ndim):
+            worst = max(worst, float(np.linalg.norm(tip(c + np.asarray(signs) * half) - p0)))
+    return worst
 
 
 def fill_invalid(depth: np.ndarray, window: int) -> np.ndarray:
@@ -289,7 +325,7 @@ class DepthPipeline:
         # pixels just off its silhouette, which the filter would then keep.
         depth = self_filter(self.atlas, frame.depth, q, margin=cfg.self_filter_margin)
         depth = fill_invalid(depth, 5 if degraded else 3)
-        eps = cfg.eps_fallback if degraded else cfg.eps
+        eps = (cfg.eps_fallback if degraded else cfg.eps) + getattr(self.atlas, "cell_footprint", 0.0)
         occ = c_obstacle(self.atlas, depth, eps=eps, invalid="occupied")
         self.map_seconds += time.perf_counter() - start
         if not degraded:

@@ -48,10 +48,12 @@ def test_collision_rate_by_speed_counts_each_bin():
         _trial(5, 2.0, True, peak=200.0),
     ]
     rows = collision_rate_by_speed(trials)
-    assert [(r["lo"], r["n"], r["collisions"]) for r in rows] == [(0.0, 1, 0), (0.1, 2, 1), (0.4, 2, 1), (1.5, 1, 1)]
-    assert rows[1]["rate"] == pytest.approx(0.5)
-    assert rows[1]["speed"] == pytest.approx(0.165)
+    assert [(r["lo"], r["n"], r["collisions"]) for r in rows] == [(0.0, 3, 1), (0.4, 2, 1), (2.0, 1, 1)]
+    assert rows[0]["rate"] == pytest.approx(1 / 3)
+    assert rows[0]["speed"] == pytest.approx((0.05 + 0.15 + 0.18) / 3)
     assert rows[-1]["hi"] == math.inf
+    custom = collision_rate_by_speed(trials, edges=(0.0, 0.1, 1.0))
+    assert [(r["lo"], r["n"], r["collisions"]) for r in custom] == [(0.0, 1, 0), (0.1, 4, 2), (1.0, 1, 1)]
 
 
 def test_summary_quantiles_count_contacts_only():
