@@ -215,10 +215,12 @@ class CForce(ABC):
     # ------------------------------------------------------------------ forces
     def check_q(self, q: ArrayLike, name: str = "q") -> NDArray[np.float64]:
         """``q`` as a float vector of the grid's dimension, or :class:`InvalidInputError`."""
-        qq = np.asarray(q, dtype=float).reshape(-1)
+        qq = np.asarray(q, dtype=float)
+        if qq.ndim != 1:
+            qq = qq.reshape(-1)
         if qq.size != self.grid.ndim:
             raise InvalidInputError(f"{name} has {qq.size} values, the grid has {self.grid.ndim}")
-        if not np.all(np.isfinite(qq)):
+        if not np.isfinite(qq).all():
             raise InvalidInputError(f"{name} must be finite, got {qq}")
         return qq
 

@@ -217,7 +217,19 @@ class COGCForce(CForce):
     ) -> NDArray[np.float64]:
         """``K sum_i |V_REL,i| I_i`` (Eqs. 3 and 4) over the clusters numbered in ``labels``."""
         lo, hi = labels.min(), labels.max()
-        labs = np.array([lo]) if lo == hi else np.unique(labels)
+        if lo == hi:  # one cluster near q, the common case: scalar arithmetic
+            d = q - self._cog[lo]
+            n = float(np.sqrt(d @ d))
+            if n == 0.0:
+                return np.zeros_like(q)
+            I = d / n
+            speed = float(self._vel[lo] @ I)
+            if self.relative:
+                speed -= float(qdot @ I)
+            if self.approach_only and speed < 0.0:
+                return np.zeros_like(q)
+            return (self.K * speed) * I
+        labs = np.unique(labels)
         diff = q - self._cog[labs]
         norm = np.sqrt(np.einsum("ij,ij->i", diff, diff))
         ok = norm > 0

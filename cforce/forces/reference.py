@@ -75,3 +75,91 @@ def centroids_loop(labels: NDArray[np.int32], n: int, grid: CGrid) -> NDArray[np
         sums[lab] += grid.center(idx)
         counts[lab] += 1
     return sums / counts[:, None]
+
+
+def _near(centres: NDArray[np.float64], q: NDArray[np.float64], radius: float) -> list[NDArray[np.float64]]:
+    out = []
+    for c in centres:
+        r = math.sqrt(sum(float(qk - ck) ** 2 for qk, ck in zip(q, c, strict=True)))
+        if 0.0 < r <= radius:
+            out.append(c)
+    return out
+
+
+def pd_force_loop(
+    centres_prev: NDArray[np.float64],
+    centres_now: NDArray[np.float64],
+    dt: float,
+    q: NDArray[np.float64],
+    K_S: float,
+    K: float,
+    radius: float,
+    magnitude: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    min_distance: float,
+) -> NDArray[np.float64]:
+    """PD C-force ``F_RS(t) + K (F_RS(t) - F_RS(t - dt)) / dt`` by two plain loops."""
+    now = static_force_loop(centres_now, q, K_S, radius, magnitude, min_distance)
+    before = static_force_loop(centres_prev, q, K_S, radius, magnitude, min_distance)
+    return now + K * (now - before) / dt
+
+
+def md_force_loop(
+    centres_prev: NDArray[np.float64],
+    centres_now: NDArray[np.float64],
+    dt: float,
+    q: NDArray[np.float64],
+    qdot: NDArray[np.float64],
+    K_S: float,
+    K: float,
+    radius: float,
+    magnitude: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    min_distance: float,
+) -> NDArray[np.float64]:
+    """MD C-force (Section III-C, conventions of :mod:`cforce.forces.md`, ``approach_only``) by loops."""
+    F = static_force_loop(centres_now, q, K_S, radius, magnitude, min_distance)
+    near = _near(centres_now, q, radius)
+    before = _near(centres_prev, q, radius)
+    if not near:
+        return F
+    V = sum((q - c) / np.linalg.norm(q - c) for c in near) / len(near)
+    closing = -np.asarray(qdot, dtype=float)
+    if before:
+        closing = (np.mean(near, axis=0) - np.mean(before, axis=0)) / dt + closing
+    s = float(closing @ V)
+    return F + K * s * V if s > 0 else F
+
+
+def cog_force_loop(
+    centres: NDArray[np.float64],
+    cell_labels: NDArray[np.int32],
+    cogs: NDArray[np.float64],
+    velocities: NDArray[np.float64],
+    q: NDArray[np.float64],
+    qdot: NDArray[np.float64],
+    K_S: float,
+    K: float,
+    radius: float,
+    magnitude: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    min_distance: float,
+) -> NDArray[np.float64]:
+    """Cluster C-force (Eqs. 3 and 4, ``approach_only``, ``relative``) by loops.
+
+    ``cell_labels[i]`` is the cluster (1-based) of ``centres[i]``; ``cogs`` and
+    ``velocities`` are indexed by label - 1.
+    """
+    F = static_force_loop(centres, q, K_S, radius, magnitude, min_distance)
+    clusters = set()
+    for c, lab in zip(centres, cell_labels, strict=True):
+        r = math.sqrt(sum(float(qk - ck) ** 2 for qk, ck in zip(q, c, strict=True)))
+        if 0.0 < r <= radius:
+            clusters.add(int(lab))
+    for lab in sorted(clusters):
+        d = q - cogs[lab - 1]
+        n = float(np.linalg.norm(d))
+        if n == 0:
+            continue
+        I = d / n
+        s = float(velocities[lab - 1] @ I) - float(np.asarray(qdot) @ I)
+        if s > 0:
+            F = F + K * s * I
+    return F

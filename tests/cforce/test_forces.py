@@ -16,8 +16,11 @@ from cforce.forces import inverse_distance
 from cforce.forces.cog import cluster_centroids
 from cforce.forces.reference import (
     centroids_loop,
+    cog_force_loop,
     label_bfs,
+    md_force_loop,
     occupied_centres,
+    pd_force_loop,
     static_force_loop,
 )
 
@@ -176,29 +179,10 @@ def test_pd_is_static_plus_derivative_of_two_frames(grid2):
     pd = PDCForce(grid2, K_S=0.02, K=0.4, radius=0.5)
     pd.observe(a, 0.0)
     pd.observe(b, 0.25)
-    fa = StaticCForce(grid2, K_S=0.02, radius=0.5)
-    fa.observe(a, 0.0)
-    fb = StaticCForce(grid2, K_S=0.02, radius=0.5)
-    fb.observe(b, 0.0)
+    ca, cb = occupied_centres(a, grid2), occupied_centres(b, grid2)
     for q in np.random.default_rng(2).uniform(-1, 1, (30, 2)):
-        ref = fb.force(q) + 0.4 * (fb.force(q) - fa.force(q)) / 0.25
+        ref = pd_force_loop(ca, cb, 0.25, q, 0.02, 0.4, 0.5, pd.magnitude, pd.min_distance)
         np.testing.assert_allclose(pd.force(q), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max()))
-
-
-def md_reference(grid, occ_prev, occ_now, dt, q, qdot, K_S, K, radius, law, floor):
-    """MD C-force by loops over all cells (Section III-C, with the conventions of cforce.forces.md)."""
-    now, prev = occupied_centres(occ_now, grid), occupied_centres(occ_prev, grid)
-    F = static_force_loop(now, q, K_S, radius, law, floor)
-    near = [c for c in now if 0 < np.linalg.norm(q - c) <= radius]
-    before = [c for c in prev if 0 < np.linalg.norm(q - c) <= radius]
-    if not near:
-        return F
-    V = sum((q - c) / np.linalg.norm(q - c) for c in near) / len(near)
-    closing = -qdot
-    if before:
-        closing = (np.mean(near, axis=0) - np.mean(before, axis=0)) / dt - qdot
-    s = closing @ V
-    return F + (K * s * V if s > 0 else 0)
 
 
 def test_md_matches_a_loop_reference_and_repels_an_approach(grid2):
@@ -210,7 +194,8 @@ def test_md_matches_a_loop_reference_and_repels_an_approach(grid2):
     rng = np.random.default_rng(5)
     for q in rng.uniform(-0.5, 1.2, (40, 2)):
         qd = rng.normal(size=2)
-        ref = md_reference(grid2, a, b, 0.1, q, qd, 0.02, 1.5, 0.5, md.magnitude, md.min_distance)
+        ref = md_force_loop(occupied_centres(a, grid2), occupied_centres(b, grid2), 0.1, q, qd,
+                            0.02, 1.5, 0.5, md.magnitude, md.min_distance)
         np.testing.assert_allclose(md.force(q, qd), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max()))
     q = np.array([-0.1, 0.0])
     extra = md.force(q) - md.static_force(q)
@@ -275,6 +260,23 @@ def test_jitter_gate_holds_for_a_noisy_static_obstacle(grid2):
         np.testing.assert_array_equal(gated.force(q), st.force(q))
         moved += bool(np.any(ungated.cluster_velocities != 0))
     assert moved > 30  # without the gate, the jitter does read as motion
+
+
+def test_cog_force_matches_a_loop_reference(grid3):
+    f = COGCForce(grid3, K_S=0.5, K=1.5, radius=0.8)
+    rng = np.random.default_rng(8)
+    for k in range(4):
+        occ = ellipsoid(grid3, [-1.0 + 0.5 * k, 0.2, 0.0], [0.9, 0.7, 0.6])
+        occ |= ellipsoid(grid3, [2.0, -1.2 + 0.4 * k, 1.8], [0.5, 0.5, 0.5])  # apart from the first
+        f.observe(occ, 0.1 * k)
+    assert np.count_nonzero(np.linalg.norm(f.cluster_velocities, axis=1)) == 2
+    flat = np.flatnonzero(occ.reshape(-1))
+    labels = f._labels.reshape(f._padded_shape)[f._inner].reshape(-1)[flat]
+    for q in rng.uniform(-2.5, 2.5, (30, 3)):
+        qd = rng.normal(size=3)
+        ref = cog_force_loop(grid3.centers[flat], labels, f.cluster_cogs, f.cluster_velocities, q, qd,
+                             0.5, 1.5, 0.8, f.magnitude, f.min_distance)
+        np.testing.assert_allclose(f.force(q, qd), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max()))
 
 
 def test_cog_force_pushes_away_from_an_approaching_cluster(grid2):
