@@ -12,6 +12,7 @@ from cforce.errors import CForceError
 
 COMMANDS: list[str] = [
     "cforce.commands.bench",
+    "cforce.commands.map",
     "cforce.commands.sim2d",
 ]
 
