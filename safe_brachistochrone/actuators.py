@@ -45,7 +45,6 @@ import numpy as np
 from safe_brachistochrone.errors import InvalidInputError, ModelError
 from safe_brachistochrone.vsa import VSAJoint
 
-
 _TOL = 1e-9  # relative slack before a bound counts as hit (round-off of the 2x2 solve)
 
 
@@ -133,16 +132,22 @@ class _PairPhysics:
         eps1 = self.rest_contraction + d
         eps2 = self.rest_contraction - d
         if clip:
-            return (np.clip(eps1, 0.0, self.max_contraction), np.clip(eps2, 0.0, self.max_contraction))
+            return (
+                np.clip(eps1, 0.0, self.max_contraction),
+                np.clip(eps2, 0.0, self.max_contraction),
+            )
         self._check_contraction(eps1, eps2, q)
         return eps1, eps2
 
     def _check_contraction(self, eps1: np.ndarray, eps2: np.ndarray, q: Any) -> None:
-        bad = (eps1 < 0) | (eps1 > self.max_contraction) | (eps2 < 0) | (eps2 > self.max_contraction)
+        bad = (
+            (eps1 < 0) | (eps1 > self.max_contraction) | (eps2 < 0) | (eps2 > self.max_contraction)
+        )
         if np.any(bad) or not np.all(np.isfinite(eps1)):
             qa = np.broadcast_to(np.asarray(q, dtype=float), np.shape(bad))
             raise InvalidInputError(
-                f"joint angle(s) {qa[bad].tolist() or np.asarray(q).tolist()} rad take a muscle out of the "
+                f"joint angle(s) {qa[bad].tolist() or np.asarray(q).tolist()} rad take a muscle "
+                "out of the "
                 f"contraction range [0, {self.max_contraction}] where the Tondu-Lopez model holds "
                 f"(|q| <= {np.round(self.valid_angle, 4).tolist()} rad); pass clip=True to clamp"
             )
@@ -171,7 +176,7 @@ class _PairPhysics:
         return (self._c / self.pulley_radius) * P * self._f(eps)
 
     def torque(self, P1: Any, P2: Any, q: Any, clip: bool = False) -> np.ndarray:
-        """Joint torque ``tau = r (F1 - F2)`` of the pair at pressures ``P1, P2`` (Pa), angle ``q`` (rad), N m."""
+        """Joint torque ``tau = r (F1 - F2)``, N m, at pressures ``P1, P2`` (Pa), angle ``q``."""
         eps1, eps2 = self.contractions(q, clip)
         return self._c * (P1 * self._f(eps1) - P2 * self._f(eps2))
 
@@ -207,7 +212,7 @@ class _PairPhysics:
         return -(self._c / self._rL) * (P1 * (F(eps1) - F0) + P2 * (F(eps2) - F0))
 
     def _polygon(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Vertices of the pressure polygon: ``(P1, P2, is_vertex)``, each ``(15, *parameter shape)``.
+        """Vertices of the pressure polygon: ``(P1, P2, is_vertex)``, each ``(15, *param_shape)``.
 
         The polygon is ``0 <= P_i <= muscle_pressure_max``,
         ``total_pressure_min <= P1 + P2 <= total_pressure_max``; each vertex is
@@ -220,8 +225,12 @@ class _PairPhysics:
         pm = np.asarray(self.muscle_pressure_max, dtype=float)
         one, zero = np.ones(pm.shape), np.zeros(pm.shape)
         lines = [
-            (one, zero, zero), (one, zero, pm), (zero, one, zero), (zero, one, pm),
-            (one, one, self.total_pressure_min * one), (one, one, self.total_pressure_max * one),
+            (one, zero, zero),
+            (one, zero, pm),
+            (zero, one, zero),
+            (zero, one, pm),
+            (one, one, self.total_pressure_min * one),
+            (one, one, self.total_pressure_max * one),
         ]
         p1s, p2s = [], []
         for i in range(len(lines)):
@@ -243,8 +252,12 @@ class _PairPhysics:
         with np.errstate(invalid="ignore"):
             total = p1 + p2
             return (
-                (p1 >= -slack) & (p2 >= -slack) & (p1 <= pm + slack) & (p2 <= pm + slack)
-                & (total >= self.total_pressure_min - slack) & (total <= self.total_pressure_max + slack)
+                (p1 >= -slack)
+                & (p2 >= -slack)
+                & (p1 <= pm + slack)
+                & (p2 <= pm + slack)
+                & (total >= self.total_pressure_min - slack)
+                & (total <= self.total_pressure_max + slack)
             )
 
     def stiffness_range(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -268,9 +281,13 @@ class _PairPhysics:
     def _stiffness_range(self, g1: Any, g2: Any) -> tuple[np.ndarray, np.ndarray]:
         v1, v2, ok = self._polygon_for(np.ndim(g1))
         s = g1 * v1 + g2 * v2
-        return self._k0 * np.where(ok, s, np.inf).min(axis=0), self._k0 * np.where(ok, s, -np.inf).max(axis=0)
+        return self._k0 * np.where(ok, s, np.inf).min(axis=0), self._k0 * np.where(
+            ok, s, -np.inf
+        ).max(axis=0)
 
-    def _torque_range(self, g1: Any, g2: Any, f1: Any, f2: Any, s: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _torque_range(
+        self, g1: Any, g2: Any, f1: Any, f2: Any, s: Any
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Torque extremes over the polygon cut by ``g1 P1 + g2 P2 <= s`` (``s = sigma / k0``).
 
         Its vertices are the polygon's own vertices below the cut and the
@@ -283,16 +300,24 @@ class _PairPhysics:
         with np.errstate(divide="ignore", invalid="ignore"):
             x_lo = (s - g2 * lo_t) / (g1 - g2)
             x_hi = (s - g2 * hi_t) / (g1 - g2)
-            x1 = np.stack(np.broadcast_arrays(0.0 * s, pm + 0.0 * s, s / g1, (s - g2 * pm) / g1, x_lo, x_hi))
-            x2 = np.stack(np.broadcast_arrays(s / g2, (s - g1 * pm) / g2, 0.0 * s, pm + 0.0 * s, lo_t - x_lo, hi_t - x_hi))
+            x1 = np.stack(
+                np.broadcast_arrays(0.0 * s, pm + 0.0 * s, s / g1, (s - g2 * pm) / g1, x_lo, x_hi)
+            )
+            x2 = np.stack(
+                np.broadcast_arrays(
+                    s / g2, (s - g1 * pm) / g2, 0.0 * s, pm + 0.0 * s, lo_t - x_lo, hi_t - x_hi
+                )
+            )
             okx = self._in_polygon(x1, x2) & np.isfinite(x1)
             tx = self._c * (x1 * f1 - x2 * f2)
         lo = np.minimum(np.where(ok, tv, np.inf).min(axis=0), np.where(okx, tx, np.inf).min(axis=0))
-        hi = np.maximum(np.where(ok, tv, -np.inf).max(axis=0), np.where(okx, tx, -np.inf).max(axis=0))
+        hi = np.maximum(
+            np.where(ok, tv, -np.inf).max(axis=0), np.where(okx, tx, -np.inf).max(axis=0)
+        )
         return lo, hi
 
     def torque_range(self, sigma: Any, q: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Most negative and most positive torque (N m) at a stiffness of at most ``sigma`` (N m/rad), angle ``q``.
+        """Torque extremes (N m) at a stiffness of at most ``sigma`` (N m/rad), angle ``q`` (rad).
 
         The pressures allowed are those of the polygon whose stiffness does not
         exceed ``sigma`` (clamped first to :meth:`stiffness_range`): never
@@ -306,7 +331,7 @@ class _PairPhysics:
         return self._torque_range(g1, g2, self._f(eps1), self._f(eps2), s)
 
     def torque_capacity(self, sigma: Any, q: Any = 0.0) -> np.ndarray:
-        """Largest torque (N m) the pair gives at a stiffness of at most ``sigma`` (N m/rad), angle ``q`` (rad).
+        """Largest torque (N m) at a stiffness of at most ``sigma`` (N m/rad) and angle ``q`` (rad).
 
         At ``q = 0`` it is ``torque_per_stiffness * sigma`` (one muscle empty)
         for ``sigma`` in the stiffness range: softer is weaker. By symmetry the
@@ -341,7 +366,9 @@ class _PairPhysics:
         slack = _TOL * pm
         pressure_sat = (p1 < -slack) | (p2 < -slack) | (p1 > pm + slack) | (p2 > pm + slack)
         total = p1 + p2
-        total_sat = (total < self.total_pressure_min - slack) | (total > self.total_pressure_max + slack)
+        total_sat = (total < self.total_pressure_min - slack) | (
+            total > self.total_pressure_max + slack
+        )
         exact = ~(pressure_sat | total_sat)
         shape = np.shape(exact)
         stiff_sat = np.zeros(shape, dtype=bool)
@@ -354,10 +381,16 @@ class _PairPhysics:
             tau_slack = _TOL * (np.abs(t_hi) + np.abs(t_lo))
             torque_sat = ~exact & ((tau < t_lo - tau_slack) | (tau > t_hi + tau_slack))
             tau_c = np.clip(tau, t_lo, t_hi)
-            # On the line of constant torque P2 = (P1 f1 - u) / f2, u = tau_c / c: P1's range in the polygon.
+            # On the line of constant torque P2 = (P1 f1 - u) / f2, u = tau_c / c:
+            # the range of P1 inside the polygon.
             u = tau_c / c
-            lo = np.maximum(np.maximum(0.0, u / f1), (self.total_pressure_min + u / f2) / (1 + f1 / f2))
-            hi = np.minimum(np.minimum(pm, (pm * f2 + u) / f1), (self.total_pressure_max + u / f2) / (1 + f1 / f2))
+            lo = np.maximum(
+                np.maximum(0.0, u / f1), (self.total_pressure_min + u / f2) / (1 + f1 / f2)
+            )
+            hi = np.minimum(
+                np.minimum(pm, (pm * f2 + u) / f1),
+                (self.total_pressure_max + u / f2) / (1 + f1 / f2),
+            )
             p1_at_s = (s + g2 * u / f2) / (g1 + g2 * f1 / f2)
             p1_c = np.clip(np.clip(np.minimum(p1_at_s, hi), lo, np.maximum(lo, hi)), 0.0, pm)
             p2_c = np.clip((p1_c * f1 - u) / f2, 0.0, pm)
@@ -378,7 +411,7 @@ class _PairPhysics:
         )
 
     def simplified_stiffness(self, P1: Any, P2: Any) -> np.ndarray:
-        """The optimiser's stiffness ``sigma_s = k0 (1 - eps0) P_t``, N m/rad (independent of ``q``)."""
+        """The optimiser's stiffness ``sigma_s = k0 (1 - eps0) P_t``, N m/rad (no ``q``)."""
         return self._k0 * (1.0 - self.rest_contraction) * (np.asarray(P1) + np.asarray(P2))
 
     def simplified_torque(self, P1: Any, P2: Any, q: Any) -> np.ndarray:
@@ -389,7 +422,9 @@ class _PairPhysics:
         ``theta = c f(eps0) (P1 - P2) / sigma_s``.
         """
         f0 = self._f(self.rest_contraction)
-        return self._c * f0 * (np.asarray(P1) - np.asarray(P2)) - self.simplified_stiffness(P1, P2) * q
+        return (
+            self._c * f0 * (np.asarray(P1) - np.asarray(P2)) - self.simplified_stiffness(P1, P2) * q
+        )
 
 
 @dataclass(frozen=True)
@@ -585,8 +620,17 @@ class McKibbenBank(_PairPhysics):
         self.pairs = tuple(pairs)
         for f in fields(McKibbenPair):
             setattr(self, f.name, np.array([getattr(p, f.name) for p in pairs], dtype=float))
-        for name in ("a", "b", "_c", "_k0", "_rL", "sigma_max", "sigma_min", "torque_per_stiffness",
-                     "stiffness_per_pressure"):
+        for name in (
+            "a",
+            "b",
+            "_c",
+            "_k0",
+            "_rL",
+            "sigma_max",
+            "sigma_min",
+            "torque_per_stiffness",
+            "stiffness_per_pressure",
+        ):
             setattr(self, name, np.array([getattr(p, name) for p in pairs], dtype=float))
 
     def __len__(self) -> int:

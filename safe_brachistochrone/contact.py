@@ -58,12 +58,15 @@ class ContactBody:
             raise InvalidInputError(f"ContactBody.shape must be a Coal shape, got {self.shape!r}")
         if not (isinstance(self.placement, pin.SE3) or callable(self.placement)):
             raise InvalidInputError(
-                f"ContactBody.placement must be a pin.SE3 or a callable t -> SE3, got {self.placement!r}"
+                "ContactBody.placement must be a pin.SE3 or a callable t -> SE3, "
+                f"got {self.placement!r}"
             )
         for name in ("stiffness", "damping"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-                raise InvalidInputError(f"ContactBody.{name} must be finite and >= 0, got {value!r}")
+                raise InvalidInputError(
+                    f"ContactBody.{name} must be finite and >= 0, got {value!r}"
+                )
         if self.stiffness == 0:
             raise InvalidInputError("ContactBody.stiffness must be positive (N/m)")
 
@@ -78,7 +81,9 @@ class ContactBody:
             return self.placement
         placement = self.placement(t)
         if not isinstance(placement, pin.SE3):
-            raise InvalidInputError(f"{self.name}: placement({t}) returned {placement!r}, not a pin.SE3")
+            raise InvalidInputError(
+                f"{self.name}: placement({t}) returned {placement!r}, not a pin.SE3"
+            )
         return placement
 
 
@@ -98,10 +103,14 @@ def ForceSensor(
     """
     size = np.asarray(size, dtype=float)
     if size.shape != (3,) or np.any(size <= 0) or not np.all(np.isfinite(size)):
-        raise InvalidInputError(f"ForceSensor size must be three positive lengths in m, got {size.tolist()}")
+        raise InvalidInputError(
+            f"ForceSensor size must be three positive lengths in m, got {size.tolist()}"
+        )
     position = np.asarray(position, dtype=float)
     if position.shape != (3,) or not np.all(np.isfinite(position)):
-        raise InvalidInputError(f"ForceSensor position must be a finite 3-vector in m, got {position.tolist()}")
+        raise InvalidInputError(
+            f"ForceSensor position must be a finite 3-vector in m, got {position.tolist()}"
+        )
     rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
     return ContactBody(
         shape=coal.Box(*size),
@@ -167,7 +176,9 @@ class ContactSet:
             placement = body.placement_at(t)
             for gid, shape, _ in self.objects:
                 res.clear()
-                out.append(coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res))
+                out.append(
+                    coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res)
+                )
         return out
 
     def forces(
@@ -179,7 +190,7 @@ class ContactSet:
         force_out: np.ndarray,
         active: list[bool] | None = None,
     ) -> None:
-        """Add the generalized contact force to ``tau_out`` (N m) and store each body's force vector.
+        """Add the generalized contact force to ``tau_out`` (N m); store each body's force.
 
         Args:
             q, v: joint positions (rad) and velocities (rad/s).
@@ -226,7 +237,9 @@ class ContactSet:
                 force_out[b] += force
                 tau_out += jac[:3].T @ force + jac[3:].T @ _cross(r, force)
 
-    def _body_point_velocity(self, body: ContactBody, t: float, placement: pin.SE3, p: np.ndarray) -> np.ndarray:
+    def _body_point_velocity(
+        self, body: ContactBody, t: float, placement: pin.SE3, p: np.ndarray
+    ) -> np.ndarray:
         """Velocity (m/s) of the body's material point now at ``p``: central difference in time."""
         local = placement.actInv(p)
         h = self._h

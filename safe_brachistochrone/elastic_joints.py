@@ -17,12 +17,18 @@ and both realise the torque only within the stiffness-dependent capacity
 * :class:`VSAJoints`: the rotor-spring-link joint of
   :class:`~safe_brachistochrone.vsa.VSAJoint` (REFERENCE.md),
   ``J_r theta'' = u - sigma (theta - q)``, the link feeling ``sigma (theta - q)``.
-  A low-level rotor loop realises the commanded elastic torque:
-  ``u = tau_d + K_r (q + tau_d / sigma - theta) - D_r (theta' - q')`` with
-  ``tau_d`` the command clamped to ``|tau_d| <= torque_per_stiffness * sigma``
-  and ``|u|`` clamped to the same capacity; ``K_r = J_r w^2 - sigma_max`` and
-  ``D_r = 2 zeta J_r w`` place the rotor error's poles at ``w`` (the loop
-  bandwidth) with damping ratio ``zeta``. The stiffness follows its command
+  A low-level rotor loop realises the commanded elastic torque by tracking
+  the rotor angle ``theta_d = q + tau_d / sigma`` that gives it:
+  ``u = tau_d + K_r (theta_d - theta) - D_r (theta' - theta_d')`` with
+  ``tau_d`` the command clamped to the stiffness-dependent capacity
+  ``|tau_d| <= torque_per_stiffness * sigma`` (the spring's deflection range)
+  and ``|u| <= torque_max``, the capacity at 100 % (``VSAJoint.torque_max`` of
+  :meth:`~safe_brachistochrone.actuators.McKibbenPair.to_vsa_joint`);
+  ``K_r = J_r w^2 - sigma_max`` and ``D_r = 2 zeta J_r w`` place the rotor
+  error's poles at ``w`` (the loop bandwidth) with damping ratio ``zeta``. The torque set point moves from one
+  control tick's value to the next along a ramp over the control period (a
+  first-order hold, one tick late), so ``theta_d'`` is defined and the loop
+  does not kick at each tick. The stiffness follows its command
   (clamped to ``[sigma_min, sigma_max]``) with a first-order lag and an
   optional rate limit.
 
@@ -51,13 +57,30 @@ class _PairScalars:
     (tested in ``tests/safe_brachistochrone/test_simulator.py``).
     """
 
-    __slots__ = ("c", "k0", "rL", "eps0", "emax", "a", "b", "pm", "pt_lo", "pt_hi", "vertices", "slack")
+    __slots__ = (
+        "c",
+        "k0",
+        "rL",
+        "eps0",
+        "emax",
+        "a",
+        "b",
+        "pm",
+        "pt_lo",
+        "pt_hi",
+        "vertices",
+        "slack",
+    )
 
     def __init__(self, pair: McKibbenPair) -> None:
         self.c, self.k0, self.rL = pair._c, pair._k0, pair._rL
         self.eps0, self.emax = pair.rest_contraction, pair.max_contraction
         self.a, self.b = pair.a, pair.b
-        self.pm, self.pt_lo, self.pt_hi = pair.muscle_pressure_max, pair.total_pressure_min, pair.total_pressure_max
+        self.pm, self.pt_lo, self.pt_hi = (
+            pair.muscle_pressure_max,
+            pair.total_pressure_min,
+            pair.total_pressure_max,
+        )
         v1, v2, ok = pair._polygon()
         self.vertices = [(float(x), float(y)) for x, y, k in zip(v1, v2, ok, strict=True) if k]
         self.slack = 1e-9 * self.pm
@@ -85,7 +108,11 @@ class _PairScalars:
 
     def _inside(self, p1: float, p2: float) -> bool:
         sl, pm = self.slack, self.pm
-        return -sl <= p1 <= pm + sl and -sl <= p2 <= pm + sl and self.pt_lo - sl <= p1 + p2 <= self.pt_hi + sl
+        return (
+            -sl <= p1 <= pm + sl
+            and -sl <= p2 <= pm + sl
+            and self.pt_lo - sl <= p1 + p2 <= self.pt_hi + sl
+        )
 
     def pressures(self, tau: float, sigma: float, q: float) -> tuple[float, float, bool]:
         """``(P1, P2, torque_saturated)``: the algorithm of :meth:`McKibbenPair.pressures_for`."""
@@ -100,9 +127,18 @@ class _PairScalars:
             return p1, p2, False
         values = [g1 * x + g2 * y for x, y in self.vertices]
         s = min(max(sigma / k0, min(values)), max(values))
-        torques = [c * (x * f1 - y * f2) for (x, y), v in zip(self.vertices, values) if v <= s * (1 + 1e-9)]
+        torques = [
+            c * (x * f1 - y * f2)
+            for (x, y), v in zip(self.vertices, values, strict=True)
+            if v <= s * (1 + 1e-9)
+        ]
         pm, lo_t, hi_t = self.pm, self.pt_lo, self.pt_hi
-        crossings = [(0.0, s / g2), (pm, (s - g1 * pm) / g2), (s / g1, 0.0), ((s - g2 * pm) / g1, pm)]
+        crossings = [
+            (0.0, s / g2),
+            (pm, (s - g1 * pm) / g2),
+            (s / g1, 0.0),
+            ((s - g2 * pm) / g1, pm),
+        ]
         if g1 != g2:
             x_lo, x_hi = (s - g2 * lo_t) / (g1 - g2), (s - g2 * hi_t) / (g1 - g2)
             crossings += [(x_lo, lo_t - x_lo), (x_hi, hi_t - x_hi)]
@@ -133,7 +169,9 @@ class McKibbenJoints:
 
     name = "mckibben"
 
-    def __init__(self, actuators: Sequence[McKibbenPair], physics_dt: float, vectorised: bool = False) -> None:
+    def __init__(
+        self, actuators: Sequence[McKibbenPair], physics_dt: float, vectorised: bool = False
+    ) -> None:
         self.bank = McKibbenBank(actuators)
         self.n = len(self.bank)
         self.decay = np.exp(-physics_dt / self.bank.pressure_time_constant)
@@ -152,21 +190,25 @@ class McKibbenJoints:
         return model
 
     def reset(self, q: np.ndarray, tau: np.ndarray, sigma: np.ndarray, passive: bool) -> np.ndarray:
-        """Start at the pressures that realise ``(tau, sigma)`` at ``q``; return torque-saturation flags."""
+        """Start at the pressures realising ``(tau, sigma)`` at ``q``; return saturation flags."""
         self.passive = passive
         saturated = self.command(tau, sigma, q, q)
         self.P[:] = self.P_cmd
         return saturated
 
-    def command(self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """New pressure set points for the command at the measured ``q``; return torque-saturation flags."""
+    def command(
+        self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        """Pressure set points for the command at the measured ``q``; return saturation flags."""
         if self.vectorised:
             sol = self.bank.pressures_for(tau, sigma, q)
             self.P_cmd[0], self.P_cmd[1] = sol.P1, sol.P2
             return sol.torque_saturated
         flags = self._flags
         for j, pair in enumerate(self._pairs):
-            self.P_cmd[0, j], self.P_cmd[1, j], flags[j] = pair.pressures(float(tau[j]), float(sigma[j]), float(q[j]))
+            self.P_cmd[0, j], self.P_cmd[1, j], flags[j] = pair.pressures(
+                float(tau[j]), float(sigma[j]), float(q[j])
+            )
         return flags
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -192,7 +234,9 @@ class McKibbenJoints:
         if self.vectorised:
             return self.bank.stiffness(self.P[0], self.P[1], q, clip=True)
         p1, p2 = self.P[0].tolist(), self.P[1].tolist()
-        return np.array([pair.stiffness(p1[j], p2[j], float(q[j])) for j, pair in enumerate(self._pairs)])
+        return np.array(
+            [pair.stiffness(p1[j], p2[j], float(q[j])) for j, pair in enumerate(self._pairs)]
+        )
 
     def state(self) -> np.ndarray:
         """The actuator state (pressures, Pa) for logging and finiteness checks."""
@@ -210,6 +254,7 @@ class VSAJoints:
         actuators: one McKibben pair per joint: rotor inertia, stiffness range,
             torque per stiffness and time constant come from it.
         physics_dt: integration step, s.
+        control_dt: controller period, s (the length of the set point's ramp).
         rotor_bandwidth: ``w / (2 pi)`` of the rotor loop, Hz.
         damping_ratio: ``zeta`` of the rotor loop.
         stiffness_time_constant: first-order lag of the stiffness, s (default:
@@ -223,6 +268,7 @@ class VSAJoints:
         self,
         actuators: Sequence[McKibbenPair],
         physics_dt: float,
+        control_dt: float | None = None,
         rotor_bandwidth: float = 30.0,
         damping_ratio: float = 0.7,
         stiffness_time_constant: float | None = None,
@@ -230,22 +276,34 @@ class VSAJoints:
     ) -> None:
         bank = McKibbenBank(actuators)
         self.n = len(bank)
-        for label, value in (("rotor_bandwidth", rotor_bandwidth), ("damping_ratio", damping_ratio)):
+        for label, value in (
+            ("rotor_bandwidth", rotor_bandwidth),
+            ("damping_ratio", damping_ratio),
+        ):
             if not math.isfinite(value) or value <= 0:
                 raise InvalidInputError(f"{label} must be positive and finite, got {value!r}")
         self.J_r = bank.rotor_inertia
         self.sigma_min = bank.sigma_min
         self.sigma_max = bank.sigma_max
         self.torque_per_stiffness = bank.torque_per_stiffness
+        self.torque_max = bank.torque_per_stiffness * bank.sigma_max
         w = 2 * math.pi * rotor_bandwidth
         self.K_r = np.maximum(self.J_r * w**2 - self.sigma_max, 0.0)
         self.D_r = 2 * damping_ratio * self.J_r * w
-        tc = bank.pressure_time_constant if stiffness_time_constant is None else stiffness_time_constant
+        tc = (
+            bank.pressure_time_constant
+            if stiffness_time_constant is None
+            else stiffness_time_constant
+        )
         if np.any(np.asarray(tc) <= 0):
             raise InvalidInputError(f"stiffness_time_constant must be positive, got {tc!r}")
         self.decay = np.exp(-physics_dt / np.asarray(tc, dtype=float)) * np.ones(self.n)
-        if sigma_rate_max is not None and not (math.isfinite(sigma_rate_max) and sigma_rate_max > 0):
-            raise InvalidInputError(f"sigma_rate_max must be positive or None, got {sigma_rate_max!r}")
+        if sigma_rate_max is not None and not (
+            math.isfinite(sigma_rate_max) and sigma_rate_max > 0
+        ):
+            raise InvalidInputError(
+                f"sigma_rate_max must be positive or None, got {sigma_rate_max!r}"
+            )
         self.sigma_step_max = None if sigma_rate_max is None else sigma_rate_max * physics_dt
         self.theta = np.zeros(self.n)
         self.theta_v = np.zeros(self.n)
@@ -254,6 +312,11 @@ class VSAJoints:
         self.tau_cmd = np.zeros(self.n)
         self.passive = False
         self._state = np.zeros((3, self.n))
+        control_dt = physics_dt if control_dt is None else control_dt
+        self._ramp_steps = max(1, int(round(control_dt / physics_dt)))
+        self._ramp_time = self._ramp_steps * physics_dt
+        self._tau_from = np.zeros(self.n)
+        self._ramp_k = self._ramp_steps
 
     def link_model(self, model: pin.Model) -> pin.Model:
         """The link model as is: the rotor is a separate body behind the spring."""
@@ -271,31 +334,50 @@ class VSAJoints:
         self.sigma_cmd = self.sigma.copy()
         cap = self.torque_per_stiffness * self.sigma
         self.tau_cmd = np.asarray(tau, dtype=float).copy()
+        self._tau_from = self.tau_cmd.copy()
+        self._ramp_k = self._ramp_steps
         self.theta = q + np.clip(self.tau_cmd, -cap, cap) / self.sigma
         self.theta_v = np.zeros(self.n)
         return self._saturation(tau, sigma)
 
-    def command(self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def command(
+        self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
         """Take a new torque and stiffness command; return saturation flags."""
         self.sigma_cmd = np.clip(sigma, self.sigma_min, self.sigma_max)
-        self.tau_cmd = tau
+        self._tau_from = self._set_point()
+        self.tau_cmd = np.array(tau, dtype=float)
+        self._ramp_k = 0
         return self._saturation(tau, sigma)
+
+    def _set_point(self) -> np.ndarray:
+        """The torque set point on its ramp from the last tick's command to this one's, N m."""
+        frac = min(1.0, self._ramp_k / self._ramp_steps)
+        return self._tau_from + (self.tau_cmd - self._tau_from) * frac
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Elastic torque ``sigma (theta - q)`` on the link, N m."""
         return self.sigma * (self.theta - q)
 
     def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Rotor and stiffness over one step (semi-implicit Euler, link state ``q, v`` of step start)."""
+        """Rotor and stiffness over one step (semi-implicit Euler; ``q, v`` at the step's start)."""
         s = self.sigma
         spring = s * (self.theta - q)
         if self.passive:
             u = 0.0
         else:
             cap = self.torque_per_stiffness * s
-            tau_d = np.clip(self.tau_cmd, -cap, cap)
-            u = tau_d + self.K_r * (q + tau_d / s - self.theta) - self.D_r * (self.theta_v - v)
-            u = np.clip(u, -cap, cap)
+            self._ramp_k += 1
+            tau_d = np.clip(self._set_point(), -cap, cap)
+            ramping = self._ramp_k <= self._ramp_steps
+            rate = (self.tau_cmd - self._tau_from) / self._ramp_time if ramping else 0.0
+            theta_d_v = v + rate / s
+            u = (
+                tau_d
+                + self.K_r * (q + tau_d / s - self.theta)
+                - self.D_r * (self.theta_v - theta_d_v)
+            )
+            u = np.clip(u, -self.torque_max, self.torque_max)
         self.theta_v += dt * (u - spring) / self.J_r
         self.theta += dt * self.theta_v
         if not self.passive:

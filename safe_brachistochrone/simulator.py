@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -50,6 +49,9 @@ from safe_brachistochrone.arm import Arm
 from safe_brachistochrone.contact import ContactBody, ContactSet
 from safe_brachistochrone.elastic_joints import McKibbenJoints, VSAJoints
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
+from safe_brachistochrone.trajectory import Trajectory
+
+__all__ = ["ArmSimulator", "Command", "Controller", "Trajectory"]
 
 
 class Command(NamedTuple):
@@ -67,97 +69,12 @@ class Command(NamedTuple):
 Controller = Callable[[float, np.ndarray, np.ndarray], Command]
 
 
-@dataclass
-class Trajectory:
-    """A simulated run, sampled at every control tick (``len(t) = steps + 1``).
-
-    Attributes:
-        joint_model: ``"mckibben"`` or ``"vsa"``.
-        t: time, s, ``(N,)``.
-        q: joint angles, rad, ``(N, nq)``.
-        qdot: joint velocities, rad/s, ``(N, nq)``.
-        sigma: actual joint stiffness, N m/rad, ``(N, nq)``.
-        tau: actuator torque on the links (without damping), N m, ``(N, nq)``.
-        tau_cmd: the controller's torque, N m, ``(N, nq)``.
-        sigma_cmd: the controller's stiffness, N m/rad, ``(N, nq)``.
-        saturated: the commanded torque exceeded the actuator's capacity at
-            the commanded stiffness at that tick, ``(N, nq)`` bool (compare
-            ``sigma`` with ``sigma_cmd`` for the stiffness).
-        contact_names: names of the contact bodies.
-        contact_force: magnitude of each body's force on the arm, N, ``(N, n_bodies)``.
-        contact_force_vector: the forces, world frame, N, ``(N, n_bodies, 3)``.
-        pressures: ``(N, nq, 2)`` muscle pressures ``P1, P2``, Pa (McKibben model) or None.
-        rotor_angle: ``(N, nq)`` rotor angles, rad (VSA model) or None.
-        rotor_velocity: ``(N, nq)`` rotor velocities, rad/s (VSA model) or None.
-        physics_dt: integration step, s.
-        control_dt: controller period, s.
-        wall_time: seconds of computer time the run took.
-    """
-
-    joint_model: str
-    t: np.ndarray
-    q: np.ndarray
-    qdot: np.ndarray
-    sigma: np.ndarray
-    tau: np.ndarray
-    tau_cmd: np.ndarray
-    sigma_cmd: np.ndarray
-    saturated: np.ndarray
-    contact_names: tuple[str, ...]
-    contact_force: np.ndarray
-    contact_force_vector: np.ndarray
-    pressures: np.ndarray | None
-    rotor_angle: np.ndarray | None
-    rotor_velocity: np.ndarray | None
-    physics_dt: float
-    control_dt: float
-    wall_time: float
-
-    @property
-    def duration(self) -> float:
-        """Simulated time, s."""
-        return float(self.t[-1] - self.t[0])
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        return self.duration / self.wall_time if self.wall_time > 0 else math.inf
-
-    def final_error(self, q_ref: Sequence[float]) -> np.ndarray:
-        """``|q_ref - q(T)|`` per joint, rad."""
-        return np.abs(np.asarray(q_ref, dtype=float) - self.q[-1])
-
-    def overshoot(self, q_ref: Sequence[float]) -> np.ndarray:
-        """Overshoot per joint, % of the step ``q_ref - q(0)`` (0 for a joint that did not move)."""
-        q_ref = np.asarray(q_ref, dtype=float)
-        step = q_ref - self.q[0]
-        past = np.max((self.q - q_ref) * np.sign(step), axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            pct = np.where(np.abs(step) > 1e-9, 100.0 * np.maximum(past, 0.0) / np.abs(step), 0.0)
-        return pct
-
-    def peak_contact_force(self) -> np.ndarray:
-        """Largest force of each contact body, N."""
-        if self.contact_force.shape[1] == 0:
-            return np.zeros(0)
-        return self.contact_force.max(axis=0)
-
-    def impulse(self, window: float = 3.0) -> np.ndarray:
-        """Integral of each body's force over ``window`` s from its first contact, N s (paper, Sec. VI)."""
-        out = np.zeros(self.contact_force.shape[1])
-        for b in range(self.contact_force.shape[1]):
-            touching = np.nonzero(self.contact_force[:, b] > 0)[0]
-            if touching.size:
-                t0 = self.t[touching[0]]
-                mask = (self.t >= t0) & (self.t <= t0 + window)
-                out[b] = np.trapezoid(self.contact_force[mask, b], self.t[mask])
-        return out
-
-
 _JOINT_MODELS = ("mckibben", "vsa")
 
 
-def _reference_forward_dynamics(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+def _reference_forward_dynamics(
+    model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+) -> np.ndarray:
     """``M(q)^-1 (tau - nle(q, v))`` the plain way: CRBA, RNEA and a dense solve."""
     mass = pin.crba(model, data, q)
     mass = np.triu(mass) + np.triu(mass, 1).T
@@ -204,7 +121,9 @@ class ArmSimulator:
         reference: bool = False,
     ) -> None:
         if joint_model not in _JOINT_MODELS:
-            raise InvalidInputError(f"joint_model must be one of {_JOINT_MODELS}, got {joint_model!r}")
+            raise InvalidInputError(
+                f"joint_model must be one of {_JOINT_MODELS}, got {joint_model!r}"
+            )
         for label, value in (("physics_dt", physics_dt), ("control_dt", control_dt)):
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise InvalidInputError(f"{label} must be a positive time in s, got {value!r}")
@@ -226,6 +145,7 @@ class ArmSimulator:
             self.joints = VSAJoints(
                 arm.actuators,
                 physics_dt,
+                control_dt=control_dt,
                 rotor_bandwidth=rotor_bandwidth,
                 stiffness_time_constant=stiffness_time_constant,
                 sigma_rate_max=sigma_rate_max,
@@ -237,7 +157,9 @@ class ArmSimulator:
         damping = arm.damping if damping is None else damping
         self.damping = np.broadcast_to(np.asarray(damping, dtype=float), (self.nq,)).copy()
         if not np.all(np.isfinite(self.damping)) or np.any(self.damping < 0):
-            raise InvalidInputError(f"damping must be finite and >= 0 N m s/rad, got {self.damping.tolist()}")
+            raise InvalidInputError(
+                f"damping must be finite and >= 0 N m s/rad, got {self.damping.tolist()}"
+            )
         self.contacts = ContactSet(self.model, arm.collision_model, contacts)
         if not math.isfinite(contact_margin) or contact_margin < 0:
             raise InvalidInputError(f"contact_margin must be >= 0 m, got {contact_margin!r}")
@@ -248,7 +170,9 @@ class ArmSimulator:
         try:
             arr = np.broadcast_to(arr, (self.nq,))
         except ValueError:
-            raise InvalidInputError(f"{label} must have shape ({self.nq},), got {arr.shape}") from None
+            raise InvalidInputError(
+                f"{label} must have shape ({self.nq},), got {arr.shape}"
+            ) from None
         if not math.isfinite(float(arr.sum())):
             raise NonFiniteStateError(f"t = {t:.4f} s: {label} is not finite: {arr.tolist()}")
         return arr
@@ -297,11 +221,15 @@ class ArmSimulator:
 
         def get_command(t: float) -> tuple[np.ndarray, np.ndarray]:
             if passive:
-                cmd = command0 if command0 is not None else Command(np.zeros(nq), self.arm.sigma_max)
+                cmd = (
+                    command0 if command0 is not None else Command(np.zeros(nq), self.arm.sigma_max)
+                )
             else:
                 cmd = controller(t, q.copy(), v.copy())
             if not isinstance(cmd, tuple) or len(cmd) != 2:
-                raise InvalidInputError(f"t = {t:.4f} s: the controller must return a Command, got {cmd!r}")
+                raise InvalidInputError(
+                    f"t = {t:.4f} s: the controller must return a Command, got {cmd!r}"
+                )
             return self._vector(cmd[0], "command tau", t), self._vector(cmd[1], "command sigma", t)
 
         log = {
@@ -324,7 +252,8 @@ class ArmSimulator:
             if k > 0:
                 if not math.isfinite(float(q.sum() + v.sum() + joints.state().sum())):
                     raise NonFiniteStateError(
-                        f"t = {t:.4f} s: the state is not finite: q = {q.tolist()}, qdot = {v.tolist()}, "
+                        f"t = {t:.4f} s: the state is not finite: q = {q.tolist()}, "
+                        f"qdot = {v.tolist()}, "
                         f"actuator state = {joints.state().tolist()}"
                     )
                 tau_cmd, sigma_cmd = get_command(t)
@@ -402,8 +331,12 @@ class ArmSimulator:
             out[k] = 0.5 * v @ mass @ v + pin.computePotentialEnergy(model, data, q)
             if traj.pressures is not None:
                 bank = self.joints.bank
-                out[k] += float(np.sum(bank.elastic_energy(traj.pressures[k, :, 0], traj.pressures[k, :, 1], q)))
+                out[k] += float(
+                    np.sum(bank.elastic_energy(traj.pressures[k, :, 0], traj.pressures[k, :, 1], q))
+                )
             else:
                 spring = 0.5 * traj.sigma[k] * (traj.rotor_angle[k] - q) ** 2
-                out[k] += float(np.sum(spring + 0.5 * self.joints.J_r * traj.rotor_velocity[k] ** 2))
+                out[k] += float(
+                    np.sum(spring + 0.5 * self.joints.J_r * traj.rotor_velocity[k] ** 2)
+                )
         return out

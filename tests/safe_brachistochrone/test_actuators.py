@@ -1,4 +1,4 @@
-"""The antagonistic McKibben pair: forces, torque, stiffness, the inverse, and the simplified joint."""
+"""The antagonistic McKibben pair: forces, torque, stiffness, the inverse, the simplified joint."""
 
 from __future__ import annotations
 
@@ -87,7 +87,9 @@ def test_stiffness_with_clipping_is_still_the_derivative(pair):
     # constant, so only the other muscle gives stiffness.
     q = pair.valid_angle + 0.1
     h = 1e-5
-    fd = -(pair.torque(2e5, 1e5, q + h, clip=True) - pair.torque(2e5, 1e5, q - h, clip=True)) / (2 * h)
+    fd = -(pair.torque(2e5, 1e5, q + h, clip=True) - pair.torque(2e5, 1e5, q - h, clip=True)) / (
+        2 * h
+    )
     assert pair.stiffness(2e5, 1e5, q, clip=True) == pytest.approx(fd, rel=1e-7)
 
 
@@ -133,7 +135,9 @@ def test_saturation_is_reported(pair):
     assert sol.sigma == pytest.approx(pair.sigma_max, rel=1e-12)
     assert sol.tau == pytest.approx(0.0, abs=1e-9)
     sol = pair.pressures_for(-1.0, 0.0, 0.2)
-    assert sol.stiffness_saturated and sol.total_pressure_saturated  # a zero stiffness is below P_t min
+    assert (
+        sol.stiffness_saturated and sol.total_pressure_saturated
+    )  # a zero stiffness is below P_t min
     assert sol.total_pressure >= pair.total_pressure_min * (1 - 1e-12)
     exact = pair.pressures_for(1.0, pair.sigma_max * 0.6, 0.1)
     assert not exact.saturated
@@ -173,13 +177,19 @@ def test_saturated_solution_matches_brute_force(pair):
         assert sol.torque_saturated == (not t_lo <= tau <= t_hi)
         assert sol.sigma <= sigma_c * (1 + 1e-9)  # never stiffer than asked
         assert 0 <= sol.P1 <= pm and 0 <= sol.P2 <= pm
-        assert pair.total_pressure_min * (1 - 1e-9) <= sol.total_pressure <= pair.total_pressure_max * (1 + 1e-9)
+        assert (
+            pair.total_pressure_min * (1 - 1e-9)
+            <= sol.total_pressure
+            <= pair.total_pressure_max * (1 + 1e-9)
+        )
         # The stiffest pressures on the line of constant torque, not above sigma_c.
         e1, e2 = pair.contractions(q)
         f1, f2 = pair._f(e1), pair._f(e2)
         line_p2 = (line_p1 * f1 - sol.tau / pair._c) / f2
         ok = (line_p2 >= 0) & (line_p2 <= pm)
-        ok &= (line_p1 + line_p2 >= pair.total_pressure_min) & (line_p1 + line_p2 <= pair.total_pressure_max)
+        ok &= (line_p1 + line_p2 >= pair.total_pressure_min) & (
+            line_p1 + line_p2 <= pair.total_pressure_max
+        )
         line_sigma = pair.stiffness(line_p1[ok], line_p2[ok], q)
         line_step = (line_p1[1] - line_p1[0]) * pair._k0 * 2
         # No admissible point on the line is stiffer than the solution (up to one sample step).
@@ -195,7 +205,9 @@ def test_torque_capacity_softer_is_weaker(pair):
     lo, hi = pair.torque_range(sigma, 0.0)
     assert np.allclose(lo, -hi, rtol=1e-12)
     # Asymmetric away from q = 0, mirrored by symmetry.
-    assert np.allclose(pair.torque_range(sigma, 0.4)[0], -pair.torque_capacity(sigma, -0.4), rtol=1e-12)
+    assert np.allclose(
+        pair.torque_range(sigma, 0.4)[0], -pair.torque_capacity(sigma, -0.4), rtol=1e-12
+    )
 
 
 def test_bank_matches_each_pair(arm):
@@ -237,7 +249,10 @@ def test_simplified_joint_against_full_model(arm):
         simple_s = pair.simplified_stiffness(p1, p2) + 0 * q
         stiff_err = float(np.max(np.abs(full_s - simple_s) / simple_s))
         capacity = pair.torque_capacity(pair.sigma_max)
-        torque_err = float(np.max(np.abs(pair.torque(p1, p2, q) - pair.simplified_torque(p1, p2, q)))) / capacity
+        torque_err = (
+            float(np.max(np.abs(pair.torque(p1, p2, q) - pair.simplified_torque(p1, p2, q))))
+            / capacity
+        )
         d = pair._rL * np.max(np.abs(q))
         stiff_bound = d / (1 - pair.rest_contraction)
         torque_bound = pair.a * d**2 / pair._f(pair.rest_contraction)
@@ -245,8 +260,11 @@ def test_simplified_joint_against_full_model(arm):
         assert stiff_bound * 0.999 <= stiff_err <= stiff_bound * (1 + 1e-9)
         assert torque_bound * 0.999 <= torque_err <= torque_bound * (1 + 1e-9)
     for name, se, sb, te, tb in report:
-        print(f"{name}: stiffness error {se:.2%} (bound {sb:.2%}), torque error {te:.2%} of capacity (bound {tb:.2%})")
-    # The shipped arm: at most 14.8 % in stiffness and 4.8 % of capacity in torque, at |q| = 1.5 rad.
+        print(
+            f"{name}: stiffness error {se:.2%} (bound {sb:.2%}), "
+            f"torque error {te:.2%} of capacity (bound {tb:.2%})"
+        )
+    # The shipped arm: at most 14.8 % in stiffness, 4.8 % of capacity in torque (|q| = 1.5 rad).
     assert max(r[1] for r in report) < 0.148 and max(r[3] for r in report) < 0.048
 
 

@@ -57,7 +57,10 @@ def test_energy_is_conserved_without_control_and_damping(arm, joint_model):
         traj = sim.run(q0, 1.0, None, qdot0=np.array([1.0, 1.0, -1.0]), command0=command0)
         energy = sim.energy(traj)
         mass = [pin.crba(sim.model, sim.model.createData(), q) for q in traj.q[::50]]
-        kinetic = max(0.5 * v @ (np.triu(m) + np.triu(m, 1).T) @ v for m, v in zip(mass, traj.qdot[::50], strict=True))
+        kinetic = max(
+            0.5 * v @ (np.triu(m) + np.triu(m, 1).T) @ v
+            for m, v in zip(mass, traj.qdot[::50], strict=True)
+        )
         rel = np.max(np.abs(energy - energy[0])) / kinetic
         assert rel <= _fastest_mode(sim, q0, traj.sigma[0]) * dt
         errors.append(rel)
@@ -70,7 +73,9 @@ def _contact_setup(arm):
     pin.framesForwardKinematics(model, data, q_touch)
     tip = data.oMf[model.getFrameId("tool")].translation
     # Box top 1 cm below the forearm capsule (radius 4 cm) at q_touch.
-    sensor = ForceSensor(position=tip + np.array([0.0, 0.0, -0.04 - 0.04 - 0.01]), size=(0.08, 0.08, 0.08))
+    sensor = ForceSensor(
+        position=tip + np.array([0.0, 0.0, -0.04 - 0.04 - 0.01]), size=(0.08, 0.08, 0.08)
+    )
     return q_touch, sensor
 
 
@@ -96,8 +101,14 @@ def test_link_pressed_on_the_sensor_settles_at_the_static_torque_balance(arm, jo
     pin.updateGeometryPlacements(model, data, gm, gd, q)
     gid = gm.getGeometryId("forearm_0")
     res = coal.DistanceResult()
-    depth = -coal.distance(gm.geometryObjects[gid].geometry, gd.oMg[gid], sensor.shape, sensor.placement,
-                           coal.DistanceRequest(), res)
+    depth = -coal.distance(
+        gm.geometryObjects[gid].geometry,
+        gd.oMg[gid],
+        sensor.shape,
+        sensor.placement,
+        coal.DistanceRequest(),
+        res,
+    )
     assert 0 < depth < 1e-3  # a stiff sensor: a fraction of a millimetre
     n, p = np.array(res.normal), np.array(res.getNearestPoint1())
     pin.computeJointJacobians(model, data, q)
@@ -111,7 +122,9 @@ def test_link_pressed_on_the_sensor_settles_at_the_static_torque_balance(arm, jo
     assert traj.contact_force[-1, 0] == pytest.approx(predicted, rel=1e-6)
     assert traj.contact_force[-1, 0] == pytest.approx(sensor.stiffness * depth, rel=1e-6)
     assert np.allclose(traj.contact_force_vector[-1, 0] / traj.contact_force[-1, 0], -n, atol=1e-9)
-    assert traj.peak_contact_force()[0] > traj.contact_force[-1, 0]  # the impact peaks above the static force
+    assert (
+        traj.peak_contact_force()[0] > traj.contact_force[-1, 0]
+    )  # the impact peaks above the static force
     assert traj.impulse(3.0)[0] > 0
 
 
@@ -141,7 +154,9 @@ def test_soft_and_weak_saturates_and_logs_it(arm):
     traj = sim.run(np.zeros(3), 0.2, ctrl)
     assert traj.saturated[:, 1].any()
     capacity = arm.actuators[1].torque_capacity(0.3 * arm.sigma_max[1], traj.q[:, 1])
-    assert np.all(np.abs(traj.tau[:, 1]) <= capacity * 1.05)  # pressures lag their set points a little
+    assert np.all(
+        np.abs(traj.tau[:, 1]) <= capacity * 1.05
+    )  # pressures lag their set points a little
 
 
 def test_moving_body_and_time_varying_reference(arm):
@@ -190,7 +205,9 @@ def test_diverging_state_raises_before_nan_spreads(arm):
     model, data = arm.model, arm.model.createData()
     pin.framesForwardKinematics(model, data, q_touch)
     tip = data.oMf[model.getFrameId("tool")].translation
-    brick = ForceSensor(position=tip, stiffness=1e12, damping=0.0, name="brick")  # the tip starts inside
+    brick = ForceSensor(
+        position=tip, stiffness=1e12, damping=0.0, name="brick"
+    )  # the tip starts inside
     sim = ArmSimulator(arm, "vsa", physics_dt=1e-3, contacts=[brick])
     with pytest.raises(NonFiniteStateError, match=r"t = \d+\.\d+ s: the state is not finite"):
         sim.run(q_touch, 1.0, ArimotoController(arm, q_touch, KP, KD))
@@ -230,8 +247,12 @@ def test_fast_mckibben_path_matches_the_vectorised_pairs(arm):
         assert np.allclose(joints.P_cmd[1], ref.P2, rtol=0, atol=1e-9 * scale)
         assert np.array_equal(flags, ref.torque_saturated)
         joints.P[:] = joints.P_cmd
-        assert np.allclose(joints.torque(q, q), bank.torque(ref.P1, ref.P2, q, clip=True), rtol=1e-12, atol=1e-9)
-        assert np.allclose(joints.stiffness(q), bank.stiffness(ref.P1, ref.P2, q, clip=True), rtol=1e-12, atol=1e-9)
+        assert np.allclose(
+            joints.torque(q, q), bank.torque(ref.P1, ref.P2, q, clip=True), rtol=1e-12, atol=1e-9
+        )
+        assert np.allclose(
+            joints.stiffness(q), bank.stiffness(ref.P1, ref.P2, q, clip=True), rtol=1e-12, atol=1e-9
+        )
 
 
 def test_pressures_lag_their_set_points_first_order(arm):
@@ -267,9 +288,14 @@ def test_fast_simulator_matches_the_reference_path(arm, joint_model):
     q_touch, sensor = _contact_setup(arm)
     ctrl = ArimotoController(arm, q_touch + np.array([0.0, 0.25, 0.0]), KP, KD)
     runs = [
-        ArmSimulator(arm, joint_model, contacts=[sensor], reference=ref).run(np.array([0.0, 0.1, 0.6]), 0.6, ctrl)
+        ArmSimulator(arm, joint_model, contacts=[sensor], reference=ref).run(
+            np.array([0.0, 0.1, 0.6]), 0.6, ctrl
+        )
         for ref in (False, True)
     ]
     assert runs[0].contact_force.max() > 10.0  # the impact happened
     assert np.max(np.abs(runs[0].q - runs[1].q)) < 1e-9
-    assert np.max(np.abs(runs[0].contact_force - runs[1].contact_force)) < 1e-8 * runs[1].contact_force.max() + 1e-9
+    assert (
+        np.max(np.abs(runs[0].contact_force - runs[1].contact_force))
+        < 1e-8 * runs[1].contact_force.max() + 1e-9
+    )
