@@ -6,21 +6,29 @@ Active and Passive Compliance Control for Safe Human-Robot Coexistence"
 ``GeometryModel``.
 """
 
+from cforce.armdepth import ArmDepth
+from cforce.atlas import ManipulatorDepthAtlas
 from cforce.camera import PinholeCamera
+from cforce.cobstacle import LocalCells, c_obstacle, c_obstacle_naive, depth_clearance, local_cells
 from cforce.ellipse2d import EllipseObstacle
 from cforce.exact import exact_c_obstacle
 from cforce.errors import CacheError, CForceError, InvalidInputError, ModelError
 from cforce.forces import CForce, COGCForce, InverseDistance, MDCForce, PDCForce, StaticCForce
+from cforce.fusion import fused_c_obstacle, grey_area_reduction
 from cforce.grid import CGrid
 from cforce.human import HumanArm
 from cforce.raycast import ray_intervals
 from cforce.render import render_depth
+from cforce.robot import load_robot
 from cforce.scene import Scene, load_scene
+from cforce.selffilter import self_filter
 from cforce.sensor import DepthSensor
 from cforce.sim2d import Scenario, SimResult, load_scenario, simulate
 from cforce.sim2d_sweep import SweepResult, speed_threshold_sweep
+from cforce.validation import compare_with_exact
 
 __all__ = [
+    "ArmDepth",
     "CForce",
     "CForceError",
     "CGrid",
@@ -31,7 +39,9 @@ __all__ = [
     "HumanArm",
     "InvalidInputError",
     "InverseDistance",
+    "LocalCells",
     "MDCForce",
+    "ManipulatorDepthAtlas",
     "ModelError",
     "PDCForce",
     "PinholeCamera",
@@ -40,11 +50,20 @@ __all__ = [
     "SimResult",
     "StaticCForce",
     "SweepResult",
+    "c_obstacle",
+    "c_obstacle_naive",
+    "compare_with_exact",
+    "depth_clearance",
     "exact_c_obstacle",
+    "fused_c_obstacle",
+    "grey_area_reduction",
+    "load_robot",
     "load_scenario",
     "load_scene",
+    "local_cells",
     "ray_intervals",
     "render_depth",
+    "self_filter",
     "simulate",
     "speed_threshold_sweep",
 ]
