@@ -360,8 +360,9 @@ def add_noise(frame: NDArray[np.bool_], p: float, rng: np.random.Generator) -> N
 def simulate(scenario: Scenario | str | Path, method: str = "static", force: CForce | None = None) -> SimResult:
     """Run ``scenario`` with the C-force ``method`` (or a ready ``force`` object).
 
-    Frames are observed at ``t = 0, delta_t, 2 delta_t, ...`` (to the nearest
-    control instant); between them the last frame holds.
+    Frame ``k`` is observed at the first control instant at or after
+    ``k delta_t`` (exactly at it when ``delta_t`` is a multiple of ``dt``);
+    between frames the last one holds.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     cforce = sc.make_force(method) if force is None else force
@@ -369,7 +370,7 @@ def simulate(scenario: Scenario | str | Path, method: str = "static", force: CFo
         raise InvalidInputError(f"the force's grid {cforce.grid!r} is not the scenario's {sc.grid!r}")
     rng = np.random.default_rng(sc.seed)
     n_max = int(np.floor(sc.time_limit / sc.dt + 1e-9))
-    steps_per_frame = max(1, int(round(sc.delta_t / sc.dt)))
+    next_frame = 0.0
     q, qd = sc.start.copy(), np.zeros(2)
     ts, qs, qds, qdds, fs = [], [], [], [], []
     frame_times, frame_poses, frames = [], [], []
@@ -378,7 +379,8 @@ def simulate(scenario: Scenario | str | Path, method: str = "static", force: CFo
     ob = sc.obstacle
     for k in range(n_max + 1):
         t = round(k * sc.dt, 12)
-        if k % steps_per_frame == 0:
+        if t >= next_frame - 1e-9 * sc.dt:
+            next_frame += sc.delta_t
             frame = add_noise(ob.rasterise(sc.grid, t, sc.inflate), sc.flip_probability, rng)
             cforce.observe(frame, t)
             c, a = ob.pose(t)

@@ -95,7 +95,7 @@ def plot_sweep(sweep: SweepResult, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    fig, ax = plt.subplots(figsize=(6.5, 5.4))
     DT, V = np.meshgrid(sweep.delta_ts, sweep.speeds, indexing="ij")
     hit = sweep.collided
     ax.scatter(DT[~hit], V[~hit], marker="o", facecolors="none", edgecolors="C2", label="avoided")
@@ -104,13 +104,13 @@ def plot_sweep(sweep: SweepResult, path: str | Path) -> Path:
     ax.plot(sweep.delta_ts[ok], sweep.threshold[ok], "k-", lw=1.4, label="threshold (slowest collision)")
     if np.isfinite(sweep.fit_clearance):
         dts = np.linspace(sweep.delta_ts.min(), sweep.delta_ts.max(), 100)
-        ax.plot(dts, sweep.fit_clearance / dts, "k:", lw=1,
-                label=f"v = {sweep.fit_clearance:.3f} rad / Delta t")
+        ax.plot(dts, sweep.fit_clearance / (dts + sweep.fit_lag), "k:", lw=1,
+                label=f"fit v = {sweep.fit_clearance:.3f} rad / (Delta t + {sweep.fit_lag:.3f} s)")
     ax.set_xlabel("Delta t (s)")
     ax.set_ylabel("obstacle speed (rad/s)")
     ax.set_ylim(0, sweep.speeds.max() * 1.05)
     ax.set_title(f"{sweep.method} C-force, scenario {sweep.scenario}")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -33,8 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--scenario",
-        default="moving",
-        help="shipped scenario (static, moving) or a TOML file path (default: moving)",
+        default=None,
+        help="shipped scenario (static, moving, sweep) or a TOML file path "
+        "(default: moving; sweep with --sweep)",
     )
     parser.add_argument(
         "--method",
@@ -54,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario or ("sweep" if args.sweep else "moving"))
     if args.sweep:
         _run_sweep(args, scenario)
         return
@@ -103,6 +104,9 @@ def _run_sweep(args: argparse.Namespace, scenario) -> None:
     for dt, v in zip(sweep.delta_ts, sweep.threshold, strict=True):
         text = "no collision in the sweep" if v != v else f"{v:.3f} rad/s"
         print(f"  Delta t = {dt:.3f} s: {text}")
-    print(f"  fit threshold = c / Delta t: c = {sweep.fit_clearance:.4f} rad")
+    print(
+        f"  fit threshold = c / (Delta t + tau): c = {sweep.fit_clearance:.4f} rad, "
+        f"tau = {sweep.fit_lag:.4f} s"
+    )
     if args.plot:
         print(f"figure saved to {args.plot}")

@@ -113,8 +113,13 @@ def test_sweep_finds_the_threshold():
     assert sw.collided.shape == (2, 2)
     assert not sw.collided[:, 0].any() and sw.collided[:, 1].all()
     np.testing.assert_allclose(sw.threshold, [1.2, 1.2])
-    with pytest.raises(InvalidInputError, match="multiple"):
-        speed_threshold_sweep("moving", speeds=[0.5], delta_ts=[0.0123])
+    # The sweep scenario (stiff static gain, mobile point): the frame period sets the threshold.
+    sw = speed_threshold_sweep("sweep", speeds=[1.2, 1.5, 2.0], delta_ts=[0.05, 0.5])
+    np.testing.assert_allclose(sw.threshold, [2.0, 1.2])
+    with pytest.raises(InvalidInputError, match="positive"):
+        speed_threshold_sweep("moving", speeds=[-0.5], delta_ts=[0.1])
+    with pytest.raises(InvalidInputError, match="static obstacle"):
+        speed_threshold_sweep("static", speeds=[0.5], delta_ts=[0.1])
 
 
 def test_command_json_and_plot(tmp_path, capsys):
@@ -129,8 +134,8 @@ def test_command_json_and_plot(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["collided"] is True and out["time_to_target"] is None
     sweep_png = tmp_path / "sweep.png"
-    assert main(["sim2d", "--sweep", "--speeds", "0.3,1.2", "--delta-ts", "0.2", "--json",
-                 "--plot", str(sweep_png)]) == 0
+    assert main(["sim2d", "--sweep", "--scenario", "moving", "--speeds", "0.3,1.2", "--delta-ts", "0.2",
+                 "--json", "--plot", str(sweep_png)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["threshold"] == [1.2] and sweep_png.is_file()
 
