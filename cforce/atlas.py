@@ -358,7 +358,12 @@ class ManipulatorDepthAtlas:
         """
         from cforce.armdepth import ArmDepth
         from cforce.atlas_build import build_layers
+        from cforce.camera import PinholeCamera
 
+        if not isinstance(cam, PinholeCamera):
+            raise InvalidInputError(f"cam must be a PinholeCamera, got {type(cam).__name__}")
+        if not isinstance(grid, CGrid):
+            raise InvalidInputError(f"grid must be a CGrid, got {type(grid).__name__}")
         check_grid_within_limits(model, grid)
         arm = ArmDepth(model, collision_model, cam)
         key = atlas_key(model, collision_model, cam, grid)
@@ -378,7 +383,10 @@ class ManipulatorDepthAtlas:
         atlas = cls(grid, (cam.height, cam.width), layers, base, unit, key, build_seconds=seconds)
         atlas.arm_depth = arm
         if path is not None:
-            atlas.save(path)
+            try:
+                atlas.save(path)
+            except OSError as exc:  # a read-only or full cache must not stop the robot
+                warnings.warn(f"could not cache the atlas at {path}: {exc}", stacklevel=2)
         return atlas
 
     # ---------------------------------------------------------------- save/load

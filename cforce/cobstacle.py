@@ -29,6 +29,7 @@ with the same ``O - eps`` in float64).
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -171,19 +172,30 @@ def depth_clearance(
     """The paper's minimum-distance estimate ``min over pixels of O_dm - M_dm(q)``, m, per cell.
 
     Float array of shape ``atlas.grid.shape``; ``+inf`` where no pixel covered
-    by the arm sees a finite depth. Negative where Eq. 2 holds with ``eps = 0``
-    strictly; with ``invalid="occupied"`` an invalid pixel counts as ``O = 0``.
+    by the arm sees a finite depth. Eq. 2 holds for a cell exactly when its
+    clearance is ``<= eps`` (up to one rounding of the subtraction). With
+    ``invalid="occupied"`` an invalid pixel counts as ``O = 0``, so the clearance
+    is minus the arm's far depth there. Runs over the pixel-major layout: only
+    the entries of pixels that see something are read.
     """
     obs = observed_depth(atlas, depth, invalid)
     out = np.full(atlas.grid.shape, np.inf)
     for layer in atlas.layers:
-        counts = np.diff(layer.indptr)
-        nonempty = counts > 0
-        if not nonempty.any():
+        pix = layer.covered_pixels
+        seen = obs[pix]
+        finite = np.isfinite(seen)
+        pix, seen = pix[finite], seen[finite]
+        if pix.size == 0:
             continue
-        gap = obs[layer.pixel] - atlas.depth_of(layer.far)
+        pm = layer.by_pixel
+        start = pm.start[pix]
+        lengths = pm.start[pix + 1] - start
+        total = int(lengths.sum())
+        entries = np.repeat(start - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
+        level = MAX_LEVEL - (pm.key[entries] & 0xFFFF).astype(np.int64)
+        gap = np.repeat(seen, lengths) - atlas.depth_of(level)
         best = np.full(layer.n_sub, np.inf)
-        best[nonempty] = np.minimum.reduceat(gap, layer.indptr[:-1][nonempty])
+        np.minimum.at(best, pm.cell[entries], gap)
         np.minimum(out, layer.broadcast(best, atlas.grid.shape), out=out)
     return out
 
@@ -247,6 +259,7 @@ class _LocalPlan:
 
 
 _PLAN_CACHE_SIZE = 64
+_PLAN_LOCK = threading.Lock()  # threads of one process may share an atlas
 
 
 def _grid_last(grid) -> NDArray[np.int64]:
@@ -299,9 +312,10 @@ def _local_plan(
         pixels=pixels.astype(np.int64),
     )
     if inside:
-        if len(cache) >= _PLAN_CACHE_SIZE:
-            cache.pop(next(iter(cache)))
-        cache[key] = plan
+        with _PLAN_LOCK:
+            while len(cache) >= _PLAN_CACHE_SIZE:
+                cache.pop(next(iter(cache)))
+            cache[key] = plan
     return plan
 
 

@@ -221,3 +221,33 @@ def test_configuration_not_a_plain_vector_is_refused(cam) -> None:
     model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "wheel")  # nq = 2, nv = 1
     with pytest.raises(ModelError, match="nq == nv"):
         ManipulatorDepthAtlas.build(model, pin.GeometryModel(), cam, CGrid([0.0], [1.0], (2,)), cache_dir=False)
+
+
+def test_arm_without_geometry_never_collides(cam) -> None:
+    from cforce.cobstacle import c_obstacle, depth_clearance, local_cells
+
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "yaw")
+    model.lowerPositionLimit[:] = -1.0
+    model.upperPositionLimit[:] = 1.0
+    grid = CGrid([-1.0], [1.0], (4,))
+    atlas = ManipulatorDepthAtlas.build(model, pin.GeometryModel(), cam, grid, cache_dir=False)
+    depth = np.full(cam.shape, 0.5)
+    assert atlas.n_entries == 0 and not c_obstacle(atlas, depth, 0.1).any()
+    assert np.all(np.isposinf(depth_clearance(atlas, depth)))
+    assert len(local_cells(atlas, depth, [0.0], 0.5).indices) == 0
+
+
+def test_unwritable_cache_warns_and_still_builds(robot, cam, grid, tmp_path) -> None:
+    model, geometry = robot
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.warns(UserWarning, match="could not cache"):
+        atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=blocker)
+    assert atlas.n_entries > 0
+
+
+def test_wrong_argument_types_are_refused(robot, grid) -> None:
+    model, geometry = robot
+    with pytest.raises(InvalidInputError, match="PinholeCamera"):
+        ManipulatorDepthAtlas.build(model, geometry, object(), grid, cache_dir=False)
