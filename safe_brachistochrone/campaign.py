@@ -317,6 +317,109 @@ def run_campaign(
     return result
 
 
+def run_fault_study(
+    n: int,
+    seed: int = 0,
+    faults: Iterable[str] | None = None,
+    method: str = "md",
+    law: str = "blended",
+    config=None,
+    executor: cf.Executor | None = None,
+    max_workers: int = 2,
+    speed_range: tuple[float, float] = (0.05, 1.0),
+    fault_start: float = 0.3,
+    progress: bool = False,
+) -> dict:
+    """Each sensor fault, with and without the fallback, over the same ``n`` intrusions.
+
+    The fault starts at ``fault_start`` s and lasts to the end of the run. For
+    each fault the dictionary holds, under ``"fallback"`` and
+    ``"no_fallback"``, the :func:`summarize` figures (``collisions``,
+    ``peak_force_N``, ...) and the watchdog's ``detection_delay_s``
+    (quantiles over the runs: fault start to first alarm). ``iso_hand_limit_N``
+    is the ISO/TS 15066 transient limit for the hand (2 x 140 N, REFERENCE.md)
+    and ``within_hand_limit`` says whether every contact stayed below it.
+    """
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig, TrialSpec, run_trial_spec
+    from safe_brachistochrone.faults import FAULT_NAMES
+    from safe_brachistochrone.intrusion import sample_intrusions
+
+    faults = tuple(FAULT_NAMES if faults is None else faults)
+    unknown = [f for f in faults if f not in FAULT_NAMES]
+    if unknown:
+        raise InvalidInputError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_NAMES)}")
+    if n < 1:
+        raise InvalidInputError(f"n must be a positive number of intrusions, got {n}")
+    config = ClosedLoopConfig() if config is None else config
+    intrusions = sample_intrusions(np.random.default_rng(seed), n, config, speed_range=speed_range)
+    seeds = trial_seeds(seed, n)
+    specs = [
+        TrialSpec(config, intrusions[k], method, law, fault, fallback, seeds[k], index=k, fault_start=fault_start)
+        for fault in faults
+        for fallback in (True, False)
+        for k in range(n)
+    ]
+    start = time.perf_counter()
+    trials = map_on_executor(run_trial_spec, specs, executor, max_workers, progress=progress, desc="fault runs")
+    limit = 2.0 * 140.0
+    out: dict = {
+        "n": n,
+        "seed": seed,
+        "method": method,
+        "law": law,
+        "fault_start_s": fault_start,
+        "speed_range_m_s": list(speed_range),
+        "iso_hand_limit_N": limit,
+        "executor": "process" if executor is None else executor_name(executor),
+        "faults": {},
+    }
+    for fault in faults:
+        entry = {}
+        for fallback in (True, False):
+            ts = [t for t in trials if t.fault == fault and t.fallback == fallback]
+            s = summarize(ts)
+            s["detection_delay_s"] = _quantiles([t.detection_delay for t in ts])
+            s["within_hand_limit"] = all(t.peak_force <= limit for t in ts)
+            s["max_peak_force_N"] = max((t.peak_force for t in ts), default=0.0)
+            entry["fallback" if fallback else "no_fallback"] = s
+        out["faults"][fault] = entry
+    out["wall_time_s"] = time.perf_counter() - start
+    out["trials"] = [t.to_dict() for t in trials]
+    return out
+
+
+def plot_fault_study(study: dict, out_dir) -> list:
+    """Bar charts of collisions and peak contact force per fault, with and without fallback (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(study["faults"])
+    x = np.arange(len(names))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for k, mode in enumerate(("fallback", "no_fallback")):
+        col = [study["faults"][f][mode]["collisions"] for f in names]
+        peak = [study["faults"][f][mode]["max_peak_force_N"] for f in names]
+        axes[0].bar(x + (k - 0.5) * 0.4, col, width=0.4, label=mode.replace("_", " "))
+        axes[1].bar(x + (k - 0.5) * 0.4, peak, width=0.4, label=mode.replace("_", " "))
+    axes[1].axhline(study["iso_hand_limit_N"], color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient")
+    axes[0].set_ylabel(f"collisions (of {study['n']})")
+    axes[1].set_ylabel("largest peak contact force (N)")
+    for ax in axes:
+        ax.set_xticks(x, names, rotation=30, ha="right")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "faults.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
 def plot_campaign(result: CampaignResult, out_dir) -> list:
     """Figures of a campaign in ``out_dir``: collision rate vs speed, min distance, peak force.
 

@@ -15,6 +15,10 @@ from safe_brachistochrone.errors import SafeBrachistochroneError
 COMMANDS: list[str] = [
     "safe_brachistochrone.commands.arm",
     "safe_brachistochrone.commands.bench",
+    "safe_brachistochrone.commands.campaign",
+    "safe_brachistochrone.commands.compare",
+    "safe_brachistochrone.commands.faults",
+    "safe_brachistochrone.commands.table1",
 ]
 
 

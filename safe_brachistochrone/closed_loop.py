@@ -151,9 +151,10 @@ class ClosedLoopConfig:
                 raise InvalidInputError(f"{name} must hold three finite numbers, got {v!r}")
 
     def quick(self, **changes) -> ClosedLoopConfig:
-        """A small copy for tests: 12^3 grid, 4 s (other fields as given)."""
-        perception = replace(self.perception, grid_shape=(12, 12, 12))
-        return replace(self, perception=perception, duration=changes.pop("duration", 4.0), **changes)
+        """A smaller copy for tests and smoke runs: a 16^3 grid, runs of at most 6 s (other fields as given)."""
+        perception = replace(self.perception, grid_shape=(16, 16, 16))
+        changes.setdefault("max_duration", 6.0)
+        return replace(self, perception=perception, **changes)
 
 
 def make_law(name: str, arm, config: ClosedLoopConfig):
@@ -349,8 +350,20 @@ class ClosedLoopResult:
     detection_delay: float
     wall_time: float
     frames: int
+    grid: object = None
     occupied_snapshots: list = field(default_factory=list)
     timing: dict = field(default_factory=dict)
+
+    def occupied_at(self, t: float) -> np.ndarray | None:
+        """The C-obstacle (bool, grid shape) of the last frame captured at or before ``t`` (s)."""
+        best = None
+        for stamp, packed in self.occupied_snapshots:
+            if stamp <= t + 1e-12:
+                best = packed
+        if best is None or self.grid is None:
+            return None
+        n = int(np.prod(self.grid.shape))
+        return np.unpackbits(best, count=n).astype(bool).reshape(self.grid.shape)
 
     @property
     def collided(self) -> bool:
@@ -464,7 +477,7 @@ class ClosedLoopController:
             if occ is not None:
                 self._observe(occ, frame.t_capture)
                 used = True
-                if len(self.snapshots) < 200 and p.captures % 3 == 0:
+                if len(self.snapshots) < 400:
                     self.snapshots.append((frame.t_capture, np.packbits(occ)))
         health = self.watchdog.health(t)
         fallback = self.fallback_enabled and not health.ok
@@ -492,6 +505,8 @@ class ClosedLoopController:
         fallback = self._vision(t, q)
         t1 = time.perf_counter()
         F_R = self.force.force(q, qdot, t) if self.force.t_frame is not None else np.zeros(3)
+        if not np.all(np.isfinite(F_R)):
+            raise NonFiniteStateError(f"non-finite C-force at t={t} s: F_R={F_R}; no command is sent")
         t2 = time.perf_counter()
         gravity = pin.computeGeneralizedGravity(self._model, self._data, q)
         Kp = self.Kp * (self.config.fallback_gain if fallback else 1.0)
@@ -682,6 +697,7 @@ def run_closed_loop(
         detection_delay=detection,
         wall_time=wall,
         frames=pipeline.captures,
+        grid=grid,
         occupied_snapshots=controller.snapshots,
         timing=dict(controller.seconds, render=pipeline.render_seconds, c_obstacle=pipeline.map_seconds, wall=wall),
         **log,

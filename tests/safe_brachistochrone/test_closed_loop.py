@@ -1,0 +1,194 @@
+"""The integrated closed loop: a person reaching into the arm's task, ground truth, outcomes, figures."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from safe_brachistochrone.closed_loop import (
+    ClosedLoopConfig,
+    ClosedLoopController,
+    OutcomeMonitor,
+    contact_metrics,
+    default_intrusion,
+    reference,
+    run_closed_loop,
+)
+from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
+from safe_brachistochrone.ground_truth import TrueDistance
+from safe_brachistochrone.intrusion import Intrusion, planned_points, sample_intrusions
+
+CONFIG = ClosedLoopConfig().quick()
+
+
+@pytest.fixture(scope="module")
+def run():
+    """The default situation: a hand comes into the middle of the arm's path at 0.2 m/s and holds."""
+    return run_closed_loop(CONFIG, default_intrusion(0.2), "md", "blended", seed=1)
+
+
+def test_the_arm_reaches_its_target_around_the_hand(run):
+    assert run.outcome == "reached"
+    assert not run.collided
+    assert run.min_distance > 0.0
+    assert np.linalg.norm(run.q[-1] - run.q_target) < CONFIG.reach_tol
+    # The person was seen and pushed the arm: F_R acted, and the blended law softened a joint.
+    assert np.linalg.norm(run.F_R, axis=1).max() > 0.5
+    assert (run.sigma < 0.999 * run.sigma[0]).any()
+    # The run went on until the person had withdrawn, then stopped (not to the time limit).
+    assert run.sim_time >= run.intrusion.t_end - 1e-9
+    assert run.sim_time < CONFIG.max_duration
+
+
+def test_one_log_row_per_control_step_and_nothing_non_finite(run):
+    dt = np.diff(run.t)
+    assert dt == pytest.approx(np.full(dt.size, CONFIG.control_dt))
+    for name in ("q", "qdot", "tau_C", "F_R", "tau", "sigma", "distance"):
+        assert np.all(np.isfinite(getattr(run, name))), name
+    assert run.frames == pytest.approx(run.sim_time * CONFIG.perception.frame_rate, abs=2)
+
+
+def test_the_logged_distance_is_coal_exact_at_every_step(run):
+    """The pruned distance equals the every-pair Coal distance (checked on 40 logged steps)."""
+    from safe_brachistochrone.arm import load_arm
+
+    arm = load_arm()
+    truth = TrueDistance(arm.model, arm.collision_model)
+    human = run.intrusion.human()
+    for k in np.linspace(0, run.t.size - 1, 40).astype(int):
+        exact = truth.exhaustive(run.q[k], human.primitives(run.t[k]))
+        assert run.distance[k] == pytest.approx(exact, abs=1e-12)
+
+
+def test_stiffness_stays_in_the_laws_range(run):
+    from safe_brachistochrone.arm import load_arm
+
+    arm = load_arm()
+    floor = arm.levels["cf_vst_b_floor"] * arm.sigma_max
+    assert np.all(run.sigma >= floor - 1e-9) and np.all(run.sigma <= arm.sigma_max + 1e-9)
+
+
+def test_figures_are_written(run, tmp_path):
+    from safe_brachistochrone.closed_loop_plots import plot_cspace, plot_timeline, plot_workspace
+
+    for fn, name in ((plot_cspace, "fig11.png"), (plot_workspace, "fig12.png"), (plot_timeline, "timeline.png")):
+        path = fn(run, tmp_path / name)
+        assert path.stat().st_size > 10_000
+    assert run.occupied_at(float(run.t[np.argmin(run.distance)])).any()
+
+
+def test_a_target_inside_the_c_obstacle_is_reported_early():
+    """A hand resting on the arm's target: the paper's second failure mode, reported, not timed out."""
+    config = replace(CONFIG, max_duration=8.0)
+    _, elbow, tool = planned_points(config, config.move_time)
+    on_target = 0.5 * (elbow + tool)
+    intrusion = Intrusion(
+        start=tuple(on_target + np.array([0.3, 0.05, 0.15])),
+        target=tuple(on_target + np.array([0.0, 0.0, 0.06])),
+        speed=0.3,
+        t_arrive=1.3,
+        hold=math.inf,
+    )
+    result = run_closed_loop(config, intrusion, "md", "blended", seed=2)
+    assert result.outcome == "target_unreachable"
+    assert not result.collided
+    # settled by the detector well before the time limit: the arm ends its move at 2.5 s, the
+    # target has been blocked since the hand arrived, no progress for progress_time (1.5 s)
+    assert result.sim_time < config.move_time + config.progress_time + config.stall_time + 0.5
+
+
+def _monitor(**changes):
+    config = ClosedLoopConfig(**changes)
+    return OutcomeMonitor(config, np.asarray(config.q_target), person_t_end=math.inf)
+
+
+def test_monitor_detects_the_repulsion_balancing_the_controller():
+    """Low speed, large error, |F_R| opposing the PD torque: stalled_balance after stall_time."""
+    m = _monitor()
+    q = np.array([0.0, -0.3, 0.9])
+    tau_pd = np.array([5.4, 0.0, 0.0])
+    outcome = None
+    t = 0.0
+    while outcome is None and t < 3.0:
+        outcome = m.update(t, q, np.zeros(3), -tau_pd, tau_pd, target_occupied=False, in_contact=False)
+        t += 1e-3
+    assert outcome == "stalled_balance"
+    assert t == pytest.approx(m.config.stall_time, abs=2e-3)
+
+
+def test_monitor_needs_a_balance_to_call_a_stall():
+    m = _monitor()
+    q = np.array([0.0, -0.3, 0.9])
+    for k in range(3000):  # slow, far, but no repulsion: a slow motion, not a balance
+        assert m.update(k * 1e-3, q, np.zeros(3), np.zeros(3), np.array([5.0, 0, 0]), False, False) is None
+
+
+def test_monitor_reports_reached_and_contact():
+    m = _monitor()
+    target = np.asarray(m.config.q_target)
+    assert m.update(0.0, target, np.zeros(3), np.zeros(3), np.zeros(3), False, False) is None  # person still there?
+    m.person_t_end = 0.5
+    assert m.update(0.6, target, np.zeros(3), np.zeros(3), np.zeros(3), False, False) == "reached"
+    c = _monitor(after_contact=0.2)
+    q = np.zeros(3)
+    assert c.update(1.0, q, np.zeros(3), np.zeros(3), np.zeros(3), False, True) is None
+    assert c.update(1.2, q, np.zeros(3), np.zeros(3), np.zeros(3), False, False) == "collided"
+    assert c.contact_at == 1.0
+
+
+def test_contact_metrics_of_a_half_sine():
+    """Peak, impulse (2 F T / pi) and HIC of a half-sine pulse against the closed forms."""
+    T, F = 0.02, 100.0
+    t = np.linspace(0.0, 0.1, 10001)
+    force = np.where(t < T, F * np.sin(np.pi * t / np.maximum(T, 1e-12)), 0.0)
+    force[0] = 1e-9  # contact starts at t = 0
+    peak, impulse, hic = contact_metrics(t, force, window=3.0, body_mass=0.6)
+    assert peak == pytest.approx(F, rel=1e-6)
+    assert impulse == pytest.approx(2 * F * T / np.pi, rel=1e-4)  # trapezoid on 2,000 samples per pulse
+    assert hic > 0.0
+    assert contact_metrics(t, np.zeros_like(t), 3.0, 0.6) == (0.0, 0.0, 0.0)
+
+
+def test_no_nan_reaches_an_actuator(run, monkeypatch):
+    """A non-finite C-force is caught in the loop before the command leaves it."""
+    from cforce.forces import MDCForce
+
+    monkeypatch.setattr(MDCForce, "force", lambda self, q, qdot=None, t=None: np.full(3, np.nan))
+    with pytest.raises(NonFiniteStateError, match="non-finite C-force"):
+        run_closed_loop(CONFIG, default_intrusion(0.2), "md", "blended", seed=1)
+
+
+def test_non_finite_state_is_refused():
+    controller = ClosedLoopController.__new__(ClosedLoopController)
+    with pytest.raises(NonFiniteStateError, match="non-finite state"):
+        controller(0.0, np.array([np.nan, 0.0, 0.0]), np.zeros(3))
+
+
+def test_reference_is_minimum_jerk():
+    c = ClosedLoopConfig()
+    assert reference(c, 0.0) == pytest.approx(c.q0)
+    assert reference(c, c.move_time) == pytest.approx(c.q_target)
+    mid = reference(c, 0.5 * c.move_time)
+    assert mid == pytest.approx(0.5 * (np.asarray(c.q0) + np.asarray(c.q_target)))
+
+
+def test_sampled_intrusions_start_at_rest_away_from_the_arm():
+    config = ClosedLoopConfig()
+    rng = np.random.default_rng(5)
+    draws = sample_intrusions(rng, 20, config, speed_range=(0.05, 2.0))
+    assert all(d.t_start >= 0.0 for d in draws)
+    assert all(0.05 <= d.speed <= 2.0 for d in draws)
+    again = sample_intrusions(np.random.default_rng(5), 20, config, speed_range=(0.05, 2.0))
+    assert draws == again
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(InvalidInputError, match="unknown C-force method 'magnet'"):
+        run_closed_loop(CONFIG, default_intrusion(), method="magnet")
+    with pytest.raises(InvalidInputError, match="unknown stiffness law"):
+        run_closed_loop(CONFIG, default_intrusion(), law="stiff")
+    with pytest.raises(InvalidInputError, match="joint_model"):
+        ClosedLoopConfig(joint_model="rigid")
+    with pytest.raises(InvalidInputError, match="speed"):
+        Intrusion(start=(1, 0, 0), target=(0.5, 0, 0), speed=0.0, t_arrive=1.0)
