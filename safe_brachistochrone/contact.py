@@ -203,9 +203,10 @@ class ContactSet:
         """
         force_out[:] = 0.0
         model, data = self.model, self.data
-        pin.updateGeometryPlacements(model, data, self.collision_model, self.geom_data, q)
+        # One forward kinematics pass serves the Jacobians and the geometry placements.
+        pin.computeJointJacobians(model, data, q)
+        pin.updateGeometryPlacements(model, data, self.collision_model, self.geom_data)
         res, req = self._result, self._request
-        jacobians_ready = False
         k = -1
         for b, body in enumerate(self.bodies):
             placement = body.placement_at(t)
@@ -217,9 +218,6 @@ class ContactSet:
                 d = coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res)
                 if d >= 0.0:
                     continue
-                if not jacobians_ready:
-                    pin.computeJointJacobians(model, data, q)
-                    jacobians_ready = True
                 n = res.normal
                 p = res.getNearestPoint1()
                 jac = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)

@@ -25,10 +25,10 @@ and both realise the torque only within the stiffness-dependent capacity
   and ``|u| <= torque_max``, the capacity at 100 % (``VSAJoint.torque_max`` of
   :meth:`~safe_brachistochrone.actuators.McKibbenPair.to_vsa_joint`);
   ``K_r = J_r w^2 - sigma_max`` and ``D_r = 2 zeta J_r w`` place the rotor
-  error's poles at ``w`` (the loop bandwidth) with damping ratio ``zeta``. The torque set point moves from one
-  control tick's value to the next along a ramp over the control period (a
-  first-order hold, one tick late), so ``theta_d'`` is defined and the loop
-  does not kick at each tick. The stiffness follows its command
+  error's poles at ``w`` (the loop bandwidth) with damping ratio ``zeta``.
+  The torque set point moves from one control tick's value to the next along
+  a ramp over the control period (a first-order hold, one tick late), so
+  ``theta_d'`` is defined and the loop does not kick at each tick. The stiffness follows its command
   (clamped to ``[sigma_min, sigma_max]``) with a first-order lag and an
   optional rate limit.
 
@@ -87,14 +87,16 @@ class _PairScalars:
 
     def _eps(self, q: float) -> tuple[float, float]:
         d = self.rL * q
-        e1 = min(max(self.eps0 + d, 0.0), self.emax)
-        e2 = min(max(self.eps0 - d, 0.0), self.emax)
+        e1, e2, emax = self.eps0 + d, self.eps0 - d, self.emax
+        e1 = 0.0 if e1 < 0.0 else (emax if e1 > emax else e1)
+        e2 = 0.0 if e2 < 0.0 else (emax if e2 > emax else e2)
         return e1, e2
 
     def torque(self, p1: float, p2: float, q: float) -> float:
         e1, e2 = self._eps(q)
         a, b = self.a, self.b
-        return self.c * (p1 * (a * (1.0 - e1) ** 2 - b) - p2 * (a * (1.0 - e2) ** 2 - b))
+        g1, g2 = 1.0 - e1, 1.0 - e2
+        return self.c * (p1 * (a * g1 * g1 - b) - p2 * (a * g2 * g2 - b))
 
     def stiffness(self, p1: float, p2: float, q: float) -> float:
         d = self.rL * q
@@ -106,14 +108,6 @@ class _PairScalars:
             s += p2 * (1.0 - e2)
         return self.k0 * s
 
-    def _inside(self, p1: float, p2: float) -> bool:
-        sl, pm = self.slack, self.pm
-        return (
-            -sl <= p1 <= pm + sl
-            and -sl <= p2 <= pm + sl
-            and self.pt_lo - sl <= p1 + p2 <= self.pt_hi + sl
-        )
-
     def pressures(self, tau: float, sigma: float, q: float) -> tuple[float, float, bool]:
         """``(P1, P2, torque_saturated)``: the algorithm of :meth:`McKibbenPair.pressures_for`."""
         e1, e2 = self._eps(q)
@@ -123,16 +117,21 @@ class _PairScalars:
         det = c * k0 * (f1 * g2 + f2 * g1)
         p1 = (k0 * g2 * tau + c * f2 * sigma) / det
         p2 = (c * f1 * sigma - k0 * g1 * tau) / det
-        if self._inside(p1, p2):
+        pm, lo_t, hi_t, sl = self.pm, self.pt_lo, self.pt_hi, self.slack
+        top, t_min, t_max = pm + sl, lo_t - sl, hi_t + sl
+        if -sl <= p1 <= top and -sl <= p2 <= top and t_min <= p1 + p2 <= t_max:
             return p1, p2, False
+        # Stiffness range over the polygon's vertices, then the cut region's torque range.
         values = [g1 * x + g2 * y for x, y in self.vertices]
-        s = min(max(sigma / k0, min(values)), max(values))
-        torques = [
-            c * (x * f1 - y * f2)
-            for (x, y), v in zip(self.vertices, values, strict=True)
-            if v <= s * (1 + 1e-9)
-        ]
-        pm, lo_t, hi_t = self.pm, self.pt_lo, self.pt_hi
+        s_lo, s_hi = min(values), max(values)
+        s = sigma / k0
+        s = s_lo if s < s_lo else (s_hi if s > s_hi else s)
+        cut = s * (1 + 1e-9)
+        t_lo, t_hi = math.inf, -math.inf
+        for (x, y), v in zip(self.vertices, values, strict=True):
+            if v <= cut:
+                t = c * (x * f1 - y * f2)
+                t_lo, t_hi = (t if t < t_lo else t_lo), (t if t > t_hi else t_hi)
         crossings = [
             (0.0, s / g2),
             (pm, (s - g1 * pm) / g2),
@@ -142,17 +141,21 @@ class _PairScalars:
         if g1 != g2:
             x_lo, x_hi = (s - g2 * lo_t) / (g1 - g2), (s - g2 * hi_t) / (g1 - g2)
             crossings += [(x_lo, lo_t - x_lo), (x_hi, hi_t - x_hi)]
-        torques += [c * (x * f1 - y * f2) for x, y in crossings if self._inside(x, y)]
-        t_lo, t_hi = min(torques), max(torques)
+        for x, y in crossings:
+            if -sl <= x <= top and -sl <= y <= top and t_min <= x + y <= t_max:
+                t = c * (x * f1 - y * f2)
+                t_lo, t_hi = (t if t < t_lo else t_lo), (t if t > t_hi else t_hi)
         tau_slack = 1e-9 * (abs(t_lo) + abs(t_hi))
         saturated = tau < t_lo - tau_slack or tau > t_hi + tau_slack
-        u = min(max(tau, t_lo), t_hi) / c
-        lo = max(0.0, u / f1, (lo_t + u / f2) / (1 + f1 / f2))
-        hi = min(pm, (pm * f2 + u) / f1, (hi_t + u / f2) / (1 + f1 / f2))
+        u = (t_lo if tau < t_lo else (t_hi if tau > t_hi else tau)) / c
+        ratio = 1 + f1 / f2
+        lo = max(0.0, u / f1, (lo_t + u / f2) / ratio)
+        hi = max(lo, min(pm, (pm * f2 + u) / f1, (hi_t + u / f2) / ratio))
         p1 = (s + g2 * u / f2) / (g1 + g2 * f1 / f2)
-        p1 = min(max(min(p1, hi), lo), max(lo, hi))
-        p1 = min(max(p1, 0.0), pm)
-        p2 = min(max((p1 * f1 - u) / f2, 0.0), pm)
+        p1 = lo if p1 < lo else (hi if p1 > hi else p1)
+        p1 = 0.0 if p1 < 0.0 else (pm if p1 > pm else p1)
+        p2 = (p1 * f1 - u) / f2
+        p2 = 0.0 if p2 < 0.0 else (pm if p2 > pm else p2)
         return p1, p2, saturated
 
 
@@ -364,27 +367,30 @@ class VSAJoints:
         s = self.sigma
         spring = s * (self.theta - q)
         if self.passive:
-            u = 0.0
+            self.theta_v += (dt / self.J_r) * -spring
+            self.theta += dt * self.theta_v
+            return
+        cap = self.torque_per_stiffness * s
+        self._ramp_k += 1
+        theta_d_v = v
+        if self._ramp_k < self._ramp_steps:
+            change = self.tau_cmd - self._tau_from
+            tau_ref = self._tau_from + change * (self._ramp_k / self._ramp_steps)
+            theta_d_v = v + change / (self._ramp_time * s)
+        elif self._ramp_k == self._ramp_steps:
+            tau_ref = self.tau_cmd
+            theta_d_v = v + (self.tau_cmd - self._tau_from) / (self._ramp_time * s)
         else:
-            cap = self.torque_per_stiffness * s
-            self._ramp_k += 1
-            tau_d = np.clip(self._set_point(), -cap, cap)
-            ramping = self._ramp_k <= self._ramp_steps
-            rate = (self.tau_cmd - self._tau_from) / self._ramp_time if ramping else 0.0
-            theta_d_v = v + rate / s
-            u = (
-                tau_d
-                + self.K_r * (q + tau_d / s - self.theta)
-                - self.D_r * (self.theta_v - theta_d_v)
-            )
-            u = np.clip(u, -self.torque_max, self.torque_max)
-        self.theta_v += dt * (u - spring) / self.J_r
+            tau_ref = self.tau_cmd
+        tau_d = np.minimum(np.maximum(tau_ref, -cap), cap)
+        u = tau_d + self.K_r * (q + tau_d / s - self.theta) - self.D_r * (self.theta_v - theta_d_v)
+        u = np.minimum(np.maximum(u, -self.torque_max), self.torque_max)
+        self.theta_v += (dt / self.J_r) * (u - spring)
         self.theta += dt * self.theta_v
-        if not self.passive:
-            step = (self.sigma_cmd - s) * (1.0 - self.decay)
-            if self.sigma_step_max is not None:
-                step = np.clip(step, -self.sigma_step_max, self.sigma_step_max)
-            self.sigma = s + step
+        step = (self.sigma_cmd - s) * (1.0 - self.decay)
+        if self.sigma_step_max is not None:
+            step = np.clip(step, -self.sigma_step_max, self.sigma_step_max)
+        self.sigma = s + step
 
     def stiffness(self, q: np.ndarray) -> np.ndarray:
         """Actual joint stiffness, N m/rad."""

@@ -166,13 +166,16 @@ class ArmSimulator:
         self.contact_margin = float(contact_margin)
 
     def _vector(self, value: object, label: str, t: float) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
-        try:
-            arr = np.broadcast_to(arr, (self.nq,))
-        except ValueError:
-            raise InvalidInputError(
-                f"{label} must have shape ({self.nq},), got {arr.shape}"
-            ) from None
+        if isinstance(value, np.ndarray) and value.shape == (self.nq,) and value.dtype == float:
+            arr = value
+        else:
+            arr = np.asarray(value, dtype=float)
+            try:
+                arr = np.broadcast_to(arr, (self.nq,))
+            except ValueError:
+                raise InvalidInputError(
+                    f"{label} must have shape ({self.nq},), got {arr.shape}"
+                ) from None
         if not math.isfinite(float(arr.sum())):
             raise NonFiniteStateError(f"t = {t:.4f} s: {label} is not finite: {arr.tolist()}")
         return arr
@@ -268,7 +271,8 @@ class ArmSimulator:
             log["q"][k], log["qdot"][k] = q, v
             log["tau_cmd"][k], log["sigma_cmd"][k] = tau_cmd, sigma_cmd
             log["sigma"][k] = joints.stiffness(q)
-            log["tau"][k] = joints.torque(q, v)
+            tau_now = log["tau"][k]
+            tau_now[:] = joints.torque(q, v)
             saturated[k] = sat
             actuator_log[k] = joints.state()
             if k == steps:
@@ -278,7 +282,7 @@ class ArmSimulator:
                     force_vec[k] = forces_now
                 break
             for s in range(self.substeps):
-                tau_total[:] = joints.torque(q, v)
+                tau_total[:] = tau_now if s == 0 else joints.torque(q, v)
                 tau_total -= damping * v
                 if near:
                     tau_c[:] = 0.0
