@@ -12,8 +12,10 @@ speed is the variation of the mean distance per C-space component,
 
 .. math::
 
-    \\frac{\\Delta d_M}{\\Delta t} = \\sum_j \\frac{d_{M,j}(t) - d_{M,j}(t + \\Delta t)}{\\Delta t} \\vec q_j ,
-    \\qquad F_R = F_{RS} + K \\left\\langle \\frac{\\Delta d_M}{\\Delta t}, \\vec V \\right\\rangle \\vec V .
+    \\frac{\\Delta d_M}{\\Delta t} = \\sum_j
+        \\frac{d_{M,j}(t) - d_{M,j}(t + \\Delta t)}{\\Delta t} \\vec q_j ,
+    \\qquad F_R = F_{RS}
+        + K \\left\\langle \\frac{\\Delta d_M}{\\Delta t}, \\vec V \\right\\rangle \\vec V .
 
 Here ``d_{M,j} = mean_i (q_j - C_{i,j})``, the signed mean offset of ``q`` from
 the neighbouring cells on axis ``j`` (the sign makes an approaching obstacle
@@ -74,14 +76,16 @@ class MDCForce(CForce):
         self._codes = codes
 
     def direction(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``V`` at ``q``: the mean of the unit vectors ``U_i`` of the last frame's cells near ``q``."""
+        """``V`` at ``q``: the mean unit vector ``U_i`` of the last frame's cells near ``q``."""
         nb = self.neighbours(self.check_q(q))
         if nb.dist.size == 0:
             return np.zeros(self.grid.ndim)
         return (nb.diff / nb.dist[:, None]).mean(axis=0)
 
-    def closing_velocity(self, q: NDArray[np.float64], qdot: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``Delta d_M / Delta t`` (rad/s) at ``q``: the near cells' mean velocity minus ``qdot``."""
+    def closing_velocity(
+        self, q: NDArray[np.float64], qdot: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``Delta d_M / Delta t`` (rad/s) at ``q``: near cells' mean velocity minus ``qdot``."""
         nb = self.neighbours(self.check_q(q), self._codes)
         return self._closing(nb, self.check_q(qdot, "qdot"))
 
@@ -97,13 +101,23 @@ class MDCForce(CForce):
 
     def _force(self, q: NDArray[np.float64], qdot: NDArray[np.float64]) -> NDArray[np.float64]:
         nb = self.neighbours(q, self._codes)
+        if nb.dist.size == 0:
+            return np.zeros_like(q)
         now = (nb.values & 1).astype(float)
-        f = self.static_term(nb, now)
-        n_now = now.sum()
+        prev = (nb.values >> 1).astype(float)
+        n_now, n_prev = float(now.sum()), float(prev.sum())
+        inv = 1.0 / nb.dist
+        w = self.magnitude(np.maximum(nb.dist, self.min_distance)) * inv
+        # One product gives F_RS, V and the two frames' mean offsets.
+        rows = np.stack([w * now, inv * now, now, prev]) @ nb.diff
+        f = self.K_S * rows[0]
         if n_now == 0 or self.K == 0:
             return f
-        V = ((now / nb.dist) @ nb.diff) / n_now
-        speed = float(self._closing(nb, qdot) @ V)
+        V = rows[1] / n_now
+        closing = -qdot
+        if self._previous is not None and n_prev > 0:
+            closing = (rows[3] / n_prev - rows[2] / n_now) / self._dt - qdot
+        speed = float(closing @ V)
         if self.approach_only and speed < 0:
             return f
         return f + self.K * speed * V
