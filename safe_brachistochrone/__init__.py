@@ -8,6 +8,7 @@ measured against.
 
 from safe_brachistochrone.actuators import McKibbenBank, McKibbenPair, PressureSolution
 from safe_brachistochrone.arm import Arm, available_arms, load_arm, load_arm_from_files
+from safe_brachistochrone.compare import CompareScenario, compare_laws
 from safe_brachistochrone.contact import ContactBody, ForceSensor
 from safe_brachistochrone.controllers import ArimotoController
 from safe_brachistochrone.dynamics import CasadiDynamics
@@ -31,6 +32,7 @@ from safe_brachistochrone.laws import (
 )
 from safe_brachistochrone.safety_filter import FilterResult, SafetyFilter
 from safe_brachistochrone.simulator import ArmSimulator, Command, Trajectory
+from safe_brachistochrone.table_i import Table1Setup, table1
 from safe_brachistochrone.vsa import VSAJoint
 
 __all__ = [
@@ -41,6 +43,7 @@ __all__ = [
     "CForceVST",
     "CasadiDynamics",
     "Command",
+    "CompareScenario",
     "ConstantStiffness",
     "ContactBody",
     "FilterResult",
@@ -59,10 +62,13 @@ __all__ = [
     "SolverError",
     "StiffnessLaw",
     "StiffnessRange",
+    "Table1Setup",
     "Trajectory",
     "VSAJoint",
     "VelocityVST",
     "available_arms",
+    "compare_laws",
     "load_arm",
     "load_arm_from_files",
+    "table1",
 ]

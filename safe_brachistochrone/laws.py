@@ -373,6 +373,14 @@ class BlendedVST(StiffnessLaw):
         self.K1 = self._gain(K1, "K1", "Pa rad/s")
         self.gamma = self._gain(gamma, "gamma", "Pa rad/(s N m)")
 
+    def injury_allowance(self, F_R: ArrayLike) -> np.ndarray:
+        """The law's own injury allowance ``K_sigma = stiffness_per_pressure (K1 - gamma |F_R|)``, N m/s.
+
+        Floored at zero; with ``F_R = 0`` it is V-VST's ``sigma |qdot|``.
+        """
+        force = np.abs(self._joint_array(F_R, "F_R"))
+        return self.range.stiffness_per_pressure * np.maximum(self.K1 - self.gamma * force, 0.0)
+
     def _raw(self, speed: np.ndarray, force: np.ndarray) -> np.ndarray:
         allowance = np.maximum(self.K1 - self.gamma * force, 0.0)
         return self._saturating_ratio(self.range.stiffness_per_pressure * allowance, speed)
