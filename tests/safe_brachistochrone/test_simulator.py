@@ -16,6 +16,7 @@ from safe_brachistochrone.controllers import ArimotoController
 from safe_brachistochrone.elastic_joints import McKibbenJoints
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.simulator import ArmSimulator, Command
+from safe_brachistochrone.trajectory import Trajectory
 
 JOINT_MODELS = ("mckibben", "vsa")
 KP = np.array([10.0, 20.0, 8.0])  # N m/rad
@@ -47,7 +48,7 @@ def test_energy_is_conserved_without_control_and_damping(arm, joint_model):
     leave an error that does not shrink). The size bound: relative to the
     largest kinetic energy, the error stays below ``w_max dt`` (w_max the
     fastest mode), the order of the per-step phase error of the scheme; it is
-    measured at 0.3-0.5 of that.
+    measured at 0.3 (McKibben) and 0.19 (VSA) of that.
     """
     q0 = np.array([0.2, 1.2, 0.3])  # hanging down: a swing of a few tenths of a radian
     command0 = Command(np.array([0.0, -1.0, 0.5]), 0.7 * arm.sigma_max)
@@ -299,3 +300,41 @@ def test_fast_simulator_matches_the_reference_path(arm, joint_model):
         np.max(np.abs(runs[0].contact_force - runs[1].contact_force))
         < 1e-8 * runs[1].contact_force.max() + 1e-9
     )
+
+
+def test_trajectory_figures_on_a_known_signal():
+    """final_error, overshoot, peak force and impulse on hand-made samples."""
+    t = np.arange(0, 5001) * 1e-3
+    q = np.stack([1.0 - np.exp(-t) * np.cos(3 * t), np.zeros_like(t)], axis=1)  # 0 -> 1, and still
+    force = np.where((t >= 1.0) & (t <= 2.0), 10.0, 0.0)[:, None]
+    n = len(t)
+    traj = Trajectory(
+        "mckibben",
+        t,
+        q,
+        np.zeros((n, 2)),
+        np.zeros((n, 2)),
+        np.zeros((n, 2)),
+        np.zeros((n, 2)),
+        np.zeros((n, 2)),
+        np.zeros((n, 2), bool),
+        ("s",),
+        force,
+        np.zeros((n, 1, 3)),
+        None,
+        None,
+        None,
+        5e-4,
+        1e-3,
+        0.5,
+    )
+    assert traj.duration == pytest.approx(5.0) and traj.real_time_factor == pytest.approx(10.0)
+    assert np.allclose(traj.final_error([1.0, 0.0]), [math.exp(-5) * abs(math.cos(15)), 0.0])
+    # Peak of -exp(-t) cos(3t) past 1: at tan(3t) = -1/3, t = (pi - atan(1/3)) / 3.
+    tp = (math.pi - math.atan(1 / 3)) / 3
+    expected = 100 * -math.exp(-tp) * math.cos(3 * tp)
+    assert traj.overshoot([1.0, 0.0])[0] == pytest.approx(expected, rel=1e-4)
+    assert traj.overshoot([1.0, 0.0])[1] == 0.0
+    assert traj.peak_contact_force()[0] == 10.0
+    # 10 N for 1 s; the trapezoid rule adds half a sample at the falling edge: 10 N x 0.5 ms.
+    assert traj.impulse(3.0)[0] == pytest.approx(10.005, rel=1e-9)
