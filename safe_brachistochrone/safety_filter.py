@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import osqp
+import pinocchio as pin
 import scipy.sparse as sp
 
 from safe_brachistochrone.errors import InvalidInputError
@@ -185,6 +186,40 @@ class SafetyFilter:
             sigma_bound=sigma_bound,
             **kwargs,
         )
+
+    @classmethod
+    def from_safety(cls, arm, safety, lo: float = 0.3, hi: float = 1.0, samples: int = 400, **kwargs) -> SafetyFilter:
+        """A filter for ``arm`` under a :mod:`safe_brachistochrone.safety` injury model.
+
+        :class:`~safe_brachistochrone.safety.LinearSafety` gives the linear row
+        ``sigma |qdot| <= K``. Any other model gives, per joint, its speed limit
+        ``v_max(sigma)`` (``safety.for_joint`` of the joint's VSA model, the link
+        inertia being the arm's at ``q = 0``) inverted on a geometric table of
+        ``samples`` stiffnesses: ``sigma_bound(v)`` is the largest table entry
+        whose ``v_max`` is at least ``v`` (conservative: never above the model's
+        bound), and ``sigma_lo`` where none is.
+        """
+        linear = getattr(safety, "K", None) if type(safety).__name__ == "LinearSafety" else None
+        if linear is not None:
+            return cls.from_arm(arm, K_sigma=float(linear), lo=lo, hi=hi, **kwargs)
+        inertia = np.diag(pin.crba(arm.model, arm.model.createData(), np.zeros(arm.nq)))
+        tables = []
+        for j, act in enumerate(arm.actuators):
+            joint = act.to_vsa_joint(link_inertia=float(inertia[j]))
+            grid = np.geomspace(lo * act.sigma_max, hi * act.sigma_max, samples)
+            v = np.asarray(safety.for_joint(joint).v_max(grid), dtype=float)
+            if np.any(np.diff(v) > 1e-12 * v[:-1]):
+                raise InvalidInputError(f"{type(safety).__name__}: v_max(sigma) must not grow with sigma (joint {j})")
+            tables.append((grid, v))
+
+        def sigma_bound(speed: np.ndarray) -> np.ndarray:
+            out = np.empty(len(tables))
+            for j, (grid, v) in enumerate(tables):
+                ok = np.nonzero(v >= speed[j])[0]
+                out[j] = grid[ok[-1]] if ok.size else 0.0
+            return out
+
+        return cls.from_arm(arm, sigma_bound=sigma_bound, lo=lo, hi=hi, **kwargs)
 
     # -- set-up ---------------------------------------------------------------
     #

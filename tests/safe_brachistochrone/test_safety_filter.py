@@ -165,3 +165,22 @@ def test_benchmark_runs_and_reports_a_baseline():
         figures = out[stream]
         assert figures["fallbacks"] == 0
         assert figures["filter_us_per_step"] > 0 and figures["ratio"] > 0
+
+
+def test_from_safety_models(arm):
+    from safe_brachistochrone.safety import HICSafety, LinearSafety
+
+    linear = SafetyFilter.from_safety(arm, LinearSafety(6.0))
+    np.testing.assert_array_equal(linear.K_sigma, 6.0)
+    # A coarse injury table (4 points per joint) keeps the test short; the inversion is what is tested.
+    hic = SafetyFilter.from_safety(arm, HICSafety(HIC_max=1.0, n_table=4), eps_abs=1e-9, eps_rel=1e-9)
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        tau_C, F_R, sigma_law, qdot = _random_step(rng, arm)
+        r = hic.filter(tau_C, F_R, sigma_law, qdot)
+        bound = hic.sigma_bound(np.abs(qdot))
+        assert np.all(r.sigma[r.bound_met] <= bound[r.bound_met])
+        np.testing.assert_array_equal(r.bound_met, bound >= hic.sigma_lo)
+    # The HIC bound: faster allows less stiffness.
+    slow, fast = hic.sigma_bound(np.full(3, 0.5)), hic.sigma_bound(np.full(3, 3.0))
+    assert np.all(fast <= slow)
