@@ -111,9 +111,11 @@ class EllipseObstacle:
         return np.sum((local / self.axes) ** 2, axis=1) <= 1.0
 
     def rasterise(self, grid: CGrid, t: float, inflate: float = 0.0) -> NDArray[np.bool_]:
-        """The C-obstacle frame at ``t``: cells whose centre lies in the ellipse grown by ``inflate`` (rad)."""
+        """The frame at ``t``: cells whose centre is in the ellipse grown by ``inflate`` (rad)."""
         if grid.ndim != 2:
-            raise InvalidInputError(f"the ellipse lives in a 2-D C-space, the grid has {grid.ndim} dimensions")
+            raise InvalidInputError(
+                f"the ellipse lives in a 2-D C-space, the grid has {grid.ndim} dimensions"
+            )
         local = self._local(grid.centers, t)
         inside = np.sum((local / (self.axes + inflate)) ** 2, axis=1) <= 1.0
         return inside.reshape(grid.shape)
@@ -132,7 +134,9 @@ class EllipseObstacle:
         return ellipse_signed_distance(local, self.axes)
 
 
-def ellipse_signed_distance(local: NDArray[np.float64], axes: NDArray[np.float64]) -> NDArray[np.float64]:
+def ellipse_signed_distance(
+    local: NDArray[np.float64], axes: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Signed distance of points given in the ellipse's own frame to an axis-aligned ellipse.
 
     Eberly's method (see the module docstring): by symmetry work in the first

@@ -123,15 +123,31 @@ class Scenario:
         for name in ("start", "target"):
             v = np.asarray(getattr(self, name), dtype=float).reshape(-1)
             if v.size != 2 or not np.all(np.isfinite(v)):
-                raise InvalidInputError(f"{name} must be 2 finite numbers (rad), got {getattr(self, name)!r}")
+                raise InvalidInputError(
+                    f"{name} must be 2 finite numbers (rad), got {getattr(self, name)!r}"
+                )
             set_(self, name, v)
         if self.grid.ndim != 2:
-            raise InvalidInputError(f"the simulator needs a 2-D grid, got {self.grid.ndim} dimensions")
-        positive = ("tolerance", "time_limit", "dt", "max_speed", "max_acceleration", "kp", "kd", "delta_t", "radius")
+            raise InvalidInputError(
+                f"the simulator needs a 2-D grid, got {self.grid.ndim} dimensions"
+            )
+        positive = (
+            "tolerance",
+            "time_limit",
+            "dt",
+            "max_speed",
+            "max_acceleration",
+            "kp",
+            "kd",
+            "delta_t",
+            "radius",
+        )
         for name in positive:
             v = float(getattr(self, name))
             if not np.isfinite(v) or v <= 0:
-                raise InvalidInputError(f"{name} must be positive and finite, got {getattr(self, name)!r}")
+                raise InvalidInputError(
+                    f"{name} must be positive and finite, got {getattr(self, name)!r}"
+                )
             set_(self, name, v)
         for name in ("inflate", "K_S"):
             v = float(getattr(self, name))
@@ -139,23 +155,31 @@ class Scenario:
                 raise InvalidInputError(f"{name} must be non-negative and finite, got {v}")
             set_(self, name, v)
         if not 0 <= self.flip_probability <= 1:
-            raise InvalidInputError(f"flip_probability must lie in [0, 1], got {self.flip_probability}")
+            raise InvalidInputError(
+                f"flip_probability must lie in [0, 1], got {self.flip_probability}"
+            )
         if self.delta_t < self.dt:
-            raise InvalidInputError(f"delta_t ({self.delta_t} s) must be at least the control period dt ({self.dt} s)")
+            raise InvalidInputError(
+                f"delta_t ({self.delta_t} s) must be at least the control period dt ({self.dt} s)"
+            )
         unknown = set(self.K) - set(METHODS)
         if unknown:
-            raise InvalidInputError(f"K names unknown methods {sorted(unknown)}; methods: {', '.join(METHODS)}")
+            raise InvalidInputError(
+                f"K names unknown methods {sorted(unknown)}; methods: {', '.join(METHODS)}"
+            )
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
     def with_obstacle_speed(self, speed: float) -> Scenario:
-        """A copy whose obstacle moves ``speed`` (rad/s) along the same line through the same pose at ``t_ref``."""
+        """A copy whose obstacle moves at ``speed`` (rad/s), same line, same pose at ``t_ref``."""
         ob = self.obstacle
         v = np.linalg.norm(ob.velocity)
         if v == 0 and ob.speed == 0:
-            raise InvalidInputError(f"scenario {self.name!r} has a static obstacle: its speed cannot be scaled")
+            raise InvalidInputError(
+                f"scenario {self.name!r} has a static obstacle: its speed cannot be scaled"
+            )
         vel = ob.velocity * (speed / v) if v > 0 else ob.velocity
         wp_speed = speed if ob.speed > 0 else 0.0
         return self.replace(obstacle=dataclasses.replace(ob, velocity=vel, speed=wp_speed))
@@ -192,7 +216,9 @@ def scenario_path(source: str | Path) -> Path:
         if candidate.is_file():
             return candidate
         shipped = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
-        raise ModelError(f"no shipped scenario named {text!r}; shipped: {shipped}, or give a TOML path")
+        raise ModelError(
+            f"no shipped scenario named {text!r}; shipped: {shipped}, or give a TOML path"
+        )
     path = Path(text)
     if not path.is_file():
         raise FileNotFoundError(f"scenario file {path} does not exist")
@@ -202,7 +228,17 @@ def scenario_path(source: str | Path) -> Path:
 def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> Scenario:
     """Build a :class:`Scenario` from the TOML tables ``task``, ``mobility``, ``controller``,
     ``grid``, ``obstacle``, ``sensing`` and ``cforce`` (see the shipped files)."""
-    known = {"name", "description", "task", "mobility", "controller", "grid", "obstacle", "sensing", "cforce"}
+    known = {
+        "name",
+        "description",
+        "task",
+        "mobility",
+        "controller",
+        "grid",
+        "obstacle",
+        "sensing",
+        "cforce",
+    }
     unknown = set(data) - known
     if unknown:
         raise ModelError(f"unknown scenario table(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -242,7 +278,10 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
         options[method] = sub
     bad = set(cf) - {"K_S", "radius"}
     if bad:
-        raise ModelError(f"[cforce] has unknown key(s) {sorted(bad)}; known: K_S, radius, and tables {list(METHODS)}")
+        raise ModelError(
+            f"[cforce] has unknown key(s) {sorted(bad)}; "
+            f"known: K_S, radius, and tables {list(METHODS)}"
+        )
     return Scenario(
         name=str(data.get("name", default_name)),
         grid=CGrid(g["lower"], g["upper"], g["shape"]),
@@ -314,7 +353,7 @@ class SimResult:
 
     @property
     def direction_changes(self) -> int:
-        """Velocity-component sign reversals beyond the hysteresis band (see the module docstring)."""
+        """Velocity-component sign reversals beyond the hysteresis band (module docstring)."""
         eps = self.scenario.reversal_speed
         eps = 0.05 * self.scenario.max_speed if eps is None else eps
         return sum(count_reversals(self.qdot[:, k], eps) for k in range(self.q.shape[1]))
@@ -347,7 +386,7 @@ def count_reversals(v: NDArray[np.float64], eps: float) -> int:
 
 
 def add_noise(frame: NDArray[np.bool_], p: float, rng: np.random.Generator) -> NDArray[np.bool_]:
-    """Flip each boundary cell (occupied next to free, or free next to occupied) with probability ``p``."""
+    """Flip each boundary cell (occupied next to free, or the reverse) with probability ``p``."""
     if p == 0:
         return frame
     from scipy import ndimage
@@ -357,7 +396,9 @@ def add_noise(frame: NDArray[np.bool_], p: float, rng: np.random.Generator) -> N
     return frame ^ flips
 
 
-def simulate(scenario: Scenario | str | Path, method: str = "static", force: CForce | None = None) -> SimResult:
+def simulate(
+    scenario: Scenario | str | Path, method: str = "static", force: CForce | None = None
+) -> SimResult:
     """Run ``scenario`` with the C-force ``method`` (or a ready ``force`` object).
 
     Frame ``k`` is observed at the first control instant at or after
@@ -367,7 +408,9 @@ def simulate(scenario: Scenario | str | Path, method: str = "static", force: CFo
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     cforce = sc.make_force(method) if force is None else force
     if cforce.grid != sc.grid:
-        raise InvalidInputError(f"the force's grid {cforce.grid!r} is not the scenario's {sc.grid!r}")
+        raise InvalidInputError(
+            f"the force's grid {cforce.grid!r} is not the scenario's {sc.grid!r}"
+        )
     rng = np.random.default_rng(sc.seed)
     n_max = int(np.floor(sc.time_limit / sc.dt + 1e-9))
     next_frame = 0.0
@@ -438,7 +481,9 @@ def simulate(scenario: Scenario | str | Path, method: str = "static", force: CFo
     )
 
 
-def compare(scenario: Scenario | str | Path, methods: ArrayLike = tuple(METHODS)) -> dict[str, SimResult]:
+def compare(
+    scenario: Scenario | str | Path, methods: ArrayLike = tuple(METHODS)
+) -> dict[str, SimResult]:
     """Run ``scenario`` with each method; results by method name."""
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     return {m: simulate(sc, m) for m in list(methods)}

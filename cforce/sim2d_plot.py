@@ -43,7 +43,7 @@ def plot_runs(results: Sequence[SimResult], path: str | Path, arrows: int = 25) 
     sc = results[0].scenario
     fig, (ax, axf) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1.15, 1]})
     ob = sc.obstacle
-    for (x, y, a) in results[0].frame_poses if ob.moving else results[0].frame_poses[:1]:
+    for x, y, a in results[0].frame_poses if ob.moving else results[0].frame_poses[:1]:
         xy = _ellipse_xy([x, y], ob.axes, a)
         ax.plot(xy[:, 0], xy[:, 1], color="0.55", lw=0.7, ls="--")
     c, a = ob.pose(float(results[0].t[-1]))
@@ -63,8 +63,12 @@ def plot_runs(results: Sequence[SimResult], path: str | Path, arrows: int = 25) 
         if np.any(big):
             scale = 0.3 / max(float(np.max(np.linalg.norm(F, axis=1))), 1e-12)
             for (x, y), (fx, fy) in zip(r.q[idx][big], F[big] * scale, strict=True):
-                ax.annotate("", (x + fx, y + fy), (x, y),
-                            arrowprops={"arrowstyle": "->", "color": colour, "ls": "--", "lw": 0.8})
+                ax.annotate(
+                    "",
+                    (x + fx, y + fy),
+                    (x, y),
+                    arrowprops={"arrowstyle": "->", "color": colour, "ls": "--", "lw": 0.8},
+                )
         axf.plot(r.t, np.linalg.norm(r.force, axis=1), ls=style, color=colour, label=r.method)
     ax.plot(*sc.start, "ko", ms=6)
     ax.annotate("start", sc.start, textcoords="offset points", xytext=(5, -12))
@@ -75,7 +79,9 @@ def plot_runs(results: Sequence[SimResult], path: str | Path, arrows: int = 25) 
     ax.set_aspect("equal")
     ax.set_xlabel("q1 (rad)")
     ax.set_ylabel("q2 (rad)")
-    ax.set_title(f"scenario {sc.name}: obstacle at each update (dashed), Delta t = {sc.delta_t:g} s")
+    ax.set_title(
+        f"scenario {sc.name}: obstacle at each update (dashed), Delta t = {sc.delta_t:g} s"
+    )
     ax.legend(loc="lower right", fontsize=8)
     axf.set_xlabel("t (s)")
     axf.set_ylabel("|F_R| (rad/s^2)")
@@ -88,7 +94,7 @@ def plot_runs(results: Sequence[SimResult], path: str | Path, arrows: int = 25) 
 
 
 def plot_sweep(sweep: SweepResult, path: str | Path) -> Path:
-    """Collision map of the speed sweep: collided/avoided per (Delta t, speed), and the threshold."""
+    """Collision map of the speed sweep: collided/avoided per (Delta t, speed), the threshold."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,11 +107,18 @@ def plot_sweep(sweep: SweepResult, path: str | Path) -> Path:
     ax.scatter(DT[~hit], V[~hit], marker="o", facecolors="none", edgecolors="C2", label="avoided")
     ax.scatter(DT[hit], V[hit], marker="x", color="C3", label="collided")
     ok = np.isfinite(sweep.threshold)
-    ax.plot(sweep.delta_ts[ok], sweep.threshold[ok], "k-", lw=1.4, label="threshold (slowest collision)")
+    ax.plot(
+        sweep.delta_ts[ok], sweep.threshold[ok], "k-", lw=1.4, label="threshold (slowest collision)"
+    )
     if np.isfinite(sweep.fit_clearance):
         dts = np.linspace(sweep.delta_ts.min(), sweep.delta_ts.max(), 100)
-        ax.plot(dts, sweep.fit_clearance / (dts + sweep.fit_lag), "k:", lw=1,
-                label=f"fit v = {sweep.fit_clearance:.3f} rad / (Delta t + {sweep.fit_lag:.3f} s)")
+        ax.plot(
+            dts,
+            sweep.fit_clearance / (dts + sweep.fit_lag),
+            "k:",
+            lw=1,
+            label=f"fit v = {sweep.fit_clearance:.3f} rad / (Delta t + {sweep.fit_lag:.3f} s)",
+        )
     ax.set_xlabel("Delta t (s)")
     ax.set_ylabel("obstacle speed (rad/s)")
     ax.set_ylim(0, sweep.speeds.max() * 1.05)

@@ -1,4 +1,4 @@
-"""Where a C-force starts to fail: a sweep of obstacle speed against ``Delta t`` (paper, Section V-2).
+"""Where a C-force starts to fail: obstacle speed swept against ``Delta t`` (paper, Section V-2).
 
 "The C-Obstacle can be avoided if its velocity is less than a threshold that
 depends on the Delta t value." :func:`speed_threshold_sweep` runs a moving
@@ -104,7 +104,9 @@ def speed_threshold_sweep(
     v = np.sort(np.asarray(default_v if speeds is None else speeds, dtype=float).reshape(-1))
     dts = np.sort(np.asarray(default_dt if delta_ts is None else delta_ts, dtype=float).reshape(-1))
     if v.size == 0 or dts.size == 0 or np.any(v <= 0) or np.any(dts <= 0):
-        raise InvalidInputError(f"speeds and delta_ts must be non-empty and positive, got {v}, {dts}")
+        raise InvalidInputError(
+            f"speeds and delta_ts must be non-empty and positive, got {v}, {dts}"
+        )
     shape = (dts.size, v.size)
     collided = np.zeros(shape, dtype=bool)
     reached = np.zeros(shape, dtype=bool)
@@ -116,13 +118,19 @@ def speed_threshold_sweep(
         pairs = tqdm(pairs, desc=f"sweep {method}", unit="run")
     for i, j in pairs:
         run = simulate(sc.with_obstacle_speed(v[j]).replace(delta_t=float(dts[i])), method)
-        collided[i, j], reached[i, j], clearance[i, j] = run.collided, run.reached, run.min_clearance
+        collided[i, j], reached[i, j], clearance[i, j] = (
+            run.collided,
+            run.reached,
+            run.min_clearance,
+        )
     threshold = np.array([v[row][0] if row.any() else np.nan for row in collided])
     c, tau = fit_threshold(dts, threshold)
     return SweepResult(sc.name, method, v, dts, collided, reached, clearance, threshold, c, tau)
 
 
-def fit_threshold(delta_ts: NDArray[np.float64], threshold: NDArray[np.float64]) -> tuple[float, float]:
+def fit_threshold(
+    delta_ts: NDArray[np.float64], threshold: NDArray[np.float64]
+) -> tuple[float, float]:
     """Least-squares ``(c, tau)`` of ``1 / v* = (Delta t + tau) / c`` over the finite thresholds."""
     ok = np.isfinite(threshold)
     if np.count_nonzero(ok) < 2 or np.ptp(delta_ts[ok]) == 0:

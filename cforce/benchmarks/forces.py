@@ -63,7 +63,11 @@ def run(quick: bool = False) -> dict:
     q = np.array([0.3 + 0.4 + 1.8 + h / 3, 0.2, -0.3])
     qdot = np.array([0.3, -0.1, 0.05])
     K_S, K = 0.05, 0.5
-    out: dict = {"grid": list(grid.shape), "occupied_cells": int(frames[-1].sum()), "radius_rad": radius}
+    out: dict = {
+        "grid": list(grid.shape),
+        "occupied_cells": int(frames[-1].sum()),
+        "radius_rad": radius,
+    }
     forces = {
         "static": StaticCForce(grid, K_S=K_S, radius=radius),
         "cog": COGCForce(grid, K_S=K_S, K=K, radius=radius),
@@ -79,12 +83,15 @@ def run(quick: bool = False) -> dict:
         fast = f.force(q, qdot, t_now)
         law, floor = f.magnitude, f.min_distance
         if name == "static":
+
             def loop(f=f, law=law, floor=floor):
                 return static_force_loop(now_c, q, K_S, radius, law, floor)
         elif name == "pd":
+
             def loop(f=f, law=law, floor=floor):
                 return pd_force_loop(prev_c, now_c, dt, q, K_S, K, radius, law, floor)
         elif name == "md":
+
             def loop(f=f, law=law, floor=floor):
                 return md_force_loop(prev_c, now_c, dt, q, qdot, K_S, K, radius, law, floor)
         else:
@@ -93,10 +100,17 @@ def run(quick: bool = False) -> dict:
             cogs, vels = f.cluster_cogs, f.cluster_velocities
 
             def loop(f=f, law=law, floor=floor, labels=labels, cogs=cogs, vels=vels):
-                return cog_force_loop(now_c, labels, cogs, vels, q, qdot, K_S, K, radius, law, floor)
+                return cog_force_loop(
+                    now_c, labels, cogs, vels, q, qdot, K_S, K, radius, law, floor
+                )
+
         ref = loop()
-        out[f"{name}_agrees"] = bool(np.allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max())))
-        force_s = median_time(lambda f=f: f.force(q, qdot, t_now), repeat=7, number=50 if quick else 300)
+        out[f"{name}_agrees"] = bool(
+            np.allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+        )
+        force_s = median_time(
+            lambda f=f, t_now=t_now: f.force(q, qdot, t_now), repeat=7, number=50 if quick else 300
+        )
         loop_s = median_time(loop, repeat=5, number=1 if quick else 3)
 
         # observe(): alternate two frames on a fresh object, so each call does the full work.
@@ -111,13 +125,16 @@ def run(quick: bool = False) -> dict:
         observe()
         obs_s = median_time(observe, repeat=7, number=3 if quick else 10)
         if name == "cog":
+
             def obs_loop():
                 labels, m = label_bfs(frames[1])
                 centroids_loop(labels, m, grid)
                 return occupied_centres(frames[1], grid)
         else:
+
             def obs_loop():
                 return occupied_centres(frames[1], grid)
+
         obs_loop_s = median_time(obs_loop, repeat=3 if name == "cog" else 7, number=1)
 
         out[f"{name}_force_us"] = round(force_s * 1e6, 2)

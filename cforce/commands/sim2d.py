@@ -71,10 +71,15 @@ def run(args: argparse.Namespace) -> None:
         print_json(metrics[0] if method != "all" else metrics)
         return
     for m in metrics:
-        end = "collided" if m["collided"] else ("reached the target" if m["reached"] else "hit the time limit")
+        end = (
+            "collided"
+            if m["collided"]
+            else ("reached the target" if m["reached"] else "hit the time limit")
+        )
         t = f" at t = {m['time_to_target']:.3f} s" if m["reached"] else ""
         print(
-            f"{m['scenario']} / {m['method']}: {end}{t}; min clearance {m['min_clearance']:.4f} rad, "
+            f"{m['scenario']} / {m['method']}: {end}{t}; "
+            f"min clearance {m['min_clearance']:.4f} rad, "
             f"path {m['path_length']:.3f} rad, squared jerk {m['smoothness']:.4g} rad^2/s^5, "
             f"{m['direction_changes']} direction reversals"
         )
@@ -100,7 +105,10 @@ def _run_sweep(args: argparse.Namespace, scenario) -> None:
     if args.json:
         print_json(sweep.to_dict())
         return
-    print(f"sweep of scenario {sweep.scenario}, {sweep.method} C-force: slowest colliding obstacle speed")
+    print(
+        f"sweep of scenario {sweep.scenario}, {sweep.method} C-force: "
+        "slowest colliding obstacle speed"
+    )
     for dt, v in zip(sweep.delta_ts, sweep.threshold, strict=True):
         text = "no collision in the sweep" if v != v else f"{v:.3f} rad/s"
         print(f"  Delta t = {dt:.3f} s: {text}")

@@ -209,7 +209,9 @@ class CForce(ABC):
         self._frame = frame
         self._t = tt
 
-    def _on_frame(self, occupied: NDArray[np.bool_], frame: NDArray[np.bool_], t: float) -> None:
+    def _on_frame(  # noqa: B027 - a hook: the static force has no per-frame work
+        self, occupied: NDArray[np.bool_], frame: NDArray[np.bool_], t: float
+    ) -> None:
         """Per-frame work of a subclass, called before the frame replaces the last one."""
 
     # ------------------------------------------------------------------ forces
@@ -225,7 +227,7 @@ class CForce(ABC):
         return qq
 
     def pad(self, values: NDArray, dtype: type = bool) -> NDArray:
-        """``values`` (shape ``grid.shape``) in the zero-padded flat layout that :meth:`neighbours` gathers from."""
+        """``values`` (shape ``grid.shape``) in the padded flat layout of :meth:`neighbours`."""
         out = np.zeros(self._padded_shape, dtype=dtype)
         out[self._inner] = values
         return out.reshape(-1)
@@ -257,7 +259,9 @@ class CForce(ABC):
         keep = (dist <= self.radius) & (dist > 0.0)
         return Neighbours(diff[keep], dist[keep], values[sel[keep]])
 
-    def static_term(self, nb: Neighbours, weights: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def static_term(
+        self, nb: Neighbours, weights: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """``F_RS`` from the neighbouring cells ``nb`` (paper, Section III).
 
         ``weights`` (one per cell of ``nb``) scale each cell's contribution;
@@ -274,7 +278,9 @@ class CForce(ABC):
         """``F_RS(q)`` of the last frame (the static C-force alone)."""
         return self.static_term(self.neighbours(self.check_q(q)))
 
-    def force(self, q: ArrayLike, qdot: ArrayLike | None = None, t: float | None = None) -> NDArray[np.float64]:
+    def force(
+        self, q: ArrayLike, qdot: ArrayLike | None = None, t: float | None = None
+    ) -> NDArray[np.float64]:
         """The repulsive C-force ``F_R`` at ``q`` (one value per joint).
 
         Args:
@@ -301,7 +307,8 @@ class CForce(ABC):
     def _require_frame(self) -> NDArray[np.bool_]:
         if self._frame is None:
             raise InvalidInputError(
-                f"{type(self).__name__}.force() called before the first observe(): no C-obstacle frame yet"
+                f"{type(self).__name__}.force() called before the first observe(): "
+                "no C-obstacle frame yet"
             )
         return self._frame
 

@@ -139,7 +139,9 @@ class COGCForce(CForce):
         self.K = check_gain("K", K)
         self.deadband = check_gain("jitter", jitter) * float(np.min(grid.cell_size))
         if int(consistent_frames) != consistent_frames or consistent_frames < 1:
-            raise InvalidInputError(f"consistent_frames must be a positive integer, got {consistent_frames!r}")
+            raise InvalidInputError(
+                f"consistent_frames must be a positive integer, got {consistent_frames!r}"
+            )
         self.consistent_frames = int(consistent_frames)
         if not -1.0 <= float(min_cosine) <= 1.0:
             raise InvalidInputError(f"min_cosine must lie in [-1, 1], got {min_cosine!r}")
@@ -150,7 +152,9 @@ class COGCForce(CForce):
         )
         conn = grid.ndim if connectivity is None else connectivity
         if int(conn) != conn or not 1 <= conn <= grid.ndim:
-            raise InvalidInputError(f"connectivity must be an integer in 1..{grid.ndim}, got {connectivity!r}")
+            raise InvalidInputError(
+                f"connectivity must be an integer in 1..{grid.ndim}, got {connectivity!r}"
+            )
         self._structure = ndimage.generate_binary_structure(grid.ndim, int(conn))
         self.relative = bool(relative)
         self.approach_only = bool(approach_only)
@@ -181,12 +185,16 @@ class COGCForce(CForce):
                     new[r] = tr
         for r, tr in enumerate(new):
             if tr is None:
-                new[r] = ClusterTrack(self._next_id, cogs[r], int(sizes[r]), velocity=np.zeros(self.grid.ndim))
+                new[r] = ClusterTrack(
+                    self._next_id, cogs[r], int(sizes[r]), velocity=np.zeros(self.grid.ndim)
+                )
                 self._next_id += 1
         self.tracks = new  # type: ignore[assignment]
         self._labels = self.pad(labels, np.int32)
         self._cog = np.vstack([np.zeros((1, self.grid.ndim)), cogs])
-        self._vel = np.vstack([np.zeros((1, self.grid.ndim))] + [tr.velocity[None, :] for tr in self.tracks])
+        self._vel = np.vstack(
+            [np.zeros((1, self.grid.ndim))] + [tr.velocity[None, :] for tr in self.tracks]
+        )
 
     def _gated_velocity(self, tr: ClusterTrack) -> NDArray[np.float64]:
         """``Delta B / Delta t`` of the newest displacement, or zero unless it passes the gate."""
@@ -196,7 +204,9 @@ class COGCForce(CForce):
         norms = [float(np.linalg.norm(d)) for d in tr.displacements]
         if min(norms) <= self.deadband:
             return zero
-        for a, b, na, nb in zip(tr.displacements, tr.displacements[1:], norms, norms[1:], strict=False):
+        for a, b, na, nb in zip(
+            tr.displacements, tr.displacements[1:], norms, norms[1:], strict=False
+        ):
             if float(a @ b) < self.min_cosine * na * nb:
                 return zero
         return tr.displacements[-1] / tr.intervals[-1]

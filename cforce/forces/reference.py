@@ -60,7 +60,11 @@ def label_bfs(occupied: NDArray[np.bool_]) -> tuple[NDArray[np.int32], int]:
             cell = queue.popleft()
             for s in steps:
                 nb = tuple(c + d for c, d in zip(cell, s, strict=True))
-                if all(0 <= v < m for v, m in zip(nb, shape, strict=True)) and occupied[nb] and not labels[nb]:
+                if (
+                    all(0 <= v < m for v, m in zip(nb, shape, strict=True))
+                    and occupied[nb]
+                    and not labels[nb]
+                ):
                     labels[nb] = n
                     queue.append(nb)
     return labels, n
@@ -77,7 +81,9 @@ def centroids_loop(labels: NDArray[np.int32], n: int, grid: CGrid) -> NDArray[np
     return sums / counts[:, None]
 
 
-def _near(centres: NDArray[np.float64], q: NDArray[np.float64], radius: float) -> list[NDArray[np.float64]]:
+def _near(
+    centres: NDArray[np.float64], q: NDArray[np.float64], radius: float
+) -> list[NDArray[np.float64]]:
     out = []
     for c in centres:
         r = math.sqrt(sum(float(qk - ck) ** 2 for qk, ck in zip(q, c, strict=True)))
@@ -115,7 +121,7 @@ def md_force_loop(
     magnitude: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     min_distance: float,
 ) -> NDArray[np.float64]:
-    """MD C-force (Section III-C, conventions of :mod:`cforce.forces.md`, ``approach_only``) by loops."""
+    """MD C-force (Section III-C, as in :mod:`cforce.forces.md`, ``approach_only``) by loops."""
     F = static_force_loop(centres_now, q, K_S, radius, magnitude, min_distance)
     near = _near(centres_now, q, radius)
     before = _near(centres_prev, q, radius)

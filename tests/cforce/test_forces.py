@@ -118,7 +118,11 @@ def test_fast_path_matches_a_loop_over_all_cells(grid2, grid3, law):
         n = grid.ndim
         occ = ellipsoid(grid, rng.uniform(-0.3, 0.3, n), rng.uniform(0.5, 1.2, n))
         occ |= rng.random(grid.shape) < 0.02  # scattered cells, some on the grid's border
-        magnitude = {"default": None, "plain": inverse_distance, "custom": lambda r: np.exp(-3 * r)}[law]
+        magnitude = {
+            "default": None,
+            "plain": inverse_distance,
+            "custom": lambda r: np.exp(-3 * r),
+        }[law]
         f = StaticCForce(grid, K_S=0.3, radius=radius, magnitude=magnitude)
         f.observe(occ, 0.0)
         centres = occupied_centres(occ, grid)
@@ -126,7 +130,9 @@ def test_fast_path_matches_a_loop_over_all_cells(grid2, grid3, law):
         points[:5] = centres[rng.integers(len(centres), size=5)] + 1e-3  # on cells
         for q in points:
             ref = static_force_loop(centres, q, 0.3, radius, f.magnitude, f.min_distance)
-            np.testing.assert_allclose(f.force(q), ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+            np.testing.assert_allclose(
+                f.force(q), ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max())
+            )
 
 
 def test_potential_gradient_by_central_differences(grid2):
@@ -142,7 +148,9 @@ def test_potential_gradient_by_central_differences(grid2):
         near = r[r <= 0.5]
         if near.size == 0 or near.min() < 0.05 or np.any(np.abs(near - 0.5) < 4 * h):
             continue  # keep the stencil off the floor and off the cut-off (kinks of Phi)
-        grad = np.array([(f.potential(q + h * e) - f.potential(q - h * e)) / (2 * h) for e in np.eye(2)])
+        grad = np.array(
+            [(f.potential(q + h * e) - f.potential(q - h * e)) / (2 * h) for e in np.eye(2)]
+        )
         # Central differences err by h^2/6 |Phi'''| + eps |Phi| / h. For phi(r) = ln(R/r) - (R-r)/R,
         # |d^3 phi/dr^3| <= 2/r^3 and the curvature of U adds at most 6/r^3 per cell.
         third = 0.02 * np.sum(8.0 / near**3)
@@ -194,21 +202,37 @@ def test_md_matches_a_loop_reference_and_repels_an_approach(grid2):
     rng = np.random.default_rng(5)
     for q in rng.uniform(-0.5, 1.2, (40, 2)):
         qd = rng.normal(size=2)
-        ref = md_force_loop(occupied_centres(a, grid2), occupied_centres(b, grid2), 0.1, q, qd,
-                            0.02, 1.5, 0.5, md.magnitude, md.min_distance)
-        np.testing.assert_allclose(md.force(q, qd), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max()))
+        ref = md_force_loop(
+            occupied_centres(a, grid2),
+            occupied_centres(b, grid2),
+            0.1,
+            q,
+            qd,
+            0.02,
+            1.5,
+            0.5,
+            md.magnitude,
+            md.min_distance,
+        )
+        np.testing.assert_allclose(
+            md.force(q, qd), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max())
+        )
     q = np.array([-0.1, 0.0])
     extra = md.force(q) - md.static_force(q)
     assert extra[0] < 0 and np.linalg.norm(extra) > 0.1  # pushed away from the approaching cells
     recede = MDCForce(grid2, K_S=0.02, K=1.5, radius=0.5)
     recede.observe(b, 0.0)
     recede.observe(a, 0.1)
-    np.testing.assert_allclose(recede.force(q), recede.static_force(q), rtol=1e-14, atol=1e-15)  # approach_only
+    np.testing.assert_allclose(
+        recede.force(q), recede.static_force(q), rtol=1e-14, atol=1e-15
+    )  # approach_only
 
 
 def test_cluster_labels_and_centroids_match_a_flood_fill(grid3):
     rng = np.random.default_rng(4)
-    occ = ellipsoid(grid3, [1.0, 0, 0], [0.8, 0.6, 0.5]) | ellipsoid(grid3, [-1.5, 1, 0], [0.5, 0.5, 0.9])
+    occ = ellipsoid(grid3, [1.0, 0, 0], [0.8, 0.6, 0.5]) | ellipsoid(
+        grid3, [-1.5, 1, 0], [0.5, 0.5, 0.9]
+    )
     occ |= rng.random(grid3.shape) < 0.01
     f = COGCForce(grid3, K_S=1, K=1, radius=0.5)
     labels, cogs, sizes = cluster_centroids(occ, grid3, f._structure)
@@ -274,9 +298,22 @@ def test_cog_force_matches_a_loop_reference(grid3):
     labels = f._labels.reshape(f._padded_shape)[f._inner].reshape(-1)[flat]
     for q in rng.uniform(-2.5, 2.5, (30, 3)):
         qd = rng.normal(size=3)
-        ref = cog_force_loop(grid3.centers[flat], labels, f.cluster_cogs, f.cluster_velocities, q, qd,
-                             0.5, 1.5, 0.8, f.magnitude, f.min_distance)
-        np.testing.assert_allclose(f.force(q, qd), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max()))
+        ref = cog_force_loop(
+            grid3.centers[flat],
+            labels,
+            f.cluster_cogs,
+            f.cluster_velocities,
+            q,
+            qd,
+            0.5,
+            1.5,
+            0.8,
+            f.magnitude,
+            f.min_distance,
+        )
+        np.testing.assert_allclose(
+            f.force(q, qd), ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max())
+        )
 
 
 def test_cog_force_pushes_away_from_an_approaching_cluster(grid2):

@@ -23,8 +23,13 @@ def test_ellipse_distance_matches_sampling_and_refinement():
 
     boundary = point(s).T
     rng = np.random.default_rng(0)
-    pts = np.vstack([rng.uniform(-1, 1, (60, 2)), rng.uniform(-0.3, 0.3, (30, 2)),
-                     [[0, 0], [0.3, 0], [0, 0.1], [0.7, 0], [0, -0.5]]])
+    pts = np.vstack(
+        [
+            rng.uniform(-1, 1, (60, 2)),
+            rng.uniform(-0.3, 0.3, (30, 2)),
+            [[0, 0], [0.3, 0], [0, 0.1], [0.7, 0], [0, -0.5]],
+        ]
+    )
     d = ellipse_signed_distance(pts, axes)
     inside = ((pts / axes) ** 2).sum(axis=1) <= 1
     for p, di, ins in zip(pts, d, inside, strict=True):
@@ -34,8 +39,12 @@ def test_ellipse_distance_matches_sampling_and_refinement():
         dist = np.linalg.norm(boundary - p, axis=1)
         ref = np.inf
         for k in np.argsort(dist)[:6]:
-            res = minimize_scalar(lambda u: np.linalg.norm(point(u) - p), bounds=(s[k] - 2e-3, s[k] + 2e-3),
-                                  method="bounded", options={"xatol": 1e-12})
+            res = minimize_scalar(
+                lambda u, p=p: np.linalg.norm(point(u) - p),
+                bounds=(s[k] - 2e-3, s[k] + 2e-3),
+                method="bounded",
+                options={"xatol": 1e-12},
+            )
             ref = min(ref, res.fun)
         assert abs(abs(di) - ref) < 1e-9
         assert (di < 0) == ins or abs(di) < 1e-12
@@ -44,15 +53,23 @@ def test_ellipse_distance_matches_sampling_and_refinement():
 
 
 def test_ellipse_pose_motion_and_raster():
-    ob = EllipseObstacle(center=[0, 0], axes=[0.3, 0.2], velocity=[0.1, 0], waypoints=[[1, 0], [1, 1]],
-                         speed=0.5, t_ref=1.0)
+    ob = EllipseObstacle(
+        center=[0, 0],
+        axes=[0.3, 0.2],
+        velocity=[0.1, 0],
+        waypoints=[[1, 0], [1, 1]],
+        speed=0.5,
+        t_ref=1.0,
+    )
     assert ob.pose(0.0)[0] == pytest.approx([-0.1, 0.0])  # only the drift before t_ref
     assert ob.pose(3.0)[0] == pytest.approx([1.0 + 0.2, 0.0])
     assert ob.pose(4.0)[0] == pytest.approx([1.0 + 0.3, 0.5])
     assert ob.pose(100.0)[0] == pytest.approx([1.0 + 9.9, 1.0])  # holds at the last waypoint
     g = CGrid([-1, -1], [1, 1], (40, 40))
     frame = EllipseObstacle(center=[0.1, -0.2], axes=[0.5, 0.3], angle=0.4).rasterise(g, 0.0)
-    inside = EllipseObstacle(center=[0.1, -0.2], axes=[0.5, 0.3], angle=0.4).contains(g.centers, 0.0)
+    inside = EllipseObstacle(center=[0.1, -0.2], axes=[0.5, 0.3], angle=0.4).contains(
+        g.centers, 0.0
+    )
     np.testing.assert_array_equal(frame.reshape(-1), inside)
     assert 0.9 < frame.sum() * 0.05**2 / (np.pi * 0.5 * 0.3) < 1.1
     with pytest.raises(InvalidInputError, match="positive"):
@@ -104,8 +121,17 @@ def test_metrics_definitions():
     assert r.path_length >= np.linalg.norm(sc.target - sc.start) - sc.tolerance
     manual = np.sum((np.diff(r.qddot[:-1], axis=0) / sc.dt) ** 2) * sc.dt
     assert r.smoothness == pytest.approx(manual)
-    assert set(r.metrics()) == {"scenario", "method", "collided", "reached", "time_to_target",
-                                "min_clearance", "path_length", "smoothness", "direction_changes"}
+    assert set(r.metrics()) == {
+        "scenario",
+        "method",
+        "collided",
+        "reached",
+        "time_to_target",
+        "min_clearance",
+        "path_length",
+        "smoothness",
+        "direction_changes",
+    }
 
 
 def test_sweep_finds_the_threshold():
@@ -124,18 +150,45 @@ def test_sweep_finds_the_threshold():
 
 def test_command_json_and_plot(tmp_path, capsys):
     png = tmp_path / "run.png"
-    assert main(["sim2d", "--scenario", "moving", "--method", "pd", "--json", "--plot", str(png)]) == 0
+    assert (
+        main(["sim2d", "--scenario", "moving", "--method", "pd", "--json", "--plot", str(png)]) == 0
+    )
     out = json.loads(capsys.readouterr().out)
-    assert list(out) == ["scenario", "method", "collided", "reached", "time_to_target",
-                         "min_clearance", "path_length", "smoothness", "direction_changes"]
+    assert list(out) == [
+        "scenario",
+        "method",
+        "collided",
+        "reached",
+        "time_to_target",
+        "min_clearance",
+        "path_length",
+        "smoothness",
+        "direction_changes",
+    ]
     assert out["scenario"] == "moving" and out["method"] == "pd" and out["reached"] is True
     assert png.stat().st_size > 10_000
     assert main(["sim2d", "--scenario", "moving", "--method", "static", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["collided"] is True and out["time_to_target"] is None
     sweep_png = tmp_path / "sweep.png"
-    assert main(["sim2d", "--sweep", "--scenario", "moving", "--speeds", "0.3,1.2", "--delta-ts", "0.2",
-                 "--json", "--plot", str(sweep_png)]) == 0
+    assert (
+        main(
+            [
+                "sim2d",
+                "--sweep",
+                "--scenario",
+                "moving",
+                "--speeds",
+                "0.3,1.2",
+                "--delta-ts",
+                "0.2",
+                "--json",
+                "--plot",
+                str(sweep_png),
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["threshold"] == [1.2] and sweep_png.is_file()
 
@@ -151,8 +204,11 @@ def test_command_takes_a_scenario_path(tmp_path, capsys):
 
 
 def test_bad_scenarios():
-    base = {"task": {"start": [0, 0], "target": [1, 1]}, "grid": {"lower": [-2, -2], "upper": [2, 2],
-            "shape": [20, 20]}, "obstacle": {"center": [0.5, 0.5], "axes": [0.2, 0.2]}}
+    base = {
+        "task": {"start": [0, 0], "target": [1, 1]},
+        "grid": {"lower": [-2, -2], "upper": [2, 2], "shape": [20, 20]},
+        "obstacle": {"center": [0.5, 0.5], "axes": [0.2, 0.2]},
+    }
     assert scenario_from_dict(base).K_S > 0
     with pytest.raises(ModelError, match="unknown key"):
         scenario_from_dict({**base, "sensing": {"delta_tt": 0.1}})
