@@ -355,6 +355,11 @@ class _PairPhysics:
         """
         tau = np.asarray(tau, dtype=float)
         sigma = np.asarray(sigma, dtype=float)
+        for label, value in (("tau", tau), ("sigma", sigma), ("q", q)):
+            if not np.all(np.isfinite(value)):
+                raise InvalidInputError(
+                    f"pressures_for needs finite {label}, got {np.asarray(value).tolist()}"
+                )
         eps1, eps2 = self.contractions(q, clip=True)
         g1, g2 = 1.0 - eps1, 1.0 - eps2
         f1, f2 = self._f(eps1), self._f(eps2)

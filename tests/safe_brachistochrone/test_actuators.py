@@ -123,6 +123,15 @@ def test_pressures_for_inverts_torque_and_stiffness(pair):
     assert np.allclose(sol.sigma, sigma, rtol=1e-12)
 
 
+def test_pressures_for_refuses_non_finite_commands(pair):
+    with pytest.raises(InvalidInputError, match="finite tau"):
+        pair.pressures_for(np.nan, 5.0, 0.0)
+    with pytest.raises(InvalidInputError, match="finite sigma"):
+        pair.pressures_for(1.0, np.inf, 0.0)
+    with pytest.raises(InvalidInputError, match="finite q"):
+        pair.pressures_for(1.0, 5.0, np.array([0.0, np.nan]))
+
+
 def test_saturation_is_reported(pair):
     cap = pair.torque_capacity(pair.sigma_max * 0.5)
     sol = pair.pressures_for(2 * cap, pair.sigma_max * 0.5, 0.0)

@@ -338,3 +338,20 @@ def test_trajectory_figures_on_a_known_signal():
     assert traj.peak_contact_force()[0] == 10.0
     # 10 N for 1 s; the trapezoid rule adds half a sample at the falling edge: 10 N x 0.5 ms.
     assert traj.impulse(3.0)[0] == pytest.approx(10.005, rel=1e-9)
+
+
+def test_vsa_stiffness_follows_its_command(arm):
+    """First-order lag by default; with a rate limit, never faster than the limit."""
+
+    def ctrl(t, q, qdot):
+        return Command(np.zeros(3), arm.sigma_max * (0.4 if t == 0 else 1.0))
+
+    T = arm.actuators[0].pressure_time_constant
+    traj = ArmSimulator(arm, "vsa").run(np.zeros(3), 0.1, ctrl)
+    k = int(round(T / 1e-3))
+    frac = (traj.sigma[1 + k, 0] - traj.sigma[0, 0]) / (arm.sigma_max[0] - traj.sigma[0, 0])
+    assert frac == pytest.approx(1 - math.exp(-1), abs=1e-9)
+    rate = 20.0  # N m/(rad s)
+    traj = ArmSimulator(arm, "vsa", sigma_rate_max=rate).run(np.zeros(3), 0.1, ctrl)
+    assert np.max(np.diff(traj.sigma, axis=0)) <= rate * 1e-3 * (1 + 1e-9)
+    assert traj.sigma[-1, 1] < arm.sigma_max[1]  # 6.7 N m/rad to climb at 20 N m/(rad s)
