@@ -35,10 +35,10 @@ Each layer is sparse by pixel, in two layouts:
   with ``M_far >= O - eps`` are a prefix of the pixel's segment, found by one
   vectorised ``searchsorted`` for the whole image (:mod:`cforce.cobstacle`).
 
-Depth quantisation: ``depth = base + level * unit`` with ``unit = 0.1 mm``
-(enlarged automatically when the arm spans more than 6.5 m of depth, see
-:attr:`ManipulatorDepthAtlas.unit`) and ``base`` the smallest near depth,
-rounded down to a millimetre. Far depths are rounded **up** and near depths
+Depth quantisation: ``depth = base + level * unit`` with ``base = 0`` and
+``unit = 0.1 mm``, enlarged automatically when the arm can reach deeper than
+6.5 m from the camera (:func:`cforce.exact.arm_depth_bound`; see
+:attr:`ManipulatorDepthAtlas.unit`). Far depths are rounded **up** and near depths
 **down**, so the stored arm is the exact one thickened by less than one unit
 along the ray on each side: quantisation can add a false alarm within 0.1 mm
 of contact, never a miss. Stored size: 6 bytes per (cell, pixel) entry (plus 8

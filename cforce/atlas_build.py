@@ -45,28 +45,31 @@ def quantise_near(depth: NDArray[np.float64], base: float, unit: float) -> NDArr
     return np.clip(level, 0, MAX_LEVEL).astype(np.uint16)
 
 
-def depth_quantum(near_min: float, far_max: float) -> tuple[float, float]:
-    """``(base, unit)``: base the smallest near depth floored to 1 mm; unit 0.1 mm, or
-    larger when the depth span does not fit in 65,535 levels."""
-    if not np.isfinite(near_min):
-        return 0.0, DEPTH_UNIT
-    base = float(np.floor(near_min * 1000.0) / 1000.0)
-    span = far_max - base
+def depth_quantum(depth_bound: float) -> tuple[float, float]:
+    """``(base, unit)`` of the quantisation: base 0 and unit 0.1 mm, or a larger unit
+    when ``depth_bound`` (m, the arm's largest possible depth) exceeds 65,534 units."""
+    span = 1.001 * float(depth_bound)
     unit = DEPTH_UNIT if span <= DEPTH_UNIT * (MAX_LEVEL - 1) else span / (MAX_LEVEL - 1)
-    return base, float(unit)
+    return 0.0, float(unit)
+
+
+_CHUNK = 2048  # configurations cast between two quantisations (bounds the float64 scratch)
 
 
 def build_layers(
     arm: ArmDepth, grid: CGrid, progress: bool = False
 ) -> tuple[list[AtlasLayer], float, float, float]:
     """Cast every layer over its sub-grid. Returns ``(layers, base, unit, seconds)``."""
+    from cforce.exact import arm_depth_bound
+
     start = time.perf_counter()
+    base, unit = depth_quantum(arm_depth_bound(arm.model, arm.collision_model, arm.cam))
     groups = group_layers(arm)
     q_ref = np.array([ax[0] for ax in grid.axes])
     subshapes = {axes: tuple(grid.shape[a] for a in axes) for axes in groups}
     total = sum(int(np.prod(s, dtype=np.int64)) for s in subshapes.values())
     pdtype = np.uint16 if arm.n_pixels <= MAX_LEVEL + 1 else np.uint32
-    raw = []
+    layers = []
     with tqdm(
         total=total,
         desc="manipulator depth atlas",
@@ -79,7 +82,16 @@ def build_layers(
             shape = subshapes[axes]
             n_sub = int(np.prod(shape, dtype=np.int64))
             counts = np.zeros(n_sub, dtype=np.int64)
-            pix_parts, near_parts, far_parts = [], [], []
+            pixel, near_q, far_q = [], [], []
+            chunk: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+            def flush() -> None:
+                if chunk:
+                    pixel.append(np.concatenate([c[0] for c in chunk]).astype(pdtype))
+                    near_q.append(quantise_near(np.concatenate([c[1] for c in chunk]), base, unit))
+                    far_q.append(quantise_far(np.concatenate([c[2] for c in chunk]), base, unit))
+                    chunk.clear()
+
             for s in range(n_sub):
                 q = q_ref.copy()
                 if axes:
@@ -87,39 +99,26 @@ def build_layers(
                     for a, i in zip(axes, multi, strict=True):
                         q[a] = grid.axes[a][i]
                 placements = arm.camera_placements(q)
-                pix, near, far = merge_hits([arm.shape_hits(i, placements[i]) for i in objects])
-                counts[s] = pix.size
-                pix_parts.append(pix)
-                near_parts.append(near)
-                far_parts.append(far)
+                hits = merge_hits([arm.shape_hits(i, placements[i]) for i in objects])
+                counts[s] = hits[0].size
+                chunk.append(hits)
+                if len(chunk) == _CHUNK:
+                    flush()
                 bar.update(1)
+            flush()
             indptr = np.zeros(n_sub + 1, dtype=np.int64)
             np.cumsum(counts, out=indptr[1:])
-            raw.append(
-                (
-                    axes,
-                    shape,
-                    tuple(arm.names[i] for i in objects),
-                    indptr,
-                    np.concatenate(pix_parts).astype(pdtype),
-                    np.concatenate(near_parts),
-                    np.concatenate(far_parts),
+            empty = np.zeros(0, dtype=np.uint16)
+            layers.append(
+                AtlasLayer(
+                    axes=axes,
+                    shape=shape,
+                    geometry=tuple(arm.names[i] for i in objects),
+                    indptr=indptr,
+                    pixel=np.concatenate(pixel) if pixel else empty.astype(pdtype),
+                    far=np.concatenate(far_q) if far_q else empty,
+                    near=np.concatenate(near_q) if near_q else empty,
+                    n_pixels=arm.n_pixels,
                 )
             )
-    near_min = min((float(r[5].min()) for r in raw if r[5].size), default=np.inf)
-    far_max = max((float(r[6].max()) for r in raw if r[6].size), default=0.0)
-    base, unit = depth_quantum(near_min, far_max)
-    layers = [
-        AtlasLayer(
-            axes=axes,
-            shape=shape,
-            geometry=names,
-            indptr=indptr,
-            pixel=pixel,
-            far=quantise_far(far, base, unit),
-            near=quantise_near(near, base, unit),
-            n_pixels=arm.n_pixels,
-        )
-        for axes, shape, names, indptr, pixel, near, far in raw
-    ]
     return layers, base, unit, time.perf_counter() - start

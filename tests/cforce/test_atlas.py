@@ -251,3 +251,23 @@ def test_wrong_argument_types_are_refused(robot, grid) -> None:
     model, geometry = robot
     with pytest.raises(InvalidInputError, match="PinholeCamera"):
         ManipulatorDepthAtlas.build(model, geometry, object(), grid, cache_dir=False)
+
+
+def test_far_camera_enlarges_the_depth_unit() -> None:
+    """A camera 9 m away: depths beyond 6.5 m still fit in uint16 with a coarser unit."""
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelPZ(), pin.SE3.Identity(), "lift")
+    model.lowerPositionLimit[:] = -0.2
+    model.upperPositionLimit[:] = 0.2
+    geometry = pin.GeometryModel()
+    geometry.addGeometryObject(pin.GeometryObject("ball", j, pin.SE3.Identity(), coal.Sphere(0.3)))
+    cam = PinholeCamera.look_at(
+        [-9.0, 0.0, 0.0], [0.0, 0.0, 0.0], width=9, height=9, fx=100.0, fy=100.0, cx=4.0, cy=4.0
+    )
+    atlas = ManipulatorDepthAtlas.build(model, geometry, cam, CGrid([-0.2], [0.2], (2,)), cache_dir=False)
+    assert atlas.unit > 1e-4
+    far = atlas.far_map(0)
+    exact_near, exact_far = ArmDepth(model, geometry, cam).intervals(CGrid([-0.2], [0.2], (2,)).centers[0])
+    hit = np.isfinite(exact_far)
+    assert hit.sum() > 5
+    assert np.all(far[hit] >= exact_far[hit]) and np.all(far[hit] - exact_far[hit] < atlas.unit)
