@@ -160,9 +160,9 @@ class CForce(ABC):
         self._lower = np.asarray(grid.lower, dtype=float)
         self._cell = np.asarray(grid.cell_size, dtype=float)
         self._inv_cell = 1.0 / self._cell
-        # q's padded cell index must lie in [low, high): outside, no cell is within radius.
-        self._pb_low = (self._pad - half).tolist()
-        self._pb_high = (np.array(grid.shape) + self._pad + half).tolist()
+        # q's cell index must lie in [low, high): outside, no cell is within radius.
+        self._base_low = (-half).astype(float).tolist()
+        self._base_high = (np.array(grid.shape) + half).astype(float).tolist()
         self._frame: NDArray[np.bool_] | None = None
         self._occupied: NDArray[np.bool_] | None = None
         self._t: float | None = None
@@ -244,10 +244,11 @@ class CForce(ABC):
             frame = self._require_frame()
         rel = (q - self._lower) * self._inv_cell
         base = np.floor(rel)
-        pb = base.astype(np.intp) + self._pad
-        for v, lo, hi in zip(pb.tolist(), self._pb_low, self._pb_high, strict=True):
+        # Compared as floats before the integer cast, so that a huge q cannot overflow.
+        for v, lo, hi in zip(base.tolist(), self._base_low, self._base_high, strict=True):
             if v < lo or v >= hi:  # every cell is farther than radius
                 return _empty(self.grid.ndim)
+        pb = base.astype(np.intp) + self._pad
         values = frame[pb @ self._strides + self._flat_offsets]
         sel = np.flatnonzero(values)
         if sel.size == 0:
@@ -293,7 +294,10 @@ class CForce(ABC):
         qd = np.zeros_like(qq) if qdot is None else self.check_q(qdot, "qdot")
         self._require_frame()
         if t is not None:
-            tt = float(t)
+            try:
+                tt = float(t)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(f"t must be a number (s), got {t!r}") from exc
             if not np.isfinite(tt):
                 raise InvalidInputError(f"t must be finite, got {t!r}")
             if tt < self._t:

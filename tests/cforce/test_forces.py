@@ -87,6 +87,7 @@ def test_zero_when_nothing_is_near(grid2, grid3):
     f.observe(occ, 1.0)
     assert np.all(f.force(c + [0.31, 0.0]) == 0)
     assert np.all(f.force([50.0, -80.0]) == 0)  # far outside the grid
+    assert np.all(f.force([1e300, -1e300]) == 0)  # no integer overflow
     assert np.linalg.norm(f.force(c + [0.2, 0.0])) > 0
     g = StaticCForce(grid3, K_S=1.0, radius=0.5)
     g.observe(ellipsoid(grid3, [0, 0, 0], [1, 1, 1]), 0.0)
@@ -348,6 +349,8 @@ def test_bad_inputs(grid2):
         f.force([0.0, 0.0, 0.0])
     with pytest.raises(InvalidInputError, match="before the last frame"):
         f.force([0.0, 0.0], None, 0.5)
+    with pytest.raises(InvalidInputError, match="number"):
+        f.force([0.0, 0.0], None, "soon")
     for kwargs, word in [
         ({"K_S": -1.0, "K": 1.0, "radius": 0.5}, "K_S"),
         ({"K_S": 1.0, "K": -1.0, "radius": 0.5}, "K"),
