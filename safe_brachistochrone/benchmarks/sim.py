@@ -33,10 +33,14 @@ def _sensor_in_path(arm) -> ForceSensor:
     return ForceSensor(position=tip + np.array([0.0, 0.0, -0.09]))
 
 
-def run(quick: bool = False) -> dict:
-    """Figures per joint model and scene: RTF, baseline RTF, speed-up, agreement, goal."""
+def run(quick: bool = False, duration: float | None = None) -> dict:
+    """Figures per joint model and scene: RTF, baseline RTF, speed-up, agreement, goal.
+
+    ``duration`` (s) overrides the simulated time (10 s, or 2 s when ``quick``).
+    """
     arm = load_arm()
-    duration = 2.0 if quick else 10.0
+    if duration is None:
+        duration = 2.0 if quick else 10.0
     scenes = {
         "free": ((), np.array(DEFAULT_TARGET)),
         "sensor": ((_sensor_in_path(arm),), np.array([0.0, 0.55, 0.6])),
