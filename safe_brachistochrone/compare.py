@@ -156,7 +156,11 @@ class Comparison:
     sigma_opt: np.ndarray | None = None
 
     def to_json(self) -> dict:
-        """``{"T_opt": ..., "laws": {NAME: {"T", "T_ratio", "max_injury_ratio", "sigma_rms_dev"}}, ...}``."""
+        """The JSON of ``safe-brachistochrone compare``.
+
+        ``{"T_opt": ..., "laws": {NAME: {"T", "T_ratio", "max_injury_ratio",
+        "sigma_rms_dev", ...}}, "optimum": ..., "gamma_sweep": [...], "scenario": ...}``.
+        """
         s = self.scenario
         sol = self.optimum
         return {
@@ -164,7 +168,9 @@ class Comparison:
             "laws": {name: run.figures() for name, run in self.runs.items()},
             "optimum": {
                 "T": self.T_opt,
-                "max_injury_ratio": float(np.max(np.asarray(sol.sigma) * np.abs(np.asarray(sol.qdot))) / s.K),
+                "max_injury_ratio": float(
+                    np.max(np.asarray(sol.sigma) * np.abs(np.asarray(sol.qdot))) / s.K
+                ),
                 "success": bool(sol.success),
                 "status": sol.status,
                 "violations": dict(sol.violations),
@@ -199,7 +205,10 @@ class OneJointSetup:
         lower, upper = arm.model.lowerPositionLimit[j], arm.model.upperPositionLimit[j]
         for name in ("q0", "qf", "obstacle_lo", "obstacle_hi"):
             if not lower <= getattr(s, name) <= upper:
-                raise InvalidInputError(f"{name}={getattr(s, name)} rad is outside joint {j}'s limits [{lower}, {upper}]")
+                raise InvalidInputError(
+                    f"{name}={getattr(s, name)} rad is outside joint {j}'s limits [{lower}, "
+                    f"{upper}]"
+                )
         if s.K <= 0:
             raise InvalidInputError(f"K must be positive (N m/s), got {s.K}")
         self.actuator = act = arm.actuators[j]
@@ -214,7 +223,9 @@ class OneJointSetup:
         path = np.linspace(s.q0, s.qf, 200)
         self.F_R_max = float(max(abs(self.F_R(q)) for q in path))
         if self.F_R_max <= 0:
-            raise InvalidInputError("the C-obstacle exerts no force along the path: move it or raise radius")
+            raise InvalidInputError(
+                "the C-obstacle exerts no force along the path: move it or raise radius"
+            )
 
     def F_R(self, q: float) -> float:
         """The vision's C-force on the joint at ``q``, N m."""
@@ -263,7 +274,14 @@ class OneJointSetup:
 def _vsa_rhs(x: np.ndarray, u: float, sigma: float, joint: VSAJoint) -> np.ndarray:
     q, qd, th, thd = x
     spring = sigma * (th - q)
-    return np.array([qd, (spring - joint.damping * qd) / joint.link_inertia, thd, (u - spring) / joint.rotor_inertia])
+    return np.array(
+        [
+            qd,
+            (spring - joint.damping * qd) / joint.link_inertia,
+            thd,
+            (u - spring) / joint.rotor_inertia,
+        ]
+    )
 
 
 def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: bool = True) -> LawRun:
@@ -290,14 +308,23 @@ def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: boo
         sigma = float(law.stiffness(np.array([qd]), np.array([F]))[0])
         remaining = direction * (s.qf - q)
         v_cap = float(np.interp(q, grid_q, plan))
-        v_ref = direction * max(0.0, min(v_cap, np.sqrt(2 * a_brake * max(remaining, 0.0)), s.approach_gain * max(remaining, 0.0)))
+        v_ref = direction * max(
+            0.0,
+            min(
+                v_cap,
+                np.sqrt(2 * a_brake * max(remaining, 0.0)),
+                s.approach_gain * max(remaining, 0.0),
+            ),
+        )
         if remaining < 0:
             v_ref = direction * s.approach_gain * remaining
         tau_link = joint.link_inertia * s.speed_gain * (v_ref - qd)
         limit = min(joint.torque_max, c * sigma)
         tau_link = float(np.clip(tau_link, -limit, limit))
         theta_ref = q + tau_link / sigma
-        u = joint.rotor_inertia * (wb * wb * (theta_ref - th) + 2 * wb * (qd - thd)) + sigma * (th - q)
+        u = joint.rotor_inertia * (wb * wb * (theta_ref - th) + 2 * wb * (qd - thd)) + sigma * (
+            th - q
+        )
         u = float(np.clip(u, -limit, limit))
         log[k] = (k * s.control_dt, q, qd, sigma, u, F, th)
         if k == steps:
@@ -309,21 +336,34 @@ def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: boo
             k4 = _vsa_rhs(x + h * k3, u, sigma, joint)
             x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         if not np.all(np.isfinite(x)):
-            raise SolverError(f"{name}: the simulated joint diverged at t = {k * s.control_dt:.3f} s")
+            raise SolverError(
+                f"{name}: the simulated joint diverged at t = {k * s.control_dt:.3f} s"
+            )
     t, q, qd, sigma, u, F = (log[:, i] for i in range(6))
     reached = (np.abs(q - s.qf) <= s.reach_tol) & (np.abs(qd) <= s.reach_speed)
     T = float(t[np.argmax(reached)]) if reached.any() else float("nan")
     upto = t <= (T if np.isfinite(T) else t[-1])
     injury = sigma * np.abs(qd) / s.K
-    near = upto & (direction * (s.obstacle_lo - q) * np.sign(s.obstacle_lo - s.q0) <= s.near_distance)
+    near = upto & (
+        direction * (s.obstacle_lo - q) * np.sign(s.obstacle_lo - s.q0) <= s.near_distance
+    )
     return LawRun(
-        name=name, t=t, q=q, qdot=qd, sigma=sigma, u=u, F_R=F, T=T,
+        name=name,
+        t=t,
+        q=q,
+        qdot=qd,
+        sigma=sigma,
+        u=u,
+        F_R=F,
+        T=T,
         max_injury_ratio=float(np.max(injury[upto])),
         max_injury_ratio_near=float(np.max(injury[near])) if near.any() else 0.0,
     )
 
 
-def sigma_rms_deviation(run: LawRun, t_opt: np.ndarray, sigma_opt: np.ndarray, samples: int = 201) -> float:
+def sigma_rms_deviation(
+    run: LawRun, t_opt: np.ndarray, sigma_opt: np.ndarray, samples: int = 201
+) -> float:
     """RMS of ``sigma_law(s T) - sigma*(s T*)`` over normalised time ``s`` in [0, 1], N m/rad."""
     if not np.isfinite(run.T) or run.T <= 0:
         return float("nan")
@@ -343,9 +383,14 @@ def solve_optimum(setup: OneJointSetup):
     # IPOPT must have converged; the re-check between nodes may then find the
     # bound exceeded by a hair: accepted up to 0.1 % of K (reported in the JSON).
     converged = sol.success or sol.status == "Solve_Succeeded"
-    if not converged or sol.violations.get("injury", 0.0) > 1e-3 * s.K or sol.violations.get("dynamics", 0.0) > 1e-3:
+    if (
+        not converged
+        or sol.violations.get("injury", 0.0) > 1e-3 * s.K
+        or sol.violations.get("dynamics", 0.0) > 1e-3
+    ):
         raise SolverError(
-            f"the safe brachistochrone did not converge: status {sol.status!r}, violations {sol.violations}"
+            f"the safe brachistochrone did not converge: status {sol.status!r}, violations "
+            f"{sol.violations}"
         )
     t = np.asarray(sol.t, dtype=float)
     sigma = np.asarray(sol.sigma, dtype=float).reshape(-1)
@@ -369,7 +414,10 @@ def compare_laws(
     T_opt, t_opt, sigma_opt, sol = solve_optimum(setup)
     laws = setup.laws()
     jobs = [(name, law, True) for name, law in laws.items()]
-    jobs += [("CF-VST vision failed", laws["CF-VST"], False), ("blended vision failed", laws["blended"], False)]
+    jobs += [
+        ("CF-VST vision failed", laws["CF-VST"], False),
+        ("blended vision failed", laws["blended"], False),
+    ]
     if progress:
         from tqdm import tqdm
 
@@ -386,7 +434,9 @@ def compare_laws(
             if fraction == 0.0:  # gamma = 0 is V-VST
                 law = laws["V-VST"]
             else:
-                law = BlendedVST(K1=base.K1, gamma=gamma, lo=base.lo, hi=base.hi, actuators=setup.range)
+                law = BlendedVST(
+                    K1=base.K1, gamma=gamma, lo=base.lo, hi=base.hi, actuators=setup.range
+                )
             seen = simulate_law(setup, law, "blended")
             failed = simulate_law(setup, law, "blended vision failed", vision=False)
             sweep.append(
@@ -402,13 +452,19 @@ def compare_laws(
                 }
             )
     return Comparison(
-        scenario=scenario, joint=setup.joint, T_opt=T_opt, optimum=sol, runs=runs, gamma_sweep=sweep,
-        t_opt=t_opt, sigma_opt=sigma_opt,
+        scenario=scenario,
+        joint=setup.joint,
+        T_opt=T_opt,
+        optimum=sol,
+        runs=runs,
+        gamma_sweep=sweep,
+        t_opt=t_opt,
+        sigma_opt=sigma_opt,
     )
 
 
 def plot_comparison(comparison: Comparison, directory) -> list:
-    """Save stiffness, speed and injury ratio of every law beside the optimum (PNG files in ``directory``).
+    """Save stiffness, speed and injury ratio of every law beside the optimum, in ``directory``.
 
     Time is normalised by each motion's own duration (``t / T``). Returns the paths written.
     """
@@ -425,7 +481,9 @@ def plot_comparison(comparison: Comparison, directory) -> list:
     sol = comparison.optimum
     fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
     s_opt = comparison.t_opt / comparison.T_opt
-    axes[0].plot(s_opt, comparison.sigma_opt, "k", lw=2, label=f"optimum (T* = {comparison.T_opt:.3f} s)")
+    axes[0].plot(
+        s_opt, comparison.sigma_opt, "k", lw=2, label=f"optimum (T* = {comparison.T_opt:.3f} s)"
+    )
     axes[1].plot(s_opt, np.asarray(sol.qdot), "k", lw=2)
     axes[2].plot(s_opt, comparison.sigma_opt * np.abs(np.asarray(sol.qdot)) / K, "k", lw=2)
     for name, run in comparison.runs.items():
@@ -441,7 +499,9 @@ def plot_comparison(comparison: Comparison, directory) -> list:
     axes[1].set_ylabel("speed (rad/s)")
     axes[2].set_ylabel("injury ratio sigma|qdot|/K")
     axes[2].set_xlabel("normalised time t / T")
-    axes[0].set_title("Stiffness laws against the safe brachistochrone (one joint, linear injury bound)")
+    axes[0].set_title(
+        "Stiffness laws against the safe brachistochrone (one joint, linear injury bound)"
+    )
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     path = directory / "compare_laws.png"

@@ -1,4 +1,6 @@
-"""The paper's experiments in simulation, in one namespace (Sec. VI-A and the comparison with the optimum).
+"""The paper's experiments in simulation, in one namespace.
+
+Section VI-A (Table I) and the comparison of the laws with the optimum.
 
 * :func:`table1` (:mod:`safe_brachistochrone.table_i`): Table I, the five
   stiffness laws in a free step and a clamped collision with a force sensor.
@@ -6,7 +8,13 @@
   joint beside the safe brachistochrone, with the vision failing.
 """
 
-from safe_brachistochrone.compare import CompareScenario, Comparison, LawRun, compare_laws, plot_comparison
+from safe_brachistochrone.compare import (
+    CompareScenario,
+    Comparison,
+    LawRun,
+    compare_laws,
+    plot_comparison,
+)
 from safe_brachistochrone.table_i import (
     COLUMNS,
     PAPER_TABLE_I,

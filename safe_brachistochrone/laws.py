@@ -66,7 +66,8 @@ class StiffnessRange:
             value = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
             if value.ndim != 1 or not np.all(np.isfinite(value)) or np.any(value <= 0):
                 raise InvalidInputError(
-                    f"StiffnessRange.{name} must be a 1-D array of positive finite numbers, got {value}"
+                    f"StiffnessRange.{name} must be a 1-D array of positive finite numbers, got "
+                    f"{value}"
                 )
             arrays[name] = value
         n = {a.shape[0] for a in arrays.values()}
@@ -77,7 +78,8 @@ class StiffnessRange:
             )
         if np.any(arrays["sigma_min"] > arrays["sigma_max"]):
             raise InvalidInputError(
-                f"StiffnessRange needs sigma_min <= sigma_max, got {arrays['sigma_min']} and {arrays['sigma_max']}"
+                f"StiffnessRange needs sigma_min <= sigma_max, got {arrays['sigma_min']} and "
+                f"{arrays['sigma_max']}"
             )
         for name, value in arrays.items():
             value.setflags(write=False)
@@ -87,7 +89,9 @@ class StiffnessRange:
     def from_actuators(cls, actuators: Sequence[McKibbenPair]) -> StiffnessRange:
         """The range of a sequence of McKibben pairs (one per joint)."""
         if len(actuators) == 0 or not all(isinstance(a, McKibbenPair) for a in actuators):
-            raise InvalidInputError(f"expected a non-empty sequence of McKibbenPair, got {actuators!r}")
+            raise InvalidInputError(
+                f"expected a non-empty sequence of McKibbenPair, got {actuators!r}"
+            )
         return cls(
             sigma_max=np.array([a.sigma_max for a in actuators]),
             sigma_min=np.array([a.sigma_min for a in actuators]),
@@ -156,8 +160,10 @@ class StiffnessLaw:
         floor = float(np.max(self.range.floor_fraction))
         if not floor - 1e-12 <= lo <= hi <= 1.0 + 1e-12:
             raise InvalidInputError(
-                f"{type(self).__name__}: the range lo={lo}, hi={hi} (fractions of 100 %) must satisfy "
-                f"{floor:.3f} <= lo <= hi <= 1, the actuators' range (softest setting sigma_min/sigma_max)"
+                f"{type(self).__name__}: the range lo={lo}, hi={hi} (fractions of 100 %) must "
+                "satisfy "
+                f"{floor:.3f} <= lo <= hi <= 1, the actuators' range (softest setting "
+                "sigma_min/sigma_max)"
             )
         self.lo = lo
         self.hi = hi
@@ -203,7 +209,8 @@ class StiffnessLaw:
         arr = np.asarray(value, dtype=float)
         if arr.ndim == 0 or arr.shape[-1] != self.n_joints:
             raise InvalidInputError(
-                f"{name} must have one entry per joint ({self.n_joints}) on its last axis, got shape {arr.shape}"
+                f"{name} must have one entry per joint ({self.n_joints}) on its last axis, got "
+                f"shape {arr.shape}"
             )
         if not np.all(np.isfinite(arr)):
             raise InvalidInputError(f"{name} must be finite, got {arr}")
@@ -220,12 +227,16 @@ class StiffnessLaw:
             )
         if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
             raise InvalidInputError(
-                f"{type(self).__name__}: gain {name} must be positive and finite ({unit}), got {value!r}"
+                f"{type(self).__name__}: gain {name} must be positive and finite ({unit}), got "
+                f"{value!r}"
             )
         return arr.copy()
 
     def _saturating_ratio(self, numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
-        """``min(sigma_hi, numerator / denominator)`` with ``x / 0 = sigma_hi`` and ``0 / 0 = 0``."""
+        """``min(sigma_hi, numerator / denominator)``, with ``x / 0 = sigma_hi`` and ``0 / 0 = 0``.
+
+        Evaluated without dividing by zero.
+        """
         hi = np.broadcast_to(self.sigma_hi, numerator.shape)
         saturated = numerator >= hi * denominator
         out = np.where(saturated & (numerator > 0), hi, 0.0)
@@ -253,7 +264,7 @@ class ConstantStiffness(StiffnessLaw):
 
 
 class MaxStiffness(ConstantStiffness):
-    """MAX of Table I: 100 % stiffness at all times. Speaks in fraction (``fraction``, default 1.0)."""
+    """MAX of Table I: 100 % stiffness at all times. Speaks in fraction (default 1.0)."""
 
     name = "MAX"
 
@@ -262,7 +273,7 @@ class MaxStiffness(ConstantStiffness):
 
 
 class MinStiffness(ConstantStiffness):
-    """MIN of Table I: 68 % stiffness at all times. Speaks in fraction (``fraction``, default 0.68)."""
+    """MIN of Table I: 68 % stiffness at all times. Speaks in fraction (default 0.68)."""
 
     name = "MIN"
 
@@ -294,12 +305,13 @@ class VelocityVST(StiffnessLaw):
     def from_injury_bound(
         cls, K_sigma: ArrayLike, lo: float = 0.68, hi: float = 1.0, actuators=None
     ) -> VelocityVST:
-        """The V-VST whose unsaturated stiffness meets ``sigma |qdot| = K_sigma`` (N m/s) exactly."""
+        """The V-VST whose unsaturated stiffness keeps ``sigma |qdot| = K_sigma`` (N m/s)."""
         rng = resolve_range(actuators)
         K_sigma = np.asarray(K_sigma, dtype=float)
         if K_sigma.ndim and K_sigma.shape != (rng.n_joints,):
             raise InvalidInputError(
-                f"K_sigma must be a scalar or one value per joint ({rng.n_joints}), got shape {K_sigma.shape}"
+                f"K_sigma must be a scalar or one value per joint ({rng.n_joints}), got shape "
+                f"{K_sigma.shape}"
             )
         return cls(K1=K_sigma / rng.stiffness_per_pressure, lo=lo, hi=hi, actuators=rng)
 
@@ -374,7 +386,7 @@ class BlendedVST(StiffnessLaw):
         self.gamma = self._gain(gamma, "gamma", "Pa rad/(s N m)")
 
     def injury_allowance(self, F_R: ArrayLike) -> np.ndarray:
-        """The law's own injury allowance ``K_sigma = stiffness_per_pressure (K1 - gamma |F_R|)``, N m/s.
+        """The law's own allowance ``K_sigma = stiffness_per_pressure (K1 - gamma |F_R|)``, N m/s.
 
         Floored at zero; with ``F_R = 0`` it is V-VST's ``sigma |qdot|``.
         """
@@ -386,7 +398,10 @@ class BlendedVST(StiffnessLaw):
         return self._saturating_ratio(self.range.stiffness_per_pressure * allowance, speed)
 
     def __repr__(self) -> str:
-        return f"BlendedVST(K1={self.K1.tolist()}, gamma={self.gamma.tolist()}, lo={self.lo}, hi={self.hi})"
+        return (
+            f"BlendedVST(K1={self.K1.tolist()}, gamma={self.gamma.tolist()}, "
+            f"lo={self.lo}, hi={self.hi})"
+        )
 
 
 def _scalar(value: float, name: str) -> float:

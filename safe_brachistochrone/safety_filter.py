@@ -97,7 +97,11 @@ def closed_form_solution(
     ``s`` at a bound. Vectorised over joints; units as the filter's.
     """
     td, sd = np.asarray(tau_desired, float), np.asarray(sigma_desired, float)
-    lo, up, c = np.asarray(sigma_lower, float), np.asarray(sigma_upper, float), np.asarray(capacity, float)
+    lo, up, c = (
+        np.asarray(sigma_lower, float),
+        np.asarray(sigma_upper, float),
+        np.asarray(capacity, float),
+    )
     wt, ws = np.asarray(weight_tau, float), np.asarray(weight_sigma, float)
     cands_t, cands_s = [td, td, td], [sd, lo, up]
     for k in (c, -c):
@@ -154,27 +158,40 @@ class SafetyFilter:
         self.capacity = _positive(torque_per_stiffness, "torque_per_stiffness", n)
         if np.any(self.sigma_lo > self.sigma_hi):
             raise InvalidInputError(
-                f"SafetyFilter needs sigma_lo <= sigma_hi, got {self.sigma_lo} and {self.sigma_hi} N m/rad"
+                f"SafetyFilter needs sigma_lo <= sigma_hi, got {self.sigma_lo} and "
+                f"{self.sigma_hi} N m/rad"
             )
         if (K_sigma is None) == (sigma_bound is None):
-            raise InvalidInputError("SafetyFilter needs exactly one of K_sigma (N m/s) and sigma_bound (callable)")
+            raise InvalidInputError(
+                "SafetyFilter needs exactly one of K_sigma (N m/s) and sigma_bound (callable)"
+            )
         self.K_sigma = None if K_sigma is None else _positive(K_sigma, "K_sigma", n)
         if sigma_bound is not None and not callable(sigma_bound):
-            raise InvalidInputError(f"sigma_bound must be callable speed -> sigma, got {sigma_bound!r}")
+            raise InvalidInputError(
+                f"sigma_bound must be callable speed -> sigma, got {sigma_bound!r}"
+            )
         self.sigma_bound = sigma_bound
         self.weight_tau = (
-            1.0 / (self.capacity * self.sigma_hi) ** 2 if weight_tau is None else _positive(weight_tau, "weight_tau", n)
+            1.0 / (self.capacity * self.sigma_hi) ** 2
+            if weight_tau is None
+            else _positive(weight_tau, "weight_tau", n)
         )
         self.weight_sigma = (
-            1.0 / self.sigma_hi**2 if weight_sigma is None else _positive(weight_sigma, "weight_sigma", n)
+            1.0 / self.sigma_hi**2
+            if weight_sigma is None
+            else _positive(weight_sigma, "weight_sigma", n)
         )
         self._setup(eps_abs, eps_rel, polishing, max_iter)
 
     @classmethod
-    def from_arm(cls, arm, K_sigma=None, sigma_bound=None, lo: float = 0.3, hi: float = 1.0, **kwargs) -> SafetyFilter:
+    def from_arm(
+        cls, arm, K_sigma=None, sigma_bound=None, lo: float = 0.3, hi: float = 1.0, **kwargs
+    ) -> SafetyFilter:
         """A filter for ``arm`` with the range ``[lo, hi]`` in fractions of each joint's 100 %."""
         if not 0 < lo <= hi <= 1:
-            raise InvalidInputError(f"need 0 < lo <= hi <= 1 (fractions of 100 %), got lo={lo}, hi={hi}")
+            raise InvalidInputError(
+                f"need 0 < lo <= hi <= 1 (fractions of 100 %), got lo={lo}, hi={hi}"
+            )
         floor = arm.sigma_min / arm.sigma_max
         if np.any(lo < floor - 1e-12):
             raise InvalidInputError(f"lo={lo} is below the actuators' softest setting {floor}")
@@ -188,7 +205,9 @@ class SafetyFilter:
         )
 
     @classmethod
-    def from_safety(cls, arm, safety, lo: float = 0.3, hi: float = 1.0, samples: int = 400, **kwargs) -> SafetyFilter:
+    def from_safety(
+        cls, arm, safety, lo: float = 0.3, hi: float = 1.0, samples: int = 400, **kwargs
+    ) -> SafetyFilter:
         """A filter for ``arm`` under a :mod:`safe_brachistochrone.safety` injury model.
 
         :class:`~safe_brachistochrone.safety.LinearSafety` gives the linear row
@@ -209,7 +228,9 @@ class SafetyFilter:
             grid = np.geomspace(lo * act.sigma_max, hi * act.sigma_max, samples)
             v = np.asarray(safety.for_joint(joint).v_max(grid), dtype=float)
             if np.any(np.diff(v) > 1e-12 * v[:-1]):
-                raise InvalidInputError(f"{type(safety).__name__}: v_max(sigma) must not grow with sigma (joint {j})")
+                raise InvalidInputError(
+                    f"{type(safety).__name__}: v_max(sigma) must not grow with sigma (joint {j})"
+                )
             tables.append((grid, v))
 
         def sigma_bound(speed: np.ndarray) -> np.ndarray:
@@ -244,12 +265,18 @@ class SafetyFilter:
         # Position in A.data of each joint's injury coefficient (column n+j, row 3n+j).
         self._injury_idx = np.array(
             [
-                next(k for k in range(A.indptr[n + j], A.indptr[n + j + 1]) if A.indices[k] == 3 * n + j)
+                next(
+                    k
+                    for k in range(A.indptr[n + j], A.indptr[n + j + 1])
+                    if A.indices[k] == 3 * n + j
+                )
                 for j in range(n)
             ]
         )
         self._tau_scale = self.capacity * self.sigma_hi
-        self._P_diag = 2.0 * np.r_[self.weight_tau * self._tau_scale**2, self.weight_sigma * self.sigma_hi**2]
+        self._P_diag = (
+            2.0 * np.r_[self.weight_tau * self._tau_scale**2, self.weight_sigma * self.sigma_hi**2]
+        )
         self._P = sp.diags(self._P_diag).tocsc()
         inf = np.inf
         self._lo_n = self.sigma_lo / self.sigma_hi
@@ -266,7 +293,9 @@ class SafetyFilter:
             "verbose": False,
         }
         self._solver = osqp.OSQP()
-        self._solver.setup(self._P, self._q, A, self._l, self._u, warm_starting=True, **self.settings)
+        self._solver.setup(
+            self._P, self._q, A, self._l, self._u, warm_starting=True, **self.settings
+        )
         infinity = self._solver.constant("OSQP_INFTY")
         np.clip(self._l, -infinity, infinity, out=self._l)
         np.clip(self._u, -infinity, infinity, out=self._u)
@@ -277,7 +306,9 @@ class SafetyFilter:
         needed = ("solve", "info", "solution", "update_data_vec", "update_data_mat")
         self._core = core if all(hasattr(core, a) for a in needed) else None
 
-    def _rows(self, speed: np.ndarray, limit: np.ndarray, met: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _rows(
+        self, speed: np.ndarray, limit: np.ndarray, met: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Coefficient and bound of the injury rows (normalised, see above)."""
         if self.K_sigma is not None:
             coef = speed * self.sigma_hi / self.K_sigma
@@ -290,7 +321,7 @@ class SafetyFilter:
     # -- one step -------------------------------------------------------------
 
     def injury_limit(self, qdot) -> tuple[np.ndarray, np.ndarray]:
-        """The largest stiffness the injury bound allows at speed ``|qdot|`` (N m/rad), and where it is met.
+        """The largest stiffness (N m/rad) the bound allows at ``|qdot|``, and where it is met.
 
         Where that limit is below ``sigma_lo`` the bound cannot be met; the
         limit is then ``sigma_lo`` and ``met`` is ``False``.
@@ -306,7 +337,9 @@ class SafetyFilter:
             return limit
         limit = np.array(self.sigma_bound(speed), dtype=float)
         if limit.shape != (self.n,) or np.isnan(limit).any():
-            raise InvalidInputError(f"sigma_bound must return {self.n} stiffness values (N m/rad), got {limit!r}")
+            raise InvalidInputError(
+                f"sigma_bound must return {self.n} stiffness values (N m/rad), got {limit!r}"
+            )
         return limit
 
     def filter(self, tau_C, F_R, sigma_law, qdot) -> FilterResult:
@@ -326,7 +359,12 @@ class SafetyFilter:
         except ValueError:
             step = None
         if step is None or step.shape != (4, n) or not np.isfinite(step).all():
-            for value, name in ((tau_C, "tau_C"), (F_R, "F_R"), (sigma_law, "sigma_law"), (qdot, "qdot")):
+            for value, name in (
+                (tau_C, "tau_C"),
+                (F_R, "F_R"),
+                (sigma_law, "sigma_law"),
+                (qdot, "qdot"),
+            ):
                 self._joint(value, name)
         tau_d = step[0] + step[1]
         sigma_d = step[2]
@@ -375,7 +413,13 @@ class SafetyFilter:
             status = f"OSQP status {osqp.SolverStatus(status_val).name}: closed-form fallback"
             raw_violation = float("nan")
             tau, sigma = closed_form_solution(
-                tau_d, sigma_d, self.sigma_lo, upper, self.capacity, self.weight_tau, self.weight_sigma
+                tau_d,
+                sigma_d,
+                self.sigma_lo,
+                upper,
+                self.capacity,
+                self.weight_tau,
+                self.weight_sigma,
             )
         return FilterResult(
             tau=tau,
@@ -422,7 +466,9 @@ class SafetyFilter:
     def _joint(self, value, name: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
         if arr.shape != (self.n,):
-            raise InvalidInputError(f"{name} must have one entry per joint ({self.n}), got shape {arr.shape}")
+            raise InvalidInputError(
+                f"{name} must have one entry per joint ({self.n}), got shape {arr.shape}"
+            )
         if not np.all(np.isfinite(arr)):
             raise InvalidInputError(f"{name} must be finite, got {arr}")
         return arr
@@ -433,7 +479,9 @@ def _positive(value, name: str, n: int | None = None) -> np.ndarray:
     if n is not None and arr.shape == (1,):
         arr = np.full(n, arr[0])
     if arr.ndim != 1 or (n is not None and arr.shape != (n,)):
-        raise InvalidInputError(f"{name} must be a scalar or one value per joint ({n}), got shape {arr.shape}")
+        raise InvalidInputError(
+            f"{name} must be a scalar or one value per joint ({n}), got shape {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InvalidInputError(f"{name} must be positive and finite, got {arr}")
     return arr

@@ -1,4 +1,6 @@
-"""The paper's Table I in simulation: five stiffness laws, a free step and a clamped collision (Sec. VI-A).
+"""The paper's Table I in simulation: five stiffness laws, a free step, a clamped collision.
+
+Section VI-A of the paper.
 
 The arm (:func:`~safe_brachistochrone.arm.load_arm`, McKibben joints of
 :class:`~safe_brachistochrone.simulator.ArmSimulator`) starts stretched out
@@ -59,15 +61,33 @@ import pinocchio as pin
 
 from safe_brachistochrone.arm import Arm, load_arm
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.laws import CForceVST, MaxStiffness, MinStiffness, StiffnessLaw, VelocityVST
+from safe_brachistochrone.laws import (
+    CForceVST,
+    MaxStiffness,
+    MinStiffness,
+    StiffnessLaw,
+    VelocityVST,
+)
 
 COLUMNS = ("MAX", "MIN", "V-VST", "CF-VSTa", "CF-VSTb")
 
 PAPER_TABLE_I = {
     "overshoot_pct": {"MAX": 1.48, "MIN": 19.17, "V-VST": 7.47, "CF-VSTa": 1.48, "CF-VSTb": 1.48},
     "mean_error_rad": {"MAX": 0.11, "MIN": 0.19, "V-VST": 0.11, "CF-VSTa": 0.11, "CF-VSTb": 0.11},
-    "peak_force_N": {"MAX": 175.67, "MIN": 124.08, "V-VST": 143.17, "CF-VSTa": 146.95, "CF-VSTb": 104.92},
-    "impulse_3s_Ns": {"MAX": 20.54, "MIN": 12.19, "V-VST": 20.78, "CF-VSTa": 10.61, "CF-VSTb": 0.99},
+    "peak_force_N": {
+        "MAX": 175.67,
+        "MIN": 124.08,
+        "V-VST": 143.17,
+        "CF-VSTa": 146.95,
+        "CF-VSTb": 104.92,
+    },
+    "impulse_3s_Ns": {
+        "MAX": 20.54,
+        "MIN": 12.19,
+        "V-VST": 20.78,
+        "CF-VSTa": 10.61,
+        "CF-VSTb": 0.99,
+    },
 }
 """Table I of the paper (measured on the real arm), for side-by-side display."""
 
@@ -136,7 +156,11 @@ class Table1Result:
     columns: dict[str, ColumnRun] = field(default_factory=dict)
 
     def to_json(self, with_paper: bool = True) -> dict:
-        """``{"columns", "overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"}`` (+ ``paper``)."""
+        """The JSON of ``safe-brachistochrone table1``.
+
+        ``{"columns", "overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"}``,
+        each keyed by column name, plus ``impact_time_s`` and (``with_paper``) ``paper``.
+        """
         names = list(self.columns)
         out: dict = {"columns": names}
         for key in ("overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"):
@@ -148,11 +172,13 @@ class Table1Result:
 
 
 def sensor_body(setup: Table1Setup):
-    """The force sensor: a contact body (simulator) and its ``(coal.Box, SE3)`` primitive (vision)."""
+    """The force sensor: a contact body (simulator) and a ``(coal.Box, SE3)`` pair (vision)."""
     from safe_brachistochrone.contact import ForceSensor
 
     c, s = np.cos(setup.sensor_yaw), np.sin(setup.sensor_yaw)
-    position = np.array([setup.sensor_distance * c, setup.sensor_distance * s, setup.shoulder_height])
+    position = np.array(
+        [setup.sensor_distance * c, setup.sensor_distance * s, setup.shoulder_height]
+    )
     rotation = pin.utils.rpyToMatrix(0.0, 0.0, setup.sensor_yaw)
     body = ForceSensor(
         position,
@@ -175,18 +201,22 @@ def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, o
     grid = CGrid(arm.model.lowerPositionLimit, arm.model.upperPositionLimit, setup.grid_shape)
     camera = load_scene("default").camera
     _, primitive = sensor_body(setup)
-    occupied = exact_c_obstacle(arm.model, arm.collision_model, camera, [primitive], grid, eps=setup.eps)
+    occupied = exact_c_obstacle(
+        arm.model, arm.collision_model, camera, [primitive], grid, eps=setup.eps
+    )
     occupied.setflags(write=False)
     return occupied, grid
 
 
 def sensor_c_force(arm: Arm, setup: Table1Setup):
-    """The static C-force of the sensor's C-obstacle as the default camera sees it (cached per process)."""
+    """The static C-force of the sensor's C-obstacle seen by the default camera (cached)."""
     from cforce.forces import StaticCForce
 
     occupied, grid = _sensor_c_obstacle(arm.name, setup)
     if not occupied.any():
-        raise InvalidInputError("the force sensor's C-obstacle is empty: it is out of the arm's reach")
+        raise InvalidInputError(
+            "the force sensor's C-obstacle is empty: it is out of the arm's reach"
+        )
     force = StaticCForce(grid, K_S=setup.K_S, radius=setup.radius)
     force.observe(occupied, 0.0)
     return force
@@ -207,12 +237,14 @@ def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
 
 
 class LawController:
-    """Arimoto torque and the law's stiffness, ``F_R`` from the C-force when the vision sees something."""
+    """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given."""
 
     def __init__(self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None) -> None:
         from safe_brachistochrone.controllers import ArimotoController
 
-        self.arimoto = ArimotoController(arm, np.array(setup.q_ref), np.array(setup.Kp), np.array(setup.Kd))
+        self.arimoto = ArimotoController(
+            arm, np.array(setup.q_ref), np.array(setup.Kp), np.array(setup.Kd)
+        )
         self.law = law
         self.cforce = cforce
         self.zero = np.zeros(arm.nq)
@@ -226,7 +258,12 @@ class LawController:
 
 
 def run_column(
-    arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce, clamp_duration: float | None = None
+    arm: Arm,
+    setup: Table1Setup,
+    name: str,
+    law: StiffnessLaw,
+    cforce,
+    clamp_duration: float | None = None,
 ) -> ColumnRun:
     """Both runs of one column and its figures."""
     from safe_brachistochrone.simulator import ArmSimulator
@@ -239,13 +276,17 @@ def run_column(
     overshoot = float(np.max(free.overshoot(q_ref)[moved]))
     mean_error = float(np.mean(np.linalg.norm(free.q - q_ref, axis=1)))
     body, _ = sensor_body(setup)
-    clamp_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt, contacts=[body])
+    clamp_sim = ArmSimulator(
+        arm, joint_model="mckibben", physics_dt=setup.physics_dt, contacts=[body]
+    )
     duration = clamp_duration if clamp_duration is not None else _clamp_duration(free, setup)
     clamped = clamp_sim.run(q0, duration, LawController(arm, setup, law, cforce))
     force = clamped.contact_force[:, 0]
     touching = np.nonzero(force > 0)[0]
     if touching.size == 0:
-        raise InvalidInputError(f"{name}: the arm never touched the force sensor in {duration} s; move it onto the path")
+        raise InvalidInputError(
+            f"{name}: the arm never touched the force sensor in {duration} s; move it onto the path"
+        )
     impact = float(clamped.t[touching[0]])
     return ColumnRun(
         name=name,
@@ -293,12 +334,14 @@ def table1(
         iterator = tqdm(columns, desc="Table I", unit="column")
     for name in iterator:
         needs_vision = name.startswith("CF-VST")
-        result.columns[name] = run_column(arm, setup, name, laws[name], cforce if needs_vision else None)
+        result.columns[name] = run_column(
+            arm, setup, name, laws[name], cforce if needs_vision else None
+        )
     return result
 
 
 def plot_table1(result: Table1Result, directory) -> list:
-    """Save the paper's Fig. 9 (free steps) and Fig. 10 (clamped collisions) as PNG files in ``directory``.
+    """Save the paper's Fig. 9 (free steps) and Fig. 10 (clamped collisions) in ``directory``.
 
     Returns the paths written.
     """
@@ -330,7 +373,11 @@ def plot_table1(result: Table1Result, directory) -> list:
     for name, col in result.columns.items():
         tr = col.clamped
         rel = tr.t - col.impact_time
-        ax1.plot(rel, tr.contact_force[:, 0], label=f"{name}: {col.peak_force_N:.0f} N, {col.impulse_3s_Ns:.1f} N s")
+        ax1.plot(
+            rel,
+            tr.contact_force[:, 0],
+            label=f"{name}: {col.peak_force_N:.0f} N, {col.impulse_3s_Ns:.1f} N s",
+        )
         ax2.plot(rel, tr.sigma[:, 0], label=name)
     ax1.set_ylabel("contact force (N)")
     ax1.set_title("Clamped collisions with the force sensor (cf. the paper's Fig. 10)")

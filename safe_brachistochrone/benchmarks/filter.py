@@ -1,4 +1,4 @@
-"""The OSQP safety filter: microseconds per control step, warm-started, against a fresh set-up per step.
+"""The OSQP safety filter: microseconds per control step, against a fresh set-up per step.
 
 Two input streams of the shipped arm under the linear injury bound
 ``sigma |qdot| <= 6 N m/s``: a smooth one (a 1 kHz control loop along a
@@ -51,12 +51,15 @@ def _time_per_step(fn, stream) -> float:
 
 
 def run(quick: bool = False) -> dict:
-    """Figures: microseconds per step of the filter and of the fresh-set-up baseline, and their ratio."""
+    """Microseconds per step of the filter and of the fresh-set-up baseline, and their ratio."""
     arm = load_arm()
     steps = 300 if quick else 5000
     baseline_steps = 100 if quick else 1000
     out: dict = {"steps": steps}
-    for name, stream in (("smooth", _smooth_stream(arm, steps)), ("random", _random_stream(arm, steps))):
+    for name, stream in (
+        ("smooth", _smooth_stream(arm, steps)),
+        ("random", _random_stream(arm, steps)),
+    ):
         filt = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3)
         filt.filter(*stream[0])
         results = []

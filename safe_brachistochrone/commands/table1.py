@@ -1,4 +1,4 @@
-"""``safe-brachistochrone table1``: the paper's Table I in simulation (five stiffness laws, Sec. VI-A)."""
+"""``safe-brachistochrone table1``: the paper's Table I in simulation (Sec. VI-A)."""
 
 from __future__ import annotations
 
@@ -24,23 +24,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument("--plot", metavar="DIR", help="save the Fig. 9 and Fig. 10 plots in DIR")
     parser.add_argument(
-        "--free-duration", type=float, default=Table1Setup.free_duration, metavar="S",
+        "--free-duration",
+        type=float,
+        default=Table1Setup.free_duration,
+        metavar="S",
         help=f"length of the free run, s (default {Table1Setup.free_duration})",
     )
     parser.add_argument(
-        "--clamp-window", type=float, default=Table1Setup.clamp_window, metavar="S",
-        help=f"impulse window after the impact, s (default {Table1Setup.clamp_window}, the paper's 3 s)",
+        "--clamp-window",
+        type=float,
+        default=Table1Setup.clamp_window,
+        metavar="S",
+        help=f"impulse window after the impact, s (default {Table1Setup.clamp_window})",
     )
     parser.add_argument(
-        "--physics-dt", type=float, default=Table1Setup.physics_dt, metavar="S",
+        "--physics-dt",
+        type=float,
+        default=Table1Setup.physics_dt,
+        metavar="S",
         help=f"simulator step, s (default {Table1Setup.physics_dt}; 1 ms must be a multiple)",
     )
-    parser.add_argument("--no-paper", action="store_true", help="leave the paper's numbers out of the JSON")
+    parser.add_argument(
+        "--no-paper", action="store_true", help="leave the paper's numbers out of the JSON"
+    )
 
 
 def run(args: argparse.Namespace) -> None:
     setup = replace(
-        Table1Setup(), free_duration=args.free_duration, clamp_window=args.clamp_window, physics_dt=args.physics_dt
+        Table1Setup(),
+        free_duration=args.free_duration,
+        clamp_window=args.clamp_window,
+        physics_dt=args.physics_dt,
     )
     result = table1(setup, progress=not args.json and sys.stderr.isatty())
     out = result.to_json(with_paper=not args.no_paper)

@@ -1,4 +1,4 @@
-"""Every stiffness law against the safe brachistochrone: safe laws are slower than the optimum, and the vision failing."""
+"""Every law against the safe brachistochrone: safe laws are slower; the vision failing."""
 
 import json
 
@@ -69,7 +69,7 @@ def test_vision_failure_and_what_gamma_buys(comparison):
 
 def test_laws_rank_as_their_stiffness_allows(comparison):
     runs = comparison.runs
-    # V-VST is stiff (strong) when slow and soft (allowed fast) when fast: no slower than MIN or MAX.
+    # V-VST is stiff (strong) when slow and soft (allowed fast) when fast: no slower than MIN, MAX.
     assert runs["V-VST"].T <= runs["MIN"].T <= runs["MAX"].T
 
 
@@ -77,7 +77,18 @@ def test_rms_deviation_of_the_optimum_from_itself_is_zero(comparison):
     from safe_brachistochrone.compare import LawRun
 
     t, sigma = comparison.t_opt, comparison.sigma_opt
-    run = LawRun("opt", t, t * 0, t * 0, sigma, t * 0, t * 0, T=float(t[-1]), max_injury_ratio=0, max_injury_ratio_near=0)
+    run = LawRun(
+        "opt",
+        t,
+        t * 0,
+        t * 0,
+        sigma,
+        t * 0,
+        t * 0,
+        T=float(t[-1]),
+        max_injury_ratio=0,
+        max_injury_ratio_near=0,
+    )
     assert sigma_rms_deviation(run, t, sigma) == pytest.approx(0.0, abs=1e-12)
 
 
@@ -93,8 +104,10 @@ def test_speed_plan_meets_the_bound():
             # And it is the largest such speed on the plan's 1e-3 rad/s grid.
             faster = law.stiffness([v + 1.1e-3], [setup.F_R(qi)])[0] * (v + 1.1e-3)
             cap = setup.scenario.K / setup.joint.sigma_min
-            assert faster > setup.scenario.K or v + 1.1e-3 > cap or (
-                name == "blended" and faster > law.injury_allowance([setup.F_R(qi)])[0]
+            assert (
+                faster > setup.scenario.K
+                or v + 1.1e-3 > cap
+                or (name == "blended" and faster > law.injury_allowance([setup.F_R(qi)])[0])
             ), name
 
 
@@ -111,7 +124,19 @@ def test_plot(comparison, tmp_path):
 
 
 def test_command_json(capsys):
-    code = main(["compare", "--json", "--N", "20", "--no-sweep", "--duration", "2.0", "--physics-dt", "1e-3"])
+    code = main(
+        [
+            "compare",
+            "--json",
+            "--N",
+            "20",
+            "--no-sweep",
+            "--duration",
+            "2.0",
+            "--physics-dt",
+            "1e-3",
+        ]
+    )
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     assert out["T_opt"] > 0

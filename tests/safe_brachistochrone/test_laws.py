@@ -49,7 +49,13 @@ forces = st.lists(st.floats(-500, 500, allow_subnormal=False), min_size=3, max_s
 
 
 @settings(max_examples=150, deadline=None)
-@given(qdot=speeds, F_R=forces, K1=st.floats(1e3, 1e6), K2=st.floats(1e3, 1e7), gamma=st.floats(1.0, 1e4))
+@given(
+    qdot=speeds,
+    F_R=forces,
+    K1=st.floats(1e3, 1e6),
+    K2=st.floats(1e3, 1e7),
+    gamma=st.floats(1.0, 1e4),
+)
 def test_laws_match_the_formulas_joint_by_joint(qdot, F_R, K1, K2, gamma):
     arm = load_arm()
     cases = [
@@ -66,7 +72,9 @@ def test_laws_match_the_formulas_joint_by_joint(qdot, F_R, K1, K2, gamma):
 
 
 def test_constant_laws_are_the_table_levels(arm):
-    np.testing.assert_allclose(MaxStiffness(arm).stiffness([0.0, 3.0, -1.0], [9.0, 0, 0]), arm.sigma_max)
+    np.testing.assert_allclose(
+        MaxStiffness(arm).stiffness([0.0, 3.0, -1.0], [9.0, 0, 0]), arm.sigma_max
+    )
     np.testing.assert_allclose(MinStiffness(arm).stiffness(np.zeros(3)), 0.68 * arm.sigma_max)
     # Shoulder: 11.2 N m/rad at 100 % (README of models/softarm).
     assert MaxStiffness(arm).stiffness(np.zeros(3))[1] == pytest.approx(11.208, abs=1e-3)
@@ -78,10 +86,14 @@ def test_limits_at_zero_speed_and_zero_force_are_finite(arm):
     b = BlendedVST(K1=2e5, gamma=1e3, actuators=arm)
     with np.errstate(all="raise"):
         np.testing.assert_allclose(v.stiffness(np.zeros(3)), arm.sigma_max)  # stops -> stiff
-        np.testing.assert_allclose(c.stiffness(np.ones(3), np.zeros(3)), arm.sigma_max)  # nothing seen -> stiff
+        np.testing.assert_allclose(
+            c.stiffness(np.ones(3), np.zeros(3)), arm.sigma_max
+        )  # nothing seen -> stiff
         np.testing.assert_allclose(b.stiffness(np.zeros(3), np.zeros(3)), arm.sigma_max)
         # Allowance used up at rest: the softest the range allows, not 0/0.
-        np.testing.assert_allclose(b.stiffness(np.zeros(3), np.full(3, 500.0)), 0.68 * arm.sigma_max)
+        np.testing.assert_allclose(
+            b.stiffness(np.zeros(3), np.full(3, 500.0)), 0.68 * arm.sigma_max
+        )
     # Continuity as qdot -> 0+: the law reaches hi and stays there.
     tiny = v.stiffness(np.full(3, 1e-300))
     np.testing.assert_allclose(tiny, arm.sigma_max)

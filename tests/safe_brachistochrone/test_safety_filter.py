@@ -26,7 +26,9 @@ def test_never_violates_a_bound_and_matches_the_closed_form(arm):
     K_sigma = np.array([4.0, 6.0, 4.0])  # N m/s
     # Tight OSQP tolerances and polishing: the raw answer must be the QP's
     # minimiser to about eps, so the projection onto the bounds only shaves rounding.
-    filt = SafetyFilter.from_arm(arm, K_sigma=K_sigma, lo=0.3, eps_abs=1e-9, eps_rel=1e-9, polishing=True)
+    filt = SafetyFilter.from_arm(
+        arm, K_sigma=K_sigma, lo=0.3, eps_abs=1e-9, eps_rel=1e-9, polishing=True
+    )
     rng = np.random.default_rng(20260612)
     unmeetable = 0
     for _ in range(2000):
@@ -37,7 +39,9 @@ def test_never_violates_a_bound_and_matches_the_closed_form(arm):
         # Exact, no tolerance: the output is projected onto the constraints.
         assert np.all(r.sigma >= filt.sigma_lo) and np.all(r.sigma <= filt.sigma_hi)
         assert np.all(np.abs(r.tau) <= filt.capacity * r.sigma)
-        assert np.all(r.sigma[r.bound_met] * speed[r.bound_met] <= K_sigma[r.bound_met] * (1 + 1e-15))
+        assert np.all(
+            r.sigma[r.bound_met] * speed[r.bound_met] <= K_sigma[r.bound_met] * (1 + 1e-15)
+        )
         # Where no stiffness is safe at this speed the filter takes the softest.
         np.testing.assert_array_equal(r.sigma[~r.bound_met], filt.sigma_lo[~r.bound_met])
         assert np.array_equal(~r.bound_met, filt.sigma_lo * speed > K_sigma)
@@ -62,10 +66,12 @@ def test_closed_form_against_scipy(arm):
         up = arm.sigma_max * rng.uniform(0.3, 1.0, size=3)
         t, s = closed_form_solution(td, sd, lo, up, c, wt, ws)
         for j in range(3):
-            # Normalised variables (tau / (c sigma_max), sigma / sigma_max): all of order one for SLSQP.
+            # Normalised variables (tau / (c sigma_max), sigma / sigma_max): order one for SLSQP.
             ts, ss = c[j] * arm.sigma_max[j], arm.sigma_max[j]
             res = minimize(
-                lambda x: wt[j] * (x[0] * ts - td[j]) ** 2 + ws[j] * (x[1] * ss - sd[j]) ** 2,
+                lambda x, a=wt[j] * ts**2, b=td[j] / ts, e=ws[j] * ss**2, d=sd[j] / ss: (
+                    a * (x[0] - b) ** 2 + e * (x[1] - d) ** 2
+                ),
                 x0=[0.0, lo[j] / ss],
                 bounds=[(None, None), (lo[j] / ss, up[j] / ss)],
                 constraints=[
@@ -104,7 +110,9 @@ def test_other_injury_model_as_a_stiffness_bound(arm):
         r = filt.filter(tau_C, F_R, sigma_law, qdot)
         ok = r.bound_met
         assert np.all(r.sigma[ok] <= bound(np.abs(qdot))[ok])
-        np.testing.assert_allclose(r.sigma, filt.reference(tau_C, F_R, sigma_law, qdot)[1], atol=1e-6)
+        np.testing.assert_allclose(
+            r.sigma, filt.reference(tau_C, F_R, sigma_law, qdot)[1], atol=1e-6
+        )
 
 
 def test_at_rest_and_within_capacity_the_filter_passes_the_request_through(arm):
@@ -172,8 +180,10 @@ def test_from_safety_models(arm):
 
     linear = SafetyFilter.from_safety(arm, LinearSafety(6.0))
     np.testing.assert_array_equal(linear.K_sigma, 6.0)
-    # A coarse injury table (4 points per joint) keeps the test short; the inversion is what is tested.
-    hic = SafetyFilter.from_safety(arm, HICSafety(HIC_max=1.0, n_table=4), eps_abs=1e-9, eps_rel=1e-9)
+    # A coarse injury table (4 points per joint) keeps the test short; the inversion is tested.
+    hic = SafetyFilter.from_safety(
+        arm, HICSafety(HIC_max=1.0, n_table=4), eps_abs=1e-9, eps_rel=1e-9
+    )
     rng = np.random.default_rng(2)
     for _ in range(100):
         tau_C, F_R, sigma_law, qdot = _random_step(rng, arm)

@@ -1,4 +1,4 @@
-"""Table I in simulation shows the paper's pattern (REFERENCE.md), and its command prints the promised JSON."""
+"""Table I in simulation shows the paper's pattern (REFERENCE.md); its command prints the JSON."""
 
 import json
 
@@ -7,7 +7,14 @@ import pytest
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.table_i import COLUMNS, Table1Setup, make_laws, plot_table1, sensor_c_force, table1
+from safe_brachistochrone.table_i import (
+    COLUMNS,
+    Table1Setup,
+    make_laws,
+    plot_table1,
+    sensor_c_force,
+    table1,
+)
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +61,10 @@ def test_cf_vst_sees_the_sensor_and_softens(result):
         # Pressed against the sensor, inside its C-obstacle: the yaw holds the law's floor.
         np.testing.assert_allclose(tr.sigma_cmd[clamped, 0], floor * sigma_max, rtol=1e-9)
     vvst = result.columns["V-VST"].clamped
-    assert np.all(vvst.sigma_cmd[vvst.t > result.columns["V-VST"].impact_time + 1.0, 0] > 0.99 * load_arm().sigma_max[0])
+    assert np.all(
+        vvst.sigma_cmd[vvst.t > result.columns["V-VST"].impact_time + 1.0, 0]
+        > 0.99 * load_arm().sigma_max[0]
+    )
 
 
 def test_sensor_c_force_points_away_from_the_sensor():
@@ -84,8 +94,20 @@ def test_plots(result, tmp_path):
 def test_command_json(capsys, tmp_path):
     # Small settings: a 1 s free run and a coarse 1 ms physics step (contact
     # frequency about 160 rad/s: w dt = 0.16, stable); figures are not checked here.
-    code = main(["table1", "--json", "--free-duration", "1.0", "--clamp-window", "0.5", "--physics-dt", "1e-3",
-                 "--plot", str(tmp_path)])
+    code = main(
+        [
+            "table1",
+            "--json",
+            "--free-duration",
+            "1.0",
+            "--clamp-window",
+            "0.5",
+            "--physics-dt",
+            "1e-3",
+            "--plot",
+            str(tmp_path),
+        ]
+    )
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     assert out["columns"] == list(COLUMNS)
@@ -97,4 +119,6 @@ def test_command_json(capsys, tmp_path):
 
 
 def test_bad_command_input(capsys):
-    assert main(["table1", "--json", "--physics-dt", "3e-4"]) == 2  # 1 ms is not a multiple of 0.3 ms
+    assert (
+        main(["table1", "--json", "--physics-dt", "3e-4"]) == 2
+    )  # 1 ms is not a multiple of 0.3 ms
