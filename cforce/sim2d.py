@@ -33,9 +33,10 @@ Metrics (:class:`SimResult`):
   ellipse over the run (negative after a collision).
 * ``path_length``: length (rad) of the travelled path.
 * ``smoothness``: integrated squared jerk ``int |d^3 q/dt^3|^2 dt``
-  (rad^2/s^5), the jerk being the finite difference of the applied
-  acceleration over one control period. It depends on ``dt`` (a jump of the
-  acceleration by ``a`` adds ``a^2/dt``), so compare runs at one ``dt``.
+  (rad^2/s^5), the jerk being the finite difference, over one control
+  period, of the acceleration actually applied (after both limits). It
+  depends on ``dt`` (a jump of the acceleration by ``a`` adds ``a^2/dt``), so
+  compare runs at one ``dt``.
 * ``direction_changes``: direction reversals, counted per velocity
   component with hysteresis: a component reverses when its sign flips
   between values beyond ``+-reversal_speed`` (default 5 % of ``max_speed``),
@@ -306,8 +307,8 @@ class SimResult:
         t: control instants (s), shape ``(n,)``.
         q, qdot, qddot: configuration (rad), velocity (rad/s) and applied
             acceleration (rad/s^2) at each instant, shape ``(n, 2)``
-            (``qddot[k]`` is applied from ``t[k]`` to ``t[k+1]``; the last row
-            repeats the one before).
+            (``qddot[k] = (qdot[k+1] - qdot[k]) / dt``, after both limits; the
+            last row repeats the one before).
         force: the C-force ``F_R`` (rad/s^2) at each instant, shape ``(n, 2)``.
         clearance: signed distance (rad) from ``q`` to the true ellipse.
         frame_times: the instants (s) frames were told to the C-force, ``(m,)``.
@@ -443,7 +444,6 @@ def simulate(
         ts.append(t)
         qs.append(q.copy())
         qds.append(qd.copy())
-        qdds.append(u)
         fs.append(F)
         if bool(ob.contains(q, t)[0]):
             collided = True
@@ -453,16 +453,16 @@ def simulate(
             break
         if k == n_max:
             break
-        qd = qd + u * sc.dt
-        nv = np.linalg.norm(qd)
+        qd_next = qd + u * sc.dt
+        nv = np.linalg.norm(qd_next)
         if nv > sc.max_speed:
-            qd *= sc.max_speed / nv
+            qd_next *= sc.max_speed / nv
+        qdds.append((qd_next - qd) / sc.dt)  # the acceleration actually applied
+        qd = qd_next
         q = q + qd * sc.dt
     t_arr = np.array(ts)
     q_arr = np.array(qs)
-    qdd = np.array(qdds)
-    if len(qdd) > 1:
-        qdd[-1] = qdd[-2]
+    qdd = np.array(qdds + ([qdds[-1]] if qdds else [np.zeros(2)]))
     return SimResult(
         scenario=sc,
         method=method if force is None else type(force).__name__,
