@@ -252,9 +252,10 @@ class _LocalPlan:
     cells: NDArray[np.int64]  # (K, N) multi-indices
     centers: NDArray[np.float64]  # (K, N)
     inverse: NDArray[np.int64]  # (K, layers) index of each cell's (layer, sub-cell) pair in the plan
-    pair_start: NDArray[np.int64]  # (P + 1,) entry offsets of the plan's pairs
-    entry_far: NDArray[np.float64]  # (E,) far depth of each entry, m
-    entry_upix: NDArray[np.int64]  # (E,) index of the entry's pixel in ``pixels``
+    pair_start: NDArray[np.int64]  # (P,) first entry of each of the plan's pairs
+    pair_nonempty: NDArray[np.bool_]  # (P,) whether the pair has any entry
+    entry_far: NDArray[np.float64]  # (E + 1,) far depth of each entry, m; then -inf (a sentinel)
+    entry_upix: NDArray[np.int64]  # (E + 1,) index of the entry's pixel in ``pixels``; then 0
     pixels: NDArray[np.int64]  # (U,) the distinct pixels of the plan
 
 
@@ -306,9 +307,10 @@ def _local_plan(
         cells=cells.astype(np.int64),
         centers=grid.lower + (cells + 0.5) * grid.cell_size,
         inverse=inverse.reshape(pairs.shape).astype(np.int64),
-        pair_start=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-        entry_far=atlas.depth_of(far[entries]),
-        entry_upix=entry_upix.astype(np.int64),
+        pair_start=(np.cumsum(lengths) - lengths).astype(np.int64),
+        pair_nonempty=lengths > 0,
+        entry_far=np.append(atlas.depth_of(far[entries]), -np.inf),
+        entry_upix=np.append(entry_upix.astype(np.int64), 0),
         pixels=pixels.astype(np.int64),
     )
     if inside:
@@ -359,14 +361,6 @@ def local_cells(
     diff = plan.centers - qq
     dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
     near = np.flatnonzero(dist <= radius)
-    inverse = plan.inverse[near]
-    needed = np.zeros(plan.pair_start.size - 1, dtype=bool)
-    needed[inverse.reshape(-1)] = True
-    chosen = np.flatnonzero(needed)
-    lo = plan.pair_start[chosen]
-    lengths = plan.pair_start[chosen + 1] - lo
-    total = int(lengths.sum())
-    entries = np.repeat(lo - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
     obs = np.asarray(arr.reshape(-1)[plan.pixels], dtype=np.float64)
     if np.any(obs < 0):
         k = int(plan.pixels[np.argmax(obs < 0)])
@@ -377,15 +371,19 @@ def local_cells(
     unknown = np.isnan(obs) | (obs == 0.0)
     if unknown.any():
         obs[unknown] = 0.0 if invalid == "occupied" else np.inf
-    hit = plan.entry_far[entries] >= (obs - eps)[plan.entry_upix[entries]]
-    occ_pair = np.zeros(needed.size, dtype=bool)
-    occ_pair[chosen[np.repeat(np.arange(chosen.size), lengths)[hit]]] = True
-    occ = occ_pair[inverse].any(axis=1)
+    # Eq. 2 on every entry of the plan (a superset of the cells within the radius: fewer
+    # numpy calls than gathering the exact subset), then one OR per (layer, sub-cell) pair
+    if plan.pixels.size:
+        hit = plan.entry_far >= (obs - eps)[plan.entry_upix]
+        occ_pair = np.logical_or.reduceat(hit, plan.pair_start) & plan.pair_nonempty
+        occ = occ_pair[plan.inverse[near]].any(axis=1)
+    else:  # the arm covers no pixel in any of these cells
+        occ = np.zeros(near.size, dtype=bool)
     cells = plan.cells[near]
     centers = plan.centers[near]
     dist = dist[near]
     return LocalCells(
-        indices=cells[occ].astype(np.int64),
+        indices=cells[occ],
         centers=centers[occ],
         distances=dist[occ],
         n_checked=int(len(cells)),
