@@ -156,9 +156,10 @@ def test_invalid_pixels_follow_the_policy() -> None:
         assert not c_obstacle(atlas, depth, 0.0, invalid="free").any()
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_local_cells_agree_with_full_grid(seed: int) -> None:
-    atlas = synthetic_atlas(seed)
+@pytest.mark.parametrize("seed, density", [(0, 0.3), (1, 0.3), (2, 0.3), (3, 0.02), (4, 0.05)])
+def test_local_cells_agree_with_full_grid(seed: int, density: float) -> None:
+    atlas = synthetic_atlas(seed, density=density)  # sparse atlases have empty sub-cells
+    assert density > 0.1 or any((np.diff(layer.indptr) == 0).any() for layer in atlas.layers)
     depth = random_depth(atlas, seed + 3)
     full = c_obstacle(atlas, depth, 0.01)
     grid = atlas.grid
