@@ -118,33 +118,30 @@ class _PairScalars:
         p1 = (k0 * g2 * tau + c * f2 * sigma) / det
         p2 = (c * f1 * sigma - k0 * g1 * tau) / det
         pm, lo_t, hi_t, sl = self.pm, self.pt_lo, self.pt_hi, self.slack
-        top, t_min, t_max = pm + sl, lo_t - sl, hi_t + sl
-        if -sl <= p1 <= top and -sl <= p2 <= top and t_min <= p1 + p2 <= t_max:
+        top = pm + sl
+        if -sl <= p1 <= top and -sl <= p2 <= top and lo_t - sl <= p1 + p2 <= hi_t + sl:
             return p1, p2, False
-        # Stiffness range over the polygon's vertices, then the cut region's torque range.
-        values = [g1 * x + g2 * y for x, y in self.vertices]
-        s_lo, s_hi = min(values), max(values)
+        # The LP of McKibbenPair.torque_range solved by hand (g1, g2, f1, f2 > 0; P_t max <= P max).
+        # Stiffness extremes: P_t at a bound, poured into the muscle of larger (smaller) g.
+        big, small = (g1, g2) if g1 >= g2 else (g2, g1)
+        s_hi = big * min(pm, hi_t) + small * max(0.0, hi_t - pm)
+        s_lo = small * min(pm, lo_t) + big * max(0.0, lo_t - pm)
         s = sigma / k0
         s = s_lo if s < s_lo else (s_hi if s > s_hi else s)
-        cut = s * (1 + 1e-9)
-        t_lo, t_hi = math.inf, -math.inf
-        for (x, y), v in zip(self.vertices, values, strict=True):
-            if v <= cut:
-                t = c * (x * f1 - y * f2)
-                t_lo, t_hi = (t if t < t_lo else t_lo), (t if t > t_hi else t_hi)
-        crossings = [
-            (0.0, s / g2),
-            (pm, (s - g1 * pm) / g2),
-            (s / g1, 0.0),
-            ((s - g2 * pm) / g1, pm),
-        ]
-        if g1 != g2:
-            x_lo, x_hi = (s - g2 * lo_t) / (g1 - g2), (s - g2 * hi_t) / (g1 - g2)
-            crossings += [(x_lo, lo_t - x_lo), (x_hi, hi_t - x_hi)]
-        for x, y in crossings:
-            if -sl <= x <= top and -sl <= y <= top and t_min <= x + y <= t_max:
-                t = c * (x * f1 - y * f2)
-                t_lo, t_hi = (t if t < t_lo else t_lo), (t if t > t_hi else t_hi)
+        # Largest torque at stiffness <= s: muscle 2 empty and P1 as large as allowed, unless
+        # muscle 1 alone cannot reach P_t min; then P_t = P_t min on the stiffness line.
+        p_max = min(pm, hi_t, s / g1)
+        if p_max >= lo_t * (1 - 1e-12):
+            t_hi = c * f1 * p_max
+        else:
+            x = (s - g2 * lo_t) / (g1 - g2)
+            t_hi = c * (f1 * x - f2 * (lo_t - x))
+        p_max = min(pm, hi_t, s / g2)  # the mirror image for the most negative torque
+        if p_max >= lo_t * (1 - 1e-12):
+            t_lo = -c * f2 * p_max
+        else:
+            y = (s - g1 * lo_t) / (g2 - g1)
+            t_lo = c * (f1 * (lo_t - y) - f2 * y)
         tau_slack = 1e-9 * (abs(t_lo) + abs(t_hi))
         saturated = tau < t_lo - tau_slack or tau > t_hi + tau_slack
         u = (t_lo if tau < t_lo else (t_hi if tau > t_hi else tau)) / c
