@@ -218,9 +218,12 @@ class SafetyFilter:
         whose ``v_max`` is at least ``v`` (conservative: never above the model's
         bound), and ``sigma_lo`` where none is.
         """
-        linear = getattr(safety, "K", None) if type(safety).__name__ == "LinearSafety" else None
-        if linear is not None:
-            return cls.from_arm(arm, K_sigma=float(linear), lo=lo, hi=hi, **kwargs)
+        from safe_brachistochrone.safety import LinearSafety, Safety
+
+        if not isinstance(safety, Safety):
+            raise InvalidInputError(f"safety must be a Safety (LinearSafety, ...), got {safety!r}")
+        if isinstance(safety, LinearSafety):
+            return cls.from_arm(arm, K_sigma=float(safety.K), lo=lo, hi=hi, **kwargs)
         inertia = np.diag(pin.crba(arm.model, arm.model.createData(), np.zeros(arm.nq)))
         tables = []
         for j, act in enumerate(arm.actuators):

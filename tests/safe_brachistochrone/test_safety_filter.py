@@ -145,6 +145,8 @@ def test_bad_input(arm):
         SafetyFilter.from_arm(arm, K_sigma=1.0, lo=0.05)
     with pytest.raises(InvalidInputError, match="K_sigma"):
         SafetyFilter.from_arm(arm, K_sigma=[1.0, 2.0])
+    with pytest.raises(InvalidInputError, match="Safety"):
+        SafetyFilter.from_safety(arm, 6.0)
     filt = SafetyFilter.from_arm(arm, K_sigma=6.0)
     with pytest.raises(InvalidInputError, match="qdot"):
         filt.filter(np.zeros(3), np.zeros(3), arm.sigma_max, np.zeros(2))
