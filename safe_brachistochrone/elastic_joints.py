@@ -54,7 +54,14 @@ class _PairScalars:
 
     For a 3-joint arm, Python float arithmetic beats numpy on 3-element arrays
     by about ten times; the results equal :class:`McKibbenPair`'s to round-off
-    (tested in ``tests/safe_brachistochrone/test_simulator.py``).
+    (tested in ``tests/safe_brachistochrone/test_simulator.py``). Where the
+    command is out of reach, the small linear program that
+    :meth:`McKibbenPair.torque_range` solves by vertex enumeration is solved in
+    closed form: with all of ``g = 1 - eps`` and ``f(eps)`` positive, the
+    stiffest pressures put ``P_t`` max into the muscle of larger ``g``, and the
+    largest torque empties muscle 2 unless muscle 1 alone cannot reach ``P_t``
+    min at that stiffness (then the corner ``P1 + P2 = P_t min`` on the
+    stiffness line).
     """
 
     __slots__ = (
@@ -68,7 +75,6 @@ class _PairScalars:
         "pm",
         "pt_lo",
         "pt_hi",
-        "vertices",
         "slack",
     )
 
@@ -81,8 +87,6 @@ class _PairScalars:
             pair.total_pressure_min,
             pair.total_pressure_max,
         )
-        v1, v2, ok = pair._polygon()
-        self.vertices = [(float(x), float(y)) for x, y, k in zip(v1, v2, ok, strict=True) if k]
         self.slack = 1e-9 * self.pm
 
     def _eps(self, q: float) -> tuple[float, float]:
