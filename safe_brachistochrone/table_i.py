@@ -13,16 +13,17 @@ pressure dynamics and only within their capacity (softer is weaker).
 * **Free motion** (the paper's Fig. 9): nothing in the way, nothing seen,
   ``F_R = 0``. Overshoot (% of the step, of the stepped joint) and the mean
   configuration error ``mean_t ||q_ref - q(t)||`` (rad) over ``free_duration``.
-* **Clamped collision** (Fig. 10): a stiff force sensor
+* **Clamped collision** (Fig. 10): a force sensor
   (:func:`~safe_brachistochrone.contact.ForceSensor`, a penalty contact of
-  5e4 N/m) stands on the forearm's path, short of the reference, so the arm
-  hits it and then keeps pressing (the controller still wants ``q_ref``).
-  Peak contact force (N) and the impulse over the 3 s after the first contact
-  (N s, the paper's ``Impulse_3sec``). The vision system sees the sensor: its
-  C-obstacle (:func:`cforce.exact_c_obstacle` with the shadow seen by the
-  shipped default scene's camera, on a coarse grid, cached per process) feeds
-  the static C-force :class:`cforce.StaticCForce`, whose ``|F_R|`` drives
-  CF-VST. ``F_R`` is not added to the torque: as in the paper's VST tests the
+  2e4 N/m, the soft end of a force plate behind a thin pad) stands on the
+  forearm's path, short of the reference, so the arm hits it and then keeps
+  pressing (the controller still wants ``q_ref``). Peak contact force (N) and
+  the impulse over the 3 s after the first contact (N s, the paper's
+  ``Impulse_3sec``). The vision system sees the sensor: its C-obstacle
+  (:func:`cforce.exact_c_obstacle`, with the shadow seen by the shipped
+  default scene's camera, on a coarse grid, cached per process) feeds the
+  static C-force :class:`cforce.StaticCForce`, whose ``|F_R|`` drives CF-VST.
+  ``F_R`` is not added to the torque: in the paper's VST tests the
   obstacle-avoidance module is off (Sec. VI: "the obstacle avoidance module
   is not executed").
 
@@ -30,23 +31,37 @@ Columns (the paper's Table I): MAX (100 %), MIN (68 %), V-VST (68-100 %),
 CF-VSTa (68-100 %), CF-VSTb (30-100 %). Tuning, by rules rather than per
 column (every number in :class:`Table1Setup`):
 
-* Arimoto gains of the yaw ``Kp = 80 N m/rad``, ``Kd = 8 N m s/rad``: a step
-  that asks more torque than any stiffness can give, so that acceleration,
-  braking and clamping are all capacity-limited, and overshoots about 1.5 %
-  at 100 % (the paper's MAX: 1.48 %).
-* V-VST's ``K1`` makes it reach its 68 % floor at ``v_design``, the peak yaw
-  speed of the MAX step: the law then spans its whole range over the task's
-  speeds (``K_sigma = 0.68 sigma_max v_design``, per joint).
+* Arimoto gains of the yaw ``Kp = 80 N m/rad``, ``Kd = 8 N m s/rad``: the step
+  asks more torque than any stiffness can give, so acceleration, braking and
+  clamping are all capacity-limited; at 100 % it overshoots 1.4 % (the
+  paper's MAX: 1.48 %).
+* V-VST's ``K1``: the law reaches its 68 % floor at ``v_design = 6.5 rad/s``
+  (``K_sigma = 0.68 sigma_max v_design`` per joint), just above the step's
+  top speed at 100 % (6.2 rad/s). It is then at 100 % below 4.4 rad/s and
+  soft over the fast part of the step, and never quite at its floor. This
+  choice matters and is a choice: with the floor at the top speed itself
+  (6.2 rad/s) V-VST overshoots as much as MIN (7.0 % both); with it at
+  7.5 rad/s V-VST overshoots 3.5 % but is still at 100 % when it hits the
+  sensor, so it hits exactly as hard as MAX.
 * CF-VST's ``K2``: it starts to soften once ``|F_R|`` exceeds ``F_soften``.
+  The sensor's C-obstacle begins 0.28 rad of yaw ahead of the start (about
+  15 cm at the forearm, less its margin ``eps``), inside the C-force's
+  cut-off radius (0.35 rad), so CF-VST softens as soon as the arm sets off
+  towards the sensor (``|F_R|`` passes 0.5 N m after 0.02 rad).
 
 Why the pattern comes out (physics, not special cases): the softer the
-joint, the less torque it has to brake, so it overshoots and lags more (MIN);
-V-VST is soft only while fast, which is when it brakes, so it overshoots
-between MAX and MIN. At the impact the link's momentum and the actuator's
-push make the force, so the softer joint at the moment of impact hits less
-hard; afterwards the clamped joint stops, V-VST stiffens back to 100 % and
-presses with full capacity like MAX, while CF-VST, seeing the sensor, stays
-soft and presses with 68 % (a) or 30 % (b) of it.
+joint, the less torque it has to brake, so it overshoots and lags more
+(MIN); V-VST is soft only while fast, which is when it starts braking, so
+it overshoots between MAX and MIN. The peak force at the impact is mostly
+the link's momentum against the sensor's spring (the muscles cannot change
+their pressures within the impact), so it falls with the speed at impact: a
+joint that softened on the way (CF-VST seeing the sensor) has less torque to
+accelerate and arrives slower. Afterwards the clamped joint stops, V-VST
+stiffens back to 100 % and presses with its full capacity like MAX, while
+CF-VST, inside the sensor's C-obstacle, stays soft and presses with 68 % (a)
+or 30 % (b) of it. The simulated forces are larger than the paper's (about
+350 N against 176 N for MAX: the yaw arrives at about 5 rad/s); the pattern,
+not the numbers, is what a simulation of a chosen arm can reproduce.
 """
 
 from __future__ import annotations
