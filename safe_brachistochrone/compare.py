@@ -21,7 +21,9 @@ The scenario (all SI units; :class:`CompareScenario` holds every number):
 Each law is driven "as fast as its stiffness allows" by one time-optimal-ish
 controller (:func:`simulate_law`): a speed plan ``v_plan(q)``, the largest
 speed at which the law's stiffness (with the C-force the vision reports)
-keeps ``sigma v <= K``; a braking curve ``sqrt(2 a_b |qf - q|)`` with the
+keeps ``sigma v <= K`` (the blended law plans with its own, smaller
+allowance ``K_sigma = K1 - gamma F_R`` of Sec. IV, so it slows down near the
+person it sees); a braking curve ``sqrt(2 a_b |qf - q|)`` with the
 torque capacity at the law's softest stiffness; and a cascade on the VSA: a
 link-torque command ``J_l k_v (v_ref - qdot)``, realised through the spring
 by a fast rotor position loop, the rotor torque clipped to the McKibben
@@ -37,8 +39,20 @@ C-Obstacle is not correctly evaluated"); the blended law falls back to V-VST.
 
 Measured per law (:class:`LawRun`): ``T``, the time to come within
 ``reach_tol`` of ``qf`` at a speed below ``reach_speed``; ``T / T*``; the
-largest injury ratio along the motion; and the RMS distance (N m/rad) of its
-stiffness from the optimum's ``sigma*`` on normalised time ``t / T``.
+largest injury ratio along the motion, and along its part within
+``near_distance`` of the person; and the RMS distance (N m/rad) of its
+stiffness from the optimum's ``sigma*`` on normalised time ``t / T``. The
+optimum (:class:`~safe_brachistochrone.ocp.SafeBrachistochrone`, IPOPT) has
+the same joint, bound and rotor torque limit ``torque_max``, but not the
+McKibben coupling ``|u| <= c sigma``, so every safe law's motion is feasible
+for it and ``T / T* >= 1`` for the safe laws. What the laws lose is mostly
+their floor: the optimum goes down to the actuator's 10 % to move fast
+("fast and soft"), the laws stop at 68 % or 30 %.
+
+What ``gamma`` buys (:func:`compare_laws`' sweep): with the vision working,
+a margin below the bound near the person, paid with a slightly longer
+motion; with the vision failed, the blended law is V-VST and still keeps the
+bound, where CF-VST exceeds it several times.
 """
 
 from __future__ import annotations
