@@ -103,13 +103,17 @@ class MDCForce(CForce):
         nb = self.neighbours(q, self._codes)
         if nb.dist.size == 0:
             return np.zeros_like(q)
-        now = (nb.values & 1).astype(float)
-        prev = (nb.values >> 1).astype(float)
+        # One product gives F_RS, V and the two frames' mean offsets: the rows are
+        # the weights of F_RS, of V, and the indicators of the last and previous frames.
+        M = np.empty((4, nb.dist.size))
+        now, prev = M[2], M[3]
+        np.bitwise_and(nb.values, 1, out=now, casting="unsafe")
+        np.right_shift(nb.values, 1, out=prev, casting="unsafe")
         n_now, n_prev = float(now.sum()), float(prev.sum())
         inv = 1.0 / nb.dist
-        w = self.magnitude(np.maximum(nb.dist, self.min_distance)) * inv
-        # One product gives F_RS, V and the two frames' mean offsets.
-        rows = np.stack([w * now, inv * now, now, prev]) @ nb.diff
+        np.multiply(self.magnitude(np.maximum(nb.dist, self.min_distance)) * inv, now, out=M[0])
+        np.multiply(inv, now, out=M[1])
+        rows = M @ nb.diff
         f = self.K_S * rows[0]
         if n_now == 0 or self.K == 0:
             return f
