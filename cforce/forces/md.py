@@ -28,6 +28,11 @@ frames have been seen and while either frame has no cell near ``q``.
 
 With ``approach_only`` (default) a negative closing speed (obstacle and arm
 separating) adds nothing instead of pulling ``q`` toward the obstacle.
+
+Known roughness: ``V`` is a mean of unit vectors, so it jumps from zero to
+nearly unit length when the first cell enters the radius; with the ``qdot``
+part of the closing speed the MD term then jumps by about ``K |qdot|`` at
+first contact (the static term, zero at the cut-off, does not).
 """
 
 from __future__ import annotations
