@@ -309,100 +309,132 @@ class VSAJoints:
                 f"sigma_rate_max must be positive or None, got {sigma_rate_max!r}"
             )
         self.sigma_step_max = None if sigma_rate_max is None else sigma_rate_max * physics_dt
-        self.theta = np.zeros(self.n)
-        self.theta_v = np.zeros(self.n)
-        self.sigma = np.array(self.sigma_max)
-        self.sigma_cmd = np.array(self.sigma_max)
-        self.tau_cmd = np.zeros(self.n)
         self.passive = False
-        self._state = np.zeros((3, self.n))
         control_dt = physics_dt if control_dt is None else control_dt
         self._ramp_steps = max(1, int(round(control_dt / physics_dt)))
         self._ramp_time = self._ramp_steps * physics_dt
-        self._tau_from = np.zeros(self.n)
         self._ramp_k = self._ramp_steps
+        # The state and the constants as float lists: the per-step loop runs on floats.
+        n = self.n
+        self._th, self._thv, self._s = [0.0] * n, [0.0] * n, self.sigma_max.tolist()
+        self._s_cmd, self._tau_cmd, self._tau_from = self.sigma_max.tolist(), [0.0] * n, [0.0] * n
+        self._const = list(
+            zip(
+                self.J_r.tolist(),
+                self.K_r.tolist(),
+                self.D_r.tolist(),
+                self.torque_per_stiffness.tolist(),
+                self.torque_max.tolist(),
+                (1.0 - self.decay).tolist(),
+                strict=True,
+            )
+        )
+        self._state = np.zeros((3, n))
+        self._tau = np.zeros(n)
 
     def link_model(self, model: pin.Model) -> pin.Model:
         """The link model as is: the rotor is a separate body behind the spring."""
         return model
 
+    @property
+    def theta(self) -> np.ndarray:
+        """Rotor angles, rad."""
+        return np.array(self._th)
+
+    @property
+    def theta_v(self) -> np.ndarray:
+        """Rotor velocities, rad/s."""
+        return np.array(self._thv)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Actual stiffness, N m/rad."""
+        return np.array(self._s)
+
     def _saturation(self, tau: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """Commanded torque beyond the capacity at the commanded (clamped) stiffness."""
-        cap = self.torque_per_stiffness * np.clip(sigma, self.sigma_min, self.sigma_max)
+        cap = self.torque_per_stiffness * np.minimum(
+            np.maximum(sigma, self.sigma_min), self.sigma_max
+        )
         return np.abs(tau) > cap
 
     def reset(self, q: np.ndarray, tau: np.ndarray, sigma: np.ndarray, passive: bool) -> np.ndarray:
         """Start at rest at the rotor angle that gives ``tau`` through the spring ``sigma``."""
         self.passive = passive
-        self.sigma = np.clip(sigma, self.sigma_min, self.sigma_max)
-        self.sigma_cmd = self.sigma.copy()
-        cap = self.torque_per_stiffness * self.sigma
-        self.tau_cmd = np.asarray(tau, dtype=float).copy()
-        self._tau_from = self.tau_cmd.copy()
+        s = np.clip(sigma, self.sigma_min, self.sigma_max)
+        cap = self.torque_per_stiffness * s
+        self._s, self._s_cmd = s.tolist(), s.tolist()
+        self._tau_cmd = np.asarray(tau, dtype=float).tolist()
+        self._tau_from = list(self._tau_cmd)
         self._ramp_k = self._ramp_steps
-        self.theta = q + np.clip(self.tau_cmd, -cap, cap) / self.sigma
-        self.theta_v = np.zeros(self.n)
+        self._th = (q + np.clip(tau, -cap, cap) / s).tolist()
+        self._thv = [0.0] * self.n
         return self._saturation(tau, sigma)
 
     def command(
         self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray
     ) -> np.ndarray:
         """Take a new torque and stiffness command; return saturation flags."""
-        self.sigma_cmd = np.clip(sigma, self.sigma_min, self.sigma_max)
-        self._tau_from = self._set_point()
-        self.tau_cmd = np.array(tau, dtype=float)
+        lo, hi = self.sigma_min, self.sigma_max
+        self._s_cmd = np.minimum(np.maximum(sigma, lo), hi).tolist()
+        frac = min(1.0, self._ramp_k / self._ramp_steps)
+        self._tau_from = [
+            f + (c - f) * frac for f, c in zip(self._tau_from, self._tau_cmd, strict=True)
+        ]
+        self._tau_cmd = tau.tolist()
         self._ramp_k = 0
         return self._saturation(tau, sigma)
 
-    def _set_point(self) -> np.ndarray:
-        """The torque set point on its ramp from the last tick's command to this one's, N m."""
-        frac = min(1.0, self._ramp_k / self._ramp_steps)
-        return self._tau_from + (self.tau_cmd - self._tau_from) * frac
-
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Elastic torque ``sigma (theta - q)`` on the link, N m."""
-        return self.sigma * (self.theta - q)
+        out = self._tau
+        for j, (s, th, qj) in enumerate(zip(self._s, self._th, q.tolist(), strict=True)):
+            out[j] = s * (th - qj)
+        return out
 
     def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
         """Rotor and stiffness over one step (semi-implicit Euler; ``q, v`` at the step's start)."""
-        s = self.sigma
-        spring = s * (self.theta - q)
-        if self.passive:
-            self.theta_v += (dt / self.J_r) * -spring
-            self.theta += dt * self.theta_v
-            return
-        cap = self.torque_per_stiffness * s
+        th, thv, sig = self._th, self._thv, self._s
+        ql, vl = q.tolist(), v.tolist()
+        passive = self.passive
         self._ramp_k += 1
-        theta_d_v = v
-        if self._ramp_k < self._ramp_steps:
-            change = self.tau_cmd - self._tau_from
-            tau_ref = self._tau_from + change * (self._ramp_k / self._ramp_steps)
-            theta_d_v = v + change / (self._ramp_time * s)
-        elif self._ramp_k == self._ramp_steps:
-            tau_ref = self.tau_cmd
-            theta_d_v = v + (self.tau_cmd - self._tau_from) / (self._ramp_time * s)
-        else:
-            tau_ref = self.tau_cmd
-        tau_d = np.minimum(np.maximum(tau_ref, -cap), cap)
-        u = tau_d + self.K_r * (q + tau_d / s - self.theta) - self.D_r * (self.theta_v - theta_d_v)
-        u = np.minimum(np.maximum(u, -self.torque_max), self.torque_max)
-        self.theta_v += (dt / self.J_r) * (u - spring)
-        self.theta += dt * self.theta_v
-        step = (self.sigma_cmd - s) * (1.0 - self.decay)
-        if self.sigma_step_max is not None:
-            step = np.clip(step, -self.sigma_step_max, self.sigma_step_max)
-        self.sigma = s + step
+        k, n = self._ramp_k, self._ramp_steps
+        frac = k / n if k < n else 1.0
+        ramping = k <= n
+        step_max = self.sigma_step_max
+        for j, (J, K, D, tps, u_max, blend) in enumerate(self._const):
+            s = sig[j]
+            spring = s * (th[j] - ql[j])
+            if passive:
+                u = 0.0
+            else:
+                cmd, start = self._tau_cmd[j], self._tau_from[j]
+                ref = start + (cmd - start) * frac
+                theta_d_v = vl[j] + (cmd - start) / (self._ramp_time * s) if ramping else vl[j]
+                cap = tps * s
+                ref = -cap if ref < -cap else (cap if ref > cap else ref)
+                u = ref + K * (ql[j] + ref / s - th[j]) - D * (thv[j] - theta_d_v)
+                u = -u_max if u < -u_max else (u_max if u > u_max else u)
+            thv[j] += dt * (u - spring) / J
+            th[j] += dt * thv[j]
+            if not passive:
+                step = (self._s_cmd[j] - s) * blend
+                if step_max is not None:
+                    step = (
+                        -step_max if step < -step_max else (step_max if step > step_max else step)
+                    )
+                sig[j] = s + step
 
     def stiffness(self, q: np.ndarray) -> np.ndarray:
         """Actual joint stiffness, N m/rad."""
-        return self.sigma
+        return np.array(self._s)
 
     def state(self) -> np.ndarray:
         """Rotor angle (rad), rotor velocity (rad/s) and stiffness (N m/rad), stacked."""
-        self._state[0], self._state[1], self._state[2] = self.theta, self.theta_v, self.sigma
+        self._state[0], self._state[1], self._state[2] = self._th, self._thv, self._s
         return self._state
 
     def stored_energy(self, q: np.ndarray) -> float:
         """Spring energy plus rotor kinetic energy, J."""
-        spring = 0.5 * self.sigma * (self.theta - q) ** 2
-        return float(np.sum(spring + 0.5 * self.J_r * self.theta_v**2))
+        s, th, thv = self.sigma, self.theta, self.theta_v
+        return float(np.sum(0.5 * s * (th - q) ** 2 + 0.5 * self.J_r * thv**2))
