@@ -25,10 +25,13 @@ and 0.1-0.3 kg effective mass, so the default ``physics_dt = 0.5 ms`` keeps
 ``w dt <= 0.5``, well inside the bound (the period comes out short by
 ``(w dt)^2 / 24``, at most 1 %).
 
-Speed: Pinocchio's ABA directly, the joints' equations on whole arrays,
-preallocated logs, and Coal queried once per control tick for every pair of
-an arm object and a body, then at every physics step only for the pairs
-closer than ``contact_margin``.
+Speed: Pinocchio's ABA directly, the joints' equations on Python floats (for
+three joints ten times cheaper than numpy calls; the McKibben inverse's
+saturated case in closed form), preallocated logs, and Coal queried once per
+control tick for every pair of an arm object and a body, then at every physics
+step only for the pairs closer than ``contact_margin``. ``reference=True``
+turns all of it off (the benchmark's baseline; a test holds the two to the
+same trajectory).
 
 Non-finite states and commands raise
 :class:`~safe_brachistochrone.errors.NonFiniteStateError` naming the time and
