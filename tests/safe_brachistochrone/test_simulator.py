@@ -355,3 +355,39 @@ def test_vsa_stiffness_follows_its_command(arm):
     traj = ArmSimulator(arm, "vsa", sigma_rate_max=rate).run(np.zeros(3), 0.1, ctrl)
     assert np.max(np.diff(traj.sigma, axis=0)) <= rate * 1e-3 * (1 + 1e-9)
     assert traj.sigma[-1, 1] < arm.sigma_max[1]  # 6.7 N m/rad to climb at 20 N m/(rad s)
+
+
+def test_contact_damping_uses_the_relative_velocity(arm):
+    """Penalty force k delta + c n.(v_p - v_body): a body moving into the arm pushes harder."""
+    from safe_brachistochrone.contact import ContactSet
+
+    q = np.array([0.0, 0.3, 0.6])
+    model, data = arm.model, arm.model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    centre = data.oMf[model.getFrameId("tool")].translation + np.array([0.0, 0.0, -0.08])
+    velocity = np.array([0.0, 0.0, 0.2])  # m/s, up into the forearm
+    k, c = 2e4, 100.0
+    fixed = ContactBody(coal.Box(0.08, 0.08, 0.08), pin.SE3(np.eye(3), centre), k, c, "fixed")
+    moving = ContactBody(
+        coal.Box(0.08, 0.08, 0.08),
+        lambda t: pin.SE3(np.eye(3), centre + velocity * t),
+        k,
+        c,
+        "moving",
+    )
+    out = {}
+    for body in (fixed, moving):
+        contacts = ContactSet(model, arm.collision_model, [body])
+        tau, force = np.zeros(3), np.zeros((1, 3))
+        contacts.forces(q, np.zeros(3), 0.0, tau, force)
+        out[body.name] = (tau, force[0])
+        assert contacts.min_distance(q, 0.0) < 0  # overlapping
+    f_fixed, f_moving = out["fixed"][1], out["moving"][1]
+    normal = -f_fixed / np.linalg.norm(f_fixed)  # from the arm towards the body
+    # The body's finite-difference velocity is exact for a constant velocity.
+    expected = np.linalg.norm(f_fixed) - c * normal @ velocity
+    assert np.linalg.norm(f_moving) == pytest.approx(expected, rel=1e-9)
+    assert np.linalg.norm(f_moving) > np.linalg.norm(f_fixed)
+    # Same point and direction: the generalized forces scale with the force.
+    ratio = np.linalg.norm(f_moving) / np.linalg.norm(f_fixed)
+    assert np.allclose(out["moving"][0], ratio * out["fixed"][0], rtol=1e-9)
