@@ -264,6 +264,9 @@ class VSAJoints:
         stiffness_time_constant: first-order lag of the stiffness, s (default:
             each actuator's ``pressure_time_constant``, the same physics).
         sigma_rate_max: bound on ``|d sigma / dt|``, N m/(rad s), or None.
+        vectorised: step the rotors with numpy arrays instead of the float
+            loop: the slow, obvious reference the fast path is checked and
+            benchmarked against.
     """
 
     name = "vsa"
@@ -277,9 +280,11 @@ class VSAJoints:
         damping_ratio: float = 0.7,
         stiffness_time_constant: float | None = None,
         sigma_rate_max: float | None = None,
+        vectorised: bool = False,
     ) -> None:
         bank = McKibbenBank(actuators)
         self.n = len(bank)
+        self.vectorised = vectorised
         for label, value in (
             ("rotor_bandwidth", rotor_bandwidth),
             ("damping_ratio", damping_ratio),
@@ -394,6 +399,9 @@ class VSAJoints:
 
     def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
         """Rotor and stiffness over one step (semi-implicit Euler; ``q, v`` at the step's start)."""
+        if self.vectorised:
+            self._advance_vectorised(dt, q, v)
+            return
         th, thv, sig = self._th, self._thv, self._s
         ql, vl = q.tolist(), v.tolist()
         passive = self.passive
@@ -424,6 +432,31 @@ class VSAJoints:
                         -step_max if step < -step_max else (step_max if step > step_max else step)
                     )
                 sig[j] = s + step
+
+    def _advance_vectorised(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
+        """:meth:`advance` written with numpy arrays over the joints."""
+        s, th, thv = self.sigma, self.theta, self.theta_v
+        spring = s * (th - q)
+        self._ramp_k += 1
+        if self.passive:
+            u = np.zeros(self.n)
+        else:
+            cmd, start = np.array(self._tau_cmd), np.array(self._tau_from)
+            ramping = self._ramp_k <= self._ramp_steps
+            ref = start + (cmd - start) * min(1.0, self._ramp_k / self._ramp_steps)
+            theta_d_v = v + (cmd - start) / (self._ramp_time * s) if ramping else v
+            cap = self.torque_per_stiffness * s
+            ref = np.clip(ref, -cap, cap)
+            u = ref + self.K_r * (q + ref / s - th) - self.D_r * (thv - theta_d_v)
+            u = np.clip(u, -self.torque_max, self.torque_max)
+        thv = thv + dt * (u - spring) / self.J_r
+        th = th + dt * thv
+        if not self.passive:
+            step = (np.array(self._s_cmd) - s) * (1.0 - self.decay)
+            if self.sigma_step_max is not None:
+                step = np.clip(step, -self.sigma_step_max, self.sigma_step_max)
+            s = s + step
+        self._th, self._thv, self._s = th.tolist(), thv.tolist(), s.tolist()
 
     def stiffness(self, q: np.ndarray) -> np.ndarray:
         """Actual joint stiffness, N m/rad."""

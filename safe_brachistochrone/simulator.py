@@ -104,7 +104,7 @@ class ArmSimulator:
         sigma_rate_max: VSA bound on ``|d sigma/dt|``, N m/(rad s), or None.
         reference: switch every speed-up off: forward dynamics by
             ``M(q)^-1 (tau - nle)`` (Pinocchio's CRBA and a numpy solve),
-            the McKibben equations through numpy arrays, and Coal queried for
+            the joints' equations through numpy arrays, and Coal queried for
             every pair at every physics step. The same model, for checks and
             as the benchmark's baseline.
     """
@@ -152,6 +152,7 @@ class ArmSimulator:
                 rotor_bandwidth=rotor_bandwidth,
                 stiffness_time_constant=stiffness_time_constant,
                 sigma_rate_max=sigma_rate_max,
+                vectorised=reference,
             )
         self.joint_model = joint_model
         self.reference = bool(reference)

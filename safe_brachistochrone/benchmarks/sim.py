@@ -6,7 +6,7 @@ control, 0.5 ms physics step) for 10 s of simulated time, for each joint
 model, once in free space and once with the force sensor of the tests in the
 path (an impact, then a clamped contact). The baseline is the same simulation
 with every speed-up off (``ArmSimulator(reference=True)``: forward dynamics by
-CRBA and a dense solve, the McKibben equations through numpy arrays, Coal
+CRBA and a dense solve, the joints' equations through numpy arrays, Coal
 queried for every pair at every physics step), measured in the same run;
 ``speedup`` is baseline wall time over fast wall time, and the two
 trajectories must agree (``max_q_difference_rad``). Goal: a real-time factor of
