@@ -159,6 +159,23 @@ class AtlasLayer:
         return PixelMajor(key=key, cell=cell, start=start)
 
     @cached_property
+    def nonempty(self) -> NDArray[np.bool_]:
+        """Whether each sub-cell covers any pixel."""
+        return np.diff(self.indptr) > 0
+
+    @cached_property
+    def deepest(self) -> tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64]]:
+        """``(nonempty, pixel, level)``: for each non-empty sub-cell, a pixel of its
+        largest far depth and that depth's level (built on first use, one pass)."""
+        nonempty = self.nonempty
+        if not nonempty.any():
+            empty = np.zeros(0, dtype=np.int64)
+            return nonempty, empty, empty
+        packed = (self.far.astype(np.int64) << 32) | self.pixel.astype(np.int64)
+        best = np.maximum.reduceat(packed, self.indptr[:-1][nonempty])
+        return nonempty, best & 0xFFFFFFFF, best >> 32
+
+    @cached_property
     def covered_pixels(self) -> NDArray[np.int64]:
         """The pixels on which some sub-cell of the layer has an entry, ascending."""
         counts = np.bincount(self.pixel.astype(np.int64), minlength=self.n_pixels)

@@ -131,12 +131,46 @@ def _layer_occupied(layer: AtlasLayer, levels: NDArray[np.int64]) -> NDArray[np.
     total = int(lengths.sum())
     if total == 0:
         return occ
+    if total > _HEAVY_MARKS_PER_CELL * layer.n_sub and _layer_occupied_by_cell(layer, levels, total, occ):
+        return occ
     nz = lengths > 0
     start, lengths = start[nz], lengths[nz]
     shift = start - (np.cumsum(lengths) - lengths)
     entries = np.repeat(shift, lengths) + np.arange(total)
     occ[pm.cell[entries]] = True
     return occ
+
+
+_HEAVY_MARKS_PER_CELL = 8  # above this many (cell, pixel) pairs per cell, try the per-cell path
+
+
+def _layer_occupied_by_cell(
+    layer: AtlasLayer, levels: NDArray[np.int64], marks: int, occ: NDArray[np.bool_]
+) -> bool:
+    """The per-cell path for images where much is near the camera (a wall, invalid pixels).
+
+    First each sub-cell's deepest entry decides it when that pixel already sees
+    the arm's far side (one comparison per sub-cell); the undecided sub-cells
+    are then checked entry by entry, cell-major, when that reads fewer entries
+    than marking the ``marks`` prefix entries would. Fills ``occ`` and returns
+    True, or returns False (``occ`` untouched) to let the caller mark prefixes.
+    """
+    nonempty, deep_pixel, deep_level = layer.deepest
+    decided = np.zeros(layer.n_sub, dtype=bool)
+    decided[nonempty] = deep_level >= levels[deep_pixel]
+    undecided = np.flatnonzero(~decided & layer.nonempty)
+    lo = layer.indptr[undecided]
+    lengths = layer.indptr[undecided + 1] - lo
+    total = int(lengths.sum())
+    if 8 * total > 5 * marks:  # ~8 array passes per entry here, ~5 per mark there
+        return False
+    occ[decided] = True
+    if total:
+        entries = np.repeat(lo - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
+        hit = layer.far[entries] >= levels[layer.pixel[entries]]
+        starts = np.cumsum(lengths) - lengths
+        occ[undecided] = np.logical_or.reduceat(hit, starts)  # every segment is non-empty
+    return True
 
 
 def c_obstacle(
@@ -191,11 +225,15 @@ def depth_clearance(
         start = pm.start[pix]
         lengths = pm.start[pix + 1] - start
         total = int(lengths.sum())
-        entries = np.repeat(start - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
-        level = MAX_LEVEL - (pm.key[entries] & 0xFFFF).astype(np.int64)
-        gap = np.repeat(seen, lengths) - atlas.depth_of(level)
         best = np.full(layer.n_sub, np.inf)
-        np.minimum.at(best, pm.cell[entries], gap)
+        if 4 * total > layer.n_entries:  # much is seen: one cell-major pass is cheaper
+            gap = obs[layer.pixel] - atlas.depth_of(layer.far)
+            best[layer.nonempty] = np.minimum.reduceat(gap, layer.indptr[:-1][layer.nonempty])
+        else:  # only the entries of the pixels that see something
+            entries = np.repeat(start - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
+            level = MAX_LEVEL - (pm.key[entries] & 0xFFFF).astype(np.int64)
+            gap = np.repeat(seen, lengths) - atlas.depth_of(level)
+            np.minimum.at(best, pm.cell[entries], gap)
         np.minimum(out, layer.broadcast(best, atlas.grid.shape), out=out)
     return out
 

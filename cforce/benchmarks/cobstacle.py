@@ -9,6 +9,9 @@ softarm, a 160 x 120 camera, a box and a human arm in view, a 32^3 grid;
 * ``c_obstacle_ms``: median of :func:`cforce.cobstacle.c_obstacle` over the
   whole grid (the pixel-major layout prepared beforehand, once per atlas:
   ``pixel_major_prepare_s``).
+* ``c_obstacle_wall_ms``: the same for a hard image, a flat wall at the arm's
+  median far depth (``c_obstacle_wall_depth_m``) filling the frame: the cost
+  grows with the (cell, pixel) pairs that satisfy Eq. 2.
 * ``naive_ms``: :func:`c_obstacle_naive` (one full-image comparison per cell)
   timed on ``naive_cells_timed`` random cells and **extrapolated** to the
   whole grid (``naive_ms_is_extrapolated``); checked equal to the fast result
@@ -96,6 +99,11 @@ def run(quick: bool = False) -> dict:
 
     occupied = c_obstacle(atlas, depth, eps)
     fast_s = median_time(lambda: c_obstacle(atlas, depth, eps), repeat=31)
+    # a hard case: a flat wall at the arm's median far depth fills the whole image, so
+    # about half of all (cell, pixel) pairs satisfy Eq. 2
+    wall_depth = float(atlas.depth_of(np.median(atlas.layers[-1].far)))
+    wall = np.full(cam.shape, wall_depth)
+    wall_s = median_time(lambda: c_obstacle(atlas, wall, eps), repeat=7)
 
     rng = np.random.default_rng(0)
     n_naive = min(grid.n_cells, 64 if quick else 512)
@@ -145,6 +153,8 @@ def run(quick: bool = False) -> dict:
         "atlas_depth_unit_m": atlas.unit,
         "pixel_major_prepare_s": prepare_s,
         "c_obstacle_ms": 1e3 * fast_s,
+        "c_obstacle_wall_ms": 1e3 * wall_s,
+        "c_obstacle_wall_depth_m": wall_depth,
         "naive_ms": 1e3 * naive_s,
         "naive_ms_is_extrapolated": True,
         "naive_cells_timed": n_naive,

@@ -8,11 +8,15 @@ layers over every subset of axes, empty sub-cells.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from unittest import mock
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cforce import cobstacle
 from cforce.atlas import AtlasLayer, ManipulatorDepthAtlas
 from cforce.cobstacle import (
     c_obstacle,
@@ -78,6 +82,24 @@ def random_depth(atlas: ManipulatorDepthAtlas, seed: int) -> np.ndarray:
     return depth.reshape(atlas.image_shape)
 
 
+@contextmanager
+def per_cell_path_forced():
+    """Take the per-cell path of ``c_obstacle`` whenever it applies; counts its uses."""
+    original = cobstacle._layer_occupied_by_cell
+    used = {"per_cell": 0}
+
+    def forced(layer, levels, marks, occ):
+        done = original(layer, levels, 10**12, occ)
+        used["per_cell"] += done
+        return done
+
+    with (
+        mock.patch.object(cobstacle, "_HEAVY_MARKS_PER_CELL", 0),
+        mock.patch.object(cobstacle, "_layer_occupied_by_cell", forced),
+    ):
+        yield used
+
+
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("invalid", ["occupied", "free"])
 def test_fast_c_obstacle_equals_naive(seed: int, invalid: str) -> None:
@@ -88,6 +110,9 @@ def test_fast_c_obstacle_equals_naive(seed: int, invalid: str) -> None:
         slow = c_obstacle_naive(atlas, depth, eps, invalid)
         assert fast.shape == atlas.grid.shape
         np.testing.assert_array_equal(fast, slow)
+        with per_cell_path_forced() as used:
+            np.testing.assert_array_equal(c_obstacle(atlas, depth, eps, invalid), slow)
+        assert used["per_cell"] > 0
     # the test is not vacuous: some cells are free and some occupied
     deeper = np.where(np.isnan(depth) | (depth == 0), np.inf, depth + 1.2)
     mixed = c_obstacle(atlas, deeper, 0.0, invalid)
@@ -114,9 +139,12 @@ def test_ties_count_as_collision(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("invalid", ["occupied", "free"])
-def test_depth_clearance_equals_naive(seed: int, invalid: str) -> None:
+@pytest.mark.parametrize("seen_fraction", [1.0, 0.05])  # cell-major and pixel-major paths
+def test_depth_clearance_equals_naive(seed: int, invalid: str, seen_fraction: float) -> None:
     atlas = synthetic_atlas(seed)
     depth = random_depth(atlas, seed + 7)
+    blank = np.random.default_rng(seed).random(depth.shape) > seen_fraction
+    depth[blank] = np.inf
     clearance = depth_clearance(atlas, depth, invalid)
     obs = observed_depth(atlas, depth, invalid).reshape(atlas.image_shape)
     expected = np.array(
@@ -225,6 +253,7 @@ def test_bad_inputs_are_refused_with_clear_messages() -> None:
 def test_property_fast_equals_naive(seed: int, eps: float, invalid: str, shape) -> None:
     atlas = synthetic_atlas(seed, grid_shape=shape, image_shape=(3, 5), density=0.5)
     depth = random_depth(atlas, seed + 1)
-    np.testing.assert_array_equal(
-        c_obstacle(atlas, depth, eps, invalid), c_obstacle_naive(atlas, depth, eps, invalid)
-    )
+    slow = c_obstacle_naive(atlas, depth, eps, invalid)
+    np.testing.assert_array_equal(c_obstacle(atlas, depth, eps, invalid), slow)
+    with per_cell_path_forced():
+        np.testing.assert_array_equal(c_obstacle(atlas, depth, eps, invalid), slow)

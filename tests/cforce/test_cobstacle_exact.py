@@ -164,3 +164,14 @@ def test_property_random_scenes_agree_outside_the_band(rig, specs) -> None:
     assume(all(in_view(cam, s, p) for s, p in obstacles))
     report, _, _ = _check(rig, obstacles, label="random")
     assert report.agreement_outside_band == 1.0
+
+
+@pytest.mark.parametrize("wall", [0.5, 1.8, 2.0, 2.2, np.nan])
+def test_walls_and_blind_images_match_the_naive_loop(rig, wall) -> None:
+    """Images where much is near the camera take the per-cell path of c_obstacle."""
+    atlas = rig[4]
+    depth = np.full(atlas.image_shape, wall)
+    depth[: atlas.image_shape[0] // 3] = np.inf  # the top third sees nothing
+    occupied = c_obstacle(atlas, depth, 0.01)
+    np.testing.assert_array_equal(occupied, c_obstacle_naive(atlas, depth, 0.01))
+    assert occupied.any()
