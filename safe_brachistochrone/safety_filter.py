@@ -35,6 +35,7 @@ so the returned ``(tau, sigma)`` meets every bound exactly.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -300,6 +301,20 @@ class SafetyFilter:
             self._P, self._q, A, self._l, self._u, warm_starting=True, **self.settings
         )
         infinity = self._solver.constant("OSQP_INFTY")
+        self._infinity = infinity
+        self._ones = np.ones(self.n)
+        self._coef_scale = None if self.K_sigma is None else self.sigma_hi / self.K_sigma
+        # Float copies for the hot path of `filter`.
+        self._lo_list = self.sigma_lo.tolist()
+        self._hi_list = self.sigma_hi.tolist()
+        self._cap_list = self.capacity.tolist()
+        self._K_list = None if self.K_sigma is None else self.K_sigma.tolist()
+        self._coef_list = None if self._coef_scale is None else self._coef_scale.tolist()
+        self._lo_n_list = self._lo_n.tolist()
+        self._q_tau_list = self._q_tau.tolist()
+        self._q_sigma_list = self._q_sigma.tolist()
+        self._tau_scale_list = self._tau_scale.tolist()
+        self._injury_idx_list = self._injury_idx.tolist()
         np.clip(self._l, -infinity, infinity, out=self._l)
         np.clip(self._u, -infinity, infinity, out=self._u)
         # OSQP.solve() copies some twenty info fields into a Namespace on every
@@ -314,11 +329,11 @@ class SafetyFilter:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Coefficient and bound of the injury rows (normalised, see above)."""
         if self.K_sigma is not None:
-            coef = speed * self.sigma_hi / self.K_sigma
+            coef = speed * self._coef_scale
             bound = np.where(met, 1.0, self._lo_n * coef)
         else:
-            coef = np.ones(self.n)
-            bound = limit / self.sigma_hi
+            coef = self._ones
+            bound = np.minimum(limit / self.sigma_hi, self._infinity)
         return coef, bound
 
     # -- one step -------------------------------------------------------------
@@ -356,7 +371,9 @@ class SafetyFilter:
         """
         start = time.perf_counter()
         n = self.n
-        # One conversion and one finiteness check for all four inputs (this is the hot path).
+        # The hot path works on Python floats: for a few joints that is several
+        # times faster than numpy on tiny arrays (each numpy call costs about a
+        # microsecond). `reference` and `fresh_solve` compute the same QP with numpy.
         try:
             step = np.array((tau_C, F_R, sigma_law, qdot), dtype=float)
         except ValueError:
@@ -369,61 +386,80 @@ class SafetyFilter:
                 (qdot, "qdot"),
             ):
                 self._joint(value, name)
-        tau_d = step[0] + step[1]
-        sigma_d = step[2]
-        speed = np.abs(step[3])
-        limit = self._raw_limit(speed)
-        met = limit >= self.sigma_lo
-        np.maximum(limit, self.sigma_lo, out=limit)
-        upper = np.minimum(limit, self.sigma_hi)
-        q = self._q
-        q[:n] = self._q_tau * tau_d
-        q[n:] = self._q_sigma * sigma_d
-        coef, bound = self._rows(speed, limit, met)
-        self._A_data[self._injury_idx] = coef
-        self._u[3 * n :] = bound
+        tc, fr, sd, qd = step.tolist()
+        lo, hi, cap_c = self._lo_list, self._hi_list, self._cap_list
+        linear = self.K_sigma is not None
+        speed = [abs(v) for v in qd]
+        if linear:
+            K = self._K_list
+            limit = [K[j] / sp_ if sp_ > 0.0 else math.inf for j, sp_ in enumerate(speed)]
+        else:
+            limit = self._raw_limit(np.array(speed)).tolist()
+        tau_d = [a + b for a, b in zip(tc, fr, strict=True)]
+        met = [limit[j] >= lo[j] for j in range(n)]
+        upper = [min(max(limit[j], lo[j]), hi[j]) for j in range(n)]
+        q, u, A_data = self._q, self._u, self._A_data
+        qt, qs = self._q_tau_list, self._q_sigma_list
+        for j in range(n):
+            q[j] = qt[j] * tau_d[j]
+            q[n + j] = qs[j] * sd[j]
+            if linear:
+                coef = speed[j] * self._coef_list[j]
+                A_data[self._injury_idx_list[j]] = coef
+                u[3 * n + j] = 1.0 if met[j] else self._lo_n_list[j] * coef
+            else:
+                u[3 * n + j] = min(max(limit[j], lo[j]) / hi[j], self._infinity)
         core = self._core
         if core is not None:
             # The bounds are kept within +-OSQP_INFTY, as OSQP.update would clamp them.
-            core.update_data_vec(q=q, l=None, u=self._u)
-            core.update_data_mat(P_x=None, P_i=None, A_x=self._A_data, A_i=None)
+            core.update_data_vec(q=q, l=None, u=u)
+            if linear:  # the speed is a coefficient of A: new values, same sparsity
+                core.update_data_mat(P_x=None, P_i=None, A_x=A_data, A_i=None)
             core.solve()
             info = core.info
-            x = np.array(core.solution.x, dtype=float)
+            x = core.solution.x
         else:
-            self._solver.update(q=q, u=self._u, Ax=self._A_data)
+            if linear:
+                self._solver.update(q=q, u=u, Ax=A_data)
+            else:
+                self._solver.update(q=q, u=u)
             result = self._solver.solve(raise_error=False)
             info = result.info
-            x = np.array(result.x, dtype=float)
+            x = result.x
         status_val, iterations = info.status_val, int(info.iter)
-        ok = status_val == _SOLVED and bool(np.isfinite(x).all())
+        xs = np.asarray(x, dtype=float).tolist()
+        ok = status_val == _SOLVED and all(math.isfinite(v) for v in xs)
         if ok:
             status = "solved"
-            tau = x[:n] * self._tau_scale
-            sigma = x[n:] * self.sigma_hi
-            cap = self.capacity * sigma
-            raw_violation = max(
-                0.0,
-                float((self.sigma_lo - sigma).max()),
-                float((sigma - upper).max()),
-                float((np.abs(tau) - cap).max()),
-            )
-            # Project onto the constraints: moves the answer by about OSQP's tolerance.
-            np.minimum(np.maximum(sigma, self.sigma_lo, out=sigma), upper, out=sigma)
-            cap = self.capacity * sigma
-            np.minimum(np.maximum(tau, -cap, out=tau), cap, out=tau)
+            ts, sh = self._tau_scale_list, hi
+            tau_l = [xs[j] * ts[j] for j in range(n)]
+            sig_l = [xs[n + j] * sh[j] for j in range(n)]
+            raw_violation = 0.0
+            for j in range(n):
+                raw_violation = max(
+                    raw_violation,
+                    lo[j] - sig_l[j],
+                    sig_l[j] - upper[j],
+                    abs(tau_l[j]) - cap_c[j] * sig_l[j],
+                )
+                # Project onto the constraints: moves the answer by about OSQP's tolerance.
+                sig_l[j] = min(max(sig_l[j], lo[j]), upper[j])
+                c = cap_c[j] * sig_l[j]
+                tau_l[j] = min(max(tau_l[j], -c), c)
+            tau, sigma = np.array(tau_l), np.array(sig_l)
         else:
             status = f"OSQP status {osqp.SolverStatus(status_val).name}: closed-form fallback"
             raw_violation = float("nan")
             tau, sigma = closed_form_solution(
-                tau_d,
-                sigma_d,
+                np.array(tau_d),
+                np.array(sd),
                 self.sigma_lo,
-                upper,
+                np.array(upper),
                 self.capacity,
                 self.weight_tau,
                 self.weight_sigma,
             )
+        met = np.array(met)
         return FilterResult(
             tau=tau,
             sigma=sigma,
