@@ -391,3 +391,22 @@ def test_contact_damping_uses_the_relative_velocity(arm):
     # Same point and direction: the generalized forces scale with the force.
     ratio = np.linalg.norm(f_moving) / np.linalg.norm(f_fixed)
     assert np.allclose(out["moving"][0], ratio * out["fixed"][0], rtol=1e-9)
+
+
+def test_contact_body_validation():
+    with pytest.raises(InvalidInputError, match="Coal shape"):
+        ContactBody("box", pin.SE3.Identity())
+    with pytest.raises(InvalidInputError, match="placement"):
+        ContactBody(coal.Sphere(0.1), np.eye(4))
+    with pytest.raises(InvalidInputError, match="damping"):
+        ContactBody(coal.Sphere(0.1), pin.SE3.Identity(), damping=np.nan)
+    with pytest.raises(InvalidInputError, match="size"):
+        ForceSensor([0.5, 0.0, 0.0], size=(0.1, -0.1, 0.1))
+    with pytest.raises(InvalidInputError, match="position"):
+        ForceSensor([0.5, 0.0])
+    body = ContactBody(coal.Sphere(0.1), lambda t: "not a placement", name="odd")
+    with pytest.raises(InvalidInputError, match="odd: placement"):
+        body.placement_at(0.0)
+    sensor = ForceSensor([0.5, 0.0, 0.1])
+    assert not sensor.moving and isinstance(sensor.shape, coal.Box)
+    assert np.allclose(sensor.placement_at(3.0).translation, [0.5, 0.0, 0.1])
