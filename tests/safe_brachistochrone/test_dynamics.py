@@ -4,9 +4,9 @@ Tolerance: both sides evaluate the same equations in double precision with
 different operation orders, so they differ by round-off only. Measured at these
 seeded states (relative to the largest reference entry): rnea and M below
 2e-15, aba below 3e-13 and the aba Jacobians below 3e-12, the worst being the
-6-dof sample manipulator whose M(q) has condition numbers up to about 200 (a
-forward-dynamics solve and its derivatives pick up one and two factors of the
-condition number). ``1e-10`` relative leaves a margin of about 30 over the
+6-dof sample manipulator, whose M(q) has condition numbers up to about 200
+(450 for the prismatic chain): a forward-dynamics solve and its derivatives
+pick up the condition number. ``1e-10`` relative leaves a margin of about 30 over the
 worst and still catches any modelling slip (a wrong axis, lever or sign shows
 as an error of order 1).
 """
@@ -47,7 +47,22 @@ def _prismatic_model() -> pin.Model:
     return model
 
 
+def _tree_model() -> pin.Model:
+    """A branching tree: two chains on one root joint (a parent gathers two children's forces)."""
+    pin.seed(11)
+    model = pin.Model()
+    root = model.addJoint(0, pin.JointModelRY(), pin.SE3.Random(), "root")
+    model.appendBodyToJoint(root, pin.Inertia.Random(), pin.SE3.Identity())
+    for branch in ("left", "right"):
+        parent = root
+        for k, joint in enumerate((pin.JointModelRX(), pin.JointModelPY(), pin.JointModelRZ())):
+            parent = model.addJoint(parent, joint, pin.SE3.Random(), f"{branch}{k}")
+            model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Random())
+    return model
+
+
 MODELS = {
+    "tree": _tree_model,
     "softarm": lambda: load_arm().model,
     "sample_manipulator": pin.buildSampleModelManipulator,
     "prismatic_mix": _prismatic_model,
