@@ -9,7 +9,7 @@ Active and Passive Compliance Control for Safe Human-Robot Coexistence"
 from cforce.armdepth import ArmDepth
 from cforce.atlas import ManipulatorDepthAtlas
 from cforce.camera import PinholeCamera
-from cforce.cobstacle import LocalCells, c_obstacle, c_obstacle_naive, depth_clearance, local_cells
+from cforce.cobstacle import c_obstacle, c_obstacle_naive, depth_clearance
 from cforce.ellipse2d import EllipseObstacle
 from cforce.exact import exact_c_obstacle
 from cforce.errors import CacheError, CForceError, InvalidInputError, ModelError
@@ -17,6 +17,7 @@ from cforce.forces import CForce, COGCForce, InverseDistance, MDCForce, PDCForce
 from cforce.fusion import fused_c_obstacle, grey_area_reduction
 from cforce.grid import CGrid
 from cforce.human import HumanArm
+from cforce.localquery import LocalCells, local_cells
 from cforce.raycast import ray_intervals
 from cforce.render import render_depth
 from cforce.robot import load_robot

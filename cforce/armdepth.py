@@ -100,7 +100,9 @@ class ArmDepth:
         """``camera_T_shape`` of every collision object at configuration ``q`` (rad)."""
         qq = np.asarray(q, dtype=float).reshape(-1)
         if qq.size != self.model.nq or not np.all(np.isfinite(qq)):
-            raise InvalidInputError(f"configuration must hold {self.model.nq} finite values, got {qq}")
+            raise InvalidInputError(
+                f"configuration must hold {self.model.nq} finite values, got {qq}"
+            )
         pin.forwardKinematics(self.model, self._data, qq)
         pin.updateGeometryPlacements(self.model, self._data, self.collision_model, self._gdata)
         return [self._camera_T_world * self._gdata.oMg[i] for i in range(len(self.shapes))]

@@ -48,7 +48,6 @@ in memory. :attr:`ManipulatorDepthAtlas.nbytes` and ``bytes_per_cell`` report it
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 import warnings
@@ -62,14 +61,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from cforce.errors import CacheError, InvalidInputError, ModelError
+from cforce.atlas_key import ATLAS_FORMAT, atlas_key, check_grid_within_limits
+from cforce.errors import CacheError, InvalidInputError
 from cforce.grid import CGrid
-
-ATLAS_FORMAT = 1
-"""Version of the on-disk atlas format; files of another version are rebuilt."""
-
-DEPTH_UNIT = 1e-4
-"""Default depth quantum of the atlas, m (0.1 mm)."""
 
 MAX_LEVEL = 65535
 """Largest quantised depth level (``uint16``)."""
@@ -185,10 +179,12 @@ class AtlasLayer:
         """Sub-cell indices of full-grid multi-indices ``cells`` (shape ``(M, N)``)."""
         if not self.axes:
             return np.zeros(len(cells), dtype=np.int64)
-        return np.ravel_multi_index(tuple(cells[:, a] for a in self.axes), self.shape).astype(np.int64)
+        return np.ravel_multi_index(tuple(cells[:, a] for a in self.axes), self.shape).astype(
+            np.int64
+        )
 
     def broadcast(self, values: NDArray, grid_shape: tuple[int, ...]) -> NDArray:
-        """View per-sub-cell ``values`` as an array of ``grid_shape`` (broadcast over other axes)."""
+        """Per-sub-cell ``values`` viewed with ``grid_shape`` (broadcast over the other axes)."""
         full = [1] * len(grid_shape)
         for a, n in zip(self.axes, self.shape, strict=True):
             full[a] = n
@@ -319,7 +315,7 @@ class ManipulatorDepthAtlas:
         return self._map(cell, far=True)
 
     def near_map(self, cell: int | Sequence[int]) -> NDArray[np.float64]:
-        """The arm's near depth per pixel for one cell, shape ``image_shape``, m; ``+inf`` off the arm."""
+        """The arm's near depth per pixel for one cell, ``image_shape``, m; ``+inf`` off the arm."""
         return self._map(cell, far=False)
 
     def _map(self, cell: int | Sequence[int], far: bool) -> NDArray[np.float64]:
@@ -333,7 +329,9 @@ class ManipulatorDepthAtlas:
                 raise InvalidInputError(f"cell {tuple(flat)} outside grid shape {self.grid.shape}")
             multi = flat.reshape(1, -1)
         else:
-            raise InvalidInputError(f"cell must be a flat index or {self.grid.ndim} indices, got {cell!r}")
+            raise InvalidInputError(
+                f"cell must be a flat index or {self.grid.ndim} indices, got {cell!r}"
+            )
         out = np.full(self.n_pixels, -np.inf if far else np.inf)
         for layer in self.layers:
             s = int(layer.sub_index(multi)[0])
@@ -439,7 +437,9 @@ class ManipulatorDepthAtlas:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike, expected_key: str | None = None) -> ManipulatorDepthAtlas:
+    def load(
+        cls, path: str | os.PathLike, expected_key: str | None = None
+    ) -> ManipulatorDepthAtlas:
         """Read an atlas written by :meth:`save`.
 
         Raises:
@@ -452,7 +452,9 @@ class ManipulatorDepthAtlas:
             with np.load(path, allow_pickle=False) as npz:
                 data = {name: npz[name] for name in npz.files}
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-            raise CacheError(f"{path}: not a readable atlas file ({type(exc).__name__}: {exc})") from exc
+            raise CacheError(
+                f"{path}: not a readable atlas file ({type(exc).__name__}: {exc})"
+            ) from exc
         try:
             return cls._from_arrays(data, expected_key, path)
         except CacheError:
@@ -461,13 +463,17 @@ class ManipulatorDepthAtlas:
             raise CacheError(f"{path}: corrupt atlas ({type(exc).__name__}: {exc})") from exc
 
     @classmethod
-    def _from_arrays(cls, data: dict, expected_key: str | None, path: Path) -> ManipulatorDepthAtlas:
+    def _from_arrays(
+        cls, data: dict, expected_key: str | None, path: Path
+    ) -> ManipulatorDepthAtlas:
         version = int(data["format"])
         if version != ATLAS_FORMAT:
             raise CacheError(f"{path}: atlas format {version}, this version reads {ATLAS_FORMAT}")
         key = str(data["key"])
         if expected_key is not None and key != expected_key:
-            raise CacheError(f"{path}: stale atlas (key {key[:12]}..., expected {expected_key[:12]}...)")
+            raise CacheError(
+                f"{path}: stale atlas (key {key[:12]}..., expected {expected_key[:12]}...)"
+            )
         grid = CGrid(data["grid_lower"], data["grid_upper"], data["grid_shape"].tolist())
         image_shape = tuple(int(v) for v in data["image_shape"])
         base, unit = (float(v) for v in data["depth"])
@@ -500,13 +506,19 @@ def _check_layers(atlas: ManipulatorDepthAtlas) -> None:
     pdtype = np.uint16 if atlas.n_pixels <= MAX_LEVEL + 1 else np.uint32
     for i, layer in enumerate(atlas.layers):
         name = f"layer {i} ({', '.join(layer.geometry)})"
-        if list(layer.axes) != sorted(set(layer.axes)) or any(not 0 <= a < grid.ndim for a in layer.axes):
+        if list(layer.axes) != sorted(set(layer.axes)) or any(
+            not 0 <= a < grid.ndim for a in layer.axes
+        ):
             raise InvalidInputError(f"{name}: axes {layer.axes} not ascending grid axes")
         if layer.n_pixels != atlas.n_pixels:
-            raise InvalidInputError(f"{name}: {layer.n_pixels} pixels, the image has {atlas.n_pixels}")
+            raise InvalidInputError(
+                f"{name}: {layer.n_pixels} pixels, the image has {atlas.n_pixels}"
+            )
         ip = layer.indptr
         if ip.dtype != np.int64 or ip.shape != (layer.n_sub + 1,):
-            raise InvalidInputError(f"{name}: indptr {ip.dtype}{ip.shape}, expected int64({layer.n_sub + 1},)")
+            raise InvalidInputError(
+                f"{name}: indptr {ip.dtype}{ip.shape}, expected int64({layer.n_sub + 1},)"
+            )
         n = layer.pixel.size
         if ip[0] != 0 or ip[-1] != n or np.any(np.diff(ip) < 0):
             raise InvalidInputError(f"{name}: indptr not a monotone 0..{n} offset array")
@@ -516,79 +528,12 @@ def _check_layers(atlas: ManipulatorDepthAtlas) -> None:
             ("near", layer.near, np.uint16),
         ):
             if arr.dtype != dtype or arr.shape != (n,):
-                raise InvalidInputError(f"{name}: {label} {arr.dtype}{arr.shape}, expected {np.dtype(dtype)}({n},)")
+                raise InvalidInputError(
+                    f"{name}: {label} {arr.dtype}{arr.shape}, expected {np.dtype(dtype)}({n},)"
+                )
         if n and int(layer.pixel.max()) >= atlas.n_pixels:
-            raise InvalidInputError(f"{name}: pixel index {int(layer.pixel.max())} >= {atlas.n_pixels}")
+            raise InvalidInputError(
+                f"{name}: pixel index {int(layer.pixel.max())} >= {atlas.n_pixels}"
+            )
         if np.any(layer.near > layer.far):
             raise InvalidInputError(f"{name}: a near depth exceeds its far depth")
-
-
-def check_grid_within_limits(model: pin.Model, grid: CGrid) -> None:
-    """Refuse a grid of the wrong dimension or reaching outside the model's joint limits."""
-    if model.nq != model.nv:
-        raise ModelError(
-            f"the atlas needs a model whose configuration is a plain vector (nq == nv); "
-            f"got nq={model.nq}, nv={model.nv}"
-        )
-    if grid.ndim != model.nq:
-        raise InvalidInputError(f"grid has {grid.ndim} axes, the model has {model.nq} joint coordinates")
-    lo = np.asarray(model.lowerPositionLimit, dtype=float)
-    hi = np.asarray(model.upperPositionLimit, dtype=float)
-    tol = 1e-9
-    for k in range(grid.ndim):
-        if grid.lower[k] < lo[k] - tol or grid.upper[k] > hi[k] + tol:
-            raise InvalidInputError(
-                f"grid axis {k} ({_coordinate_name(model, k)}) spans [{grid.lower[k]}, {grid.upper[k]}], "
-                f"outside the joint limits [{lo[k]}, {hi[k]}]"
-            )
-
-
-def _coordinate_name(model: pin.Model, k: int) -> str:
-    for j in range(1, model.njoints):
-        if model.idx_qs[j] <= k < model.idx_qs[j] + model.nqs[j]:
-            return model.names[j]
-    return "?"
-
-
-def _shape_params(shape) -> list[float]:
-    params = []
-    for attr in ("radius", "halfLength", "halfSide"):
-        if hasattr(shape, attr):
-            params.extend(np.atleast_1d(np.asarray(getattr(shape, attr), dtype=float)).tolist())
-    return params
-
-
-def atlas_key(model: pin.Model, collision_model: pin.GeometryModel, cam, grid: CGrid) -> str:
-    """Hex SHA-256 of everything the atlas depends on.
-
-    Hashes the atlas format and depth unit; each joint's type, axis (for
-    unaligned joints), parent, placement and coordinate index; the position
-    limits; each collision object's name, shape type, sizes, placement and
-    parent joint; the camera's :meth:`key`; and the grid's bounds and shape.
-    """
-    h = hashlib.sha256()
-
-    def put(*items: object) -> None:
-        for item in items:
-            if isinstance(item, np.ndarray | list | tuple):
-                h.update(np.asarray(item, dtype=np.float64).tobytes())
-            elif isinstance(item, bytes):
-                h.update(item)
-            else:
-                h.update(repr(item).encode())
-            h.update(b"|")
-
-    put("cforce-atlas", ATLAS_FORMAT, DEPTH_UNIT)
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        axis = getattr(joint.extract(), "axis", None)
-        put(joint.shortname(), int(model.parents[j]), model.jointPlacements[j].homogeneous)
-        put(int(joint.idx_q), int(joint.nq), [] if axis is None else np.asarray(axis))
-    put(np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit))
-    for obj in collision_model.geometryObjects:
-        put(obj.name, type(obj.geometry).__name__, _shape_params(obj.geometry))
-        put(obj.placement.homogeneous, int(obj.parentJoint))
-    key = cam.key()
-    put(key if isinstance(key, bytes) else repr(key).encode())
-    put(grid.lower, grid.upper, list(grid.shape))
-    return h.hexdigest()

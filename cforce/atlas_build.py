@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from cforce.armdepth import ArmDepth, merge_hits
-from cforce.atlas import DEPTH_UNIT, MAX_LEVEL, AtlasLayer
+from cforce.atlas import MAX_LEVEL, AtlasLayer
+from cforce.atlas_key import DEPTH_UNIT
 from cforce.grid import CGrid
 
 
@@ -85,7 +86,8 @@ def build_layers(
             pixel, near_q, far_q = [], [], []
             chunk: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
-            def flush() -> None:
+            def flush(chunk=chunk, pixel=pixel, near_q=near_q, far_q=far_q) -> None:
+                """Quantise the cast hits of ``chunk`` into the layer's uint16 parts."""
                 if chunk:
                     pixel.append(np.concatenate([c[0] for c in chunk]).astype(pdtype))
                     near_q.append(quantise_near(np.concatenate([c[1] for c in chunk]), base, unit))

@@ -59,21 +59,35 @@ def _axis_names(grid: CGrid, names: Sequence[str] | None) -> list[str]:
 
 
 def plot_c_obstacle_3d(
-    occupied: ArrayLike, grid: CGrid, path: str | Path, names: Sequence[str] | None = None,
+    occupied: ArrayLike,
+    grid: CGrid,
+    path: str | Path,
+    names: Sequence[str] | None = None,
     title: str = "C-obstacle",
 ) -> Path:
     """Save the occupied cells of a 3-D grid as a scatter of cell centres (coloured by q2)."""
     plt = _pyplot()
     occ = np.asarray(occupied, dtype=bool)
     if grid.ndim != 3 or occ.shape != grid.shape:
-        raise InvalidInputError(f"needs a 3-D grid and occupancy of its shape; got {grid.shape}, {occ.shape}")
+        raise InvalidInputError(
+            f"needs a 3-D grid and occupancy of its shape; got {grid.shape}, {occ.shape}"
+        )
     labels = _axis_names(grid, names)
     pts = grid.centers[occ.reshape(-1)]
     fig = plt.figure(figsize=(6.4, 5.6))
     ax = fig.add_subplot(projection="3d")
     if len(pts):
         size = max(2.0, 4000.0 / max(grid.shape) ** 2)
-        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], c=pts[:, 2], cmap="plasma", s=size, marker="s", alpha=0.6)
+        ax.scatter(
+            pts[:, 0],
+            pts[:, 1],
+            pts[:, 2],
+            c=pts[:, 2],
+            cmap="plasma",
+            s=size,
+            marker="s",
+            alpha=0.6,
+        )
     for k, setter in enumerate((ax.set_xlim, ax.set_ylim, ax.set_zlim)):
         setter(grid.lower[k], grid.upper[k])
     ax.set_xlabel(labels[0])
@@ -88,28 +102,44 @@ def plot_c_obstacle_3d(
 
 
 def plot_c_obstacle_slices(
-    occupied: ArrayLike, grid: CGrid, path: str | Path, names: Sequence[str] | None = None,
-    n_slices: int = 8, title: str = "C-obstacle slices",
+    occupied: ArrayLike,
+    grid: CGrid,
+    path: str | Path,
+    names: Sequence[str] | None = None,
+    n_slices: int = 8,
+    title: str = "C-obstacle slices",
 ) -> Path:
     """Save slices of a 3-D C-obstacle: the (q0, q1) plane at ``n_slices`` values of q2."""
     plt = _pyplot()
     occ = np.asarray(occupied, dtype=bool)
     if grid.ndim != 3 or occ.shape != grid.shape:
-        raise InvalidInputError(f"needs a 3-D grid and occupancy of its shape; got {grid.shape}, {occ.shape}")
+        raise InvalidInputError(
+            f"needs a 3-D grid and occupancy of its shape; got {grid.shape}, {occ.shape}"
+        )
     labels = _axis_names(grid, names)
-    picks = np.unique(np.linspace(0, grid.shape[2] - 1, min(n_slices, grid.shape[2])).round().astype(int))
+    picks = np.unique(
+        np.linspace(0, grid.shape[2] - 1, min(n_slices, grid.shape[2])).round().astype(int)
+    )
     cols = min(4, len(picks))
     rows = int(np.ceil(len(picks) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols, 2.9 * rows), squeeze=False)
     extent = (grid.lower[0], grid.upper[0], grid.lower[1], grid.upper[1])
     for ax, k in zip(axes.flat, picks, strict=False):
-        ax.imshow(occ[:, :, k].T, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=1,
-                  interpolation="nearest", aspect="auto")
+        ax.imshow(
+            occ[:, :, k].T,
+            origin="lower",
+            extent=extent,
+            cmap="Greys",
+            vmin=0,
+            vmax=1,
+            interpolation="nearest",
+            aspect="auto",
+        )
         ax.set_title(f"{labels[2].split(' ')[0]} = {grid.axes[2][k]:+.2f} rad", fontsize=9)
         ax.set_xlabel(labels[0], fontsize=8)
         ax.set_ylabel(labels[1], fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(picks):]:
+    for ax in list(axes.flat)[len(picks) :]:
         ax.axis("off")
     fig.suptitle(f"{title} (black: occupied)")
     fig.tight_layout()

@@ -49,7 +49,9 @@ def fused_c_obstacle(
     out = np.ones(grid.shape, dtype=bool)
     for k, (atlas, depth) in enumerate(views):
         if not isinstance(atlas, ManipulatorDepthAtlas):
-            raise InvalidInputError(f"views[{k}][0] must be a ManipulatorDepthAtlas, got {type(atlas).__name__}")
+            raise InvalidInputError(
+                f"views[{k}][0] must be a ManipulatorDepthAtlas, got {type(atlas).__name__}"
+            )
         if atlas.grid != grid:
             raise InvalidInputError(f"views[{k}] has grid {atlas.grid!r}, views[0] has {grid!r}")
         np.logical_and(out, c_obstacle(atlas, depth, eps, invalid), out=out)
@@ -57,7 +59,7 @@ def fused_c_obstacle(
 
 
 def grey_area_cells(occupied: ArrayLike, touching: ArrayLike) -> NDArray[np.bool_]:
-    """Cells in the C-obstacle ``occupied`` where the arm does not touch an obstacle (``touching``)."""
+    """Cells of the C-obstacle ``occupied`` where the arm touches no obstacle (``touching``)."""
     occ = np.asarray(occupied, dtype=bool)
     touch = np.asarray(touching, dtype=bool)
     if occ.shape != touch.shape:

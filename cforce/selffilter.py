@@ -42,7 +42,8 @@ def _arm_depth(arm):
         return inner
     raise InvalidInputError(
         "self_filter needs an ArmDepth(model, collision_model, cam), or an atlas built in this "
-        f"process by ManipulatorDepthAtlas.build (a loaded atlas has no model); got {type(arm).__name__}"
+        "process by ManipulatorDepthAtlas.build (a loaded atlas has no model); "
+        f"got {type(arm).__name__}"
     )
 
 
@@ -71,7 +72,9 @@ def explained_pixels(
     obs = np.asarray(depth, dtype=np.float64)
     shape = (caster.height, caster.width)
     if obs.shape != shape:
-        raise InvalidInputError(f"depth image has shape {obs.shape}, the camera's image is {shape} (H, W)")
+        raise InvalidInputError(
+            f"depth image has shape {obs.shape}, the camera's image is {shape} (H, W)"
+        )
     near, far = caster.intervals(q_measured)
     if dilate:
         size = 2 * int(dilate) + 1

@@ -28,7 +28,7 @@ from cforce.errors import InvalidInputError
 
 
 def cell_max_depth(atlas: ManipulatorDepthAtlas) -> NDArray[np.float64]:
-    """Per cell, the largest far depth (m) of the arm over its pixels; ``-inf`` if it covers none."""
+    """Per cell, the arm's largest far depth (m) over its pixels; ``-inf`` if it covers none."""
     out = np.full(atlas.grid.shape, -np.inf)
     for layer in atlas.layers:
         nonempty = np.diff(layer.indptr) > 0
@@ -85,10 +85,13 @@ def compare_with_exact(
     dist = np.asarray(exact_distance, dtype=float)
     if occ.shape != atlas.grid.shape or dist.shape != atlas.grid.shape:
         raise InvalidInputError(
-            f"occupied {occ.shape} and exact_distance {dist.shape} must have the grid's shape {atlas.grid.shape}"
+            f"occupied {occ.shape} and exact_distance {dist.shape} must have the grid's "
+            f"shape {atlas.grid.shape}"
         )
     depth = cell_max_depth(atlas)
-    band = np.where(np.isfinite(depth), band_pixels * cam.pixel_footprint(np.maximum(depth, 0.0)), np.inf)
+    band = np.where(
+        np.isfinite(depth), band_pixels * cam.pixel_footprint(np.maximum(depth, 0.0)), np.inf
+    )
     inside = np.abs(dist) <= band
     exact = dist <= 0.0
     miss = exact & ~occ

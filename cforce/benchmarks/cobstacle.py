@@ -44,14 +44,20 @@ from scipy import ndimage
 
 from cforce.atlas import ManipulatorDepthAtlas
 from cforce.benchkit import median_time
-from cforce.cobstacle import c_obstacle, c_obstacle_naive, depth_clearance, local_cells
+from cforce.cobstacle import c_obstacle, c_obstacle_naive, depth_clearance
 from cforce.exact import exact_c_obstacle
 from cforce.grid import CGrid
+from cforce.localquery import local_cells
 from cforce.robot import load_robot
 from cforce.scene import load_scene
 from cforce.validation import compare_with_exact
 
-GOALS = {"c_obstacle_ms": 10.0, "speedup_vs_coal_octree": 20.0, "local_query_ms": 0.2, "atlas_build_s": 60.0}
+GOALS = {
+    "c_obstacle_ms": 10.0,
+    "speedup_vs_coal_octree": 20.0,
+    "local_query_ms": 0.2,
+    "atlas_build_s": 60.0,
+}
 """The issue's goals: at most these (ms, s), and at least 20 for the speedup."""
 
 
@@ -63,7 +69,7 @@ def back_projected_points(cam, depth: np.ndarray) -> np.ndarray:
 
 
 def octree_c_obstacle(model, geometry, octree, grid: CGrid) -> np.ndarray:
-    """Per cell, whether the arm collides with ``octree`` (Pinocchio + Coal), bool ``grid.shape``."""
+    """Per cell, whether the arm collides with ``octree`` (Pinocchio + Coal); ``grid.shape``."""
     gm = geometry.copy()
     oid = gm.addGeometryObject(pin.GeometryObject("depth_octree", 0, pin.SE3.Identity(), octree))
     for i in range(oid):
@@ -72,7 +78,10 @@ def octree_c_obstacle(model, geometry, octree, grid: CGrid) -> np.ndarray:
     gdata = pin.GeometryData(gm)
     centers = grid.centers
     out = np.fromiter(
-        (pin.computeCollisions(model, data, gm, gdata, centers[k], True) for k in range(grid.n_cells)),
+        (
+            pin.computeCollisions(model, data, gm, gdata, centers[k], True)
+            for k in range(grid.n_cells)
+        ),
         dtype=bool,
         count=grid.n_cells,
     )
@@ -133,7 +142,15 @@ def run(quick: bool = False) -> dict:
 
     start = time.perf_counter()
     exact_occ, distance = exact_c_obstacle(
-        model, geometry, cam, scene.obstacles, grid, eps=0.0, shadow=True, return_distance=True, t=scene.time
+        model,
+        geometry,
+        cam,
+        scene.obstacles,
+        grid,
+        eps=0.0,
+        shadow=True,
+        return_distance=True,
+        t=scene.time,
     )
     exact_s = time.perf_counter() - start
     agreement = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
@@ -180,7 +197,8 @@ def run(quick: bool = False) -> dict:
     }
     figures["goals_met"] = {
         "c_obstacle_ms<=10": figures["c_obstacle_ms"] <= GOALS["c_obstacle_ms"],
-        "speedup_vs_coal_octree>=20": figures["speedup_vs_coal_octree"] >= GOALS["speedup_vs_coal_octree"],
+        "speedup_vs_coal_octree>=20": figures["speedup_vs_coal_octree"]
+        >= GOALS["speedup_vs_coal_octree"],
         "local_query_ms<=0.2": figures["local_query_ms"] <= GOALS["local_query_ms"],
         "atlas_build_s<=60": figures["atlas_build_s"] <= GOALS["atlas_build_s"],
     }

@@ -39,7 +39,7 @@ def run(quick: bool = False) -> dict:
         model, geometry, scene.cameras[0], scene.obstacles, grid, shadow=False, t=scene.time
     )
     report = grey_area_reduction(views, touching, eps=0.0)
-    for atlas, depth in views:
+    for atlas, _ in views:
         for layer in atlas.layers:
             layer.by_pixel  # noqa: B018 - prepare the lazy layout before timing
     single_s = median_time(lambda: c_obstacle(*views[0], 0.0), repeat=21)

@@ -16,23 +16,56 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_subcommand(
         subparsers,
         "map",
-        "render a scene's depth image and compute its C-obstacle (Eq. 2); write both as npz and pictures",
+        "render a scene's depth image and compute its C-obstacle (Eq. 2); "
+        "write both as npz and pictures",
         "  cforce map --scene default --out out/default\n"
         "  cforce map --scene two_cameras --out out/two --fuse --json\n"
-        "  cforce map --scene my_scene.toml --out out/mine --eps 0.05 --grid 16 16 16 --agreement\n",
+        "  cforce map --scene my.toml --out out/mine --eps 0.05 --grid 16 16 16 --agreement\n",
         run,
     )
-    parser.add_argument("--scene", default="default", help="shipped scene name or TOML path (default: default)")
+    parser.add_argument(
+        "--scene", default="default", help="shipped scene name or TOML path (default: default)"
+    )
     parser.add_argument("--out", required=True, help="output folder (created if missing)")
-    parser.add_argument("--eps", type=float, default=None, help="safety margin of Eq. 2, m (default: the scene's)")
-    parser.add_argument("--time", type=float, default=None, help="instant to pose moving obstacles, s (default: the scene's)")
-    parser.add_argument("--grid", type=int, nargs="+", metavar="N", help="cells per joint (default: the scene's)")
-    parser.add_argument("--camera", type=int, default=0, help="camera number of the scene (default: 0)")
-    parser.add_argument("--fuse", action="store_true", help="fuse all the scene's cameras (a cell is free if any camera proves it)")
-    parser.add_argument("--invalid", choices=["occupied", "free"], default="occupied", help="NaN/0 pixels (default: occupied)")
-    parser.add_argument("--robot", default="softarm", help="shipped robot in models/ (default: softarm)")
-    parser.add_argument("--agreement", action="store_true", help="also compare with Coal's exact C-obstacle (eps = 0)")
-    parser.add_argument("--cache-dir", default=None, help="atlas cache folder (default: $CFORCE_CACHE_DIR or ~/.cache/safe-coexistence)")
+    parser.add_argument(
+        "--eps", type=float, default=None, help="safety margin of Eq. 2, m (default: the scene's)"
+    )
+    parser.add_argument(
+        "--time",
+        type=float,
+        default=None,
+        help="instant to pose moving obstacles, s (default: the scene's)",
+    )
+    parser.add_argument(
+        "--grid", type=int, nargs="+", metavar="N", help="cells per joint (default: the scene's)"
+    )
+    parser.add_argument(
+        "--camera", type=int, default=0, help="camera number of the scene (default: 0)"
+    )
+    parser.add_argument(
+        "--fuse",
+        action="store_true",
+        help="fuse all the scene's cameras (a cell is free if any camera proves it)",
+    )
+    parser.add_argument(
+        "--invalid",
+        choices=["occupied", "free"],
+        default="occupied",
+        help="NaN/0 pixels (default: occupied)",
+    )
+    parser.add_argument(
+        "--robot", default="softarm", help="shipped robot in models/ (default: softarm)"
+    )
+    parser.add_argument(
+        "--agreement",
+        action="store_true",
+        help="also compare with Coal's exact C-obstacle (eps = 0)",
+    )
+    parser.add_argument(
+        "--cache-dir",
+        default=None,
+        help="atlas cache folder (default: $CFORCE_CACHE_DIR or ~/.cache/safe-coexistence)",
+    )
     parser.add_argument("--json", action="store_true", help="print a machine-readable JSON summary")
 
 
@@ -52,13 +85,17 @@ def run(args: argparse.Namespace) -> None:
     grid = scene.grid(model)
     if args.grid:
         if len(args.grid) != model.nq:
-            raise InvalidInputError(f"--grid takes {model.nq} numbers (one per joint), got {args.grid}")
+            raise InvalidInputError(
+                f"--grid takes {model.nq} numbers (one per joint), got {args.grid}"
+            )
         grid = CGrid(grid.lower, grid.upper, args.grid)
     if args.fuse:
         cams = list(range(len(scene.cameras)))
     else:
         if not 0 <= args.camera < len(scene.cameras):
-            raise InvalidInputError(f"--camera {args.camera}: the scene has {len(scene.cameras)} camera(s)")
+            raise InvalidInputError(
+                f"--camera {args.camera}: the scene has {len(scene.cameras)} camera(s)"
+            )
         cams = [args.camera]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -67,7 +104,9 @@ def run(args: argparse.Namespace) -> None:
     views, written = [], []
     for k in cams:
         cam = scene.cameras[k]
-        atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, progress=progress, cache_dir=args.cache_dir)
+        atlas = ManipulatorDepthAtlas.build(
+            model, geometry, cam, grid, progress=progress, cache_dir=args.cache_dir
+        )
         depth = scene.render(camera=k, t=t)
         stem = "depth" if len(cams) == 1 else f"depth_{k}"
         np.savez(
@@ -81,7 +120,11 @@ def run(args: argparse.Namespace) -> None:
         views.append((atlas, depth, cam))
 
     pairs = [(a, d) for a, d, _ in views]
-    occupied = fused_c_obstacle(pairs, eps, args.invalid) if len(views) > 1 else c_obstacle(*pairs[0], eps, args.invalid)
+    occupied = (
+        fused_c_obstacle(pairs, eps, args.invalid)
+        if len(views) > 1
+        else c_obstacle(*pairs[0], eps, args.invalid)
+    )
     clearance = depth_clearance(*pairs[0], args.invalid) if len(views) == 1 else None
     names = list(model.names)[1:]
     arrays = {
@@ -99,8 +142,16 @@ def run(args: argparse.Namespace) -> None:
     written.append(out / "c_obstacle.npz")
     label = f"{scene.name}, eps = {eps:g} m" + (", fused" if len(views) > 1 else "")
     if grid.ndim == 3:
-        written.append(plot_c_obstacle_3d(occupied, grid, out / "c_obstacle_3d.png", names, title=f"C-obstacle ({label})"))
-        written.append(plot_c_obstacle_slices(occupied, grid, out / "c_obstacle_slices.png", names, title=f"C-obstacle ({label})"))
+        written.append(
+            plot_c_obstacle_3d(
+                occupied, grid, out / "c_obstacle_3d.png", names, title=f"C-obstacle ({label})"
+            )
+        )
+        written.append(
+            plot_c_obstacle_slices(
+                occupied, grid, out / "c_obstacle_slices.png", names, title=f"C-obstacle ({label})"
+            )
+        )
 
     summary = {
         "scene": scene.name,
@@ -124,9 +175,21 @@ def run(args: argparse.Namespace) -> None:
         reports = []
         for atlas, depth, cam in views:
             _, distance = exact_c_obstacle(
-                model, geometry, cam, scene.obstacles, grid, eps=0.0, shadow=True, return_distance=True, t=t
+                model,
+                geometry,
+                cam,
+                scene.obstacles,
+                grid,
+                eps=0.0,
+                shadow=True,
+                return_distance=True,
+                t=t,
             )
-            reports.append(compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0, args.invalid), distance).as_dict())
+            reports.append(
+                compare_with_exact(
+                    atlas, cam, c_obstacle(atlas, depth, 0.0, args.invalid), distance
+                ).as_dict()
+            )
         summary["agreement"] = reports if len(reports) > 1 else reports[0]
     if args.json:
         print_json(summary)

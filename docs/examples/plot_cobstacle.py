@@ -57,7 +57,15 @@ print(f"{len(near.indices)} occupied of {near.n_checked} cells within 0.4 rad of
 # %%
 # Check against Coal: outside a band of two pixel footprints the two agree.
 _, distance = exact_c_obstacle(
-    model, geometry, cam, scene.obstacles, grid, eps=0.0, shadow=True, return_distance=True, t=scene.time
+    model,
+    geometry,
+    cam,
+    scene.obstacles,
+    grid,
+    eps=0.0,
+    shadow=True,
+    return_distance=True,
+    t=scene.time,
 )
 report = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
 print(report)

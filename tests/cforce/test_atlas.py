@@ -8,7 +8,8 @@ import pinocchio as pin
 import pytest
 
 from cforce.armdepth import ArmDepth, geometry_axes
-from cforce.atlas import ATLAS_FORMAT, ManipulatorDepthAtlas, atlas_key
+from cforce.atlas import ManipulatorDepthAtlas
+from cforce.atlas_key import ATLAS_FORMAT, atlas_key
 from cforce.camera import PinholeCamera
 from cforce.errors import CacheError, InvalidInputError, ModelError
 from cforce.grid import CGrid
@@ -23,7 +24,14 @@ def robot():
 @pytest.fixture(scope="module")
 def cam():
     return PinholeCamera.look_at(
-        [0.55, -1.75, 1.15], [0.45, 0.05, 0.35], width=64, height=48, fx=60.0, fy=60.0, cx=31.5, cy=23.5
+        [0.55, -1.75, 1.15],
+        [0.45, 0.05, 0.35],
+        width=64,
+        height=48,
+        fx=60.0,
+        fy=60.0,
+        cx=31.5,
+        cy=23.5,
     )
 
 
@@ -45,7 +53,10 @@ def test_layers_follow_the_kinematic_chain(robot, atlas) -> None:
     assert [layer.axes for layer in atlas.layers] == [(), (0,), (0, 1), (0, 1, 2)]
     assert [layer.n_sub for layer in atlas.layers] == [1, 5, 20, 120]
     assert [layer.geometry for layer in atlas.layers] == [
-        ("base_link_0",), ("turret_0",), ("upper_arm_0",), ("forearm_0",)
+        ("base_link_0",),
+        ("turret_0",),
+        ("upper_arm_0",),
+        ("forearm_0",),
     ]
 
 
@@ -84,7 +95,9 @@ def test_a_sphere_robot_is_cast_exactly() -> None:
     model.lowerPositionLimit[:] = -0.2
     model.upperPositionLimit[:] = 0.2
     geometry = pin.GeometryModel()
-    geometry.addGeometryObject(pin.GeometryObject("ball", j, pin.SE3(np.eye(3), np.array([0, 0, 0.0])), coal.Sphere(0.1)))
+    geometry.addGeometryObject(
+        pin.GeometryObject("ball", j, pin.SE3(np.eye(3), np.array([0, 0, 0.0])), coal.Sphere(0.1))
+    )
     # camera 1 m in front of the ball, looking along +x (world); image centre on the ball's path
     cam = PinholeCamera.look_at(
         [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], width=9, height=9, fx=20.0, fy=20.0, cx=4.0, cy=4.0
@@ -106,16 +119,22 @@ def test_grid_outside_the_joint_limits_is_refused(robot, cam) -> None:
     lo = np.array(model.lowerPositionLimit)
     hi = np.array(model.upperPositionLimit).copy()
     hi[1] += 0.5
-    with pytest.raises(InvalidInputError, match=r"axis 1 \(shoulder_pitch\).*1\.5.*limits \[-1\.3, 1\.0\]"):
+    with pytest.raises(
+        InvalidInputError, match=r"axis 1 \(shoulder_pitch\).*1\.5.*limits \[-1\.3, 1\.0\]"
+    ):
         ManipulatorDepthAtlas.build(model, geometry, cam, CGrid(lo, hi, (2, 2, 2)), cache_dir=False)
     with pytest.raises(InvalidInputError, match="2 axes"):
-        ManipulatorDepthAtlas.build(model, geometry, cam, CGrid(lo[:2], hi[:2], (2, 2)), cache_dir=False)
+        ManipulatorDepthAtlas.build(
+            model, geometry, cam, CGrid(lo[:2], hi[:2], (2, 2)), cache_dir=False
+        )
 
 
 def test_unsupported_shapes_are_refused(robot, cam, grid) -> None:
     model, geometry = robot
     other = pin.GeometryModel()
-    other.addGeometryObject(pin.GeometryObject("egg", 1, pin.SE3.Identity(), coal.Ellipsoid(0.1, 0.2, 0.3)))
+    other.addGeometryObject(
+        pin.GeometryObject("egg", 1, pin.SE3.Identity(), coal.Ellipsoid(0.1, 0.2, 0.3))
+    )
     with pytest.raises(ModelError, match=r"egg \(Ellipsoid\)"):
         ManipulatorDepthAtlas.build(model, other, cam, grid, cache_dir=False)
 
@@ -141,7 +160,9 @@ def test_size_is_reported(atlas) -> None:
     assert atlas.bytes_per_cell == pytest.approx(atlas.nbytes / atlas.grid.n_cells)
 
 
-def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(robot, cam, grid, atlas, tmp_path) -> None:
+def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(
+    robot, cam, grid, atlas, tmp_path
+) -> None:
     model, geometry = robot
     first = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
     files = list(tmp_path.glob("atlas-*.npz"))
@@ -162,7 +183,9 @@ def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(robot, cam, grid
     ManipulatorDepthAtlas.load(files[0], expected_key=atlas.key)  # the rebuild replaced it
 
     # stale: a valid atlas of another key under this file name
-    wrong = ManipulatorDepthAtlas(atlas.grid, atlas.image_shape, atlas.layers, atlas.base, atlas.unit, "0" * 64)
+    wrong = ManipulatorDepthAtlas(
+        atlas.grid, atlas.image_shape, atlas.layers, atlas.base, atlas.unit, "0" * 64
+    )
     wrong.save(files[0])
     with pytest.raises(CacheError, match="stale"):
         ManipulatorDepthAtlas.load(files[0], expected_key=atlas.key)
@@ -202,7 +225,16 @@ def test_key_tracks_model_geometry_camera_and_grid(robot, cam, grid) -> None:
     model, geometry = robot
     base = atlas_key(model, geometry, cam, grid)
     assert atlas_key(model, geometry, cam, grid) == base
-    moved = PinholeCamera.look_at([0.56, -1.75, 1.15], [0.45, 0.05, 0.35], width=64, height=48, fx=60.0, fy=60.0, cx=31.5, cy=23.5)
+    moved = PinholeCamera.look_at(
+        [0.56, -1.75, 1.15],
+        [0.45, 0.05, 0.35],
+        width=64,
+        height=48,
+        fx=60.0,
+        fy=60.0,
+        cx=31.5,
+        cy=23.5,
+    )
     assert atlas_key(model, geometry, moved, grid) != base
     assert atlas_key(model, geometry, cam, CGrid(grid.lower, grid.upper, (5, 4, 5))) != base
     fatter = geometry.copy()
@@ -220,11 +252,14 @@ def test_configuration_not_a_plain_vector_is_refused(cam) -> None:
     model = pin.Model()
     model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "wheel")  # nq = 2, nv = 1
     with pytest.raises(ModelError, match="nq == nv"):
-        ManipulatorDepthAtlas.build(model, pin.GeometryModel(), cam, CGrid([0.0], [1.0], (2,)), cache_dir=False)
+        ManipulatorDepthAtlas.build(
+            model, pin.GeometryModel(), cam, CGrid([0.0], [1.0], (2,)), cache_dir=False
+        )
 
 
 def test_arm_without_geometry_never_collides(cam) -> None:
-    from cforce.cobstacle import c_obstacle, depth_clearance, local_cells
+    from cforce.cobstacle import c_obstacle, depth_clearance
+    from cforce.localquery import local_cells
 
     model = pin.Model()
     model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "yaw")
@@ -264,10 +299,14 @@ def test_far_camera_enlarges_the_depth_unit() -> None:
     cam = PinholeCamera.look_at(
         [-9.0, 0.0, 0.0], [0.0, 0.0, 0.0], width=9, height=9, fx=100.0, fy=100.0, cx=4.0, cy=4.0
     )
-    atlas = ManipulatorDepthAtlas.build(model, geometry, cam, CGrid([-0.2], [0.2], (2,)), cache_dir=False)
+    atlas = ManipulatorDepthAtlas.build(
+        model, geometry, cam, CGrid([-0.2], [0.2], (2,)), cache_dir=False
+    )
     assert atlas.unit > 1e-4
     far = atlas.far_map(0)
-    exact_near, exact_far = ArmDepth(model, geometry, cam).intervals(CGrid([-0.2], [0.2], (2,)).centers[0])
+    exact_near, exact_far = ArmDepth(model, geometry, cam).intervals(
+        CGrid([-0.2], [0.2], (2,)).centers[0]
+    )
     hit = np.isfinite(exact_far)
     assert hit.sum() > 5
     assert np.all(far[hit] >= exact_far[hit]) and np.all(far[hit] - exact_far[hit] < atlas.unit)

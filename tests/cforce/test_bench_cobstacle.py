@@ -5,8 +5,15 @@ from __future__ import annotations
 from cforce.benchmarks import cobstacle
 
 KEYS = {
-    "c_obstacle_ms", "naive_ms", "coal_octree_ms", "speedup_vs_coal_octree", "speedup_vs_naive",
-    "atlas_build_s", "atlas_bytes", "local_query_ms", "agreement_with_exact",
+    "c_obstacle_ms",
+    "naive_ms",
+    "coal_octree_ms",
+    "speedup_vs_coal_octree",
+    "speedup_vs_naive",
+    "atlas_build_s",
+    "atlas_bytes",
+    "local_query_ms",
+    "agreement_with_exact",
 }
 
 

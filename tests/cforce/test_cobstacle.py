@@ -22,17 +22,19 @@ from cforce.cobstacle import (
     c_obstacle,
     c_obstacle_naive,
     depth_clearance,
-    local_cells,
     observed_depth,
     threshold_levels,
 )
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
+from cforce.localquery import local_cells
 
 LAYER_AXES = [(), (0,), (1, 2), (0, 1, 2)]
 
 
-def synthetic_atlas(seed: int, grid_shape=(4, 5, 3), image_shape=(6, 7), density=0.3) -> ManipulatorDepthAtlas:
+def synthetic_atlas(
+    seed: int, grid_shape=(4, 5, 3), image_shape=(6, 7), density=0.3
+) -> ManipulatorDepthAtlas:
     """A random atlas: each layer covers a random subset of pixels per sub-cell."""
     rng = np.random.default_rng(seed)
     grid = CGrid([-1.0, -0.5, -2.0], [1.0, 0.5, 2.0], grid_shape)
@@ -153,7 +155,6 @@ def test_depth_clearance_equals_naive(seed: int, invalid: str, seen_fraction: fl
     np.testing.assert_array_equal(clearance, expected)
 
 
-
 def test_clearance_and_eq2_are_consistent() -> None:
     atlas = synthetic_atlas(3)
     depth = random_depth(atlas, 11)
@@ -195,7 +196,11 @@ def test_local_cells_agree_with_full_grid(seed: int, density: float) -> None:
     for k in range(8):
         span = grid.upper - grid.lower
         # inside the box, and (last three) outside it, where the plan is not cached
-        q = rng.uniform(grid.lower, grid.upper) if k < 5 else grid.upper + rng.uniform(0, 0.3) * span
+        q = (
+            rng.uniform(grid.lower, grid.upper)
+            if k < 5
+            else grid.upper + rng.uniform(0, 0.3) * span
+        )
         radius = float(rng.uniform(0.3, 1.5))
         local = local_cells(atlas, depth, q, radius, 0.01)
         centers = grid.centers
@@ -212,7 +217,9 @@ def test_threshold_levels_match_depth_comparison() -> None:
     levels = np.arange(0, 65536)
     depths = atlas.depth_of(levels)
     rng = np.random.default_rng(5)
-    t = np.concatenate([depths[rng.integers(0, 65536, 500)], rng.uniform(-1, 70, 500), [np.inf, -np.inf]])
+    t = np.concatenate(
+        [depths[rng.integers(0, 65536, 500)], rng.uniform(-1, 70, 500), [np.inf, -np.inf]]
+    )
     k = threshold_levels(atlas, t)
     for ti, ki in zip(t, k, strict=True):
         ok = np.flatnonzero(depths >= ti)

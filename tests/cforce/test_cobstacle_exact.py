@@ -35,8 +35,14 @@ CAMERA_POSE = dict(position=[0.55, -1.75, 1.15], target=[0.45, 0.05, 0.35])
 def rig():
     model, geometry = load_robot("softarm")
     cam = PinholeCamera.look_at(
-        CAMERA_POSE["position"], CAMERA_POSE["target"],
-        width=80, height=60, fx=75.0, fy=75.0, cx=39.5, cy=29.5,
+        CAMERA_POSE["position"],
+        CAMERA_POSE["target"],
+        width=80,
+        height=60,
+        fx=75.0,
+        fy=75.0,
+        cx=39.5,
+        cy=29.5,
     )
     grid = CGrid(model.lowerPositionLimit, model.upperPositionLimit, (8, 8, 8))
     atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
@@ -48,7 +54,10 @@ def placed(x, y, z, rpy=(0.0, 0.0, 0.0)) -> pin.SE3:
 
 
 SCENES = {
-    "spheres": [(coal.Sphere(0.08), placed(0.45, 0.25, 0.45)), (coal.Sphere(0.05), placed(0.3, -0.3, 0.6))],
+    "spheres": [
+        (coal.Sphere(0.08), placed(0.45, 0.25, 0.45)),
+        (coal.Sphere(0.05), placed(0.3, -0.3, 0.6)),
+    ],
     "capsules": [
         (coal.Capsule(0.05, 0.3), placed(0.5, 0.1, 0.5, (0.3, 1.2, 0.0))),
         (coal.Capsule(0.03, 0.2), placed(0.6, -0.3, 0.3, (1.5707963, 0.0, 0.0))),
@@ -122,13 +131,17 @@ def in_view(cam: PinholeCamera, shape, placement: pin.SE3, margin: float = 1.0) 
     """Whether the shape's bounding box projects fully inside the image, in front of the camera."""
     shape.computeLocalAABB()
     lo, hi = np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_)
-    corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])])
+    corners = np.array(
+        [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])]
+    )
     world = corners @ np.asarray(placement.rotation).T + np.asarray(placement.translation)
     uv, z = cam.project(world)
     return bool(
         np.all(z > 0.2)
-        and np.all(uv[:, 0] >= margin) and np.all(uv[:, 0] <= cam.width - 1 - margin)
-        and np.all(uv[:, 1] >= margin) and np.all(uv[:, 1] <= cam.height - 1 - margin)
+        and np.all(uv[:, 0] >= margin)
+        and np.all(uv[:, 0] <= cam.width - 1 - margin)
+        and np.all(uv[:, 1] >= margin)
+        and np.all(uv[:, 1] <= cam.height - 1 - margin)
     )
 
 
@@ -156,7 +169,9 @@ def make(kind, size, position, rpy):
     return shape, placed(*position, rpy)
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(st.lists(primitive, min_size=1, max_size=3))
 def test_property_random_scenes_agree_outside_the_band(rig, specs) -> None:
     cam = rig[2]

@@ -31,11 +31,23 @@ def two_views():
         views.append((atlas, render_depth(cam, scene.obstacles, scene.time)))
         cams.append(cam)
     _, distance = exact_c_obstacle(
-        model, geometry, cams[0], scene.obstacles, grid, shadow=False, return_distance=True, t=scene.time
+        model,
+        geometry,
+        cams[0],
+        scene.obstacles,
+        grid,
+        shadow=False,
+        return_distance=True,
+        t=scene.time,
     )
     # cells where the arm is deeper in an obstacle than two pixel footprints (at the
     # arm's depth) for both cameras: no camera can miss those (cforce.validation)
-    band = np.maximum(*[2 * c.pixel_footprint(np.maximum(cell_max_depth(a), 0.0)) for c, (a, _) in zip(cams, views)])
+    band = np.maximum(
+        *[
+            2 * c.pixel_footprint(np.maximum(cell_max_depth(a), 0.0))
+            for c, (a, _) in zip(cams, views, strict=True)
+        ]
+    )
     return views, distance <= 0.0, distance < -band
 
 
@@ -66,7 +78,12 @@ def test_views_must_share_the_grid(two_views) -> None:
     views, _, _ = two_views
     atlas, depth = views[0]
     other = ManipulatorDepthAtlas(
-        CGrid(atlas.grid.lower, atlas.grid.upper, (8, 8, 4)), atlas.image_shape, [], atlas.base, atlas.unit, "x"
+        CGrid(atlas.grid.lower, atlas.grid.upper, (8, 8, 4)),
+        atlas.image_shape,
+        [],
+        atlas.base,
+        atlas.unit,
+        "x",
     )
     with pytest.raises(InvalidInputError, match="grid"):
         fused_c_obstacle([views[0], (other, depth)])

@@ -12,14 +12,33 @@ from cforce.cli import main
 
 def test_map_writes_depth_c_obstacle_and_pictures(tmp_path, capsys) -> None:
     out = tmp_path / "map"
-    code = main([
-        "map", "--scene", "default", "--out", str(out), "--grid", "6", "6", "6",
-        "--cache-dir", str(tmp_path / "cache"), "--agreement", "--json",
-    ])
+    code = main(
+        [
+            "map",
+            "--scene",
+            "default",
+            "--out",
+            str(out),
+            "--grid",
+            "6",
+            "6",
+            "6",
+            "--cache-dir",
+            str(tmp_path / "cache"),
+            "--agreement",
+            "--json",
+        ]
+    )
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     names = {p.split("/")[-1] for p in summary["written"]}
-    assert names == {"depth.npz", "depth.png", "c_obstacle.npz", "c_obstacle_3d.png", "c_obstacle_slices.png"}
+    assert names == {
+        "depth.npz",
+        "depth.png",
+        "c_obstacle.npz",
+        "c_obstacle_3d.png",
+        "c_obstacle_slices.png",
+    }
     for p in summary["written"]:
         assert (out / p.split("/")[-1]).stat().st_size > 0
     with np.load(out / "c_obstacle.npz", allow_pickle=False) as npz:
@@ -36,8 +55,22 @@ def test_map_writes_depth_c_obstacle_and_pictures(tmp_path, capsys) -> None:
 
 def test_map_fuses_two_cameras(tmp_path, capsys) -> None:
     out = tmp_path / "two"
-    code = main(["map", "--scene", "two_cameras", "--out", str(out), "--grid", "5", "5", "5",
-                 "--cache-dir", str(tmp_path / "cache"), "--fuse"])
+    code = main(
+        [
+            "map",
+            "--scene",
+            "two_cameras",
+            "--out",
+            str(out),
+            "--grid",
+            "5",
+            "5",
+            "5",
+            "--cache-dir",
+            str(tmp_path / "cache"),
+            "--fuse",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "camera(s) [0, 1]" in text

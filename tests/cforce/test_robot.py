@@ -23,7 +23,12 @@ def test_same_geometry_and_kinematics_as_load_arm() -> None:
         )
     ours = geometry.geometryObjects
     theirs = arm.collision_model.geometryObjects
-    assert [type(o.geometry).__name__ for o in ours] == ["Cylinder", "Cylinder", "Capsule", "Capsule"]
+    assert [type(o.geometry).__name__ for o in ours] == [
+        "Cylinder",
+        "Cylinder",
+        "Capsule",
+        "Capsule",
+    ]
     for a, b in zip(ours, theirs, strict=True):
         assert a.name == b.name and a.parentJoint == b.parentJoint
         assert type(a.geometry) is type(b.geometry)

@@ -39,7 +39,14 @@ def arm_primitives(model, geometry, q):
 
 
 @pytest.mark.parametrize(
-    "q", [[-1.0, -0.6, 0.9], [0.83, 0.31, -1.12], [0.2, -0.9, 1.3], [-0.18, 0.9, 0.0], [-0.26, 0.58, 0.38]]
+    "q",
+    [
+        [-1.0, -0.6, 0.9],
+        [0.83, 0.31, -1.12],
+        [0.2, -0.9, 1.3],
+        [-0.18, 0.9, 0.0],
+        [-0.26, 0.58, 0.38],
+    ],
 )
 def test_filtered_view_gives_the_human_c_obstacle(setup, q) -> None:
     model, geometry, scene, cam, grid, atlas = setup
@@ -55,7 +62,9 @@ def test_filtered_view_gives_the_human_c_obstacle(setup, q) -> None:
     cell = grid.index_of(q)
     assert c_obstacle(atlas, both, 0.02)[cell]
     if not overlap.any():
-        np.testing.assert_array_equal(c_obstacle(atlas, filtered, 0.02), c_obstacle(atlas, human, 0.02))
+        np.testing.assert_array_equal(
+            c_obstacle(atlas, filtered, 0.02), c_obstacle(atlas, human, 0.02)
+        )
     else:
         # pixels where the arm hides the human become free: a subset of the human's C-obstacle
         assert not (c_obstacle(atlas, filtered, 0.02) & ~c_obstacle(atlas, human, 0.02)).any()
@@ -112,6 +121,8 @@ def test_bad_arguments(setup) -> None:
         self_filter(atlas, depth, [0, 0, 0], margin=-1.0)
     with pytest.raises(InvalidInputError, match="dilate"):
         self_filter(atlas, depth, [0, 0, 0], dilate=1.5)
-    loaded = ManipulatorDepthAtlas(atlas.grid, atlas.image_shape, atlas.layers, atlas.base, atlas.unit, atlas.key)
+    loaded = ManipulatorDepthAtlas(
+        atlas.grid, atlas.image_shape, atlas.layers, atlas.base, atlas.unit, atlas.key
+    )
     with pytest.raises(InvalidInputError, match="ArmDepth"):
         self_filter(loaded, depth, [0, 0, 0])
