@@ -1,0 +1,42 @@
+"""
+Table I in simulation, and the laws against the optimum
+=======================================================
+
+The paper's Table I (Section VI-A): the arm steps its base yaw under the
+Arimoto controller, once in free space and once into a force sensor it then
+clamps, with five stiffness laws. The simulation reproduces the paper's
+pattern, not its numbers (see :mod:`safe_brachistochrone.table_i` for the
+task, the gains and why). Then every law drives one joint as fast as its
+stiffness allows beside the safe brachistochrone, also when the vision fails
+(:mod:`safe_brachistochrone.compare`).
+
+The same figures come from ``safe-brachistochrone table1 --plot DIR`` and
+``safe-brachistochrone compare --plot DIR``.
+"""
+
+import os
+from pathlib import Path
+
+from safe_brachistochrone import CompareScenario, Table1Setup, compare_laws, table1
+from safe_brachistochrone.compare import plot_comparison
+from safe_brachistochrone.table_i import COLUMNS, PAPER_TABLE_I, plot_table1
+
+quick = os.environ.get("SAFE_COEXISTENCE_QUICK") == "1"
+small = {"free_duration": 1.0, "clamp_window": 0.5, "physics_dt": 1e-3}
+setup = Table1Setup(**small) if quick else Table1Setup()
+result = table1(setup)
+figures = result.to_json()
+print(f"{'':18s}" + "".join(f"{c:>9s}" for c in COLUMNS))
+for key in ("overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"):
+    print(f"{key:18s}" + "".join(f"{figures[key][c]:9.2f}" for c in COLUMNS))
+    print(f"{'  paper':18s}" + "".join(f"{PAPER_TABLE_I[key][c]:9.2f}" for c in COLUMNS))
+plot_table1(result, Path("."))
+
+# %%
+# Against the optimum: ``T / T*`` and the largest injury ratio of each law.
+scenario = CompareScenario(N=20, duration=2.0, physics_dt=1e-3) if quick else CompareScenario()
+comparison = compare_laws(scenario, gamma_sweep=not quick)
+print(f"T* = {comparison.T_opt:.3f} s")
+for name, run in comparison.runs.items():
+    print(f"{name:24s} T/T* = {run.T_ratio:5.2f}   max injury ratio = {run.max_injury_ratio:4.2f}")
+plot_comparison(comparison, Path("."))
