@@ -17,6 +17,7 @@ A shape reaching behind the camera plane is cast over the whole image.
 
 from __future__ import annotations
 
+import threading
 from itertools import product
 
 import numpy as np
@@ -68,6 +69,7 @@ class ArmDepth:
         self.height = int(cam.height)
         self._data = model.createData()
         self._gdata = pin.GeometryData(collision_model)
+        self._lock = threading.Lock()
         self.names = [obj.name for obj in collision_model.geometryObjects]
         self.shapes = [obj.geometry for obj in collision_model.geometryObjects]
         bad = [
@@ -103,9 +105,10 @@ class ArmDepth:
             raise InvalidInputError(
                 f"configuration must hold {self.model.nq} finite values, got {qq}"
             )
-        pin.forwardKinematics(self.model, self._data, qq)
-        pin.updateGeometryPlacements(self.model, self._data, self.collision_model, self._gdata)
-        return [self._camera_T_world * self._gdata.oMg[i] for i in range(len(self.shapes))]
+        with self._lock:  # one Pinocchio Data, shared by the threads that share an atlas
+            pin.forwardKinematics(self.model, self._data, qq)
+            pin.updateGeometryPlacements(self.model, self._data, self.collision_model, self._gdata)
+            return [self._camera_T_world * self._gdata.oMg[i] for i in range(len(self.shapes))]
 
     def box_pixels(self, index: int, camera_T_shape: pin.SE3) -> NDArray[np.int64]:
         """Flat indices of the pixels whose centres lie in the image box of shape ``index``."""

@@ -126,3 +126,18 @@ def test_bad_arguments(setup) -> None:
     )
     with pytest.raises(InvalidInputError, match="ArmDepth"):
         self_filter(loaded, depth, [0, 0, 0])
+
+
+def test_threads_sharing_an_atlas_filter_consistently(setup) -> None:
+    """Workers of one process (Dask threads) share the atlas and its ArmDepth."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    model, geometry, scene, cam, grid, atlas = setup
+    qs = np.random.default_rng(3).uniform(
+        model.lowerPositionLimit, model.upperPositionLimit, (24, 3)
+    )
+    images = [render_depth(cam, arm_primitives(model, geometry, q)) for q in qs]
+    with ThreadPoolExecutor(4) as pool:
+        out = list(pool.map(lambda k: self_filter(atlas, images[k], qs[k], 1e-6), range(len(qs))))
+    for filtered in out:
+        assert np.all(np.isposinf(filtered))
