@@ -31,6 +31,16 @@ solution (:func:`closed_form_solution`) is used and the step reports
 ``fallback = True``. OSQP's answer is then projected onto the constraints
 (a correction of the order of its tolerance, reported as ``raw_violation``),
 so the returned ``(tau, sigma)`` meets every bound exactly.
+
+Accuracy (tests/safe_brachistochrone/test_safety_filter.py): with the default
+tolerances (``eps_abs = eps_rel = 1e-6`` on variables normalised by
+``c sigma_hi`` and ``sigma_hi``) the answer is within 1e-4 of those ranges
+of the exact minimiser for torques up to about 15 times the capacity, speeds
+up to 20 rad/s and any law's stiffness in ``[0, 2] sigma_max``; with
+``1e-9`` and polishing, within 1e-6 N m and N m/rad. Far outside physical
+sizes (targets a thousand times the range) ADMM's relative tolerance lets
+the answer drift from the minimiser by up to tens of percent of the range,
+while the projection still keeps every bound.
 """
 
 from __future__ import annotations

@@ -196,3 +196,29 @@ def test_from_safety_models(arm):
     # The HIC bound: faster allows less stiffness.
     slow, fast = hic.sigma_bound(np.full(3, 0.5)), hic.sigma_bound(np.full(3, 3.0))
     assert np.all(fast <= slow)
+
+
+def test_default_tolerances_over_a_wide_range_of_states(arm):
+    # Default OSQP settings (eps 1e-6 on variables normalised by the range):
+    # torques to +-200 N m (up to 14 times the 100 % capacity), speeds to
+    # 20 rad/s, C-forces to 50 N m, the law's stiffness anywhere in [0, 2] x 100 %.
+    filt = SafetyFilter.from_arm(arm, K_sigma=[4.0, 6.0, 4.0], lo=0.3)
+    rng = np.random.default_rng(17)
+    for _ in range(1000):
+        step = (
+            rng.uniform(-200, 200, 3),
+            rng.uniform(-50, 50, 3),
+            arm.sigma_max * rng.uniform(0, 2, 3),
+            rng.uniform(-20, 20, 3),
+        )
+        r = filt.filter(*step)
+        assert not r.fallback
+        assert np.all(np.abs(r.tau) <= filt.capacity * r.sigma)
+        tau_ref, sigma_ref = filt.reference(*step)
+        # Relative to the ranges c sigma_hi and sigma_hi: 1e-4 (measured 1.4e-5).
+        np.testing.assert_allclose(
+            r.tau / (filt.capacity * filt.sigma_hi),
+            tau_ref / (filt.capacity * filt.sigma_hi),
+            atol=1e-4,
+        )
+        np.testing.assert_allclose(r.sigma / filt.sigma_hi, sigma_ref / filt.sigma_hi, atol=1e-4)
