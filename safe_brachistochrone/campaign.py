@@ -65,6 +65,8 @@ class TrialSummary:
         detection_delay: fault start to the watchdog's first alarm, s (``nan``: none).
         max_sigma_speed: largest ``sigma |qdot|`` over joints and time, N m/s
             (the paper's linear injury measure, Eq. 1).
+        failure: the first failure mode declared (``stalled_balance``,
+            ``target_unreachable``), also when the run went on; ``""`` for none.
     """
 
     index: int
@@ -85,6 +87,7 @@ class TrialSummary:
     wall_time: float
     detection_delay: float = math.nan
     max_sigma_speed: float = math.nan
+    failure: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -153,13 +156,17 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
     ``collisions``, ``collision_rate_by_speed``, ``min_distance_m`` (quantiles),
     ``peak_force_N`` (quantiles over the trials with contact), ``completed``
     (trials that reached the target), ``time_to_target_s`` (quantiles),
-    ``outcomes`` (count per outcome), ``slow_person`` (the trials at or below
+    ``outcomes`` (count per outcome), ``failure_modes_declared`` (count of
+    the first failure mode declared, also in runs that went on), ``slow_person`` (the trials at or below
     0.2 m/s: count and collisions).
     """
     trials = list(trials)
     outcomes: dict[str, int] = {}
+    failures: dict[str, int] = {}
     for t in trials:
         outcomes[t.outcome] = outcomes.get(t.outcome, 0) + 1
+        if t.failure:
+            failures[t.failure] = failures.get(t.failure, 0) + 1
     slow = [t for t in trials if t.speed <= 0.2 + 1e-12]
     return {
         "trials": len(trials),
@@ -173,6 +180,7 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
         "completion_rate": (sum(t.reached for t in trials) / len(trials)) if trials else None,
         "time_to_target_s": _quantiles([t.time_to_target for t in trials if t.reached]),
         "outcomes": outcomes,
+        "failure_modes_declared": failures,
         "slow_person": {"max_speed": 0.2, "n": len(slow), "collisions": sum(t.collided for t in slow)},
     }
 

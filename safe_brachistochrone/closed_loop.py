@@ -34,8 +34,15 @@ One control step (every ``control_dt = 1 ms``, :class:`ClosedLoopController`):
    ``stalled_balance`` (the repulsion balancing the controller: the paper's
    first "undesired stability condition", Sec. VI-B), ``target_unreachable``
    (the target cell inside the C-obstacle for ``stall_time`` while the arm is
-   stalled or makes no progress: the second), or
-   ``timeout``. A run stops as soon as its outcome is settled.
+   stalled or makes no progress: the second), or ``timeout``. The two failure
+   modes are declared only in a static scene (the perceived C-obstacle's
+   Jaccard index against the frame ``stall_time`` older at least
+   ``static_jaccard``): a person still moving may clear the way, or come
+   closer, and the run must go on to see it. ``reached`` waits until the
+   person has withdrawn. A run stops as soon as its outcome is settled; the
+   collision outcome ``after_contact`` seconds after the first contact (to
+   measure the impulse). A run that reached its target and then meets the
+   time limit is ``reached``.
 
 The simulator is :class:`safe_brachistochrone.simulator.ArmSimulator`.
 """
@@ -44,6 +51,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -93,6 +101,11 @@ class ClosedLoopConfig:
         stall_speed, stall_error, stall_time: a stall is ``|qdot| < stall_speed`` with
             ``|q - q_target| > stall_error`` for ``stall_time`` s.
         balance_ratio: a stall is a balance when ``|F_R| >= balance_ratio |tau_PD|``.
+        static_jaccard: the failure modes are declared only in a static scene: the
+            C-obstacle's Jaccard index against the frame ``stall_time`` older at least this.
+        stop_on_failure: stop a run when a failure mode is declared (default). With
+            ``False`` the failure is recorded (``failure``, ``failure_at``) and the run
+            goes on, so that a safety campaign sees the person's whole intrusion.
         progress_time, progress_min: no progress = the error fell less than ``progress_min`` rad in ``progress_time`` s.
         impulse_window: contact impulse window after first contact, s (the paper's 3 s).
         after_contact: how long a run goes on after the first contact, s.
@@ -130,6 +143,8 @@ class ClosedLoopConfig:
     balance_ratio: float = 0.5
     progress_time: float = 1.5
     progress_min: float = 0.02
+    static_jaccard: float = 0.8
+    stop_on_failure: bool = True
     impulse_window: float = 3.0
     after_contact: float = 3.0
     watchdog_max_age: float = 0.1
@@ -260,6 +275,8 @@ class OutcomeMonitor:
     reached_at: float = math.nan
     contact_at: float = math.nan
     outcome: str | None = None
+    failure: str | None = None
+    failure_at: float = math.nan
     _slow_since: float = math.nan
     _blocked_since: float = math.nan
     _best_error: float = math.inf
@@ -270,8 +287,15 @@ class OutcomeMonitor:
         """The target was reached at some time (``reached_at`` is set)."""
         return not math.isnan(self.reached_at)
 
-    def update(self, t: float, q, qdot, F_R, tau_pd, target_occupied: bool, in_contact: bool) -> str | None:
-        """Feed one control step; return the settled outcome, or ``None`` while running."""
+    def update(
+        self, t: float, q, qdot, F_R, tau_pd, target_occupied: bool, in_contact: bool, scene_static: bool = True
+    ) -> str | None:
+        """Feed one control step; return the settled outcome, or ``None`` while running.
+
+        ``scene_static``: the perceived C-obstacle has not changed over the last
+        ``stall_time`` (a moving person may still clear the way or come closer,
+        so the failure modes are only declared in a static scene).
+        """
         c = self.config
         if in_contact and math.isnan(self.contact_at):
             self.contact_at = t
@@ -302,10 +326,17 @@ class OutcomeMonitor:
         stalled = not math.isnan(self._slow_since) and t - self._slow_since >= c.stall_time
         no_progress = t - self._best_at >= c.progress_time and err > c.stall_error
         blocked = not math.isnan(self._blocked_since) and t - self._blocked_since >= c.stall_time
+        if not scene_static:
+            return None
+        failure = None
         if blocked and (stalled or no_progress):
-            self.outcome = "target_unreachable"
+            failure = "target_unreachable"
         elif stalled and np.linalg.norm(F_R) >= c.balance_ratio * np.linalg.norm(tau_pd):
-            self.outcome = "stalled_balance"
+            failure = "stalled_balance"
+        if failure is not None and self.failure is None:
+            self.failure, self.failure_at = failure, t
+        if failure is not None and c.stop_on_failure:
+            self.outcome = failure
         return self.outcome
 
 
@@ -351,6 +382,8 @@ class ClosedLoopResult:
     wall_time: float
     frames: int
     grid: object = None
+    failure: str | None = None
+    failure_at: float = math.nan
     occupied_snapshots: list = field(default_factory=list)
     timing: dict = field(default_factory=dict)
 
@@ -407,6 +440,7 @@ class ClosedLoopResult:
             wall_time=self.wall_time,
             detection_delay=self.detection_delay,
             max_sigma_speed=float(sigma_speed.max()) if sigma_speed.size else math.nan,
+            failure=self.failure or "",
         )
 
 
@@ -454,6 +488,8 @@ class ClosedLoopController:
         self._tau_tmp = np.zeros(3)
         self._force_tmp = np.zeros((len(BODY_REGIONS), 3))
         self.k = 0
+        self._history: deque = deque()
+        self._scene_static = False
         self.snapshots: list = []
         self.seconds = {"perception": 0.0, "force": 0.0, "law": 0.0, "truth": 0.0, "total": 0.0}
 
@@ -463,6 +499,18 @@ class ClosedLoopController:
         if last is not None and stamp <= last:
             return
         self.force.observe(occupied, stamp)
+        # Is the scene static? Compare with the frame about stall_time older (Jaccard index).
+        self._history.append((stamp, occupied))
+        window = self.config.stall_time
+        while len(self._history) > 1 and self._history[1][0] <= stamp - window:
+            self._history.popleft()
+        old_t, old = self._history[0]
+        if stamp - old_t < window - 1.5 / self.pipeline.config.frame_rate:
+            self._scene_static = False  # not enough history yet
+            return
+        union = np.count_nonzero(old | occupied)
+        same = np.count_nonzero(old & occupied)
+        self._scene_static = union == 0 or same / union >= self.config.static_jaccard
 
     def _vision(self, t: float, q: np.ndarray) -> bool:
         """Run the camera pipeline up to ``t``; return whether the fallback acts."""
@@ -472,7 +520,10 @@ class ClosedLoopController:
         used = False
         for frame in p.arrivals(t):
             self.watchdog.receive(frame)
-            degraded = self.fallback_enabled and not self.watchdog.health(t).ok
+            verdict = self.watchdog.health(t)
+            degraded = self.fallback_enabled and not verdict.ok
+            if degraded and "frozen" in verdict.reasons:
+                continue  # a repeated image carries no news: hold the last good C-obstacle instead
             occ = p.c_obstacle(frame, degraded)
             if occ is not None:
                 self._observe(occ, frame.t_capture)
@@ -552,7 +603,9 @@ class ClosedLoopController:
         self.k = k + 1
         occupied = self.force.occupied
         target_occupied = bool(occupied is not None and occupied[self.target_cell])
-        outcome = self.monitor.update(t, q, qdot, F_R, tau_pd, target_occupied, distance < 0.0)
+        outcome = self.monitor.update(
+            t, q, qdot, F_R, tau_pd, target_occupied, distance < 0.0, scene_static=self._scene_static
+        )
         self.seconds["perception"] += t1 - start
         self.seconds["force"] += t2 - t1
         self.seconds["law"] += t3 - t2
@@ -675,7 +728,7 @@ def run_closed_loop(
     peak = max(m[0] for m in metrics)
     impulse = sum(m[1] for m in metrics)
     hic_value = max(m[2] for m in metrics)
-    outcome = monitor.outcome or ("reached" if monitor.reached else "timeout")
+    outcome = monitor.outcome or monitor.failure or ("reached" if monitor.reached else "timeout")
     if peak > 0 or (log["distance"].size and log["distance"].min() < 0):
         outcome = "collided"
     start_fault = first_fault_start(faults)
@@ -698,6 +751,8 @@ def run_closed_loop(
         wall_time=wall,
         frames=pipeline.captures,
         grid=grid,
+        failure=monitor.failure,
+        failure_at=monitor.failure_at,
         occupied_snapshots=controller.snapshots,
         timing=dict(controller.seconds, render=pipeline.render_seconds, c_obstacle=pipeline.map_seconds, wall=wall),
         **log,

@@ -23,7 +23,9 @@ the fallback is enabled):
 
 * a frame with fewer than ``min_usable_fraction`` valid pixels is not used
   (all-invalid frames would make every cell occupied and the C-force lose
-  its direction); the last good C-obstacle is held instead;
+  its direction), nor is a frame the watchdog found frozen (a repeated image
+  carries no news; the closed loop skips it); the last good C-obstacle is
+  held instead;
 * usable frames are filled over a 5 x 5 window and compared with the larger
   margin ``eps_fallback``;
 * the held C-obstacle is dilated by one cell for every ``dilate_period``
@@ -260,6 +262,11 @@ class DepthPipeline:
         self._data = arm.model.createData()
         self._gdata = pin.GeometryData(arm.collision_model)
         self._shapes = [o.geometry for o in arm.collision_model.geometryObjects]
+        from cforce.armdepth import ArmDepth
+
+        # The self-filter's own caster: the atlas's one holds Pinocchio data that
+        # threads sharing the atlas (Dask's threaded workers) must not share.
+        self._arm_depth = ArmDepth(arm.model, arm.collision_model, cam)
         self.last_good: np.ndarray | None = None
         self.last_good_t: float = -math.inf
         self.captures = 0
@@ -323,7 +330,7 @@ class DepthPipeline:
             q = self._q_at[min(self._q_at, key=lambda s: abs(s - frame.t_capture))]
         # Self-filter first: filling first would spread the arm's own depth onto invalid
         # pixels just off its silhouette, which the filter would then keep.
-        depth = self_filter(self.atlas, frame.depth, q, margin=cfg.self_filter_margin)
+        depth = self_filter(self._arm_depth, frame.depth, q, margin=cfg.self_filter_margin)
         depth = fill_invalid(depth, 5 if degraded else 3)
         eps = (cfg.eps_fallback if degraded else cfg.eps) + getattr(self.atlas, "cell_footprint", 0.0)
         occ = c_obstacle(self.atlas, depth, eps=eps, invalid="occupied")

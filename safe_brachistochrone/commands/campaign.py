@@ -30,6 +30,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--fault", default="none", help="inject one sensor fault from 0.3 s on (see the faults command)")
     parser.add_argument("--no-fallback", action="store_true", help="disable the degraded-perception fallback")
     parser.add_argument("--trials", action="store_true", help="include every trial in the JSON")
+    parser.add_argument(
+        "--run-through", action="store_true",
+        help="record a failure mode (stall, unreachable target) but go on until the person has left "
+        "(for safety campaigns: every intrusion is seen to its end)",
+    )
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,9 +71,13 @@ def open_executor(kind: str, workers: int):
 
 def config_for(args: argparse.Namespace):
     """The closed-loop configuration of the command line (``--quick`` shrinks it)."""
+    from dataclasses import replace
+
     from safe_brachistochrone.closed_loop import ClosedLoopConfig
 
     config = ClosedLoopConfig()
+    if getattr(args, "run_through", False):
+        config = replace(config, stop_on_failure=False)
     return config.quick() if args.quick else config
 
 

@@ -123,3 +123,58 @@ def test_quantiles_match_numpy():
     s = summarize(trials)["min_distance_m"]
     assert s["q50"] == pytest.approx(float(np.median(d)))
     assert s["q05"] == pytest.approx(float(np.quantile(d, 0.05)))
+
+
+# ---------------------------------------------------------------- real (short) campaigns
+def _comparable(trials):
+    """Trial summaries without wall times, NaN spelled out (NaN != NaN)."""
+    out = []
+    for t in trials:
+        d = t.to_dict()
+        d.pop("wall_time")
+        out.append({k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()})
+    return out
+
+
+@pytest.fixture(scope="module")
+def quick_config():
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig
+
+    return ClosedLoopConfig().quick(max_duration=3.0)
+
+
+def test_campaign_on_a_local_dask_cluster_matches_the_process_pool(quick_config):
+    """Dask's executor works, and the results do not depend on the executor (seeded per trial)."""
+    from safe_brachistochrone.campaign import run_campaign
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.Client(processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None) as client:
+        on_dask = run_campaign(2, seed=11, config=quick_config, executor=client.get_executor())
+    with cf.ProcessPoolExecutor(2) as pool:
+        on_pool = run_campaign(2, seed=11, config=quick_config, executor=pool)
+    assert on_dask.executor == "dask" and on_pool.executor == "process"
+    assert _comparable(on_dask.trials) == _comparable(on_pool.trials)
+    out = on_dask.to_json()
+    for key in ("n", "collisions", "collision_rate_by_speed", "min_distance_m", "peak_force_N", "completed", "results"):
+        assert key in out, key
+    assert out["n"] == 2
+    assert all({"speed", "rate"} <= set(row) for row in out["collision_rate_by_speed"])
+    assert set(out["results"]) == {"md/blended"}
+    assert out["min_distance_m"]["count"] == 2
+
+
+def test_campaign_and_faults_commands_print_json(quick_config, capsys):
+    import json
+
+    from safe_brachistochrone.cli import main
+
+    assert main(["campaign", "--n", "1", "--seed", "4", "--quick", "--json", "--workers", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n"] == 1 and out["executor"] == "process"
+    assert isinstance(out["collision_rate_by_speed"], list)
+    assert main(["faults", "--n", "1", "--fault", "blackout", "--quick", "--json", "--workers", "1"]) == 0
+    study = json.loads(capsys.readouterr().out)
+    entry = study["faults"]["blackout"]
+    assert set(entry) == {"fallback", "no_fallback"}
+    assert entry["fallback"]["detection_delay_s"]["count"] == 1
+    assert main(["campaign", "--n", "1", "--method", "magnet"]) == 2

@@ -1,0 +1,86 @@
+"""The integrated closed loop: real-time factor with the 30 Hz depth camera, against the loop without vision.
+
+Measured on one core, sequentially, in the same run:
+
+* ``closed_loop_rtf``: simulated seconds per wall second of the whole system
+  (:func:`safe_brachistochrone.closed_loop.run_closed_loop`: 1 kHz control,
+  the camera at 30 Hz rendering the person and the arm, sensor model,
+  self-filter, the Eq. 2 C-obstacle on the 24^3 grid, the MD C-force, the
+  blended law, Coal's true distance every step, the simulator with the
+  person's three capsules as contact bodies);
+* ``baseline_rtf``: the same simulator, contact bodies and duration under the
+  plain Arimoto controller (no vision, no C-force, no law, no ground truth);
+* ``ratio``: ``closed_loop_rtf / baseline_rtf``, the share of the baseline's
+  speed the full system keeps.
+
+Also the per-part cost: milliseconds per camera frame (render + sensor, and
+self-filter + C-obstacle) and microseconds per control step (C-force, law and
+torque, ground truth). The goal is ``closed_loop_rtf >= 1`` (real time on one
+core with the camera at 30 Hz).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def _baseline(config, intrusion, duration: float) -> float:
+    from safe_brachistochrone.closed_loop import PersonMotion, reference
+    from safe_brachistochrone.controllers import ArimotoController
+    from safe_brachistochrone.perception import shared_atlas
+    from safe_brachistochrone.simulator import ArmSimulator
+
+    arm = shared_atlas(config.arm, config.perception)[0]
+    person = PersonMotion(intrusion.human())
+    sim = ArmSimulator(
+        arm,
+        joint_model=config.joint_model,
+        physics_dt=config.physics_dt,
+        control_dt=config.control_dt,
+        contacts=person.contact_bodies(),
+    )
+    controller = ArimotoController(arm, lambda t: reference(config, t), Kp=np.asarray(config.Kp), Kd=np.asarray(config.Kd))
+    start = time.perf_counter()
+    sim.run(np.asarray(config.q0, dtype=float), duration, controller)
+    return duration / (time.perf_counter() - start)
+
+
+def run(quick: bool = False) -> dict:
+    """Real-time factors of the closed loop and of the loop without vision (see the module docstring)."""
+    from dataclasses import replace
+
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig, default_intrusion, run_closed_loop
+    from safe_brachistochrone.perception import shared_atlas
+
+    config = ClosedLoopConfig()
+    if quick:
+        config = config.quick()
+    intrusion = replace(default_intrusion(0.2), hold=float("inf"))  # the person stays: no early stop
+    duration = 2.0 if quick else 6.0
+    config = replace(config, duration=duration, max_duration=duration)
+    shared_atlas(config.arm, config.perception)  # build or load the atlas outside the timing
+    repeats = 1 if quick else 2
+    results = [run_closed_loop(config, intrusion, "md", "blended", seed=k) for k in range(repeats)]
+    best = max(results, key=lambda r: r.real_time_factor)
+    baseline = max(_baseline(config, intrusion, best.sim_time) for _ in range(repeats))
+    steps = best.t.size
+    frames = max(best.frames, 1)
+    timing = best.timing
+    return {
+        "sim_seconds": best.sim_time,
+        "grid_shape": list(config.perception.grid_shape),
+        "image": [config.perception.width, config.perception.height],
+        "frame_rate_hz": config.perception.frame_rate,
+        "closed_loop_rtf": best.real_time_factor,
+        "baseline_rtf": baseline,
+        "ratio": best.real_time_factor / baseline,
+        "render_ms_per_frame": 1e3 * timing["render"] / frames,
+        "c_obstacle_ms_per_frame": 1e3 * timing["c_obstacle"] / frames,
+        "force_us_per_step": 1e6 * timing["force"] / steps,
+        "law_us_per_step": 1e6 * timing["law"] / steps,
+        "ground_truth_us_per_step": 1e6 * timing["truth"] / steps,
+        "controller_us_per_step": 1e6 * timing["total"] / steps,
+        "real_time": best.real_time_factor >= 1.0,
+    }
