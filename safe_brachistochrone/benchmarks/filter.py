@@ -10,6 +10,7 @@ The goal is at most 50 microseconds a step.
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import numpy as np
@@ -43,11 +44,21 @@ def _random_stream(arm, steps: int, seed: int = 0):
     ]
 
 
-def _time_per_step(fn, stream) -> float:
-    start = time.perf_counter()
-    for step in stream:
-        fn(*step)
-    return (time.perf_counter() - start) / len(stream)
+def _time_per_step(fn, stream, chunks: int = 5) -> float:
+    """Median over ``chunks`` consecutive parts of ``stream`` of the wall time per step, s.
+
+    The machine is shared: the median of several parts discards the parts
+    another process slowed down.
+    """
+    size = max(1, len(stream) // chunks)
+    times = []
+    for k in range(0, len(stream) - size + 1, size):
+        part = stream[k : k + size]
+        start = time.perf_counter()
+        for step in part:
+            fn(*step)
+        times.append((time.perf_counter() - start) / len(part))
+    return statistics.median(times)
 
 
 def run(quick: bool = False) -> dict:
