@@ -200,6 +200,13 @@ class Comparison:
                 "torque_max_Nm": self.joint.torque_max,
                 "link_inertia_kgm2": self.joint.link_inertia,
                 "rotor_inertia_kgm2": self.joint.rotor_inertia,
+                "person_c_obstacle_rad": [s.obstacle_lo, s.obstacle_hi],
+                "c_force": {"K_S": s.K_S, "radius_rad": s.radius},
+                "laws": {
+                    "V-VST and blended": "68-100 %, K1 = K / stiffness_per_pressure",
+                    "CF-VST": f"{s.cf_lo:.0%}-100 %, softens beyond |F_R| = {s.F_soften} N m",
+                    "blended gamma": f"{s.gamma_fraction} K1 / max |F_R| along the path",
+                },
             },
         }
 
