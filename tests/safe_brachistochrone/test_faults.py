@@ -142,3 +142,69 @@ def test_bad_parameters_are_refused():
         ExtraLatency(duration=0.0)
     with pytest.raises(InvalidInputError, match="max_age"):
         PerceptionWatchdog(max_age=0.0)
+
+
+# ------------------------------------------------------------------ faults in the closed loop
+@pytest.fixture(scope="module")
+def blackout_runs():
+    """A hand reaching onto the arm's forearm at 0.5 m/s while the camera is blind from 0.3 s on."""
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig, run_closed_loop
+    from safe_brachistochrone.intrusion import Intrusion, planned_points
+
+    config = ClosedLoopConfig().quick()
+    _, elbow, tool = planned_points(config, 1.5)
+    spot = elbow + 0.7 * (tool - elbow)
+    intrusion = Intrusion(
+        start=tuple(spot + np.array([0.25, 0.0, 0.2])), target=tuple(spot), speed=0.5, t_arrive=1.5, hold=1.0
+    )
+    runs = {
+        fb: run_closed_loop(config, intrusion, "md", "blended", fault="blackout", fallback=fb, fault_start=0.3)
+        for fb in (True, False)
+    }
+    return config, runs
+
+
+def test_blackout_is_noticed_within_the_stated_time(blackout_runs):
+    config, runs = blackout_runs
+    for run in runs.values():
+        # the last frame captured before 0.3 s is at most one period old: max_age + period + one step
+        assert run.detection_delay <= config.watchdog_max_age + PERIOD + config.control_dt + 1e-9
+    assert runs[True].fallback[runs[True].t > 0.3 + 0.15].all()
+    assert not runs[False].fallback.any()
+
+
+def test_fallback_lowers_stiffness_and_speed(blackout_runs):
+    """In fallback the blended law sees |F_R| + F_blind: sigma |qdot| <= the lowered allowance."""
+    from safe_brachistochrone.arm import load_arm
+
+    config, runs = blackout_runs
+    arm = load_arm()
+    fb = runs[True]
+    steps = fb.fallback
+    allowance = np.asarray(config.K_sigma) * max(1.0 - config.F_blind / config.gamma_F0, 0.0)  # N m/s
+    floor = arm.levels["cf_vst_b_floor"] * arm.sigma_max
+    bound = np.maximum(floor, np.where(np.abs(fb.qdot) > 0, allowance / np.maximum(np.abs(fb.qdot), 1e-12), np.inf))
+    assert np.all(fb.sigma[steps] <= np.minimum(bound[steps], arm.sigma_max) + 1e-9)
+    assert np.abs(fb.qdot).max() < np.abs(runs[False].qdot).max()
+
+
+def test_blind_contact_stays_within_the_iso_hand_limit(blackout_runs):
+    """The camera does not see the hand: the arm touches it, softly enough (ISO/TS 15066 hand, 2 x 140 N)."""
+    _, runs = blackout_runs
+    for run in runs.values():
+        assert run.collided and run.outcome == "collided"
+        assert 0.0 < run.peak_force <= 280.0
+        assert run.impulse > 0.0
+        assert np.all(np.isfinite(run.tau)) and np.all(np.isfinite(run.sigma))
+    assert runs[True].peak_force < runs[False].peak_force
+
+
+@pytest.mark.parametrize("fault", ["dropout20", "latency100ms", "stale_restamped"])
+def test_other_faults_engage_the_fallback_without_nan(fault):
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig, default_intrusion, run_closed_loop
+
+    config = ClosedLoopConfig().quick(max_duration=2.0)
+    run = run_closed_loop(config, default_intrusion(0.2), "md", "blended", fault=fault, fault_start=0.3)
+    assert run.detection_delay <= 3 * PERIOD + LATENCY + 0.1 + 2 * config.control_dt
+    assert run.fallback[-1]
+    assert np.all(np.isfinite(run.tau)) and np.all(np.isfinite(run.sigma))
