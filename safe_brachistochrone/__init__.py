@@ -8,6 +8,8 @@ measured against.
 
 from safe_brachistochrone.actuators import McKibbenBank, McKibbenPair, PressureSolution
 from safe_brachistochrone.arm import Arm, available_arms, load_arm, load_arm_from_files
+from safe_brachistochrone.campaign import CampaignResult, run_campaign, run_fault_study
+from safe_brachistochrone.closed_loop import ClosedLoopConfig, ClosedLoopResult, run_closed_loop
 from safe_brachistochrone.compare import CompareScenario, compare_laws
 from safe_brachistochrone.contact import ContactBody, ForceSensor
 from safe_brachistochrone.controllers import ArimotoController
@@ -20,6 +22,8 @@ from safe_brachistochrone.errors import (
     SafeBrachistochroneError,
     SolverError,
 )
+from safe_brachistochrone.faults import PerceptionWatchdog
+from safe_brachistochrone.intrusion import Intrusion, sample_intrusions
 from safe_brachistochrone.laws import (
     BlendedVST,
     CForceVST,
@@ -41,7 +45,10 @@ __all__ = [
     "ArmSimulator",
     "BlendedVST",
     "CForceVST",
+    "CampaignResult",
     "CasadiDynamics",
+    "ClosedLoopConfig",
+    "ClosedLoopResult",
     "Command",
     "CompareScenario",
     "ConstantStiffness",
@@ -49,6 +56,7 @@ __all__ = [
     "FilterResult",
     "ForceSensor",
     "InfeasibleProblem",
+    "Intrusion",
     "InvalidInputError",
     "MaxStiffness",
     "McKibbenBank",
@@ -56,6 +64,7 @@ __all__ = [
     "MinStiffness",
     "ModelError",
     "NonFiniteStateError",
+    "PerceptionWatchdog",
     "PressureSolution",
     "SafeBrachistochroneError",
     "SafetyFilter",
@@ -70,5 +79,9 @@ __all__ = [
     "compare_laws",
     "load_arm",
     "load_arm_from_files",
+    "run_campaign",
+    "run_closed_loop",
+    "run_fault_study",
+    "sample_intrusions",
     "table1",
 ]

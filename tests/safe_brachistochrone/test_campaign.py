@@ -178,3 +178,28 @@ def test_campaign_and_faults_commands_print_json(quick_config, capsys):
     assert set(entry) == {"fallback", "no_fallback"}
     assert entry["fallback"]["detection_delay_s"]["count"] == 1
     assert main(["campaign", "--n", "1", "--method", "magnet"]) == 2
+
+
+# ---------------------------------------------------------------- the issue's targets (long runs)
+@pytest.mark.slow
+def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
+    """Target: 200 intrusions at 0.05-0.2 m/s, each seen to its end (run-through), no contact."""
+    from dataclasses import replace
+
+    from safe_brachistochrone.campaign import run_campaign
+    from safe_brachistochrone.closed_loop import ClosedLoopConfig
+
+    config = replace(ClosedLoopConfig(), stop_on_failure=False)
+    result = run_campaign(200, seed=2026, config=config, speed_range=(0.05, 0.2))
+    assert result.summary["trials"] == 200
+    assert result.summary["collisions"] == 0, result.summary["collision_rate_by_speed"]
+
+
+@pytest.mark.slow
+def test_blackout_contacts_stay_within_the_iso_hand_limit_over_50_intrusions():
+    """Target: under a sensor blackout, every contact force within 2 x 140 N (ISO/TS 15066 hand)."""
+    from safe_brachistochrone.campaign import run_fault_study
+
+    study = run_fault_study(50, seed=7, faults=["blackout", "blackout_invalid"])
+    for fault in ("blackout", "blackout_invalid"):
+        assert study["faults"][fault]["fallback"]["within_hand_limit"], study["faults"][fault]["fallback"]
