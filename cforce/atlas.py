@@ -302,6 +302,22 @@ class ManipulatorDepthAtlas:
             f"layers={len(self.layers)}, entries={self.n_entries}, bytes={self.nbytes})"
         )
 
+    def prepare(self) -> ManipulatorDepthAtlas:
+        """Build now the layouts the queries otherwise build on first use, and return self.
+
+        The pixel-major sort, the covered-pixel lists and the per-cell summaries
+        of :mod:`cforce.cellpath` take about a second for a 32^3 grid: call this
+        before a control loop so that no frame pays it.
+        """
+        from cforce.cellpath import cell_summary
+
+        for layer in self.layers:
+            layer.by_pixel  # noqa: B018 - cached properties, built here
+            layer.covered_pixels  # noqa: B018
+            cell_summary(layer, self.image_shape[1])
+        _ = self.pair_tables
+        return self
+
     # ------------------------------------------------------------ depth values
     def depth_of(self, level: NDArray) -> NDArray[np.float64]:
         """Depth in metres of quantised ``level`` values: ``base + level * unit`` (float64)."""

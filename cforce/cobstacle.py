@@ -22,8 +22,8 @@ the number of (cell, pixel) pairs that satisfy it: per pixel, the cells whose
 far depth reaches ``O - eps`` are a prefix of the atlas's pixel-major list
 (sorted by decreasing far depth), found with one ``searchsorted`` over all
 pixels. When much of the image is near the camera (a wall, a blind sensor)
-that many pairs hold; a per-cell path then decides most cells by their deepest
-pixel alone (:func:`_layer_occupied_by_cell`). :func:`c_obstacle_naive` is the
+that many pairs hold; a per-cell path then decides most cells from a few
+probes and bounds each (:mod:`cforce.cellpath`). :func:`c_obstacle_naive` is the
 obvious per-cell comparison of full depth maps; they agree exactly (both
 compare the same stored far depths with the same ``O - eps`` in float64).
 The C-obstacle near one configuration only, for the control loop, is
@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.atlas import MAX_LEVEL, AtlasLayer, ManipulatorDepthAtlas
+from cforce.cellpath import layer_occupied_by_cell
 from cforce.errors import InvalidInputError
 
 INVALID_POLICIES = ("occupied", "free")
@@ -112,7 +113,9 @@ def threshold_levels(
     return level.astype(np.int64)
 
 
-def _layer_occupied(layer: AtlasLayer, levels: NDArray[np.int64]) -> NDArray[np.bool_]:
+def _layer_occupied(
+    layer: AtlasLayer, levels: NDArray[np.int64], image_shape: tuple[int, int]
+) -> NDArray[np.bool_]:
     """Eq. 2 for every sub-cell of one layer, given the per-pixel threshold levels."""
     occ = np.zeros(layer.n_sub, dtype=bool)
     pix = layer.covered_pixels
@@ -138,9 +141,8 @@ def _layer_occupied(layer: AtlasLayer, levels: NDArray[np.int64]) -> NDArray[np.
     total = int(lengths.sum())
     if total == 0:
         return occ
-    if total > _HEAVY_MARKS_PER_CELL * layer.n_sub and _layer_occupied_by_cell(
-        layer, levels, total, occ
-    ):
+    heavy = total > _HEAVY_MARKS_PER_CELL * layer.n_sub
+    if heavy and layer_occupied_by_cell(layer, levels, image_shape, total, occ):
         return occ
     nz = lengths > 0
     start, lengths = start[nz], lengths[nz]
@@ -150,36 +152,7 @@ def _layer_occupied(layer: AtlasLayer, levels: NDArray[np.int64]) -> NDArray[np.
     return occ
 
 
-_HEAVY_MARKS_PER_CELL = 8  # above this many (cell, pixel) pairs per cell, try the per-cell path
-
-
-def _layer_occupied_by_cell(
-    layer: AtlasLayer, levels: NDArray[np.int64], marks: int, occ: NDArray[np.bool_]
-) -> bool:
-    """The per-cell path for images where much is near the camera (a wall, invalid pixels).
-
-    First each sub-cell's deepest entry decides it when that pixel already sees
-    the arm's far side (one comparison per sub-cell); the undecided sub-cells
-    are then checked entry by entry, cell-major, when that reads fewer entries
-    than marking the ``marks`` prefix entries would. Fills ``occ`` and returns
-    True, or returns False (``occ`` untouched) to let the caller mark prefixes.
-    """
-    nonempty, deep_pixel, deep_level = layer.deepest
-    decided = np.zeros(layer.n_sub, dtype=bool)
-    decided[nonempty] = deep_level >= levels[deep_pixel]
-    undecided = np.flatnonzero(~decided & layer.nonempty)
-    lo = layer.indptr[undecided]
-    lengths = layer.indptr[undecided + 1] - lo
-    total = int(lengths.sum())
-    if 8 * total > 5 * marks:  # ~8 array passes per entry here, ~5 per mark there
-        return False
-    occ[decided] = True
-    if total:
-        entries = np.repeat(lo - (np.cumsum(lengths) - lengths), lengths) + np.arange(total)
-        hit = layer.far[entries] >= levels[layer.pixel[entries]]
-        starts = np.cumsum(lengths) - lengths
-        occ[undecided] = np.logical_or.reduceat(hit, starts)  # every segment is non-empty
-    return True
+_HEAVY_MARKS_PER_CELL = 32  # above this many (cell, pixel) pairs per cell, try the per-cell path
 
 
 def c_obstacle(
@@ -203,7 +176,7 @@ def c_obstacle(
     levels = threshold_levels(atlas, obs - eps)
     out = np.zeros(atlas.grid.shape, dtype=bool)
     for layer in atlas.layers:
-        occ = _layer_occupied(layer, levels)
+        occ = _layer_occupied(layer, levels, atlas.image_shape)
         if occ.any():
             np.logical_or(out, layer.broadcast(occ, atlas.grid.shape), out=out)
     return out

@@ -7,8 +7,8 @@ softarm, a 160 x 120 camera, a box and a human arm in view, a 32^3 grid;
 * ``atlas_build_s``: building the manipulator depth atlas (no cache);
   ``atlas_bytes``, ``atlas_bytes_per_cell``, ``atlas_entries``.
 * ``c_obstacle_ms``: median of :func:`cforce.cobstacle.c_obstacle` over the
-  whole grid (the pixel-major layout prepared beforehand, once per atlas:
-  ``pixel_major_prepare_s``).
+  whole grid (the lazy layouts built beforehand by
+  :meth:`ManipulatorDepthAtlas.prepare`, once per atlas: ``atlas_prepare_s``).
 * ``c_obstacle_wall_ms``: the same for a hard image, a flat wall at the arm's
   median far depth (``c_obstacle_wall_depth_m``) filling the frame: the cost
   grows with the (cell, pixel) pairs that satisfy Eq. 2.
@@ -102,8 +102,7 @@ def run(quick: bool = False) -> dict:
     atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
     build_s = time.perf_counter() - start
     start = time.perf_counter()
-    for layer in atlas.layers:
-        layer.by_pixel, layer.covered_pixels  # noqa: B018 - prepare the lazy layouts
+    atlas.prepare()  # the lazy layouts, once per atlas
     prepare_s = time.perf_counter() - start
 
     occupied = c_obstacle(atlas, depth, eps)
@@ -168,7 +167,7 @@ def run(quick: bool = False) -> dict:
         "atlas_bytes_per_cell": atlas.bytes_per_cell,
         "atlas_entries": atlas.n_entries,
         "atlas_depth_unit_m": atlas.unit,
-        "pixel_major_prepare_s": prepare_s,
+        "atlas_prepare_s": prepare_s,
         "c_obstacle_ms": 1e3 * fast_s,
         "c_obstacle_wall_ms": 1e3 * wall_s,
         "c_obstacle_wall_depth_m": wall_depth,

@@ -40,8 +40,7 @@ def run(quick: bool = False) -> dict:
     )
     report = grey_area_reduction(views, touching, eps=0.0)
     for atlas, _ in views:
-        for layer in atlas.layers:
-            layer.by_pixel  # noqa: B018 - prepare the lazy layout before timing
+        atlas.prepare()  # the lazy layouts, before timing
     single_s = median_time(lambda: c_obstacle(*views[0], 0.0), repeat=21)
     fused_s = median_time(lambda: fused_c_obstacle(views, 0.0), repeat=21)
     exact_shadow = exact_c_obstacle(

@@ -87,17 +87,17 @@ def random_depth(atlas: ManipulatorDepthAtlas, seed: int) -> np.ndarray:
 @contextmanager
 def per_cell_path_forced():
     """Take the per-cell path of ``c_obstacle`` whenever it applies; counts its uses."""
-    original = cobstacle._layer_occupied_by_cell
+    original = cobstacle.layer_occupied_by_cell
     used = {"per_cell": 0}
 
-    def forced(layer, levels, marks, occ):
-        done = original(layer, levels, 10**12, occ)
+    def forced(layer, levels, image_shape, marks, occ):
+        done = original(layer, levels, image_shape, 10**12, occ)
         used["per_cell"] += done
         return done
 
     with (
         mock.patch.object(cobstacle, "_HEAVY_MARKS_PER_CELL", 0),
-        mock.patch.object(cobstacle, "_layer_occupied_by_cell", forced),
+        mock.patch.object(cobstacle, "layer_occupied_by_cell", forced),
     ):
         yield used
 
