@@ -18,6 +18,7 @@ COMMANDS: list[str] = [
     "safe_brachistochrone.commands.campaign",
     "safe_brachistochrone.commands.compare",
     "safe_brachistochrone.commands.faults",
+    "safe_brachistochrone.commands.reproduce",
     "safe_brachistochrone.commands.simulate",
     "safe_brachistochrone.commands.table1",
 ]

@@ -1,0 +1,45 @@
+"""The main job: ``safe-brachistochrone reproduce --quick`` writes a complete report."""
+
+import json
+
+import pytest
+
+from safe_brachistochrone.cli import main
+from safe_brachistochrone.reproduce import SECTIONS
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    cache = tmp_path_factory.mktemp("atlas_cache")
+    assert main(["reproduce", "--out", str(out), "--quick", "--cache-dir", str(cache)]) == 0
+    return out
+
+
+def test_report_lists_every_part_with_its_figures(report):
+    results = json.loads((report / "results.json").read_text())
+    assert list(results["sections"]) == list(SECTIONS)
+    text = (report / "report.md").read_text()
+    for key, figures in results["figures"].items():
+        assert figures, f"part {key} has no figure"
+        for name in figures:
+            assert (report / name).stat().st_size > 1000
+            assert f"]({name})" in text
+
+
+def test_report_numbers_show_the_papers_findings(report):
+    s = json.loads((report / "results.json").read_text())["sections"]
+    assert s["cobstacle"]["agreement"]["misses_outside_band"] == 0
+    assert s["cobstacle"]["agreement"]["false_alarms_outside_band"] == 0
+    moving = s["sim2d"]["moving"]
+    assert moving["static"]["collided"] and moving["md"]["reached"] and moving["pd"]["reached"]
+    t1 = s["table1"]
+    assert max(t1["peak_force_N"], key=t1["peak_force_N"].get) == "MAX"
+    assert min(t1["impulse_3s_Ns"], key=t1["impulse_3s_Ns"].get) == "CF-VSTb"
+    assert s["compare"]["laws"]["CF-VST vision failed"]["max_injury_ratio"] > 1.0
+
+
+def test_unknown_part_is_a_usage_error(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "x"), "--only", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
