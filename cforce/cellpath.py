@@ -117,23 +117,16 @@ def tile_min_table(levels: NDArray[np.int64], image_shape: tuple[int, int]) -> N
     return table
 
 
-def layer_occupied_by_cell(
-    layer: AtlasLayer,
-    levels: NDArray[np.int64],
-    image_shape: tuple[int, int],
-    marks: int,
-    occ: NDArray[np.bool_],
-) -> bool:
-    """Eq. 2 for every sub-cell of ``layer`` by the per-cell path (module docstring).
+def classify(
+    layer: AtlasLayer, levels: NDArray[np.int64], image_shape: tuple[int, int]
+) -> tuple[CellSummary, NDArray[np.bool_], NDArray[np.int64]]:
+    """The cheap tests: ``(summary, hit, undecided)`` over ``summary.cells``.
 
-    ``levels`` are the per-pixel threshold levels; ``marks`` the number of
-    writes the prefix search would make. Fills ``occ`` and returns True, or
-    returns False (``occ`` untouched) when the cell-major remainder would read
-    more entries than the prefix search writes.
+    ``hit[k]`` is True when a probe of sub-cell ``summary.cells[k]`` satisfies
+    Eq. 2; ``undecided`` are the positions (into ``summary.cells``) of the
+    sub-cells neither hit nor certainly free.
     """
     summary = cell_summary(layer, image_shape[1])
-    if summary.cells.size == 0:
-        return True
     # probes, the deepest entry (row 0) first: most cells of a near wall stop there
     hit = summary.probe_level[0] >= levels[summary.probe_pixel[0]]
     rest = np.flatnonzero(~hit)
@@ -156,6 +149,26 @@ def layer_occupied_by_cell(
             np.minimum(flat[base + r0 + c1], flat[base + r1 + c1]),
         )
         rest = rest[summary.deep_level[rest] >= box_min]  # the others are certainly free
+    return summary, hit, rest
+
+
+def layer_occupied_by_cell(
+    layer: AtlasLayer,
+    levels: NDArray[np.int64],
+    image_shape: tuple[int, int],
+    marks: int,
+    occ: NDArray[np.bool_],
+) -> bool:
+    """Eq. 2 for every sub-cell of ``layer`` by the per-cell path (module docstring).
+
+    ``levels`` are the per-pixel threshold levels; ``marks`` the number of
+    writes the prefix search would make. Fills ``occ`` and returns True, or
+    returns False (``occ`` untouched) when the cell-major remainder would read
+    more entries than the prefix search writes.
+    """
+    if not layer.nonempty.any():
+        return True
+    summary, hit, rest = classify(layer, levels, image_shape)
     undecided = summary.cells[rest]
     lo = layer.indptr[undecided]
     lengths = layer.indptr[undecided + 1] - lo
