@@ -68,6 +68,15 @@ def _grid_last(grid) -> NDArray[np.int64]:
     return last
 
 
+def _offsets(grid, radius: float) -> NDArray[np.int64]:
+    """Integer cell offsets whose centres lie within ``radius`` + half a cell diagonal."""
+    reach = radius + 0.5 * float(np.linalg.norm(grid.cell_size)) + 1e-12
+    half = np.ceil(reach / grid.cell_size).astype(int)
+    mesh = np.meshgrid(*[np.arange(-h, h + 1) for h in half], indexing="ij")
+    offs = np.stack([m.reshape(-1) for m in mesh], axis=1)
+    return offs[np.linalg.norm(offs * grid.cell_size, axis=1) <= reach]
+
+
 def _local_plan(
     atlas: ManipulatorDepthAtlas, index: tuple[int, ...], radius: float, q: NDArray[np.float64]
 ) -> _LocalPlan:
@@ -80,9 +89,9 @@ def _local_plan(
     if plan is not None:
         return plan
     if inside:
-        # every point of the cell is within half a diagonal of its centre, which the
-        # offsets' reach (radius + one diagonal) covers
-        cells = np.asarray(index) + grid.neighborhood_offsets(radius)
+        # q is within half a cell diagonal of its cell's centre, so every cell within
+        # radius of q has its centre within radius + half a diagonal of that centre
+        cells = np.asarray(index) + _offsets(grid, radius)
     else:
         # q off the grid: all cells whose index box can reach within radius of q
         lo = np.floor((q - radius - grid.lower) / grid.cell_size - 0.5).astype(np.int64)
