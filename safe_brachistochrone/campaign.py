@@ -153,7 +153,7 @@ def collision_rate_by_speed(trials: Sequence[TrialSummary], edges: Sequence[floa
 def summarize(trials: Sequence[TrialSummary]) -> dict:
     """Campaign figures over ``trials`` (issue 7's JSON keys).
 
-    ``collisions``, ``collision_rate_by_speed``, ``min_distance_m`` (quantiles),
+    ``n_trials``, ``collisions``, ``collision_rate_by_speed``, ``min_distance_m`` (quantiles),
     ``peak_force_N`` (quantiles over the trials with contact), ``completed``
     (trials that reached the target), ``time_to_target_s`` (quantiles),
     ``outcomes`` (count per outcome), ``failure_modes_declared`` (count of
@@ -169,7 +169,7 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
             failures[t.failure] = failures.get(t.failure, 0) + 1
     slow = [t for t in trials if t.speed <= 0.2 + 1e-12]
     return {
-        "trials": len(trials),
+        "n_trials": len(trials),
         "collisions": sum(t.collided for t in trials),
         "collision_rate": (sum(t.collided for t in trials) / len(trials)) if trials else None,
         "collision_rate_by_speed": collision_rate_by_speed(trials),

@@ -16,13 +16,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "campaign",
         "randomized safety campaign: N intrusions of a person's hand per C-force method and law",
         "  safe-brachistochrone campaign --n 20 --seed 1 --json\n"
-        "  safe-brachistochrone campaign --n 200 --speed 0.02 0.2 --executor dask --plot out/\n"
+        "  safe-brachistochrone campaign --n 200 --speed 0.05 0.2 --run-through --method md --law blended\n"
+        "  safe-brachistochrone campaign --n 20 --executor dask --plot out/\n"
         "  safe-brachistochrone campaign --n 10 --method md pd --law blended MAX --quick\n",
         run,
     )
     add_common_arguments(parser)
-    parser.add_argument("--method", nargs="+", default=["md"], help="C-force methods: static cog md pd (default md)")
-    parser.add_argument("--law", nargs="+", default=["blended"], help="stiffness laws: MAX MIN V-VST CF-VSTa CF-VSTb blended")
+    parser.add_argument(
+        "--method", nargs="+", default=["static", "md"], help="C-force methods: static cog md pd (default static md)"
+    )
+    parser.add_argument(
+        "--law", nargs="+", default=["blended", "MAX"],
+        help="stiffness laws: MAX MIN V-VST CF-VSTa CF-VSTb blended (default blended MAX)",
+    )
     parser.add_argument(
         "--speed", nargs=2, type=float, default=(0.05, 2.0), metavar=("LO", "HI"),
         help="the person's hand speed is uniform in [LO, HI] m/s (default 0.05 2.0)",
@@ -118,7 +124,7 @@ def run(args: argparse.Namespace) -> None:
     s = result.summary
     print(f"campaign: {args.n} intrusions x {len(args.method)} methods x {len(args.law)} laws, seed {args.seed}, "
           f"{args.executor} executor, {result.wall_time_s:.1f} s")
-    print(f"  collisions {s['collisions']} of {s['trials']}; completed {s['completed']}; outcomes {s['outcomes']}")
+    print(f"  collisions {s['collisions']} of {s['n_trials']}; completed {s['completed']}; outcomes {s['outcomes']}")
     for row in s["collision_rate_by_speed"]:
         print(f"  speed {row['lo']:.1f}-{row['hi']:.1f} m/s: {row['collisions']}/{row['n']} collided")
     md = s["min_distance_m"]
@@ -127,4 +133,4 @@ def run(args: argparse.Namespace) -> None:
         pf = s["peak_force_N"]
         print(f"  peak contact force over {pf['count']} contacts: median {pf['q50']:.0f} N, max {pf['q100']:.0f} N")
     for key, group in s["results"].items():
-        print(f"  {key}: collisions {group['collisions']}, completed {group['completed']}/{group['trials']}")
+        print(f"  {key}: collisions {group['collisions']}, completed {group['completed']}/{group['n_trials']}")

@@ -168,9 +168,11 @@ def test_campaign_and_faults_commands_print_json(quick_config, capsys):
 
     from safe_brachistochrone.cli import main
 
-    assert main(["campaign", "--n", "1", "--seed", "4", "--quick", "--json", "--workers", "1"]) == 0
+    argv = ["campaign", "--n", "1", "--seed", "4", "--quick", "--json", "--workers", "1", "--law", "MAX"]
+    assert main(argv + ["--method", "pd"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n"] == 1 and out["executor"] == "process"
+    assert set(out["results"]) == {"pd/MAX"} and out["n_trials"] == 1
     assert isinstance(out["collision_rate_by_speed"], list)
     assert main(["faults", "--n", "1", "--fault", "blackout", "--quick", "--json", "--workers", "1"]) == 0
     study = json.loads(capsys.readouterr().out)
@@ -191,7 +193,7 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
 
     config = replace(ClosedLoopConfig(), stop_on_failure=False)
     result = run_campaign(200, seed=2026, config=config, speed_range=(0.05, 0.2))
-    assert result.summary["trials"] == 200
+    assert result.summary["n_trials"] == 200
     assert result.summary["collisions"] == 0, result.summary["collision_rate_by_speed"]
 
 
