@@ -20,6 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "write both as npz and pictures",
         "  cforce map --scene default --out out/default\n"
         "  cforce map --scene two_cameras --out out/two --fuse --json\n"
+        "  cforce map --scene default --out out/noisy --sensor --seed 3 --invalid free\n"
         "  cforce map --scene my.toml --out out/mine --eps 0.05 --grid 16 16 16 --agreement\n",
         run,
     )
@@ -54,6 +55,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="NaN/0 pixels (default: occupied)",
     )
     parser.add_argument(
+        "--sensor",
+        action="store_true",
+        help="pass the image through the scene's [sensor] model (noise, quantisation, NaN "
+        "dropouts), or a typical ToF sensor if the scene has none",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of --sensor (default: 0)")
+    parser.add_argument(
         "--robot", default="softarm", help="shipped robot in models/ (default: softarm)"
     )
     parser.add_argument(
@@ -77,6 +85,7 @@ def run(args: argparse.Namespace) -> None:
     from cforce.grid import CGrid
     from cforce.robot import load_robot
     from cforce.scene import load_scene
+    from cforce.sensor import DepthSensor
 
     scene = load_scene(args.scene)
     model, geometry = load_robot(args.robot)
@@ -108,6 +117,10 @@ def run(args: argparse.Namespace) -> None:
             model, geometry, cam, grid, progress=progress, cache_dir=args.cache_dir
         )
         depth = scene.render(camera=k, t=t)
+        if args.sensor:
+            sensor = scene.sensor or DepthSensor.typical_tof()
+            sensor.reset(args.seed + k)
+            depth = sensor.measure(depth)
         stem = "depth" if len(cams) == 1 else f"depth_{k}"
         np.savez(
             out / f"{stem}.npz",
@@ -165,6 +178,8 @@ def run(args: argparse.Namespace) -> None:
         "occupied_cells": int(occupied.sum()),
         "occupied_fraction": float(occupied.mean()),
         "pixels_seen": [int(np.isfinite(d).sum()) for _, d, _ in views],
+        "pixels_invalid": [int((np.isnan(d) | (d == 0)).sum()) for _, d, _ in views],
+        "sensor": bool(args.sensor),
         "atlas_bytes": [a.nbytes for a, _, _ in views],
         "written": [str(p) for p in written],
     }

@@ -94,3 +94,26 @@ def test_bad_usage_exits_with_code_2(tmp_path, capsys, extra, message) -> None:
 def test_unknown_scene_names_the_shipped_ones(tmp_path, capsys) -> None:
     assert main(["map", "--scene", "nowhere", "--out", str(tmp_path)]) == 2
     assert "default" in capsys.readouterr().err
+
+
+def test_map_with_the_sensor_model_sees_invalid_pixels(tmp_path, capsys) -> None:
+    args = [
+        "map",
+        "--scene",
+        "default",
+        "--grid",
+        "5",
+        "5",
+        "5",
+        "--cache-dir",
+        str(tmp_path / "c"),
+    ]
+    assert main([*args, "--out", str(tmp_path / "a"), "--sensor", "--json"]) == 0
+    occupied = json.loads(capsys.readouterr().out)
+    assert occupied["sensor"] and occupied["pixels_invalid"][0] > 0  # 1 % dropouts (NaN)
+    assert (
+        main([*args, "--out", str(tmp_path / "b"), "--sensor", "--invalid", "free", "--json"]) == 0
+    )
+    free = json.loads(capsys.readouterr().out)
+    # invalid pixels count as obstacles at the camera unless declared free
+    assert occupied["occupied_cells"] > free["occupied_cells"]
