@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import os
+import shutil
+from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# autosummary never deletes the page of a module that was renamed or removed,
+# and a stale page warns ("document isn't included in any toctree"): start
+# every build from freshly generated API pages.
+shutil.rmtree(Path(__file__).parent / "gen_modules", ignore_errors=True)
 
 project = "safe-coexistence"
 author = "The safe-coexistence developers"
@@ -42,3 +49,20 @@ html_theme = "alabaster"
 # ModelError; a docstring's bare "Raises: ModelError" names the one of its own
 # package, which Sphinx's resolver cannot tell. Silence only that ambiguity.
 suppress_warnings = ["ref.python"]
+
+
+def _skip_namedtuple_fields(app, what, name, obj, skip, options):
+    """Leave out a NamedTuple's generated field properties ("Alias for field number N").
+
+    The class docstring's ``Attributes:`` section already describes each
+    field; autodoc documenting the property too gives a duplicate object
+    description.
+    """
+    doc = getattr(obj, "__doc__", None) or ""
+    if what == "class" and doc.startswith("Alias for field number"):
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_namedtuple_fields)

@@ -74,10 +74,12 @@ def _skew_np(w: np.ndarray) -> np.ndarray:
 
 
 class CasadiDynamics:
-    """CasADi ``Function``s of a Pinocchio model's dynamics (SI units).
+    """CasADi functions (``casadi.Function``) of a Pinocchio model's dynamics (SI units).
 
-    Attributes (each a ``casadi.Function`` of SX, numerically evaluable with
-    numpy arrays and differentiable):
+    Each attribute below is a ``casadi.Function`` of SX, numerically evaluable
+    with numpy arrays and differentiable.
+
+    Attributes:
         rnea: ``(q, v, a) -> tau``, inverse dynamics, N m (or N for prismatic joints).
         crba: ``q -> M``, joint-space inertia matrix (``nv x nv``, kg m^2).
         nle: ``(q, v) -> C(q, v) v + g(q)``, nonlinear effects, N m.
