@@ -120,16 +120,20 @@ def _quantiles(values: Sequence[float]) -> dict[str, float | None]:
     if v.size == 0:
         return {f"q{int(round(100 * q)):02d}": None for q in QUANTILES} | {"count": 0}
     qs = np.quantile(v, QUANTILES)
-    out: dict[str, float | None] = {f"q{int(round(100 * q)):02d}": float(x) for q, x in zip(QUANTILES, qs, strict=True)}
+    out: dict[str, float | None] = {
+        f"q{int(round(100 * q)):02d}": float(x) for q, x in zip(QUANTILES, qs, strict=True)
+    }
     out["mean"] = float(v.mean())
     out["count"] = int(v.size)
     return out
 
 
-def collision_rate_by_speed(trials: Sequence[TrialSummary], edges: Sequence[float] = SPEED_EDGES) -> list[dict]:
+def collision_rate_by_speed(
+    trials: Sequence[TrialSummary], edges: Sequence[float] = SPEED_EDGES
+) -> list[dict]:
     """Collision rate per bin of the person's speed.
 
-    Returns one ``{"speed": centre, "lo": ..., "hi": ..., "n": ..., "collisions": ..., "rate": ...}``
+    Returns one ``{"speed", "lo", "hi", "n", "collisions", "rate"}`` dictionary
     per non-empty bin; ``speed`` is the mean speed of the bin's trials (m/s);
     the last bin is ``[edges[-1], inf)``. ``rate`` is collisions over trials.
     """
@@ -145,7 +149,14 @@ def collision_rate_by_speed(trials: Sequence[TrialSummary], edges: Sequence[floa
             continue
         c = int(np.count_nonzero(hit & sel))
         out.append(
-            {"speed": float(speeds[sel].mean()), "lo": lo, "hi": hi, "n": n, "collisions": c, "rate": c / n}
+            {
+                "speed": float(speeds[sel].mean()),
+                "lo": lo,
+                "hi": hi,
+                "n": n,
+                "collisions": c,
+                "rate": c / n,
+            }
         )
     return out
 
@@ -157,7 +168,8 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
     ``peak_force_N`` (quantiles over the trials with contact), ``completed``
     (trials that reached the target), ``time_to_target_s`` (quantiles),
     ``outcomes`` (count per outcome), ``failure_modes_declared`` (count of
-    the first failure mode declared, also in runs that went on), ``slow_person`` (the trials at or below
+    the first failure mode declared, also in runs that went on),
+    ``slow_person`` (the trials at or below
     0.2 m/s: count and collisions).
     """
     trials = list(trials)
@@ -181,7 +193,11 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
         "time_to_target_s": _quantiles([t.time_to_target for t in trials if t.reached]),
         "outcomes": outcomes,
         "failure_modes_declared": failures,
-        "slow_person": {"max_speed": 0.2, "n": len(slow), "collisions": sum(t.collided for t in slow)},
+        "slow_person": {
+            "max_speed": 0.2,
+            "n": len(slow),
+            "collisions": sum(t.collided for t in slow),
+        },
     }
 
 
@@ -262,7 +278,10 @@ def trial_seeds(seed: int, n: int) -> list[int]:
     """``n`` independent 63-bit seeds from ``SeedSequence(seed)`` (trial ``k`` gets entry ``k``)."""
     if n < 0:
         raise InvalidInputError(f"n must be >= 0, got {n}")
-    return [int(s.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for s in np.random.SeedSequence(seed).spawn(n)]
+    return [
+        int(s.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+        for s in np.random.SeedSequence(seed).spawn(n)
+    ]
 
 
 def run_campaign(
@@ -362,13 +381,25 @@ def run_fault_study(
     intrusions = sample_intrusions(np.random.default_rng(seed), n, config, speed_range=speed_range)
     seeds = trial_seeds(seed, n)
     specs = [
-        TrialSpec(config, intrusions[k], method, law, fault, fallback, seeds[k], index=k, fault_start=fault_start)
+        TrialSpec(
+            config,
+            intrusions[k],
+            method,
+            law,
+            fault,
+            fallback,
+            seeds[k],
+            index=k,
+            fault_start=fault_start,
+        )
         for fault in faults
         for fallback in (True, False)
         for k in range(n)
     ]
     start = time.perf_counter()
-    trials = map_on_executor(run_trial_spec, specs, executor, max_workers, progress=progress, desc="fault runs")
+    trials = map_on_executor(
+        run_trial_spec, specs, executor, max_workers, progress=progress, desc="fault runs"
+    )
     limit = 2.0 * 140.0
     out: dict = {
         "n": n,
@@ -397,7 +428,7 @@ def run_fault_study(
 
 
 def plot_fault_study(study: dict, out_dir) -> list:
-    """Bar charts of collisions and peak contact force per fault, with and without fallback (PNG)."""
+    """Bar charts of collisions and peak contact force per fault, with and without fallback."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -415,7 +446,9 @@ def plot_fault_study(study: dict, out_dir) -> list:
         peak = [study["faults"][f][mode]["max_peak_force_N"] for f in names]
         axes[0].bar(x + (k - 0.5) * 0.4, col, width=0.4, label=mode.replace("_", " "))
         axes[1].bar(x + (k - 0.5) * 0.4, peak, width=0.4, label=mode.replace("_", " "))
-    axes[1].axhline(study["iso_hand_limit_N"], color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient")
+    axes[1].axhline(
+        study["iso_hand_limit_N"], color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient"
+    )
     axes[0].set_ylabel(f"collisions (of {study['n']})")
     axes[1].set_ylabel("largest peak contact force (N)")
     for ax in axes:
@@ -472,7 +505,9 @@ def plot_campaign(result: CampaignResult, out_dir) -> list:
     axes[0].axhline(0.0, color="k", lw=0.8)
     axes[0].set_xlabel("person's hand speed (m/s)")
     axes[0].set_ylabel("minimum true distance (mm)")
-    axes[1].axhline(280.0, color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient (2 x 140 N)")
+    axes[1].axhline(
+        280.0, color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient (2 x 140 N)"
+    )
     axes[1].set_xlabel("person's hand speed (m/s)")
     axes[1].set_ylabel("peak contact force (N)")
     for ax in axes:

@@ -39,7 +39,9 @@ def plot_cspace(result, path, arrows: int = 25) -> Path:
     if occ is not None and occ.any():
         grid = result.grid
         centres = grid.lower + (np.argwhere(occ) + 0.5) * grid.cell_size
-        ax.scatter(*centres.T, s=6, c="tab:red", alpha=0.25, label=f"C-obstacle at t = {t_close:.2f} s")
+        ax.scatter(
+            *centres.T, s=6, c="tab:red", alpha=0.25, label=f"C-obstacle at t = {t_close:.2f} s"
+        )
     q = result.q
     ax.plot(*q.T, "k-", lw=1.5, label="configuration trajectory")
     ax.scatter(*q[0], c="tab:blue", s=40, marker="o", label="start")
@@ -51,7 +53,14 @@ def plot_cspace(result, path, arrows: int = 25) -> Path:
         pick = active[:: max(1, active.size // arrows)]
         scale = 0.3 / max(float(np.max(np.linalg.norm(F[pick], axis=1))), 1e-9)
         U = F[pick] * scale
-        ax.quiver(*q[pick].T, *U.T, color="tab:purple", linestyle="dashed", lw=0.8, label="C-force F_R (scaled)")
+        ax.quiver(
+            *q[pick].T,
+            *U.T,
+            color="tab:purple",
+            linestyle="dashed",
+            lw=0.8,
+            label="C-force F_R (scaled)",
+        )
     ax.set_xlabel("q1 base yaw (rad)")
     ax.set_ylabel("q2 shoulder (rad)")
     ax.set_zlabel("q3 elbow (rad)")
@@ -69,7 +78,9 @@ def _arm_points(arm, q: np.ndarray) -> np.ndarray:
     model, data = arm.model, arm.model.createData()
     pin.framesForwardKinematics(model, data, q)
     tool = data.oMf[model.getFrameId("tool")].translation
-    return np.array([data.oMi[1].translation, data.oMi[2].translation, data.oMi[3].translation, tool])
+    return np.array(
+        [data.oMi[1].translation, data.oMi[2].translation, data.oMi[3].translation, tool]
+    )
 
 
 def plot_workspace(result, path, frames: int = 8) -> Path:
@@ -83,8 +94,12 @@ def plot_workspace(result, path, frames: int = 8) -> Path:
     times = np.linspace(0.0, float(result.t[-1]), frames)
     fig, axes = plt.subplots(1, 2, figsize=(11, 5))
     cmap = plt.get_cmap("viridis")
-    tool = np.array([_arm_points(arm, q)[-1] for q in result.q[:: max(1, result.q.shape[0] // 400)]])
-    for ax, (i, j, label) in zip(axes, ((0, 1, "top view (x, y)"), (0, 2, "side view (x, z)")), strict=True):
+    tool = np.array(
+        [_arm_points(arm, q)[-1] for q in result.q[:: max(1, result.q.shape[0] // 400)]]
+    )
+    for ax, (i, j, label) in zip(
+        axes, ((0, 1, "top view (x, y)"), (0, 2, "side view (x, z)")), strict=True
+    ):
         for n, t in enumerate(times):
             k = min(int(np.searchsorted(result.t, t)), result.t.size - 1)
             colour = cmap(n / max(frames - 1, 1))
@@ -103,7 +118,8 @@ def plot_workspace(result, path, frames: int = 8) -> Path:
     axes[0].legend(fontsize=7)
     fig.suptitle(
         f"hand at {result.intrusion.speed:.2f} m/s; {result.outcome}, min distance "
-        f"{1000 * result.min_distance:.0f} mm; frames at {', '.join(f'{t:.1f}' for t in times)} s (dark to light)",
+        f"{1000 * result.min_distance:.0f} mm; frames at "
+        f"{', '.join(f'{t:.1f}' for t in times)} s (dark to light)",
         fontsize=9,
     )
     fig.tight_layout()
@@ -113,7 +129,7 @@ def plot_workspace(result, path, frames: int = 8) -> Path:
 
 
 def plot_timeline(result, path) -> Path:
-    """True distance, contact force, |F_R|, stiffness and the perception alarm against time."""
+    """True distance, contact force, ``|F_R|``, stiffness and the perception alarm against time."""
     plt = _pyplot()
     path = Path(path)
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
@@ -131,7 +147,15 @@ def plot_timeline(result, path) -> Path:
     axes[3].set_ylabel("stiffness (N m/rad)")
     axes[3].legend(fontsize=7)
     for ax in axes:
-        ax.fill_between(t, 0, 1, where=result.fallback, transform=ax.get_xaxis_transform(), color="orange", alpha=0.15)
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=result.fallback,
+            transform=ax.get_xaxis_transform(),
+            color="orange",
+            alpha=0.15,
+        )
     axes[-1].set_xlabel("t (s); shaded: fallback acting")
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -74,7 +74,9 @@ def _check_window(name: str, start: float, duration: float) -> None:
     if not math.isfinite(start) or start < 0:
         raise InvalidInputError(f"{name}.start must be a finite time >= 0 s, got {start!r}")
     if not (duration > 0):
-        raise InvalidInputError(f"{name}.duration must be > 0 s (inf for the whole run), got {duration!r}")
+        raise InvalidInputError(
+            f"{name}.duration must be > 0 s (inf for the whole run), got {duration!r}"
+        )
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,9 @@ class Blackout(_Windowed):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.mode not in BLACKOUT_MODES:
-            raise InvalidInputError(f"Blackout.mode must be one of {BLACKOUT_MODES}, got {self.mode!r}")
+            raise InvalidInputError(
+                f"Blackout.mode must be one of {BLACKOUT_MODES}, got {self.mode!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -127,7 +131,9 @@ class PixelDropout(_Windowed):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 0 <= self.fraction <= 1:
-            raise InvalidInputError(f"PixelDropout.fraction must lie in [0, 1], got {self.fraction!r}")
+            raise InvalidInputError(
+                f"PixelDropout.fraction must lie in [0, 1], got {self.fraction!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -139,7 +145,9 @@ class HeavyNoise(_Windowed):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (self.sigma_m > 0 and math.isfinite(self.sigma_m)):
-            raise InvalidInputError(f"HeavyNoise.sigma_m must be a positive length in m, got {self.sigma_m!r}")
+            raise InvalidInputError(
+                f"HeavyNoise.sigma_m must be a positive length in m, got {self.sigma_m!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -151,13 +159,24 @@ class ExtraLatency(_Windowed):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not (self.delay >= 0 and math.isfinite(self.delay)):
-            raise InvalidInputError(f"ExtraLatency.delay must be a finite delay >= 0 s, got {self.delay!r}")
+            raise InvalidInputError(
+                f"ExtraLatency.delay must be a finite delay >= 0 s, got {self.delay!r}"
+            )
 
 
 Fault = Blackout | StaleFrames | PixelDropout | HeavyNoise | ExtraLatency
 
 #: The faults of issue 7's campaign by name; each starts at ``start`` seconds.
-FAULT_NAMES = ("none", "blackout", "blackout_invalid", "stale", "stale_restamped", "dropout20", "noise", "latency100ms")
+FAULT_NAMES = (
+    "none",
+    "blackout",
+    "blackout_invalid",
+    "stale",
+    "stale_restamped",
+    "dropout20",
+    "noise",
+    "latency100ms",
+)
 
 
 def named_fault(name: str, start: float = 0.0) -> tuple[Fault, ...]:
@@ -284,7 +303,9 @@ class PerceptionWatchdog:
         if not self.max_age > 0:
             raise InvalidInputError(f"max_age must be > 0 s, got {self.max_age!r}")
         if not 0 <= self.min_valid_fraction <= 1:
-            raise InvalidInputError(f"min_valid_fraction must lie in [0, 1], got {self.min_valid_fraction!r}")
+            raise InvalidInputError(
+                f"min_valid_fraction must lie in [0, 1], got {self.min_valid_fraction!r}"
+            )
         if self.max_repeats < 2:
             raise InvalidInputError(f"max_repeats must be >= 2, got {self.max_repeats!r}")
 

@@ -82,7 +82,9 @@ class TrueDistance:
             i, j = divmod(int(flat), len(primitives))
             if bound[i, j] >= best:
                 break
-            d = self._pair(self._shapes[i], _transform(arm[i]), primitives[j][0], _transform(primitives[j][1]))
+            d = self._pair(
+                self._shapes[i], _transform(arm[i]), primitives[j][0], _transform(primitives[j][1])
+            )
             if d < best:
                 best, best_i, best_j = d, i, j
         return best, best_i, best_j

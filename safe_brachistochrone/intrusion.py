@@ -56,10 +56,14 @@ class Intrusion:
         for name in ("start", "target"):
             v = getattr(self, name)
             if len(v) != 3 or not all(math.isfinite(float(x)) for x in v):
-                raise InvalidInputError(f"Intrusion.{name} must be three finite coordinates (m), got {v!r}")
+                raise InvalidInputError(
+                    f"Intrusion.{name} must be three finite coordinates (m), got {v!r}"
+                )
             object.__setattr__(self, name, tuple(float(x) for x in v))
         if not (self.speed > 0 and math.isfinite(self.speed)):
-            raise InvalidInputError(f"Intrusion.speed must be a positive speed (m/s), got {self.speed!r}")
+            raise InvalidInputError(
+                f"Intrusion.speed must be a positive speed (m/s), got {self.speed!r}"
+            )
         if not math.isfinite(self.t_arrive):
             raise InvalidInputError(f"Intrusion.t_arrive must be finite (s), got {self.t_arrive!r}")
         if not self.hold >= 0:
@@ -126,7 +130,7 @@ class Intrusion:
 
 
 def planned_points(config, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Shoulder, elbow and tool positions (m) of the arm at its reference configuration at ``t`` (s).
+    """Shoulder, elbow and tool positions (m) of the arm at its reference at time ``t`` (s).
 
     The reference is the closed loop's minimum-jerk set point
     (:func:`safe_brachistochrone.closed_loop.reference`): where the arm will
@@ -135,7 +139,7 @@ def planned_points(config, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     import pinocchio as pin
 
     from safe_brachistochrone.arm import load_arm
-    from safe_brachistochrone.closed_loop import reference
+    from safe_brachistochrone.closed_loop_config import reference
 
     arm = load_arm(config.arm)
     model, data = arm.model, arm.model.createData()
@@ -173,7 +177,7 @@ def sample_intrusions(
     Draws that the human arm model cannot reach, or whose person starts
     closer than 0.15 m to the arm, are redrawn.
     """
-    from safe_brachistochrone.closed_loop import ClosedLoopConfig
+    from safe_brachistochrone.closed_loop_config import ClosedLoopConfig
 
     config = ClosedLoopConfig() if config is None else config
     lo, hi = speed_range
@@ -197,7 +201,11 @@ def sample_intrusions(
         azimuth = math.atan2(target[1], target[0]) + rng.uniform(-0.6, 0.6)
         elevation = rng.uniform(-0.2, 0.6)
         u = np.array(
-            [math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)]
+            [
+                math.cos(elevation) * math.cos(azimuth),
+                math.cos(elevation) * math.sin(azimuth),
+                math.sin(elevation),
+            ]
         )
         start = target + length * u
         intrusion = Intrusion(
@@ -223,7 +231,9 @@ def _initial_distance(config, human) -> float:
     from safe_brachistochrone.ground_truth import TrueDistance
 
     arm = load_arm(config.arm)
-    return TrueDistance(arm.model, arm.collision_model)(np.asarray(config.q0, dtype=float), human.primitives(0.0))[0]
+    return TrueDistance(arm.model, arm.collision_model)(
+        np.asarray(config.q0, dtype=float), human.primitives(0.0)
+    )[0]
 
 
 def contact_parameters() -> list[tuple[str, float, float]]:

@@ -100,7 +100,9 @@ class PerceptionConfig:
 
     def __post_init__(self) -> None:
         if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
-            raise InvalidInputError(f"frame_rate must be a positive rate (Hz), got {self.frame_rate!r}")
+            raise InvalidInputError(
+                f"frame_rate must be a positive rate (Hz), got {self.frame_rate!r}"
+            )
         if not (self.latency >= 0 and math.isfinite(self.latency)):
             raise InvalidInputError(f"latency must be a finite delay >= 0 s, got {self.latency!r}")
         if len(self.grid_shape) != 3 or min(self.grid_shape) < 2:
@@ -125,7 +127,9 @@ class PerceptionConfig:
         """The :class:`cforce.CGrid` over ``model``'s joint limits."""
         from cforce.grid import CGrid
 
-        return CGrid(model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(), self.grid_shape)
+        return CGrid(
+            model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(), self.grid_shape
+        )
 
     def sensor(self, seed: int):
         """The :class:`cforce.sensor.DepthSensor` (latency handled by the pipeline)."""
@@ -153,8 +157,18 @@ def shared_atlas(arm_name: str, config: PerceptionConfig, progress: bool = False
     processes fast too). Thread-safe: Dask's threaded workers share it.
     Returns ``(arm, camera, grid, atlas)``.
     """
-    key = (arm_name, config.width, config.height, config.fx, config.fy, config.cx, config.cy,
-           config.position, config.look_at, config.grid_shape)
+    key = (
+        arm_name,
+        config.width,
+        config.height,
+        config.fx,
+        config.fy,
+        config.cx,
+        config.cy,
+        config.position,
+        config.look_at,
+        config.grid_shape,
+    )
     with _ATLAS_LOCK:
         hit = _ATLAS_CACHE.get(key)
         if hit is None:
@@ -164,7 +178,9 @@ def shared_atlas(arm_name: str, config: PerceptionConfig, progress: bool = False
             arm = load_arm(arm_name)
             cam = config.camera()
             grid = config.grid(arm.model)
-            atlas = ManipulatorDepthAtlas.build(arm.model, arm.collision_model, cam, grid, progress=progress)
+            atlas = ManipulatorDepthAtlas.build(
+                arm.model, arm.collision_model, cam, grid, progress=progress
+            )
             atlas.cell_footprint = cell_footprint(arm, grid)
             hit = _ATLAS_CACHE[key] = (arm, cam, grid, atlas)
         return hit
@@ -186,10 +202,14 @@ def cell_footprint(arm, grid, samples: int = 64, seed: int = 0) -> float:
     model = arm.model
     data = model.createData()
     frame = model.getFrameId("tool") if model.existFrame("tool") else model.nframes - 1
-    radius = max(float(getattr(o.geometry, "radius", 0.0)) for o in arm.collision_model.geometryObjects)
+    radius = max(
+        float(getattr(o.geometry, "radius", 0.0)) for o in arm.collision_model.geometryObjects
+    )
     half = 0.5 * np.asarray(grid.cell_size)
     rng = np.random.default_rng(seed)
-    centres = grid.lower + (rng.integers(0, grid.shape, size=(samples, grid.ndim)) + 0.5) * grid.cell_size
+    centres = (
+        grid.lower + (rng.integers(0, grid.shape, size=(samples, grid.ndim)) + 0.5) * grid.cell_size
+    )
 
     def tip(q):
         pin.framesForwardKinematics(model, data, q)
@@ -276,7 +296,9 @@ class DepthPipeline:
     def arm_primitives(self, q: np.ndarray) -> list:
         """The arm's collision shapes with their world placements at ``q``."""
         pin.forwardKinematics(self.arm.model, self._data, q)
-        pin.updateGeometryPlacements(self.arm.model, self._data, self.arm.collision_model, self._gdata)
+        pin.updateGeometryPlacements(
+            self.arm.model, self._data, self.arm.collision_model, self._gdata
+        )
         return [(s, pin.SE3(self._gdata.oMg[i])) for i, s in enumerate(self._shapes)]
 
     def capture_due(self, t: float) -> bool:
@@ -332,7 +354,9 @@ class DepthPipeline:
         # pixels just off its silhouette, which the filter would then keep.
         depth = self_filter(self._arm_depth, frame.depth, q, margin=cfg.self_filter_margin)
         depth = fill_invalid(depth, 5 if degraded else 3)
-        eps = (cfg.eps_fallback if degraded else cfg.eps) + getattr(self.atlas, "cell_footprint", 0.0)
+        eps = (cfg.eps_fallback if degraded else cfg.eps) + getattr(
+            self.atlas, "cell_footprint", 0.0
+        )
         occ = c_obstacle(self.atlas, depth, eps=eps, invalid="occupied")
         self.map_seconds += time.perf_counter() - start
         if not degraded:

@@ -1,4 +1,4 @@
-"""The integrated closed loop: real-time factor with the 30 Hz depth camera, against the loop without vision.
+"""The integrated closed loop: real-time factor with a 30 Hz camera, beside the loop without vision.
 
 Measured on one core, sequentially, in the same run:
 
@@ -41,23 +41,31 @@ def _baseline(config, intrusion, duration: float) -> float:
         control_dt=config.control_dt,
         contacts=person.contact_bodies(),
     )
-    controller = ArimotoController(arm, lambda t: reference(config, t), Kp=np.asarray(config.Kp), Kd=np.asarray(config.Kd))
+    controller = ArimotoController(
+        arm, lambda t: reference(config, t), Kp=np.asarray(config.Kp), Kd=np.asarray(config.Kd)
+    )
     start = time.perf_counter()
     sim.run(np.asarray(config.q0, dtype=float), duration, controller)
     return duration / (time.perf_counter() - start)
 
 
 def run(quick: bool = False) -> dict:
-    """Real-time factors of the closed loop and of the loop without vision (see the module docstring)."""
+    """Real-time factors of the closed loop and of the loop without vision (module docstring)."""
     from dataclasses import replace
 
-    from safe_brachistochrone.closed_loop import ClosedLoopConfig, default_intrusion, run_closed_loop
+    from safe_brachistochrone.closed_loop import (
+        ClosedLoopConfig,
+        default_intrusion,
+        run_closed_loop,
+    )
     from safe_brachistochrone.perception import shared_atlas
 
     config = ClosedLoopConfig()
     if quick:
         config = config.quick()
-    intrusion = replace(default_intrusion(0.2), hold=float("inf"))  # the person stays: no early stop
+    intrusion = replace(
+        default_intrusion(0.2), hold=float("inf")
+    )  # the person stays: no early stop
     duration = 2.0 if quick else 6.0
     config = replace(config, duration=duration, max_duration=duration)
     shared_atlas(config.arm, config.perception)  # build or load the atlas outside the timing

@@ -15,7 +15,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = add_subcommand(
         subparsers,
         "faults",
-        "sensor faults (blackout, stale frames, dropouts, noise, latency): collisions and peak force "
+        "sensor faults (blackout, stale frames, dropouts, noise, latency): collisions and "
+        "peak force "
         "with and without the fallback",
         "  safe-brachistochrone faults --n 10 --json\n"
         "  safe-brachistochrone faults --fault blackout dropout20 --n 20 --plot out/\n",
@@ -23,15 +24,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_common_arguments(parser)
     parser.add_argument(
-        "--fault", nargs="+", default=[f for f in FAULT_NAMES], help=f"faults to run (default all: {' '.join(FAULT_NAMES)})"
+        "--fault",
+        nargs="+",
+        default=[f for f in FAULT_NAMES],
+        help=f"faults to run (default all: {' '.join(FAULT_NAMES)})",
     )
     parser.add_argument("--method", default="md", help="C-force method (default md)")
     parser.add_argument("--law", default="blended", help="stiffness law (default blended)")
     parser.add_argument(
-        "--speed", nargs=2, type=float, default=(0.05, 1.0), metavar=("LO", "HI"),
+        "--speed",
+        nargs=2,
+        type=float,
+        default=(0.05, 1.0),
+        metavar=("LO", "HI"),
         help="the person's hand speed is uniform in [LO, HI] m/s (default 0.05 1.0)",
     )
-    parser.add_argument("--start", type=float, default=0.3, help="time the fault starts, s (default 0.3)")
+    parser.add_argument(
+        "--start", type=float, default=0.3, help="time the fault starts, s (default 0.3)"
+    )
     parser.add_argument("--trials", action="store_true", help="include every run in the JSON")
 
 
@@ -61,13 +71,21 @@ def run(args: argparse.Namespace) -> None:
     if args.json:
         print_json(study)
         return
-    print(f"faults: {args.n} intrusions each, seed {args.seed}, method {args.method}, law {args.law}, "
-          f"fault from {args.start} s; {study['wall_time_s']:.1f} s")
-    print(f"  {'fault':18s} {'fallback: coll  peak N  detect s':34s} {'no fallback: coll  peak N':28s}")
+    print(
+        f"faults: {args.n} intrusions each, seed {args.seed}, method {args.method}, "
+        f"law {args.law}, "
+        f"fault from {args.start} s; {study['wall_time_s']:.1f} s"
+    )
+    print(
+        f"  {'fault':18s} {'fallback: coll  peak N  detect s':34s} "
+        f"{'no fallback: coll  peak N':28s}"
+    )
     for name, entry in study["faults"].items():
         fb, nf = entry["fallback"], entry["no_fallback"]
         det = fb["detection_delay_s"]["q100"]
         det_s = "-" if det is None else f"{det:.3f}"
-        print(f"  {name:18s} {fb['collisions']:14d} {fb['max_peak_force_N']:7.0f} {det_s:>9s}   "
-              f"{nf['collisions']:15d} {nf['max_peak_force_N']:7.0f}")
+        print(
+            f"  {name:18s} {fb['collisions']:14d} {fb['max_peak_force_N']:7.0f} {det_s:>9s}   "
+            f"{nf['collisions']:15d} {nf['max_peak_force_N']:7.0f}"
+        )
     print(f"  ISO/TS 15066 hand transient limit: {study['iso_hand_limit_N']:.0f} N")

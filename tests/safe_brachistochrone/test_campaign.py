@@ -1,4 +1,4 @@
-"""The safety campaign: statistics, executor plumbing (process pool and Dask), and short real campaigns."""
+"""The safety campaign: statistics, executors (process pool, Dask) and short real campaigns."""
 
 import concurrent.futures as cf
 import math
@@ -48,12 +48,20 @@ def test_collision_rate_by_speed_counts_each_bin():
         _trial(5, 2.0, True, peak=200.0),
     ]
     rows = collision_rate_by_speed(trials)
-    assert [(r["lo"], r["n"], r["collisions"]) for r in rows] == [(0.0, 3, 1), (0.4, 2, 1), (2.0, 1, 1)]
+    assert [(r["lo"], r["n"], r["collisions"]) for r in rows] == [
+        (0.0, 3, 1),
+        (0.4, 2, 1),
+        (2.0, 1, 1),
+    ]
     assert rows[0]["rate"] == pytest.approx(1 / 3)
     assert rows[0]["speed"] == pytest.approx((0.05 + 0.15 + 0.18) / 3)
     assert rows[-1]["hi"] == math.inf
     custom = collision_rate_by_speed(trials, edges=(0.0, 0.1, 1.0))
-    assert [(r["lo"], r["n"], r["collisions"]) for r in custom] == [(0.0, 1, 0), (0.1, 4, 2), (1.0, 1, 1)]
+    assert [(r["lo"], r["n"], r["collisions"]) for r in custom] == [
+        (0.0, 1, 0),
+        (0.1, 4, 2),
+        (1.0, 1, 1),
+    ]
 
 
 def test_summary_quantiles_count_contacts_only():
@@ -110,10 +118,14 @@ def test_map_names_the_failing_item():
 
 def test_map_on_dask_executor():
     distributed = pytest.importorskip("distributed")
-    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+    with distributed.Client(
+        processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None
+    ) as client:
         executor = client.get_executor()
         assert executor_name(executor) == "dask"
-        assert map_on_executor(math.factorial, list(range(8)), executor) == [math.factorial(k) for k in range(8)]
+        assert map_on_executor(math.factorial, list(range(8)), executor) == [
+            math.factorial(k) for k in range(8)
+        ]
 
 
 def test_quantiles_match_numpy():
@@ -132,7 +144,9 @@ def _comparable(trials):
     for t in trials:
         d = t.to_dict()
         d.pop("wall_time")
-        out.append({k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()})
+        out.append(
+            {k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
+        )
     return out
 
 
@@ -148,14 +162,24 @@ def test_campaign_on_a_local_dask_cluster_matches_the_process_pool(quick_config)
     from safe_brachistochrone.campaign import run_campaign
 
     distributed = pytest.importorskip("distributed")
-    with distributed.Client(processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None) as client:
+    with distributed.Client(
+        processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None
+    ) as client:
         on_dask = run_campaign(2, seed=11, config=quick_config, executor=client.get_executor())
     with cf.ProcessPoolExecutor(2) as pool:
         on_pool = run_campaign(2, seed=11, config=quick_config, executor=pool)
     assert on_dask.executor == "dask" and on_pool.executor == "process"
     assert _comparable(on_dask.trials) == _comparable(on_pool.trials)
     out = on_dask.to_json()
-    for key in ("n", "collisions", "collision_rate_by_speed", "min_distance_m", "peak_force_N", "completed", "results"):
+    for key in (
+        "n",
+        "collisions",
+        "collision_rate_by_speed",
+        "min_distance_m",
+        "peak_force_N",
+        "completed",
+        "results",
+    ):
         assert key in out, key
     assert out["n"] == 2
     assert all({"speed", "rate"} <= set(row) for row in out["collision_rate_by_speed"])
@@ -168,13 +192,28 @@ def test_campaign_and_faults_commands_print_json(quick_config, capsys):
 
     from safe_brachistochrone.cli import main
 
-    argv = ["campaign", "--n", "1", "--seed", "4", "--quick", "--json", "--workers", "1", "--law", "MAX"]
+    argv = [
+        "campaign",
+        "--n",
+        "1",
+        "--seed",
+        "4",
+        "--quick",
+        "--json",
+        "--workers",
+        "1",
+        "--law",
+        "MAX",
+    ]
     assert main(argv + ["--method", "pd"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["n"] == 1 and out["executor"] == "process"
     assert set(out["results"]) == {"pd/MAX"} and out["n_trials"] == 1
     assert isinstance(out["collision_rate_by_speed"], list)
-    assert main(["faults", "--n", "1", "--fault", "blackout", "--quick", "--json", "--workers", "1"]) == 0
+    assert (
+        main(["faults", "--n", "1", "--fault", "blackout", "--quick", "--json", "--workers", "1"])
+        == 0
+    )
     study = json.loads(capsys.readouterr().out)
     entry = study["faults"]["blackout"]
     assert set(entry) == {"fallback", "no_fallback"}
@@ -204,4 +243,6 @@ def test_blackout_contacts_stay_within_the_iso_hand_limit_over_50_intrusions():
 
     study = run_fault_study(50, seed=7, faults=["blackout", "blackout_invalid"])
     for fault in ("blackout", "blackout_invalid"):
-        assert study["faults"][fault]["fallback"]["within_hand_limit"], study["faults"][fault]["fallback"]
+        assert study["faults"][fault]["fallback"]["within_hand_limit"], study["faults"][fault][
+            "fallback"
+        ]

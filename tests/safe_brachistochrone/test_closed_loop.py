@@ -1,4 +1,4 @@
-"""The integrated closed loop: a person reaching into the arm's task, ground truth, outcomes, figures."""
+"""The integrated closed loop: a person reaching in, ground truth, outcomes, figures."""
 
 import math
 from dataclasses import replace
@@ -24,7 +24,7 @@ CONFIG = ClosedLoopConfig().quick()
 
 @pytest.fixture(scope="module")
 def run():
-    """The default situation: a hand comes into the middle of the arm's path at 0.2 m/s and holds."""
+    """The default situation: a hand comes into the middle of the arm's path at 0.2 m/s."""
     return run_closed_loop(CONFIG, default_intrusion(0.2), "md", "blended", seed=1)
 
 
@@ -72,14 +72,18 @@ def test_stiffness_stays_in_the_laws_range(run):
 def test_figures_are_written(run, tmp_path):
     from safe_brachistochrone.closed_loop_plots import plot_cspace, plot_timeline, plot_workspace
 
-    for fn, name in ((plot_cspace, "fig11.png"), (plot_workspace, "fig12.png"), (plot_timeline, "timeline.png")):
+    for fn, name in (
+        (plot_cspace, "fig11.png"),
+        (plot_workspace, "fig12.png"),
+        (plot_timeline, "timeline.png"),
+    ):
         path = fn(run, tmp_path / name)
         assert path.stat().st_size > 10_000
     assert run.occupied_at(float(run.t[np.argmin(run.distance)])).any()
 
 
 def test_a_target_inside_the_c_obstacle_is_reported_early():
-    """A hand resting on the arm's target: the paper's second failure mode, reported, not timed out."""
+    """A hand resting on the arm's target: the paper's second failure mode, reported early."""
     config = replace(CONFIG, max_duration=8.0)
     _, elbow, tool = planned_points(config, config.move_time)
     on_target = 0.5 * (elbow + tool)
@@ -111,7 +115,9 @@ def test_monitor_detects_the_repulsion_balancing_the_controller():
     outcome = None
     t = 0.0
     while outcome is None and t < 3.0:
-        outcome = m.update(t, q, np.zeros(3), -tau_pd, tau_pd, target_occupied=False, in_contact=False)
+        outcome = m.update(
+            t, q, np.zeros(3), -tau_pd, tau_pd, target_occupied=False, in_contact=False
+        )
         t += 1e-3
     assert outcome == "stalled_balance"
     assert t == pytest.approx(m.config.stall_time, abs=2e-3)
@@ -121,13 +127,18 @@ def test_monitor_needs_a_balance_to_call_a_stall():
     m = _monitor()
     q = np.array([0.0, -0.3, 0.9])
     for k in range(3000):  # slow, far, but no repulsion: a slow motion, not a balance
-        assert m.update(k * 1e-3, q, np.zeros(3), np.zeros(3), np.array([5.0, 0, 0]), False, False) is None
+        assert (
+            m.update(k * 1e-3, q, np.zeros(3), np.zeros(3), np.array([5.0, 0, 0]), False, False)
+            is None
+        )
 
 
 def test_monitor_reports_reached_and_contact():
     m = _monitor()
     target = np.asarray(m.config.q_target)
-    assert m.update(0.0, target, np.zeros(3), np.zeros(3), np.zeros(3), False, False) is None  # person still there?
+    assert (
+        m.update(0.0, target, np.zeros(3), np.zeros(3), np.zeros(3), False, False) is None
+    )  # person still there?
     m.person_t_end = 0.5
     assert m.update(0.6, target, np.zeros(3), np.zeros(3), np.zeros(3), False, False) == "reached"
     c = _monitor(after_contact=0.2)
@@ -145,7 +156,9 @@ def test_contact_metrics_of_a_half_sine():
     force[0] = 1e-9  # contact starts at t = 0
     peak, impulse, hic = contact_metrics(t, force, window=3.0, body_mass=0.6)
     assert peak == pytest.approx(F, rel=1e-6)
-    assert impulse == pytest.approx(2 * F * T / np.pi, rel=1e-4)  # trapezoid on 2,000 samples per pulse
+    assert impulse == pytest.approx(
+        2 * F * T / np.pi, rel=1e-4
+    )  # trapezoid on 2,000 samples per pulse
     assert hic > 0.0
     assert contact_metrics(t, np.zeros_like(t), 3.0, 0.6) == (0.0, 0.0, 0.0)
 

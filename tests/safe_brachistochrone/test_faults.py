@@ -41,9 +41,7 @@ def _run(faults, watchdog=None, duration=1.2, seed=1):
     wd = watchdog or PerceptionWatchdog()
     pending: list[Frame] = []
     n_frames = int(duration / PERIOD)
-    captured = [
-        Frame(k * PERIOD, k * PERIOD + LATENCY, _scene(k, rng)) for k in range(n_frames)
-    ]
+    captured = [Frame(k * PERIOD, k * PERIOD + LATENCY, _scene(k, rng)) for k in range(n_frames)]
     delivered = [f for f in (injector.apply(c) for c in captured) if f is not None]
     pending = sorted(delivered, key=lambda f: f.t_arrival)
     times = np.arange(0.0, duration, CONTROL_DT)
@@ -155,10 +153,16 @@ def blackout_runs():
     _, elbow, tool = planned_points(config, 1.5)
     spot = elbow + 0.7 * (tool - elbow)
     intrusion = Intrusion(
-        start=tuple(spot + np.array([0.25, 0.0, 0.2])), target=tuple(spot), speed=0.5, t_arrive=1.5, hold=1.0
+        start=tuple(spot + np.array([0.25, 0.0, 0.2])),
+        target=tuple(spot),
+        speed=0.5,
+        t_arrive=1.5,
+        hold=1.0,
     )
     runs = {
-        fb: run_closed_loop(config, intrusion, "md", "blended", fault="blackout", fallback=fb, fault_start=0.3)
+        fb: run_closed_loop(
+            config, intrusion, "md", "blended", fault="blackout", fallback=fb, fault_start=0.3
+        )
         for fb in (True, False)
     }
     return config, runs
@@ -167,7 +171,7 @@ def blackout_runs():
 def test_blackout_is_noticed_within_the_stated_time(blackout_runs):
     config, runs = blackout_runs
     for run in runs.values():
-        # the last frame captured before 0.3 s is at most one period old: max_age + period + one step
+        # the last frame before 0.3 s is at most one period old: max_age + period + one step
         assert run.detection_delay <= config.watchdog_max_age + PERIOD + config.control_dt + 1e-9
     assert runs[True].fallback[runs[True].t > 0.3 + 0.15].all()
     assert not runs[False].fallback.any()
@@ -181,15 +185,19 @@ def test_fallback_lowers_stiffness_and_speed(blackout_runs):
     arm = load_arm()
     fb = runs[True]
     steps = fb.fallback
-    allowance = np.asarray(config.K_sigma) * max(1.0 - config.F_blind / config.gamma_F0, 0.0)  # N m/s
+    allowance = np.asarray(config.K_sigma) * max(
+        1.0 - config.F_blind / config.gamma_F0, 0.0
+    )  # N m/s
     floor = arm.levels["cf_vst_b_floor"] * arm.sigma_max
-    bound = np.maximum(floor, np.where(np.abs(fb.qdot) > 0, allowance / np.maximum(np.abs(fb.qdot), 1e-12), np.inf))
+    bound = np.maximum(
+        floor, np.where(np.abs(fb.qdot) > 0, allowance / np.maximum(np.abs(fb.qdot), 1e-12), np.inf)
+    )
     assert np.all(fb.sigma[steps] <= np.minimum(bound[steps], arm.sigma_max) + 1e-9)
     assert np.abs(fb.qdot).max() < np.abs(runs[False].qdot).max()
 
 
 def test_blind_contact_stays_within_the_iso_hand_limit(blackout_runs):
-    """The camera does not see the hand: the arm touches it, softly enough (ISO/TS 15066 hand, 2 x 140 N)."""
+    """The camera does not see the hand: the arm touches it, within 2 x 140 N (ISO/TS 15066)."""
     _, runs = blackout_runs
     for run in runs.values():
         assert run.collided and run.outcome == "collided"
@@ -201,10 +209,16 @@ def test_blind_contact_stays_within_the_iso_hand_limit(blackout_runs):
 
 @pytest.mark.parametrize("fault", ["dropout20", "latency100ms", "stale_restamped"])
 def test_other_faults_engage_the_fallback_without_nan(fault):
-    from safe_brachistochrone.closed_loop import ClosedLoopConfig, default_intrusion, run_closed_loop
+    from safe_brachistochrone.closed_loop import (
+        ClosedLoopConfig,
+        default_intrusion,
+        run_closed_loop,
+    )
 
     config = ClosedLoopConfig().quick(max_duration=2.0)
-    run = run_closed_loop(config, default_intrusion(0.2), "md", "blended", fault=fault, fault_start=0.3)
+    run = run_closed_loop(
+        config, default_intrusion(0.2), "md", "blended", fault=fault, fault_start=0.3
+    )
     assert run.detection_delay <= 3 * PERIOD + LATENCY + 0.1 + 2 * config.control_dt
     assert run.fallback[-1]
     assert np.all(np.isfinite(run.tau)) and np.all(np.isfinite(run.sigma))
