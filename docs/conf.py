@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from pathlib import Path
 
@@ -12,6 +13,26 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # and a stale page warns ("document isn't included in any toctree"): start
 # every build from freshly generated API pages.
 shutil.rmtree(Path(__file__).parent / "gen_modules", ignore_errors=True)
+
+
+def _remove_stale_gallery_pages(docs: Path) -> None:
+    """Delete what sphinx-gallery wrote for an example that no longer exists.
+
+    sphinx-gallery keeps every page it once generated in ``auto_examples``;
+    the page of a removed or renamed example then warns ("document isn't
+    included in any toctree").
+    """
+    gallery = docs / "auto_examples"
+    current = {p.stem for p in (docs / "examples").glob("plot_*.py")}
+    stale = {p.stem for p in gallery.glob("plot_*.rst")} - current
+    for stem in stale:
+        figure = re.compile(rf"^sphx_glr_{re.escape(stem)}_(\d+|thumb)\.")
+        for path in gallery.rglob("*"):
+            if path.is_file() and (path.name.startswith(stem + ".") or figure.match(path.name)):
+                path.unlink()
+
+
+_remove_stale_gallery_pages(Path(__file__).parent)
 
 project = "safe-coexistence"
 author = "The safe-coexistence developers"

@@ -24,7 +24,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from safe_brachistochrone.closed_loop import ClosedLoopConfig, default_intrusion, run_closed_loop
+from safe_brachistochrone import ClosedLoopConfig, run_closed_loop
+from safe_brachistochrone.closed_loop import default_intrusion
 from safe_brachistochrone.closed_loop_plots import plot_cspace, plot_timeline, plot_workspace
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
