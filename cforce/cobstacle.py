@@ -170,6 +170,11 @@ def c_obstacle(
 
     Returns:
         bool array of shape ``atlas.grid.shape``, True for C-obstacle cells.
+
+    Cost: about 0.6 ms for the default scene (32^3 cells, 160 x 120 pixels, a
+    person's arm in view; ``cforce bench``), a few ms when a wall fills the
+    frame. The first call builds the atlas's lazy layouts (about a second);
+    :meth:`ManipulatorDepthAtlas.prepare` does that ahead of a control loop.
     """
     eps = check_eps(eps)
     obs = observed_depth(atlas, depth, invalid)
