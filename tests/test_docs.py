@@ -1,5 +1,6 @@
 """The documentation builds without warnings (examples are executed by test_examples.py)."""
 
+import re
 import subprocess
 import sys
 
@@ -23,3 +24,14 @@ def test_docs_build_without_warnings(tmp_path, pytestconfig):
         cwd=tmp_path,
     )
     assert res.returncode == 0, res.stderr[-5000:]
+    # Sphinx is not nitpicky here: an unresolved :func: or :class: renders as
+    # plain code without a link. On the paper-to-code pages every one must link.
+    html = tmp_path / "html"
+    pages = [html / "paper.html", *sorted(html.glob("section*.html"))]
+    assert len(pages) >= 6
+    for page in pages:
+        text = page.read_text()
+        total = text.count('<code class="xref py')
+        linked = len(re.findall(r'<a class="reference internal"[^>]*><code class="xref py', text))
+        unlinked = re.findall(r'(?<!">)<code class="xref py[^>]*><span class="pre">([^<]*)', text)
+        assert linked == total, f"{page.name}: unresolved references {unlinked}"
