@@ -190,3 +190,48 @@ def test_walls_and_blind_images_match_the_naive_loop(rig, wall) -> None:
     occupied = c_obstacle(atlas, depth, 0.01)
     np.testing.assert_array_equal(occupied, c_obstacle_naive(atlas, depth, 0.01))
     assert occupied.any()
+
+
+CAMERAS = [
+    # position, target, (width, height, fx, fy, cx, cy): skewed intrinsics, other sides,
+    # and one so close that the arm's reach passes behind its image plane
+    ([0.4, 0.2, 2.3], [0.35, 0.0, 0.3], (72, 56, 50.0, 65.0, 30.0, 30.0)),
+    ([-1.3, -1.1, 0.9], [0.3, 0.0, 0.4], (64, 64, 70.0, 70.0, 35.0, 28.0)),
+    ([0.5, 0.35, 0.6], [0.0, -0.4, 0.3], (64, 48, 40.0, 40.0, 31.5, 23.5)),
+]
+
+
+@pytest.mark.parametrize("pose", CAMERAS, ids=["above", "behind-left", "close"])
+def test_other_cameras_agree_outside_the_band(pose) -> None:
+    model, geometry = load_robot("softarm")
+    position, target, (w, h, fx, fy, cx, cy) = pose
+    cam = PinholeCamera.look_at(position, target, width=w, height=h, fx=fx, fy=fy, cx=cx, cy=cy)
+    grid = CGrid(model.lowerPositionLimit, model.upperPositionLimit, (6, 7, 6))
+    atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
+    rng = np.random.default_rng(w + h)
+    checked = 0
+    while checked < 3:
+        obstacles = [make(*spec) for spec in _random_specs(rng)]
+        if not all(in_view(cam, s, p) for s, p in obstacles):
+            continue
+        depth = render_depth(cam, obstacles)
+        if (depth == 0).any():
+            continue
+        _check((model, geometry, cam, grid, atlas), obstacles, label=f"camera at {position}")
+        np.testing.assert_array_equal(
+            c_obstacle(atlas, depth, 0.0), c_obstacle_naive(atlas, depth, 0.0)
+        )
+        checked += 1
+
+
+def _random_specs(rng):
+    kinds = ["sphere", "capsule", "box", "cylinder"]
+    return [
+        (
+            kinds[rng.integers(4)],
+            tuple(rng.uniform(0.03, 0.12, 3)),
+            tuple(rng.uniform([0.2, -0.25, 0.0], [0.8, 0.6, 0.9])),
+            tuple(rng.uniform(-3.1, 3.1, 3)),
+        )
+        for _ in range(rng.integers(1, 4))
+    ]
