@@ -42,8 +42,12 @@ Depth quantisation: ``depth = base + level * unit`` with ``base = 0`` and
 **down**, so the stored arm is the exact one thickened by less than one unit
 along the ray on each side: quantisation can add a false alarm within 0.1 mm
 of contact, never a miss. Stored size: 6 bytes per (cell, pixel) entry (plus 8
-bytes per sub-cell for ``indptr``); the pixel-major copy adds 6 bytes per entry
-in memory. :attr:`ManipulatorDepthAtlas.nbytes` and ``bytes_per_cell`` report it.
+bytes per sub-cell for ``indptr``); in memory the pixel-major copy and the
+entries' cell indices add 8 bytes per entry, the per-cell summaries of
+:mod:`cforce.cellpath` about 140 bytes per sub-cell.
+:attr:`ManipulatorDepthAtlas.nbytes` and ``bytes_per_cell`` report the stored
+size: for the default scene (32^3 cells, 160 x 120 pixels) 5.6 million entries,
+34 MB, 1,042 bytes per cell (``cforce bench``).
 """
 
 from __future__ import annotations
