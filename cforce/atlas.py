@@ -44,7 +44,7 @@ along the ray on each side: quantisation can add a false alarm within 0.1 mm
 of contact, never a miss. Stored size: 6 bytes per (cell, pixel) entry (plus 8
 bytes per sub-cell for ``indptr``); in memory the pixel-major copy and the
 entries' cell indices add 8 bytes per entry, the per-cell summaries of
-:mod:`cforce.cellpath` about 140 bytes per sub-cell.
+:mod:`cforce.cellpath` about 180 bytes per sub-cell.
 :attr:`ManipulatorDepthAtlas.nbytes` and ``bytes_per_cell`` report the stored
 size: for the default scene (32^3 cells, 160 x 120 pixels) 5.6 million entries,
 34 MB, 1,042 bytes per cell (``cforce bench``).
