@@ -12,12 +12,19 @@ capsule, REFERENCE.md "Tools and their quirks").
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import coal
 import pinocchio as pin
 
 from cforce.errors import ModelError
 from cforce.resources import models_dir
+
+
+def available_robots() -> list[str]:
+    """Names of the robots shipped in ``models/`` (folders holding ``<name>.urdf``)."""
+    root = models_dir()
+    return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").is_file())
 
 
 def load_robot(name: str = "softarm") -> tuple[pin.Model, pin.GeometryModel]:
@@ -27,17 +34,11 @@ def load_robot(name: str = "softarm") -> tuple[pin.Model, pin.GeometryModel]:
         ModelError: no such robot (the message lists the shipped ones), or a
             file that cannot be read, or a capsule link without a cylinder.
     """
-    root = models_dir()
-    folder = root / name
-    urdf = folder / f"{name}.urdf"
-    if not urdf.is_file():
-        shipped = sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").is_file())
+    shipped = available_robots()
+    if name not in shipped:
         raise ModelError(f"no robot named {name!r} in models/; shipped: {', '.join(shipped)}")
-    try:
-        model = pin.buildModelFromUrdf(str(urdf))
-        geometry = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION)
-    except (ValueError, RuntimeError) as exc:
-        raise ModelError(f"{urdf}: cannot parse URDF: {exc}") from exc
+    folder = models_dir() / name
+    model, geometry = read_urdf(folder / f"{name}.urdf")
     side = folder / "actuators.toml"
     links: list[str] = []
     if side.is_file():
@@ -46,9 +47,41 @@ def load_robot(name: str = "softarm") -> tuple[pin.Model, pin.GeometryModel]:
                 links = list(tomllib.load(fh).get("collision", {}).get("capsule_links", []))
         except tomllib.TOMLDecodeError as exc:
             raise ModelError(f"{side}: not valid TOML: {exc}") from exc
+    make_capsules(model, geometry, links, side)
+    check_geometry(model, geometry, folder / f"{name}.urdf")
+    return model, geometry
+
+
+def read_urdf(path: Path) -> tuple[pin.Model, pin.GeometryModel]:
+    """The kinematic model and the collision geometry of a URDF file.
+
+    Raises:
+        ModelError: the file is missing, cannot be parsed, or has no moving joint.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"{path}: URDF file not found")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+        geometry = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION)
+    except (ValueError, RuntimeError) as exc:
+        raise ModelError(f"{path}: cannot parse URDF: {exc}") from exc
+    if model.nq == 0:
+        raise ModelError(f"{path}: the URDF has no moving joint")
+    return model, geometry
+
+
+def make_capsules(
+    model: pin.Model, geometry: pin.GeometryModel, links: list[str], where: Path
+) -> None:
+    """Replace the cylinders of ``links`` by capsules of the same radius and length.
+
+    URDF has no capsule (REFERENCE.md, "Tools and their quirks"), so a side
+    table (``where``, named in errors) lists the links whose cylinders are capsules.
+    """
     for link in links:
         if not model.existFrame(link):
-            raise ModelError(f"{side} [collision] capsule_links: no link named {link!r}")
+            raise ModelError(f"{where} [collision] capsule_links: no link named {link!r}")
         frame = model.getFrameId(link)
         cylinders = [
             obj
@@ -56,7 +89,17 @@ def load_robot(name: str = "softarm") -> tuple[pin.Model, pin.GeometryModel]:
             if obj.parentFrame == frame and isinstance(obj.geometry, coal.Cylinder)
         ]
         if not cylinders:
-            raise ModelError(f"{side} [collision] capsule_links: link {link!r} has no cylinder")
+            raise ModelError(f"{where} [collision] capsule_links: link {link!r} has no cylinder")
         for obj in cylinders:
             obj.geometry = coal.Capsule(obj.geometry.radius, 2.0 * obj.geometry.halfLength)
-    return model, geometry
+
+
+def check_geometry(model: pin.Model, geometry: pin.GeometryModel, where: Path) -> None:
+    """Every moving joint must carry collision geometry (URDF parsers drop some silently)."""
+    carried = {obj.parentJoint for obj in geometry.geometryObjects}
+    bare = [model.names[j] for j in range(1, model.njoints) if j not in carried]
+    if bare:
+        raise ModelError(
+            f"{where}: the links moved by joints {bare} have no collision geometry "
+            "(a <capsule> in URDF is dropped by the parser: use a cylinder)"
+        )

@@ -6,11 +6,12 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-import coal
 import numpy as np
 import pinocchio as pin
 
+import cforce.errors
 from cforce.resources import models_dir
+from cforce.robot import available_robots, check_geometry, make_capsules, read_urdf
 from safe_brachistochrone.actuators import McKibbenPair
 from safe_brachistochrone.errors import ModelError
 
@@ -77,8 +78,7 @@ class Arm:
 
 def available_arms() -> list[str]:
     """Names of the arms shipped in ``models/`` (folders holding ``<name>.urdf``)."""
-    root = models_dir()
-    return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").is_file())
+    return available_robots()
 
 
 def load_arm(name: str = "softarm") -> Arm:
@@ -100,11 +100,14 @@ def load_arm_from_files(urdf_path: Path | str, actuator_path: Path | str, name: 
     """Load an arm from a URDF and an actuator TOML (same format as ``models/softarm``)."""
     urdf_path = Path(urdf_path)
     actuator_path = Path(actuator_path)
-    model, collision_model = _read_urdf(urdf_path)
-    table = _read_toml(actuator_path)
-    actuators, levels, capsule_links = _parse_actuators(table, model, actuator_path)
-    _make_capsules(model, collision_model, capsule_links, actuator_path)
-    _check_geometry(model, collision_model, urdf_path)
+    try:
+        model, collision_model = read_urdf(urdf_path)
+        table = _read_toml(actuator_path)
+        actuators, levels, capsule_links = _parse_actuators(table, model, actuator_path)
+        make_capsules(model, collision_model, capsule_links, actuator_path)
+        check_geometry(model, collision_model, urdf_path)
+    except cforce.errors.ModelError as exc:
+        raise ModelError(str(exc)) from exc
     return Arm(
         name=name or urdf_path.stem,
         model=model,
@@ -113,19 +116,6 @@ def load_arm_from_files(urdf_path: Path | str, actuator_path: Path | str, name: 
         levels=levels,
         urdf_path=urdf_path,
     )
-
-
-def _read_urdf(path: Path) -> tuple[pin.Model, pin.GeometryModel]:
-    if not path.is_file():
-        raise ModelError(f"{path}: URDF file not found")
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-        collision_model = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION)
-    except (ValueError, RuntimeError) as exc:
-        raise ModelError(f"{path}: cannot parse URDF: {exc}") from exc
-    if model.nq == 0:
-        raise ModelError(f"{path}: the URDF has no moving joint")
-    return model, collision_model
 
 
 def _read_toml(path: Path) -> dict:
@@ -142,7 +132,9 @@ def _parse_actuators(
     table: dict, model: pin.Model, path: Path
 ) -> tuple[tuple[McKibbenPair, ...], dict[str, float], list[str]]:
     if table.get("format") != ACTUATOR_FORMAT:
-        raise ModelError(f"{path}: expected 'format = {ACTUATOR_FORMAT}', got {table.get('format')!r}")
+        raise ModelError(
+            f"{path}: expected 'format = {ACTUATOR_FORMAT}', got {table.get('format')!r}"
+        )
     joints = table.get("joints")
     if not isinstance(joints, dict):
         raise ModelError(f"{path}: missing [joints.<name>] tables")
@@ -171,32 +163,3 @@ def _parse_actuators(
             )
     capsule_links = list(table.get("collision", {}).get("capsule_links", []))
     return actuators, levels, capsule_links
-
-
-def _make_capsules(
-    model: pin.Model, collision_model: pin.GeometryModel, links: list[str], path: Path
-) -> None:
-    """Replace the cylinders of ``links`` by capsules of the same radius and length."""
-    for link in links:
-        if not model.existFrame(link):
-            raise ModelError(f"{path} [collision] capsule_links: no link named {link!r}")
-        frame_id = model.getFrameId(link)
-        found = False
-        for obj in collision_model.geometryObjects:
-            if obj.parentFrame == frame_id and isinstance(obj.geometry, coal.Cylinder):
-                cyl = obj.geometry
-                obj.geometry = coal.Capsule(cyl.radius, 2.0 * cyl.halfLength)
-                found = True
-        if not found:
-            raise ModelError(f"{path} [collision] capsule_links: link {link!r} has no cylinder")
-
-
-def _check_geometry(model: pin.Model, collision_model: pin.GeometryModel, path: Path) -> None:
-    """Every moving joint must carry collision geometry (URDF parsers drop some silently)."""
-    carried = {obj.parentJoint for obj in collision_model.geometryObjects}
-    bare = [model.names[j] for j in range(1, model.njoints) if j not in carried]
-    if bare:
-        raise ModelError(
-            f"{path}: the links moved by joints {bare} have no collision geometry "
-            "(a <capsule> in URDF is dropped by the parser: use a cylinder)"
-        )

@@ -86,7 +86,9 @@ def _table(header: list[str], rows: list[list[Any]]) -> list[str]:
     return lines
 
 
-def section_cobstacle(out: Path, settings: Settings, cache_dir: str | None, progress: bool) -> Section:
+def section_cobstacle(
+    out: Path, settings: Settings, cache_dir: str | None, progress: bool
+) -> Section:
     """The default scene's depth image, its C-obstacle (Eq. 2) and the exact agreement."""
     from cforce.atlas import ManipulatorDepthAtlas
     from cforce.cobstacle import c_obstacle
@@ -110,16 +112,29 @@ def section_cobstacle(out: Path, settings: Settings, cache_dir: str | None, prog
     occupied = c_obstacle(atlas, depth, scene.eps)
     start = time.perf_counter()
     _, distance = exact_c_obstacle(
-        arm.model, arm.collision_model, cam, scene.obstacles, grid, eps=0.0, shadow=True,
-        return_distance=True, t=scene.time,
+        arm.model,
+        arm.collision_model,
+        cam,
+        scene.obstacles,
+        grid,
+        eps=0.0,
+        shadow=True,
+        return_distance=True,
+        t=scene.time,
     )
     exact_s = time.perf_counter() - start
     agreement = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
     names = arm.joint_names
     sec.figures += [
-        plot_depth(depth, out / "cobstacle_depth.png", title=f"default scene, t = {scene.time:g} s"),
-        plot_c_obstacle_3d(occupied, grid, out / "cobstacle_3d.png", names, title="C-obstacle (Eq. 2)"),
-        plot_c_obstacle_slices(occupied, grid, out / "cobstacle_slices.png", names, title="C-obstacle slices"),
+        plot_depth(
+            depth, out / "cobstacle_depth.png", title=f"default scene, t = {scene.time:g} s"
+        ),
+        plot_c_obstacle_3d(
+            occupied, grid, out / "cobstacle_3d.png", names, title="C-obstacle (Eq. 2)"
+        ),
+        plot_c_obstacle_slices(
+            occupied, grid, out / "cobstacle_slices.png", names, title="C-obstacle slices"
+        ),
     ]
     sec.results = {
         "grid_shape": list(grid.shape),
@@ -137,7 +152,8 @@ def section_cobstacle(out: Path, settings: Settings, cache_dir: str | None, prog
         f"eps = {scene.eps:g} m: {100 * occupied.mean():.1f} % of the cells are in the C-obstacle.",
         "",
         f"Against Coal's exact signed distances to the obstacles' shadow volumes (eps = 0): "
-        f"agreement {100 * a.agreement_outside_band:.2f} % on the {100 * (1 - a.band_fraction):.1f} % "
+        f"agreement {100 * a.agreement_outside_band:.2f} % on the "
+        f"{100 * (1 - a.band_fraction):.1f} % "
         f"of cells outside the two-pixel band ({a.misses_outside_band} misses, "
         f"{a.false_alarms_outside_band} false alarms there).",
     ]
@@ -158,16 +174,34 @@ def section_sim2d(out: Path, settings: Settings, progress: bool) -> Section:
         sec.results[scenario] = {m: r.metrics() for m, r in runs.items()}
         for m, r in runs.items():
             mt = r.metrics()
-            rows.append([scenario, m, mt["collided"], mt["reached"], mt["time_to_target"],
-                         mt["min_clearance"], mt["smoothness"], mt["direction_changes"]])
+            rows.append(
+                [
+                    scenario,
+                    m,
+                    mt["collided"],
+                    mt["reached"],
+                    mt["time_to_target"],
+                    mt["min_clearance"],
+                    mt["smoothness"],
+                    mt["direction_changes"],
+                ]
+            )
     sweep = speed_threshold_sweep(
         speeds=settings.sweep_speeds, delta_ts=settings.sweep_delta_ts, progress=progress
     )
     sec.figures.append(sweep.plot(out / "sim2d_sweep.png"))
     sec.results["sweep"] = sweep.to_dict()
     sec.text += _table(
-        ["scenario", "method", "collided", "reached", "time to target (s)", "min clearance (rad)",
-         "squared jerk", "direction changes"],
+        [
+            "scenario",
+            "method",
+            "collided",
+            "reached",
+            "time to target (s)",
+            "min clearance (rad)",
+            "squared jerk",
+            "direction changes",
+        ],
         rows,
     )
     sec.text += [
@@ -183,16 +217,24 @@ def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
     """Table I beside the paper's numbers, with Figs. 9 and 10."""
     from safe_brachistochrone.table_i import PAPER_TABLE_I, plot_table1, table1
 
-    sec = Section("table1", "Table I: the stiffness laws in impact and clamping tests (Section VI-A)")
+    sec = Section(
+        "table1", "Table I: the stiffness laws in impact and clamping tests (Section VI-A)"
+    )
     result = table1(columns=settings.table1_columns, progress=progress)
     sec.figures += [Path(p) for p in plot_table1(result, out)]
     data = result.to_json(with_paper=False)
     sec.results = data
     rows = []
-    for metric, unit in (("overshoot_pct", "%"), ("mean_error_rad", "rad"),
-                         ("peak_force_N", "N"), ("impulse_3s_Ns", "N s")):
+    for metric, label in (
+        ("overshoot_pct", "overshoot (%)"),
+        ("mean_error_rad", "mean error (rad)"),
+        ("peak_force_N", "peak force (N)"),
+        ("impulse_3s_Ns", "impulse 3 s (N s)"),
+    ):
         for who, source in (("simulated", data), ("paper", PAPER_TABLE_I)):
-            rows.append([f"{metric} ({who})"] + [source[metric].get(c) for c in settings.table1_columns])
+            rows.append(
+                [f"{label}, {who}"] + [source[metric].get(c) for c in settings.table1_columns]
+            )
     sec.text += _table(["", *settings.table1_columns], rows)
     sec.text += [
         "",
@@ -213,8 +255,10 @@ def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
     sec.figures += [Path(p) for p in plot_comparison(comparison, out)]
     data = comparison.to_json()
     sec.results = data
-    rows = [[name, v["T"], v["T_ratio"], v["max_injury_ratio"], v["sigma_rms_dev"]]
-            for name, v in data["laws"].items()]
+    rows = [
+        [name, v["T"], v["T_ratio"], v["max_injury_ratio"], v["sigma_rms_dev"]]
+        for name, v in data["laws"].items()
+    ]
     sec.text += [f"Optimal time T* = {data['T_opt']:.4g} s.", ""]
     sec.text += _table(["law", "T (s)", "T / T*", "max injury ratio", "sigma RMS deviation"], rows)
     return sec
@@ -269,7 +313,9 @@ def reproduce(
         bar.close()
     results = {
         "quick": quick,
-        "sections": {s.key: {"title": s.title, "seconds": s.seconds, **s.results} for s in sections},
+        "sections": {
+            s.key: {"title": s.title, "seconds": s.seconds, **s.results} for s in sections
+        },
         "figures": {s.key: [p.name for p in s.figures] for s in sections},
     }
     (out / "results.json").write_text(json.dumps(to_jsonable(results), indent=2, allow_nan=False))
