@@ -90,72 +90,32 @@ def section_cobstacle(
     out: Path, settings: Settings, cache_dir: str | None, progress: bool
 ) -> Section:
     """The default scene's depth image, its C-obstacle (Eq. 2) and the exact agreement."""
-    from cforce.atlas import ManipulatorDepthAtlas
-    from cforce.cobstacle import c_obstacle
-    from cforce.cobstacle_plot import plot_c_obstacle_3d, plot_c_obstacle_slices, plot_depth
-    from cforce.exact import exact_c_obstacle
-    from cforce.grid import CGrid
+    from cforce.mapping import map_scene
     from cforce.scene import load_scene
-    from cforce.validation import compare_with_exact
     from safe_brachistochrone.arm import load_arm
 
     sec = Section("cobstacle", "The C-obstacle from a depth image (Section II, Figs. 2 and 3)")
     arm = load_arm()
     scene = load_scene("default")
-    full = scene.grid(arm.model)
-    grid = CGrid(full.lower, full.upper, settings.grid_shape)
     cam = scene.camera
-    atlas = ManipulatorDepthAtlas.build(
-        arm.model, arm.collision_model, cam, grid, progress=progress, cache_dir=cache_dir
-    )
-    depth = scene.render(t=scene.time)
-    occupied = c_obstacle(atlas, depth, scene.eps)
-    start = time.perf_counter()
-    _, distance = exact_c_obstacle(
-        arm.model,
-        arm.collision_model,
-        cam,
-        scene.obstacles,
-        grid,
-        eps=0.0,
-        shadow=True,
-        return_distance=True,
-        t=scene.time,
-    )
-    exact_s = time.perf_counter() - start
-    agreement = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
-    names = arm.joint_names
-    sec.figures += [
-        plot_depth(
-            depth, out / "cobstacle_depth.png", title=f"default scene, t = {scene.time:g} s"
-        ),
-        plot_c_obstacle_3d(
-            occupied, grid, out / "cobstacle_3d.png", names, title="C-obstacle (Eq. 2)"
-        ),
-        plot_c_obstacle_slices(
-            occupied, grid, out / "cobstacle_slices.png", names, title="C-obstacle slices"
-        ),
-    ]
-    sec.results = {
-        "grid_shape": list(grid.shape),
-        "camera": [cam.width, cam.height],
-        "eps_m": scene.eps,
-        "occupied_fraction": float(occupied.mean()),
-        "atlas_bytes": atlas.nbytes,
-        "atlas_build_s": atlas.build_seconds,
-        "exact_s": exact_s,
-        "agreement": agreement.as_dict(),
-    }
-    a = agreement
+    summary = map_scene(
+        scene, arm.model, arm.collision_model, out, grid_shape=settings.grid_shape,
+        agreement=True, cache_dir=cache_dir, progress=progress,
+    )  # fmt: skip
+    sec.figures += [Path(p) for p in summary["written"] if p.endswith(".png")]
+    sec.results = summary | {"camera": [cam.width, cam.height]}
+    a = summary["agreement"]
     sec.text += [
-        f"Grid {grid.shape} over the joint limits, a {cam.width} x {cam.height} camera, "
-        f"eps = {scene.eps:g} m: {100 * occupied.mean():.1f} % of the cells are in the C-obstacle.",
+        f"Grid {tuple(summary['grid_shape'])} over the joint limits, a {cam.width} x "
+        f"{cam.height} camera, eps = {summary['eps_m']:g} m: "
+        f"{100 * summary['occupied_fraction']:.1f} % of the cells are in the C-obstacle "
+        f"(atlas of {summary['atlas_bytes'][0] / 1e6:.1f} MB).",
         "",
-        f"Against Coal's exact signed distances to the obstacles' shadow volumes (eps = 0): "
-        f"agreement {100 * a.agreement_outside_band:.2f} % on the "
-        f"{100 * (1 - a.band_fraction):.1f} % "
-        f"of cells outside the two-pixel band ({a.misses_outside_band} misses, "
-        f"{a.false_alarms_outside_band} false alarms there).",
+        "Against Coal's exact signed distances to the obstacles' shadow volumes (eps = 0): "
+        f"agreement {100 * a['agreement_outside_band']:.2f} % on the "
+        f"{100 * (1 - a['band_fraction']):.1f} % of cells outside the two-pixel band "
+        f"({a['misses_outside_band']} misses, {a['false_alarms_outside_band']} false alarms "
+        "there).",
     ]
     return sec
 

@@ -1,0 +1,167 @@
+"""A scene's depth image(s) and C-obstacle, written to files with pictures and a summary.
+
+The work behind ``cforce map`` and the C-obstacle part of
+``safe-brachistochrone reproduce``: render each camera of a scene, optionally
+pass the image through the depth-sensor model, build (or load the cached)
+manipulator depth atlas, evaluate Eq. 2 (fused over cameras when several are
+asked for), and optionally compare with Coal's exact C-obstacle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from cforce.errors import InvalidInputError
+from cforce.grid import CGrid
+from cforce.scene import Scene
+
+
+def map_scene(
+    scene: Scene,
+    model: pin.Model,
+    geometry: pin.GeometryModel,
+    out: str | Path,
+    *,
+    eps: float | None = None,
+    t: float | None = None,
+    grid_shape: Sequence[int] | None = None,
+    cameras: Sequence[int] = (0,),
+    invalid: str = "occupied",
+    sensor: bool = False,
+    seed: int = 0,
+    agreement: bool = False,
+    cache_dir: str | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Map ``scene`` for the robot ``(model, geometry)``; write files in ``out``; return a summary.
+
+    Args:
+        eps: safety margin of Eq. 2, m (default: the scene's).
+        t: instant to pose moving obstacles, s (default: the scene's).
+        grid_shape: cells per joint over the scene's grid box (default: the scene's).
+        cameras: which of the scene's cameras; several are fused (a cell is
+            free when any camera proves it free).
+        invalid: policy for NaN/0 pixels, ``"occupied"`` or ``"free"``.
+        sensor: pass each image through the scene's sensor model (or a typical
+            ToF sensor when the scene has none), seeded by ``seed + camera``.
+        agreement: also compare with :func:`cforce.exact.exact_c_obstacle`
+            (``eps = 0``), adding ``agreement`` to the summary.
+
+    Writes ``depth.npz``/``depth.png`` (``depth_K.*`` per camera when several),
+    ``c_obstacle.npz`` and, for a 3-D C-space, ``c_obstacle_3d.png`` and
+    ``c_obstacle_slices.png``. The summary lists them under ``written``.
+    """
+    from cforce.atlas import ManipulatorDepthAtlas
+    from cforce.cobstacle import c_obstacle, check_eps, depth_clearance
+    from cforce.cobstacle_plot import plot_c_obstacle_3d, plot_c_obstacle_slices, plot_depth
+    from cforce.fusion import fused_c_obstacle
+    from cforce.sensor import DepthSensor
+
+    eps = check_eps(scene.eps if eps is None else eps)
+    t = scene.time if t is None else float(t)
+    grid = scene.grid(model)
+    if grid_shape is not None:
+        if len(grid_shape) != model.nq:
+            raise InvalidInputError(
+                f"grid_shape takes {model.nq} numbers (one per joint), got {list(grid_shape)}"
+            )
+        grid = CGrid(grid.lower, grid.upper, grid_shape)
+    cams = list(cameras)
+    bad = [k for k in cams if not 0 <= k < len(scene.cameras)]
+    if bad or not cams:
+        raise InvalidInputError(
+            f"cameras {cams}: the scene has {len(scene.cameras)} camera(s), numbered from 0"
+        )
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    views, written = [], []
+    for k in cams:
+        cam = scene.cameras[k]
+        atlas = ManipulatorDepthAtlas.build(
+            model, geometry, cam, grid, progress=progress, cache_dir=cache_dir
+        )
+        depth = scene.render(camera=k, t=t)
+        if sensor:
+            model_k = scene.sensor or DepthSensor.typical_tof()
+            model_k.reset(seed + k)
+            depth = model_k.measure(depth)
+        stem = "depth" if len(cams) == 1 else f"depth_{k}"
+        np.savez(
+            out / f"{stem}.npz",
+            depth=depth,
+            intrinsics=np.array([cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy]),
+            world_T_camera=cam.pose.homogeneous,
+        )
+        plot_depth(depth, out / f"{stem}.png", title=f"{scene.name}: camera {k}, t = {t:g} s")
+        written += [out / f"{stem}.npz", out / f"{stem}.png"]
+        views.append((atlas, depth, cam))
+
+    pairs = [(a, d) for a, d, _ in views]
+    occupied = (
+        fused_c_obstacle(pairs, eps, invalid)
+        if len(views) > 1
+        else c_obstacle(*pairs[0], eps, invalid)
+    )
+    names = list(model.names)[1:]
+    arrays = {
+        "occupied": occupied,
+        "grid_lower": grid.lower,
+        "grid_upper": grid.upper,
+        "grid_shape": np.array(grid.shape),
+        "eps": np.array(eps),
+        "joint_names": np.array(names),
+        "cameras": np.array(cams),
+    }
+    if len(views) == 1:
+        arrays["clearance"] = depth_clearance(*pairs[0], invalid)
+    np.savez(out / "c_obstacle.npz", **arrays)
+    written.append(out / "c_obstacle.npz")
+    label = f"{scene.name}, eps = {eps:g} m" + (", fused" if len(views) > 1 else "")
+    if grid.ndim == 3:
+        title = f"C-obstacle ({label})"
+        written.append(
+            plot_c_obstacle_3d(occupied, grid, out / "c_obstacle_3d.png", names, title=title)
+        )
+        written.append(
+            plot_c_obstacle_slices(
+                occupied, grid, out / "c_obstacle_slices.png", names, title=title
+            )
+        )
+
+    summary: dict[str, Any] = {
+        "scene": scene.name,
+        "cameras": cams,
+        "time_s": t,
+        "eps_m": eps,
+        "invalid": invalid,
+        "grid_shape": list(grid.shape),
+        "n_cells": grid.n_cells,
+        "occupied_cells": int(occupied.sum()),
+        "occupied_fraction": float(occupied.mean()),
+        "pixels_seen": [int(np.isfinite(d).sum()) for _, d, _ in views],
+        "pixels_invalid": [int((np.isnan(d) | (d == 0)).sum()) for _, d, _ in views],
+        "sensor": bool(sensor),
+        "atlas_bytes": [a.nbytes for a, _, _ in views],
+        "atlas_build_s": [a.build_seconds for a, _, _ in views],
+        "written": [str(p) for p in written],
+    }
+    if agreement:
+        from cforce.exact import exact_c_obstacle
+        from cforce.validation import compare_with_exact
+
+        reports = []
+        for atlas, depth, cam in views:
+            _, distance = exact_c_obstacle(
+                model, geometry, cam, scene.obstacles, grid,
+                eps=0.0, shadow=True, return_distance=True, t=t,
+            )  # fmt: skip
+            occupied_0 = c_obstacle(atlas, depth, 0.0, invalid)
+            reports.append(compare_with_exact(atlas, cam, occupied_0, distance).as_dict())
+        summary["agreement"] = reports if len(reports) > 1 else reports[0]
+    return summary
