@@ -5,9 +5,14 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import sys
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# The gallery's scraper is pickled with the configuration: it must be importable.
+sys.path.insert(0, str(Path(__file__).parent))
+from gallery_scraper import SavedFigureScraper  # noqa: E402
 
 # autosummary never deletes the page of a module that was renamed or removed,
 # and a stale page warns ("document isn't included in any toctree"): start
@@ -56,6 +61,7 @@ nitpicky = False
 
 sphinx_gallery_conf = {
     "examples_dirs": "examples",
+    "image_scrapers": (SavedFigureScraper(),),
     "gallery_dirs": "auto_examples",
     "filename_pattern": r"/plot_",
     "download_all_examples": False,
