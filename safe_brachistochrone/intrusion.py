@@ -30,6 +30,8 @@ from safe_brachistochrone.errors import InvalidInputError
 #: ISO/TS 15066 regions of the person's three capsules: (name, stiffness N/m, effective mass kg).
 BODY_REGIONS = (("upper_arm", 30e3, 3.0), ("forearm", 40e3, 2.0), ("hand", 75e3, 0.6))
 CONTACT_DAMPING_RATIO = 0.1
+#: Smallest horizontal distance (m) of a sampled hand target from the base axis.
+MIN_RADIUS = 0.2
 
 
 @dataclass(frozen=True)
@@ -167,7 +169,10 @@ def sample_intrusions(
       reference configuration at ``t_arrive`` (the forearm with probability
       0.75, else the upper arm, uniformly along the outer 80 % of the link),
       moved by a uniform random offset of at most 0.12 m in a uniformly drawn
-      direction, and kept at least 0.1 m above the table;
+      direction, and kept at least 0.1 m above the table; targets closer than
+      :data:`MIN_RADIUS` (0.2 m) to the base's vertical axis are redrawn:
+      the turret and the shoulder sit there, and no motion of the arm can
+      move them away from a hand that presses on them;
     * the hand comes from outside: the reach direction is the outward
       horizontal radial direction at the target, turned by a uniform
       ``[-0.6, 0.6]`` rad in azimuth and ``[-0.2, 0.6]`` rad in elevation,
@@ -198,6 +203,8 @@ def sample_intrusions(
         direction /= np.linalg.norm(direction)
         target = on_arm + rng.uniform(0.0, 0.12) * direction
         target[2] = max(target[2], 0.1)
+        if math.hypot(target[0], target[1]) < MIN_RADIUS:
+            continue  # on the turret or the shoulder: no motion of the arm can clear it
         azimuth = math.atan2(target[1], target[0]) + rng.uniform(-0.6, 0.6)
         elevation = rng.uniform(-0.2, 0.6)
         u = np.array(

@@ -31,6 +31,13 @@ the fallback is enabled):
 * the held C-obstacle is dilated by one cell for every ``dilate_period``
   seconds it has aged, up to ``max_dilation`` cells: the person may have moved.
 
+Memory. The self-filter frees the pixels the arm explains, so a person the
+arm itself hides from the camera vanishes from the C-obstacle (the space
+behind the arm is grey, in truth). The C-obstacle handed to the C-force is
+therefore the union of the C-obstacles of the last ``memory`` seconds
+(0.5 s by default): a person hidden for a moment by the moving arm stays an
+obstacle, at the price of a trail behind a moving person (10 cm at 0.2 m/s).
+
 The atlas is built once per process for a given configuration and cached on
 disk (:func:`shared_atlas`), so campaign workers pay for it once.
 """
@@ -74,6 +81,8 @@ class PerceptionConfig:
         min_usable_fraction: frames with fewer valid pixels are not used while degraded.
         dilate_period: the held C-obstacle grows one cell per this many seconds of age.
         max_dilation: largest dilation of the held C-obstacle, cells.
+        memory: the C-obstacle handed on is the union of those of the last
+            ``memory`` seconds (0: none), see the module docstring.
     """
 
     width: int = 80
@@ -97,6 +106,7 @@ class PerceptionConfig:
     min_usable_fraction: float = 0.5
     dilate_period: float = 0.25
     max_dilation: int = 2
+    memory: float = 0.5
 
     def __post_init__(self) -> None:
         if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
@@ -278,6 +288,7 @@ class DepthPipeline:
         self.period = 1.0 / config.frame_rate
         self.next_capture = 0.0
         self._pending: deque[Frame] = deque()
+        self._recent: deque = deque()
         self._q_at: dict[float, np.ndarray] = {}
         self._data = arm.model.createData()
         self._gdata = pin.GeometryData(arm.collision_model)
@@ -358,11 +369,25 @@ class DepthPipeline:
             self.atlas, "cell_footprint", 0.0
         )
         occ = c_obstacle(self.atlas, depth, eps=eps, invalid="occupied")
+        occ = self._remember(occ, frame.t_capture)
         self.map_seconds += time.perf_counter() - start
         if not degraded:
             self.last_good = occ
             self.last_good_t = frame.t_capture
         return occ
+
+    def _remember(self, occupied: np.ndarray, stamp: float) -> np.ndarray:
+        """``occupied`` united with the C-obstacles of the last ``memory`` seconds."""
+        window = self.config.memory
+        if window <= 0:
+            return occupied
+        self._recent.append((stamp, occupied))
+        while self._recent and self._recent[0][0] < stamp - window:
+            self._recent.popleft()
+        out = occupied.copy()
+        for _, past in self._recent:
+            out |= past
+        return out
 
     def held(self, t: float) -> np.ndarray | None:
         """The last good C-obstacle, dilated for its age at ``t`` (s); ``None`` before any."""
