@@ -510,6 +510,8 @@ def plot_campaign(result: CampaignResult, out_dir) -> list:
     )
     axes[1].set_xlabel("person's hand speed (m/s)")
     axes[1].set_ylabel("peak contact force (N)")
+    peaks = [t.peak_force for t in result.trials if t.collided]
+    axes[1].set_ylim(0.0, 1.1 * max([300.0, *peaks]))
     for ax in axes:
         ax.legend(fontsize=8)
     fig.tight_layout()
