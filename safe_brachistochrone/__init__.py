@@ -23,6 +23,7 @@ from safe_brachistochrone.errors import (
     SolverError,
 )
 from safe_brachistochrone.faults import PerceptionWatchdog
+from safe_brachistochrone.injury import BodyRegion, ImpactResult, hic, hic_rigid, impact, injury_table
 from safe_brachistochrone.intrusion import Intrusion, sample_intrusions
 from safe_brachistochrone.laws import (
     BlendedVST,
@@ -34,9 +35,13 @@ from safe_brachistochrone.laws import (
     StiffnessRange,
     VelocityVST,
 )
+from safe_brachistochrone.ocp import SafeBrachistochrone
+from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety, Safety, SpeedLimit
 from safe_brachistochrone.safety_filter import FilterResult, SafetyFilter
 from safe_brachistochrone.simulator import ArmSimulator, Command, Trajectory
+from safe_brachistochrone.solution import Solution
 from safe_brachistochrone.table_i import Table1Setup, table1
+from safe_brachistochrone.tradeoff import TradeoffPoint, plot_tradeoff, tradeoff_curve
 from safe_brachistochrone.vsa import VSAJoint
 
 __all__ = [
@@ -44,6 +49,7 @@ __all__ = [
     "Arm",
     "ArmSimulator",
     "BlendedVST",
+    "BodyRegion",
     "CForceVST",
     "CampaignResult",
     "CasadiDynamics",
@@ -55,9 +61,13 @@ __all__ = [
     "ContactBody",
     "FilterResult",
     "ForceSensor",
+    "HICSafety",
+    "ISO15066Safety",
+    "ImpactResult",
     "InfeasibleProblem",
     "Intrusion",
     "InvalidInputError",
+    "LinearSafety",
     "MaxStiffness",
     "McKibbenBank",
     "McKibbenPair",
@@ -66,22 +76,33 @@ __all__ = [
     "NonFiniteStateError",
     "PerceptionWatchdog",
     "PressureSolution",
+    "SafeBrachistochrone",
     "SafeBrachistochroneError",
+    "Safety",
     "SafetyFilter",
+    "Solution",
     "SolverError",
+    "SpeedLimit",
     "StiffnessLaw",
     "StiffnessRange",
     "Table1Setup",
+    "TradeoffPoint",
     "Trajectory",
     "VSAJoint",
     "VelocityVST",
     "available_arms",
     "compare_laws",
+    "hic",
+    "hic_rigid",
+    "impact",
+    "injury_table",
     "load_arm",
     "load_arm_from_files",
+    "plot_tradeoff",
     "run_campaign",
     "run_closed_loop",
     "run_fault_study",
     "sample_intrusions",
     "table1",
+    "tradeoff_curve",
 ]

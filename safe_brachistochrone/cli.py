@@ -20,6 +20,7 @@ COMMANDS: list[str] = [
     "safe_brachistochrone.commands.faults",
     "safe_brachistochrone.commands.reproduce",
     "safe_brachistochrone.commands.simulate",
+    "safe_brachistochrone.commands.solve",
     "safe_brachistochrone.commands.table1",
 ]
 

@@ -1,0 +1,518 @@
+"""The safe brachistochrone: minimum-time rest-to-rest motion under an injury bound (CasADi + IPOPT).
+
+Tonietti, Schiavi and Bicchi (ICRA 2005), quoted as Eq. (1) of the paper:
+minimise ``T`` subject to the joint model (REFERENCE.md, :mod:`safe_brachistochrone.vsa`)
+
+.. math::
+    J_l \\ddot q = \\sigma (\\theta - q), \\quad J_r \\ddot\\theta = u - \\sigma (\\theta - q),
+    \\quad |u| \\le u_{max}, \\quad \\sigma_{min} \\le \\sigma \\le \\sigma_{max},
+
+rest to rest from ``q0`` to ``qf`` and the injury bound ``f(sigma, qdot) <= K_sigma``
+(a :mod:`safe_brachistochrone.safety` speed limit) at every instant of the
+discretisation (nodes and interval midpoints). The transcription is in
+:mod:`safe_brachistochrone.transcription`; IPOPT solves it on the expanded
+(SX) graph. The solution is re-checked after the solve
+(:class:`~safe_brachistochrone.solution.Solution`).
+
+Two time bounds are known before solving: the rotor-plus-link "centre of
+inertia" ``(J_l q + J_r theta) / (J_l + J_r)`` obeys ``(J_l + J_r) a = u``,
+so ``T >= 2 sqrt(|qf - q0| (J_l + J_r) / u_max)`` (the rigid bang-bang
+time); and the link never moves faster than the injury bound allows at the
+softest stiffness, ``T >= |qf - q0| / qdot_max(sigma_min)``. A request whose
+lower bound exceeds ``T_max`` raises :class:`InfeasibleProblem` naming it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+
+from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError, SolverError
+from safe_brachistochrone.safety import Safety, SpeedLimit
+from safe_brachistochrone.solution import Solution
+from safe_brachistochrone.transcription import NLP, Plant, rk4_function, transcribe
+from safe_brachistochrone.vsa import VSAJoint
+
+CHECK_TOLERANCES = {"dynamics": 1e-4, "bounds": 1e-6, "injury": 1e-2}
+"""Largest relative re-checked violations for which a converged solve counts as a success.
+
+``dynamics``: node states against a 16 times finer RK4 re-integration, relative to
+the state scales (the transcription's own error, 1e-7 for one joint at N = 100).
+``bounds``: torque, stiffness and rate bounds (the solver's tolerance).
+``injury``: relative excess of the speed over the bound between the points where it
+is enforced (the RK4 substeps or collocation midpoints): an O(dt^2) effect, largest
+where the stiffness changes fastest (0.2 % measured at N = 100 for the design example).
+"""
+
+
+def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
+    """The one-joint plant: link and rotor on a spring, the injury bound on ``qdot``."""
+    x = ca.SX.sym("x", 4)
+    u = ca.SX.sym("u")
+    s = ca.SX.sym("s")
+    q, qd, th, thd = x[0], x[1], x[2], x[3]
+    tau = s * (th - q)
+    ode = ca.Function("ode", [x, u, s], [ca.vertcat(qd, (tau - joint.damping * qd) / joint.link_inertia,
+                                                     thd, (u - tau) / joint.rotor_inertia)])
+    p = ca.SX.sym("p")
+    safety = ca.Function("safety", [x, s, p], [ca.vertcat(qd / limit.v_max(s) - 1, -qd / limit.v_max(s) - 1)])
+    grid = np.geomspace(joint.sigma_min, joint.sigma_max, 400)
+    v_grid = np.asarray(limit.v_max(grid), dtype=float)
+
+    def sigma_guess(qdot: np.ndarray) -> np.ndarray:
+        ok = v_grid[None, :] >= np.abs(qdot).reshape(-1, 1) / 0.95
+        last = np.where(ok.any(axis=1), ok.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1), 0)
+        return grid[last].reshape(qdot.shape)
+
+    return Plant(
+        n=1,
+        ode=ode,
+        safety=safety,
+        safety_params=lambda q0, qf, N: np.zeros((1, N + 1)),
+        sigma_min=np.array([joint.sigma_min]),
+        sigma_max=np.array([joint.sigma_max]),
+        sigma_rate_max=None if joint.sigma_rate_max is None else np.array([joint.sigma_rate_max]),
+        torque_max=np.array([joint.torque_max]),
+        capacity=None,
+        gravity=None,
+        inertia=lambda q: np.array([[joint.link_inertia]]),
+        rotor_inertia=np.array([joint.rotor_inertia]),
+        speed_cap=lambda q0, qf: np.array([float(limit.v_max(joint.sigma_min))]),
+        sigma_guess=sigma_guess,
+        describe_injury=f"{type(limit).__name__ if limit.linear_K is None else 'linear rule sigma |qdot| <= K'}",
+        omega_max=joint.natural_frequency(joint.sigma_max),
+    )
+
+
+class SafeBrachistochrone:
+    """The minimum-time safe motion of one VSA joint (or, via :meth:`for_arm`, of an arm).
+
+    Args:
+        joint: the :class:`VSAJoint`.
+        safety: the injury bound (:class:`LinearSafety`, :class:`HICSafety`, :class:`ISO15066Safety`).
+        q0, qf: start and target link angle, rad (rest to rest).
+        N: number of intervals.
+        substeps: RK4 steps per interval (even); ``None`` picks the smallest even
+            number >= 4 with ``omega_max h <= 0.25`` on the initial guess's grid,
+            ``omega_max`` the fastest rotor-link frequency (at ``sigma_max``).
+        regularization: ``rho`` of the stiffness regularisation
+            (:mod:`safe_brachistochrone.transcription`).
+        T_max: longest acceptable motion, s.
+        tol: IPOPT's tolerance.
+    """
+
+    def __init__(self, joint: VSAJoint, safety: Safety, q0: float = 0.0, qf: float = 1.0, N: int = 100,
+                 substeps: int | None = None, regularization: float = 1e-4, T_max: float = 60.0, tol: float = 1e-9,
+                 *, _plant: Plant | None = None, _limits: dict | None = None) -> None:
+        if not isinstance(N, int) or N < 4:
+            raise InvalidInputError(f"N must be an integer >= 4, got {N!r}")
+        if substeps is not None and (not isinstance(substeps, int) or substeps < 2 or substeps % 2):
+            raise InvalidInputError(f"substeps must be an even integer >= 2 or None, got {substeps!r}")
+        if not (regularization >= 0 and math.isfinite(regularization)):
+            raise InvalidInputError(f"regularization must be >= 0, got {regularization!r}")
+        if not (T_max > 0 and math.isfinite(T_max)):
+            raise InvalidInputError(f"T_max must be positive, got {T_max!r} s")
+        self.joint, self.safety = joint, safety
+        if _plant is None:
+            if not isinstance(joint, VSAJoint):
+                raise InvalidInputError(f"joint must be a VSAJoint, got {type(joint).__name__}")
+            if not isinstance(safety, Safety):
+                raise InvalidInputError(f"safety must be a Safety (LinearSafety, ...), got {type(safety).__name__}")
+            self.limit = safety.for_joint(joint)
+            _plant = joint_plant(joint, self.limit)
+        self.plant = _plant
+        n = self.plant.n
+        self.q0 = self._vector("q0", q0, n)
+        self.qf = self._vector("qf", qf, n)
+        self.N, self.rho, self.T_max, self.tol = N, regularization, T_max, tol
+        self.substeps = 4
+        self.T_lower, self._binding = self._time_lower_bound(self.q0, self.qf)
+        if substeps is None:
+            # RK4 is accurate (and stable) for omega h small: omega_max h <= 0.25 on the guess's grid.
+            T_guess = self._guess_profile(self.q0, self.qf)[0]
+            need = math.ceil(self.plant.omega_max * T_guess / N / 0.25)
+            substeps = max(4, need + need % 2)
+        self.substeps = substeps
+        self._nlps: dict[str, NLP] = {}
+        self._solvers: dict[tuple[str, str, bool], ca.Function] = {}
+        self._fine = None
+
+    @classmethod
+    def for_arm(cls, arm, q0, qf, safety: Safety, N: int = 100, **kwargs) -> SafeBrachistochrone:
+        """The three elastic joints of an :class:`~safe_brachistochrone.arm.Arm` (see :mod:`.arm_ocp`)."""
+        from safe_brachistochrone.arm_ocp import arm_plant
+
+        kw = {k: kwargs.pop(k) for k in ("impact_frames", "capacity", "sigma_rate", "sigma_floor") if k in kwargs}
+        plant = arm_plant(arm, safety, np.asarray(q0, float), np.asarray(qf, float), **kw)
+        kwargs.setdefault("tol", 1e-8)
+        problem = cls(None, safety, q0, qf, N, _plant=plant, **kwargs)
+        problem.arm = arm
+        return problem
+
+    @staticmethod
+    def _vector(name: str, value, n: int) -> np.ndarray:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+            raise InvalidInputError(f"{name} must be {n} finite angle(s) in rad, got {value!r}")
+        return arr
+
+    # -- bounds known before solving -------------------------------------------------
+    def _time_lower_bound(self, q0: np.ndarray, qf: np.ndarray) -> tuple[float, str]:
+        p = self.plant
+        dq = np.abs(qf - q0)
+        inertia = np.diag(p.inertia(q0)) + p.rotor_inertia
+        u_lim = p.torque_max if p.torque_max is not None else p.capacity * p.sigma_max
+        if p.gravity is not None:
+            for q in (q0, qf):
+                g = np.abs(np.asarray(p.gravity(q), dtype=float).ravel())
+                bad = np.flatnonzero(g > u_lim * (1 - 1e-9))
+                if bad.size:
+                    j = int(bad[0])
+                    raise InfeasibleProblem(
+                        f"torque bound: joint {j} needs {g[j]:.3f} N m to hold gravity at q = {q.tolist()} "
+                        f"but can give at most {u_lim[j]:.3f} N m (at sigma_max = {p.sigma_max[j]:.3f} N m/rad)"
+                    )
+        if not p.rigorous_time_bounds:
+            return 0.0, "no lower bound on T is known before solving for this plant"
+        t_rigid = float(np.max(2 * np.sqrt(dq * inertia / u_lim)))
+        cap = p.speed_cap(q0, qf)
+        with np.errstate(divide="ignore"):
+            t_safe = float(np.max(np.where(dq > 0, dq / cap, 0.0)))
+        if t_safe >= t_rigid:
+            j = int(np.argmax(np.where(dq > 0, dq / cap, 0.0)))
+            why = (f"injury bound ({p.describe_injury}): at sigma_min = {p.sigma_min[j]:g} N m/rad "
+                   f"joint {j} may move at most {cap[j]:.4g} rad/s, so {dq[j]:g} rad take at least {t_safe:.4g} s")
+        else:
+            why = f"torque bound: the rigid bang-bang time is {t_rigid:.4g} s"
+        return max(t_rigid, t_safe), why
+
+    def check_feasible(self) -> None:
+        """Raise :class:`InfeasibleProblem` if the time lower bound exceeds ``T_max``."""
+        if self.T_lower > self.T_max:
+            raise InfeasibleProblem(f"{self._binding}, more than T_max = {self.T_max:g} s")
+
+    # -- transcription ----------------------------------------------------------------
+    def _scales(self, q0, qf) -> tuple[np.ndarray, float]:
+        dq = np.maximum(np.abs(qf - q0), 0.05)
+        T = self._guess_profile(q0, qf)[0]
+        speed = np.maximum(2 * dq / T, 1e-3)
+        x_scale = np.concatenate([np.maximum(np.abs(q0), np.abs(qf)) + dq, speed,
+                                  np.maximum(np.abs(q0), np.abs(qf)) + dq, speed])
+        return x_scale, T
+
+    def _nlp(self, start: str) -> NLP:
+        if start not in self._nlps:
+            x_scale, T_scale = self._scales(self.q0, self.qf)
+            n_params = self.plant.safety.size1_in(2)
+            self._nlps[start] = transcribe(self.plant, self.N, start, self.substeps, self.rho,
+                                           x_scale, T_scale, n_params)
+        return self._nlps[start]
+
+    def _solver(self, start: str, method: str, expand: bool = True) -> ca.Function:
+        key = (start, method, expand)
+        if key not in self._solvers:
+            nlp = self._nlp(start)
+            if method == "ipopt":
+                opts = {"expand": expand, "print_time": False,
+                        "ipopt": {"print_level": 0, "sb": "yes", "tol": self.tol, "max_iter": 3000,
+                                  "mu_strategy": "adaptive", "acceptable_iter": 0}}
+            elif method == "ipopt-warm":
+                opts = {"expand": expand, "print_time": False,
+                        "ipopt": {"print_level": 0, "sb": "yes", "tol": self.tol, "max_iter": 3000,
+                                  "warm_start_init_point": "yes", "mu_init": 1e-6,
+                                  "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
+                                  "acceptable_iter": 0}}
+            elif method == "sqpmethod":
+                # OSQP needs a convex QP: the exact Hessian is regularised to positive definite.
+                # OSQP's duals are accurate to about its eps, and the regularised steps make the
+                # dual residual converge slowly, so the dual tolerance is loose (1e-3) while the
+                # primal one is tight; T is held to 1e-4 relative against IPOPT (tests).
+                opts = {"expand": expand, "print_time": False, "print_header": False,
+                        "print_iteration": False, "print_status": False, "qpsol": "osqp",
+                        "convexify_strategy": "regularize", "max_iter": 20, "tol_pr": 1e-6,
+                        "tol_du": 1e-3, "error_on_fail": False,
+                        "qpsol_options": {"error_on_fail": False, "print_time": False,
+                                          "warm_start_primal": True, "warm_start_dual": True,
+                                          "osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5,
+                                                   "max_iter": 4000, "polish": True}}}
+            else:
+                raise InvalidInputError(f"solver must be 'ipopt' or 'sqpmethod', got {method!r}")
+            self._solvers[key] = ca.nlpsol(f"sb_{start}_{method.replace('-', '_')}", method.split("-")[0], nlp.nlp, opts)
+        return self._solvers[key]
+
+    # -- initial guess ----------------------------------------------------------------
+    def _guess_profile(self, q0, qf):
+        """Time-scaled profile along the straight line: ``(T, s, sdot, sddot)`` at the nodes.
+
+        A trapezoid of speed (cruising at 0.9 of the injury cap) for one joint;
+        a quintic for plants with gravity. ``T`` meets the torque (half of it
+        with gravity) and the speed cap.
+        """
+        p = self.plant
+        dq = np.abs(qf - q0)
+        moving = dq > 1e-12
+        if not moving.any():
+            return 1e-2, *(np.zeros(self.N + 1) for _ in range(3))
+        inertia = np.diag(p.inertia(q0)) + p.rotor_inertia
+        u_lim = p.torque_max if p.torque_max is not None else p.capacity * p.sigma_max
+        if p.gravity is not None:
+            u_lim = 0.5 * u_lim
+        A = float(np.min(u_lim[moving] / inertia[moving] / dq[moving]))
+        V = float(np.min(0.9 * p.speed_cap(q0, qf)[moving] / dq[moving]))
+        if p.gravity is not None:
+            # Quintic (minimum-jerk) profile: smooth accelerations give a smooth spring
+            # deflection theta - q = tau / sigma for the stiff, fast rotors of an arm.
+            T = max(1.875 / V, math.sqrt(5.7735 / A))
+            tau = np.linspace(0.0, 1.0, self.N + 1)
+            s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+            sdot = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+            sddot = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
+            return T, s, sdot, sddot
+        if V * V / A >= 1.0:
+            T = 2.0 / math.sqrt(A)
+            V = A * T / 2
+        else:
+            T = 1.0 / V + V / A
+        t = np.linspace(0.0, T, self.N + 1)
+        ta = V / A
+        sdot = np.minimum.reduce([A * t, np.full_like(t, V), A * (T - t)])
+        s = np.where(t < ta, 0.5 * A * t**2,
+                     np.where(t > T - ta, 1.0 - 0.5 * A * (T - t) ** 2, 0.5 * A * ta**2 + V * (t - ta)))
+        sddot = np.where(t < ta, A, np.where(t > T - ta, -A, 0.0))
+        return T, s, sdot, sddot
+
+    def initial_guess(self, q0=None, qf=None) -> np.ndarray:
+        """The physical decision vector of the trapezoid guess (stiffest safe ``sigma``)."""
+        p = self.plant
+        q0 = self.q0 if q0 is None else q0
+        qf = self.qf if qf is None else qf
+        T, s, sdot, sddot = self._guess_profile(q0, qf)
+        dq = qf - q0
+        Q = q0[:, None] + dq[:, None] * s[None, :]
+        Qd, Qdd = dq[:, None] * sdot[None, :], dq[:, None] * sddot[None, :]
+        S = np.clip(p.sigma_guess(Qd), p.sigma_min[:, None], p.sigma_max[:, None])
+        tau = np.stack([p.inertia(Q[:, k]) @ Qdd[:, k] for k in range(self.N + 1)], axis=1)
+        if p.gravity is not None:
+            tau += np.stack([np.asarray(p.gravity(Q[:, k])).ravel() for k in range(self.N + 1)], axis=1)
+        Th = Q + tau / S
+        U = (tau + p.rotor_inertia[:, None] * Qdd)[:, :-1]
+        X = np.concatenate([Q, Qd, Th, np.gradient(Th, T / self.N, axis=1)], axis=0)
+        return self._join(self._nlp("rest").layout, T, X, S, U)
+
+    def _join(self, lay, T, X, S, U) -> np.ndarray:
+        """Decision vector; collocation extras from finite differences and midpoint averages."""
+        if not lay.collocation:
+            return lay.join(T, X, S, U)
+        n = self.plant.n
+        A = np.gradient(X[n:2 * n], T / self.N, axis=1)
+        XM = 0.5 * (X[:, :-1] + X[:, 1:])
+        AM = 0.5 * (A[:, :-1] + A[:, 1:])
+        return lay.join(T, X, S, U, A, XM, AM)
+
+    # -- solving ----------------------------------------------------------------------
+    def _bounds(self, start: str, x_init: np.ndarray | None = None, sigma_init=None):
+        p, n, N = self.plant, self.plant.n, self.N
+        nlp = self._nlp(start)
+        lay = nlp.layout
+        inf = np.inf
+        lo_X, hi_X = np.full((4 * n, N + 1), -inf), np.full((4 * n, N + 1), inf)
+        lo_S, hi_S = np.tile(p.sigma_min[:, None], (1, N + 1)), np.tile(p.sigma_max[:, None], (1, N + 1))
+        if p.torque_max is not None:
+            lo_U, hi_U = np.tile(-p.torque_max[:, None], (1, N)), np.tile(p.torque_max[:, None], (1, N))
+        else:
+            lo_U, hi_U = np.full((n, N), -inf), np.full((n, N), inf)
+        if p.q_lower is not None:
+            lo_X[:n, :] = p.q_lower[:, None]
+            hi_X[:n, :] = p.q_upper[:, None]
+        if start == "rest":
+            for k, q in ((0, self.q0), (N, self.qf)):
+                lo_X[:n, k] = hi_X[:n, k] = q
+                lo_X[n:2 * n, k] = hi_X[n:2 * n, k] = 0.0
+                lo_X[3 * n:, k] = hi_X[3 * n:, k] = 0.0
+        else:
+            lo_X[:, 0] = hi_X[:, 0] = x_init
+            if sigma_init is not None and p.sigma_rate_max is not None:
+                lo_S[:, 0] = hi_S[:, 0] = sigma_init
+            lo_X[:n, N] = hi_X[:n, N] = self.qf
+            lo_X[n:2 * n, N] = hi_X[n:2 * n, N] = 0.0
+            lo_X[3 * n:, N] = hi_X[3 * n:, N] = 0.0
+        T_lo = 0.9 * self.T_lower if start == "rest" else 1e-3 * self._guess_profile(self.q0, self.qf)[0]
+        free = [np.full((n, N + 1), inf), np.full((4 * n, N), inf), np.full((n, N), inf)] if lay.collocation else []
+        lbx = lay.join(T_lo, lo_X, lo_S, lo_U, *[-f for f in free]) / nlp.scale
+        ubx = lay.join(self.T_max, hi_X, hi_S, hi_U, *free) / nlp.scale
+        return lbx, ubx
+
+    def _params(self, T_ref: float, q0: np.ndarray) -> np.ndarray:
+        P = np.asarray(self.plant.safety_params(q0, self.qf, self.N), dtype=float)
+        return np.concatenate([[T_ref], P.T.ravel()])
+
+    def solve(self, solver: str = "ipopt", expand: bool = True, guess: np.ndarray | None = None) -> Solution:
+        """Solve from rest at ``q0`` to rest at ``qf`` (cold start from :meth:`initial_guess`).
+
+        Raises:
+            InfeasibleProblem: known before solving (the message names the binding
+                bound) or reported by the solver.
+        """
+        self.check_feasible()
+        nlp = self._nlp("rest")
+        z0 = (self.initial_guess() if guess is None else guess) / nlp.scale
+        lbx, ubx = self._bounds("rest")
+        T_ref = self._guess_profile(self.q0, self.qf)[0]
+        return self._run("rest", solver, expand, z0, lbx, ubx, self._params(T_ref, self.q0), None)
+
+    def resolve(self, from_state: Mapping, warm_start: Solution | None = None, solver: str = "sqpmethod",
+                expand: bool = True) -> Solution:
+        """Re-solve from the current state to rest at ``qf``, warm-started from ``warm_start``.
+
+        ``from_state`` holds ``q, qdot, theta, theta_dot`` (rad, rad/s) and
+        ``sigma`` (N m/rad), one value per joint, and optionally ``t``, the time
+        along ``warm_start`` it was taken at (as :meth:`Solution.state_at` gives):
+        the previous solution's remainder is then stretched onto the new grid as
+        the initial guess. ``solver`` is ``"sqpmethod"`` (CasADi's SQP with OSQP
+        as QP solver) or ``"ipopt"`` (a warm-started interior point).
+        """
+        n = self.plant.n
+        try:
+            x_init = np.concatenate([self._vector(k, from_state[k], n) for k in ("q", "qdot", "theta", "theta_dot")])
+            sigma_init = self._vector("sigma", from_state["sigma"], n)
+        except KeyError as exc:
+            raise InvalidInputError(f"from_state needs q, qdot, theta, theta_dot and sigma; missing {exc}") from None
+        nlp = self._nlp("state")
+        lay = nlp.layout
+        if warm_start is None:
+            z0 = self.initial_guess(q0=x_init[:n])
+            T_ref = z0[0]
+            lam_x = lam_g = None
+        else:
+            t0 = float(from_state.get("t", 0.0))
+            T_rest = max(warm_start.T - t0, 1e-3)
+            tn = t0 + np.linspace(0.0, T_rest, self.N + 1)
+            old = [np.atleast_2d(a) for a in (warm_start.q, warm_start.qdot, warm_start.theta,
+                                              warm_start.theta_dot, warm_start.sigma)]
+            X = np.concatenate([np.array([np.interp(tn, warm_start.t, row) for row in a]) for a in old[:4]])
+            S = np.array([np.interp(tn, warm_start.t, row) for row in old[4]])
+            U_old = np.atleast_2d(warm_start.u)
+            idx = np.clip(np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1)
+            U = U_old[:, idx]
+            X[:, 0], S[:, 0] = x_init, sigma_init
+            z0 = self._join(lay, T_rest, X, S, U)
+            T_ref = T_rest
+            same_grid = abs(t0) < 1e-12 and warm_start.N == self.N and warm_start.solver_data is not None
+            lam_x = warm_start.solver_data["lam_x"] if same_grid else None
+            lam_g = warm_start.solver_data["lam_g"] if same_grid else None
+        lbx, ubx = self._bounds("state", x_init, sigma_init)
+        method = "sqpmethod" if solver == "sqpmethod" else ("ipopt-warm" if warm_start is not None else "ipopt")
+        if solver not in ("sqpmethod", "ipopt"):
+            raise InvalidInputError(f"solver must be 'sqpmethod' or 'ipopt', got {solver!r}")
+        z0 = np.clip(z0 / nlp.scale, lbx, ubx)
+        return self._run("state", method, expand, z0, lbx, ubx, self._params(T_ref, x_init[:n]),
+                         (lam_x, lam_g), q_start=x_init[:n])
+
+    def _run(self, start, method, expand, z0, lbx, ubx, p, lams, q_start=None) -> Solution:
+        nlp = self._nlp(start)
+        solver = self._solver(start, method, expand)
+        args = {"x0": z0, "lbx": lbx, "ubx": ubx, "lbg": nlp.lbg, "ubg": nlp.ubg, "p": p}
+        if lams is not None and lams[0] is not None:
+            args["lam_x0"], args["lam_g0"] = lams
+        t_start = time.perf_counter()
+        out = solver(**args)
+        elapsed = time.perf_counter() - t_start
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        z = np.asarray(out["x"]).ravel()
+        if status in ("Infeasible_Problem_Detected", "infeasible") or "nfeasib" in status:
+            g = np.asarray(out["g"]).ravel()
+            excess = np.maximum(g - nlp.ubg, nlp.lbg - g)
+            worst = max(nlp.g_kinds, key=lambda kd: float(np.max(excess[kd[1]:kd[2]], initial=-np.inf)))
+            raise InfeasibleProblem(
+                f"{method} reports the problem infeasible ({status}); the most violated constraints at "
+                f"its last iterate are the {worst[0]} bounds ({float(np.max(excess[worst[1]:worst[2]])):.3g}, "
+                f"relative); lower bound on T known before solving: {self.T_lower:.4g} s ({self._binding})"
+            )
+        sol = self._extract(start, z * nlp.scale, p, q_start)
+        violations = sol.violations
+        success = bool(stats.get("success", False)) and all(
+            violations[k] <= tol for k, tol in CHECK_TOLERANCES.items())
+        return replace(sol, success=success, status=status, iterations=int(stats.get("iter_count", -1)),
+                       solve_time_s=elapsed, solver=method.split("-")[0],
+                       solver_data={"lam_x": np.asarray(out["lam_x"]).ravel(),
+                                    "lam_g": np.asarray(out["lam_g"]).ravel()})
+
+    # -- re-check ---------------------------------------------------------------------
+    def _extract(self, start: str, z: np.ndarray, p: np.ndarray, q_start=None) -> Solution:
+        nlp = self._nlp(start)
+        plant, n, N = self.plant, self.plant.n, self.N
+        T, X, S, U = nlp.layout.split(z)
+        if not np.all(np.isfinite(z)):
+            raise SolverError("the solver returned non-finite values")
+        if self._fine is None:
+            self._fine = rk4_function(plant.ode, n, 16 * self.substeps, "fine").map(N, "serial")
+        dt = T / N
+        X_end, samples = (np.asarray(a) for a in self._fine(X[:, :-1], U, S[:, :-1], S[:, 1:], np.full((1, N), dt)))
+        x_scale, _ = self._scales(self.q0, self.qf)
+        dyn = float(np.max(np.abs(X_end - X[:, 1:]) / x_scale[:, None]))
+        P = p[1:].reshape(N + 1, -1).T
+        m = 16 * self.substeps
+        frac = np.tile(np.arange(1, m + 1) / m, N)
+        k_of = np.repeat(np.arange(N), m)
+        S_fine = S[:, k_of] + frac * (S[:, k_of + 1] - S[:, k_of])
+        all_X = np.concatenate([X, samples], axis=1)
+        all_S = np.concatenate([S, S_fine], axis=1)
+        all_P = np.concatenate([P, P[:, k_of]], axis=1)
+        c = np.asarray(plant.safety.map(all_X.shape[1])(all_X, all_S, all_P))
+        injury = max(float(np.max(c)), 0.0)
+        bounds = [np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
+                  np.max((S - plant.sigma_max[:, None]) / plant.sigma_max[:, None])]
+        if plant.torque_max is not None:
+            bounds.append(np.max(np.abs(U) / plant.torque_max[:, None] - 1))
+        else:
+            lim = plant.capacity[:, None] * np.minimum(S[:, :-1], S[:, 1:])
+            bounds.append(np.max(np.abs(U) / lim - 1))
+        if plant.sigma_rate_max is not None:
+            bounds.append(np.max(np.abs(np.diff(S, axis=1)) / (plant.sigma_rate_max[:, None] * dt) - 1))
+        violations = {"dynamics": dyn, "bounds": max(float(max(bounds)), 0.0), "injury": injury}
+        squeeze = (lambda a: a[0]) if n == 1 else (lambda a: a)
+        return Solution(
+            T=float(T), t=np.linspace(0.0, T, N + 1),
+            q=squeeze(X[:n]), qdot=squeeze(X[n:2 * n]), theta=squeeze(X[2 * n:3 * n]),
+            theta_dot=squeeze(X[3 * n:]), sigma=squeeze(S), u=squeeze(U),
+            success=False, status="", iterations=0, solve_time_s=0.0,
+            max_violation=max(violations.values()), violations=violations,
+        )
+
+    def simulate(self, sol: Solution, rtol: float = 1e-10, atol: float = 1e-12):
+        """Re-simulate ``sol``'s controls with ``scipy.integrate.solve_ivp`` (DOP853).
+
+        ``u`` piecewise constant and ``sigma`` linear between nodes, from the
+        solution's initial state. Returns ``(t, x)`` with ``x`` of shape
+        ``(4n, len(t))`` sampled at 20 points per interval, and ``sigma`` there.
+        """
+        from scipy.integrate import solve_ivp
+
+        n, N = self.plant.n, sol.N
+        U = np.atleast_2d(sol.u)
+        S = np.atleast_2d(sol.sigma)
+        x = np.concatenate([np.atleast_1d(a) for a in (np.atleast_2d(sol.q)[:, 0], np.atleast_2d(sol.qdot)[:, 0],
+                                                       np.atleast_2d(sol.theta)[:, 0],
+                                                       np.atleast_2d(sol.theta_dot)[:, 0])])
+        ode = self.plant.ode
+        ts, xs, ss = [], [], []
+        for k in range(N):
+            t0, t1 = sol.t[k], sol.t[k + 1]
+
+            def rhs(t, y, k=k, t0=t0, t1=t1):
+                s = S[:, k] + (t - t0) / (t1 - t0) * (S[:, k + 1] - S[:, k])
+                return np.asarray(ode(y, U[:, k], s)).ravel()
+
+            grid = np.linspace(t0, t1, 21)[1:]
+            r = solve_ivp(rhs, (t0, t1), x, method="DOP853", rtol=rtol, atol=atol, t_eval=grid)
+            x = r.y[:, -1]
+            ts.append(grid)
+            xs.append(r.y)
+            ss.append(S[:, k:k + 1] + (grid - t0) / (t1 - t0) * (S[:, k + 1:k + 2] - S[:, k:k + 1]))
+        return np.concatenate(ts), np.concatenate(xs, axis=1), np.concatenate(ss, axis=1)

@@ -1,0 +1,189 @@
+"""The safe brachistochrone of one joint against independent formulations and analytic limits."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.optimize import linprog
+
+from safe_brachistochrone import InfeasibleProblem, InvalidInputError, VSAJoint
+from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
+from safe_brachistochrone.safety import HICSafety, LinearSafety
+
+DESIGN = VSAJoint(link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0)
+
+
+@pytest.fixture(scope="module")
+def design_solution():
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), q0=0.0, qf=1.0, N=60)
+    return problem, problem.solve()
+
+
+def test_design_example_solves_and_rechecks(design_solution):
+    problem, sol = design_solution
+    assert sol.success, (sol.status, sol.violations)
+    assert sol.t.shape == sol.q.shape == sol.sigma.shape == (61,) and sol.u.shape == (60,)
+    assert sol.q[0] == 0.0 and sol.q[-1] == pytest.approx(1.0) and sol.qdot[-1] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.abs(sol.u) <= 10.0 * (1 + 1e-7))
+    assert np.all((sol.sigma >= 5.0 * (1 - 1e-7)) & (sol.sigma <= 200.0 * (1 + 1e-7)))
+    # The bound binds: slower than the rigid bang-bang time 2 sqrt(qf (J_l + J_r) / u_max) = 0.2 s.
+    assert 0.2 < sol.T < 0.4
+    assert sol.max_violation == max(sol.violations.values())
+    assert all(sol.violations[k] <= tol for k, tol in CHECK_TOLERANCES.items())
+
+
+def test_fast_and_soft_on_the_active_arc(design_solution):
+    _, sol = design_solution
+    speed = np.abs(sol.qdot)
+    peak = int(np.argmax(speed))
+    # At the speed peak the bound is active: sigma |qdot| = K (0.5 %: node vs constraint points).
+    assert sol.sigma[peak] * speed[peak] == pytest.approx(60.0, rel=5e-3)
+    active = sol.sigma * speed > 0.99 * 60.0
+    order = np.argsort(speed[active])
+    # Along the active arc, the faster the softer: sigma = K / |qdot| is decreasing in speed.
+    assert np.all(np.diff(sol.sigma[active][order]) <= 1e-6 * 200)
+    assert sol.sigma[peak] == pytest.approx(60.0 / speed.max(), rel=5e-3)
+
+
+def test_stiff_and_slow_fast_and_soft_with_a_rate_bound():
+    # With a stiffness-rate bound the "catapult" (wind the spring soft, stiffen it abruptly:
+    # stiffening a loaded spring adds energy in this model) is limited, and the profile is the
+    # paper's: stiff while slow at both ends, softest at the speed peak.
+    joint = VSAJoint(0.05, 0.05, 10.0, 5.0, 200.0, sigma_rate_max=1000.0)
+    sol = SafeBrachistochrone(joint, LinearSafety(K=60.0), 0.0, 1.0, N=60).solve()
+    assert sol.success
+    peak, softest = int(np.argmax(np.abs(sol.qdot))), int(np.argmin(sol.sigma))
+    assert abs(peak - softest) <= 2
+    assert min(sol.sigma[0], sol.sigma[-1]) > 4 * sol.sigma[softest]
+    assert np.all(np.abs(np.diff(sol.sigma)) <= 1000.0 * sol.T / 60 * (1 + 1e-6))
+
+
+def test_inactive_bound_gives_the_rigid_bang_bang_time():
+    # T >= 2 sqrt(qf (J_l + J_r) / u_max) holds for any stiffness (the centre of inertia obeys
+    # (J_l + J_r) a = u). With the stiffness free in [5, 200] N m/rad the optimiser attains it:
+    # modulating sigma cancels the residual rotor-link oscillation. The tolerance 1e-6 is the
+    # effect of the regularisation (rho = 1e-4 times terms below 1e-2 at this optimum).
+    sol = SafeBrachistochrone(DESIGN, LinearSafety(K=1e6), 0.0, 1.0, N=40).solve()
+    T_rigid = 2 * math.sqrt(1.0 * 0.1 / 10.0)
+    assert sol.success
+    assert sol.T == pytest.approx(T_rigid, rel=1e-6)
+    # A fixed finite stiffness cannot do it: the stiff limit is approached from above.
+    times = []
+    for sigma in (200.0, 2000.0):
+        joint = VSAJoint(0.05, 0.05, 10.0, sigma, sigma)
+        times.append(SafeBrachistochrone(joint, LinearSafety(K=1e9), 0.0, 1.0, N=40, substeps=8).solve().T)
+    assert times[0] > times[1] > T_rigid
+    # Sigma = 2000 N m/rad: the period 2 pi / 283 rad/s is 0.11 T, the excess is a few per cent.
+    assert times[1] == pytest.approx(T_rigid, rel=0.03)
+
+
+def _fixed_stiffness_time_by_lp(joint, K, qf, N, substeps, lo, hi):
+    """Independent: exact zero-order-hold discretisation, feasibility LP in u, bisection on T."""
+    s, Jl, Jr = joint.sigma_min, joint.link_inertia, joint.rotor_inertia
+    A = np.array([[0, 1, 0, 0], [-s / Jl, 0, s / Jl, 0], [0, 0, 0, 1], [s / Jr, 0, -s / Jr, 0]], float)
+    B = np.array([0, 0, 0, 1 / Jr])
+
+    def feasible(T):
+        h = T / substeps / N
+        big = expm(np.block([[A, B[:, None]], [np.zeros((1, 5))]]) * h)
+        Phi, Gam = big[:4, :4], big[:4, 4]
+        # State (4) as an affine map of u (N): x = c + D u, stepped substep by substep.
+        c, D = np.zeros(4), np.zeros((4, N))
+        speed_rows = []
+        for k in range(N):
+            for _ in range(substeps):
+                c, D = Phi @ c, Phi @ D
+                D[:, k] += Gam
+                speed_rows.append(D[1].copy())
+        rows = np.array(speed_rows)
+        A_ub = np.vstack([rows, -rows])
+        b_ub = np.full(A_ub.shape[0], K / s)
+        target = np.array([qf, 0.0, qf, 0.0])
+        r = linprog(np.zeros(N), A_ub=A_ub, b_ub=b_ub, A_eq=D, b_eq=target - c,
+                    bounds=[(-joint.torque_max, joint.torque_max)] * N, method="highs")
+        return r.status == 0
+
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+    return hi
+
+
+@pytest.mark.parametrize("sigma,K", [(20.0, 60.0), (100.0, 200.0)])
+def test_fixed_stiffness_matches_an_independent_lp(sigma, K):
+    joint = VSAJoint(0.05, 0.05, 10.0, sigma, sigma)
+    N = 40
+    sol = SafeBrachistochrone(joint, LinearSafety(K=K), 0.0, 1.0, N=N).solve()
+    assert sol.success
+    T_lp = _fixed_stiffness_time_by_lp(joint, K, 1.0, N, 4, 0.5 * sol.T, 2.0 * sol.T)
+    # Same grid, same constraint points; the OCP's RK4 (4 substeps) against the exact
+    # discretisation: 1e-6 relative covers the RK4 error (1e-7) and the bisection (1e-12).
+    assert sol.T == pytest.approx(T_lp, rel=1e-5)
+
+
+def test_time_converges_as_N_doubles():
+    times = [SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), 0.0, 1.0, N=N).solve().T for N in (25, 50, 100)]
+    d1, d2 = abs(times[1] - times[0]), abs(times[2] - times[1])
+    # Measured: 0.26719, 0.26693 (N = 50), 0.26675 (100), 0.26672 (200): differences shrink.
+    assert d2 < d1 and d2 < 1e-3 * times[2]
+
+
+def test_resimulation_reaches_the_target_within_the_bound(design_solution):
+    problem, sol = design_solution
+    t, x, sigma = problem.simulate(sol)
+    # DOP853 at rtol 1e-10 against the transcription's RK4: the end state agrees to 1e-6.
+    assert x[0, -1] == pytest.approx(1.0, abs=1e-6)
+    assert np.abs(x[1, -1]) < 1e-5 and np.abs(x[3, -1]) < 1e-5
+    assert x[2, -1] == pytest.approx(1.0, abs=1e-6)
+    # Between the constraint points the bound holds to the stated discretisation tolerance.
+    assert np.max(sigma[0] * np.abs(x[1]) / 60.0 - 1) < CHECK_TOLERANCES["injury"]
+
+
+@pytest.mark.parametrize("k", [1, 12, 30])
+def test_sqp_resolve_agrees_with_ipopt(design_solution, k):
+    problem, sol = design_solution
+    state = sol.state_at(k)
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+    assert by_ipopt.success and by_sqp.status == "Solve_Succeeded"
+    # IPOPT at tol 1e-9; sqpmethod's OSQP at eps 1e-5 with a loose dual tolerance (1e-3):
+    # 1e-4 relative (measured 2e-6, 7e-5, 6e-7 for these states).
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
+    # The principle of optimality: the rest of the motion takes the rest of the time.
+    assert by_ipopt.T == pytest.approx(sol.T - state["t"], rel=2e-3)
+    assert by_sqp.q[0] == pytest.approx(state["q"][0])
+    assert by_sqp.violations["dynamics"] < CHECK_TOLERANCES["dynamics"]
+
+
+def test_hic_bound_solves():
+    # Impact point 0.1 m from the axis: 5 kg link and rotor masses on a 0.5-20 kN/m transmission.
+    sol = SafeBrachistochrone(DESIGN, HICSafety(0.05, lever=0.1, n_table=9), 0.0, 1.0, N=30).solve()
+    assert sol.success
+    assert sol.violations["injury"] < CHECK_TOLERANCES["injury"]
+
+
+def test_infeasible_request_names_the_binding_bound():
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=1e-3), 0.0, 1.0, N=20)
+    with pytest.raises(InfeasibleProblem, match="injury bound.*sigma_min = 5"):
+        problem.solve()
+
+
+def test_bad_arguments():
+    with pytest.raises(InvalidInputError, match="N must be"):
+        SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), N=2)
+    with pytest.raises(InvalidInputError, match="qf"):
+        SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), qf=math.nan)
+    with pytest.raises(InvalidInputError, match="safety"):
+        SafeBrachistochrone(DESIGN, "linear", qf=1.0)
+
+
+def test_json_and_plot(design_solution, tmp_path):
+    _, sol = design_solution
+    data = json.loads(sol.to_json())
+    for key in ("T", "success", "iterations", "solve_time_s", "max_violation", "t", "sigma", "qdot"):
+        assert key in data
+    assert len(data["t"]) == 61 and "solver_data" not in data
+    sol.plot(tmp_path / "p.png")
+    assert (tmp_path / "p.png").stat().st_size > 1000
