@@ -36,6 +36,8 @@ def test_the_arm_reaches_its_target_around_the_hand(run):
     # The person was seen and pushed the arm: F_R acted, and the blended law softened a joint.
     assert np.linalg.norm(run.F_R, axis=1).max() > 0.5
     assert (run.sigma < 0.999 * run.sigma[0]).any()
+    # A healthy sensor raises no alarm (no false fallback).
+    assert not run.degraded.any() and not run.fallback.any()
     # The run went on until the person had withdrawn, then stopped (not to the time limit).
     assert run.sim_time >= run.intrusion.t_end - 1e-9
     assert run.sim_time < CONFIG.max_duration
