@@ -38,11 +38,13 @@ from safe_brachistochrone.solution import Solution
 from safe_brachistochrone.transcription import NLP, Plant, rk4_function, transcribe
 from safe_brachistochrone.vsa import VSAJoint
 
-CHECK_TOLERANCES = {"dynamics": 1e-4, "bounds": 1e-6, "injury": 1e-2}
+CHECK_TOLERANCES = {"dynamics": 1e-3, "bounds": 1e-6, "injury": 1e-2}
 """Largest relative re-checked violations for which a converged solve counts as a success.
 
 ``dynamics``: node states against a 16 times finer RK4 re-integration, relative to
-the state scales (the transcription's own error, 1e-7 for one joint at N = 100).
+the state scales (the transcription's own error: 1e-7 for one joint at N = 100 with
+RK4; 5e-4 for the arm's Hermite-Simpson collocation at N = 100, whose fast rotor
+modes, 20-75 rad/s, are resolved by only a few points per period).
 ``bounds``: torque, stiffness and rate bounds (the solver's tolerance).
 ``injury``: relative excess of the speed over the bound between the points where it
 is enforced (the RK4 substeps or collocation midpoints): an O(dt^2) effect, largest
@@ -217,16 +219,19 @@ class SafeBrachistochrone:
         key = (start, method, expand)
         if key not in self._solvers:
             nlp = self._nlp(start)
+            # MUMPS's default pivot tolerance (1e-6) let IPOPT crawl for thousands of
+            # iterations on the arm at N = 100 (wrong inertia, heavy regularisation);
+            # 1e-2 solves it in about 40.
             if method == "ipopt":
                 opts = {"expand": expand, "print_time": False,
                         "ipopt": {"print_level": 0, "sb": "yes", "tol": self.tol, "max_iter": 3000,
-                                  "mu_strategy": "adaptive", "acceptable_iter": 0}}
+                                  "mu_strategy": "adaptive", "acceptable_iter": 0, "mumps_pivtol": 1e-2}}
             elif method == "ipopt-warm":
                 opts = {"expand": expand, "print_time": False,
                         "ipopt": {"print_level": 0, "sb": "yes", "tol": self.tol, "max_iter": 3000,
                                   "warm_start_init_point": "yes", "mu_init": 1e-6,
                                   "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
-                                  "acceptable_iter": 0}}
+                                  "acceptable_iter": 0, "mumps_pivtol": 1e-2}}
             elif method == "sqpmethod":
                 # OSQP needs a convex QP: the exact Hessian is regularised to positive definite.
                 # OSQP's duals are accurate to about its eps, and the regularised steps make the

@@ -1,0 +1,63 @@
+"""Safe brachistochrone solve times: one joint N = 200 cold, warm SQP re-solve, the arm N = 100.
+
+Each figure is printed beside a plain formulation measured in the same run
+(no expansion of the MX graph to SX, and a cold IPOPT start instead of the
+warm SQP), and their ratio. Goals (issue 5): cold one-joint solve <= 0.3 s,
+warm re-solve >= 10 times faster than cold, the arm <= 10 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cforce.benchkit import median_time
+
+
+def run(quick: bool = False) -> dict:
+    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.ocp import SafeBrachistochrone
+    from safe_brachistochrone.safety import LinearSafety
+    from safe_brachistochrone.vsa import VSAJoint
+
+    out: dict = {}
+    joint = VSAJoint(link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0)
+    N = 50 if quick else 200
+    repeat = 1 if quick else 3
+    problem = SafeBrachistochrone(joint, LinearSafety(K=60.0), 0.0, 1.0, N=N)
+    sol = problem.solve()  # builds the solver once
+    cold = median_time(lambda: problem.solve(), repeat=repeat)
+    plain = median_time(lambda: problem.solve(expand=False), repeat=repeat)
+    out["joint_N"] = N
+    out["joint_T_s"] = sol.T
+    out["joint_cold_s"] = cold
+    out["joint_cold_plain_no_expand_s"] = plain
+    out["joint_cold_speedup_vs_plain"] = plain / cold
+    state = sol.state_at(N // 10)
+    problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    warm = median_time(lambda: problem.resolve(state, warm_start=sol, solver="sqpmethod"), repeat=repeat)
+    cold_resolve = median_time(lambda: problem.resolve(state, warm_start=None, solver="ipopt", expand=False),
+                               repeat=repeat)
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt").T
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod").T
+    out["resolve_warm_sqp_s"] = warm
+    out["resolve_cold_plain_ipopt_s"] = cold_resolve
+    out["resolve_speedup_vs_cold_plain"] = cold_resolve / warm
+    out["resolve_speedup_vs_cold_expanded"] = cold / warm
+    out["resolve_T_rel_diff_sqp_vs_ipopt"] = abs(by_sqp - by_ipopt) / by_ipopt
+    if not quick:
+        arm = load_arm()
+        q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
+        from safe_brachistochrone.safety import ISO15066Safety
+
+        arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, ISO15066Safety("chest"), N=100)
+        arm_sol = arm_problem.solve()
+        out["arm_N"] = 100
+        out["arm_T_s"] = arm_sol.T
+        out["arm_success"] = arm_sol.success
+        out["arm_status"] = arm_sol.status
+        out["arm_iterations"] = arm_sol.iterations
+        out["arm_solve_s"] = arm_sol.solve_time_s
+        plain_arm = arm_problem.solve(expand=False)
+        out["arm_plain_no_expand_s"] = plain_arm.solve_time_s
+        out["arm_speedup_vs_plain"] = plain_arm.solve_time_s / arm_sol.solve_time_s
+    return out

@@ -1,0 +1,69 @@
+"""The whole-arm safe brachistochrone: CasADi kinematics against Pinocchio, and the solve."""
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from safe_brachistochrone import ISO15066Safety, SafeBrachistochrone, load_arm
+from safe_brachistochrone.arm_ocp import DEFAULT_IMPACT_FRAMES, frame_position
+from safe_brachistochrone.ocp import CHECK_TOLERANCES
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm()
+
+
+def test_frame_positions_and_jacobians_match_pinocchio(arm):
+    model, data = arm.model, arm.model.createData()
+    q = ca.SX.sym("q", 3)
+    rng = np.random.default_rng(1)
+    for name in DEFAULT_IMPACT_FRAMES:
+        pos = frame_position(model, name, q)
+        f = ca.Function("f", [q], [pos, ca.jacobian(pos, q)])
+        fid = model.getFrameId(name)
+        for _ in range(5):
+            qv = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+            p, J = (np.asarray(a) for a in f(qv))
+            pin.framesForwardKinematics(model, data, qv)
+            J_pin = pin.computeFrameJacobian(model, data, qv, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            assert np.allclose(p.ravel(), data.oMf[fid].translation, atol=1e-12)
+            assert np.allclose(J, J_pin, atol=1e-12)
+
+
+def test_effective_mass_is_the_operational_space_inertia(arm):
+    # (u^T J M^-1 J^T u)^-1 along u, with Pinocchio's M and J, is bounded by the eigenvalues of
+    # Lambda = (J M^-1 J^T)^-1 -- the quantity arm_ocp uses for the link side.
+    model, data = arm.model, arm.model.createData()
+    qv = np.array([0.3, -0.2, 0.9])
+    fid = model.getFrameId("tool")
+    pin.framesForwardKinematics(model, data, qv)
+    J = pin.computeFrameJacobian(model, data, qv, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    M = pin.crba(model, data, qv)
+    lam_inv = J @ np.linalg.solve(M, J.T)
+    w = np.linalg.eigvalsh(lam_inv)
+    u = J @ np.array([1.0, -0.5, 0.7])
+    u /= np.linalg.norm(u)
+    m = 1.0 / (u @ lam_inv @ u)
+    assert 1 / w[-1] - 1e-12 <= m <= 1 / w[0] + 1e-12
+    assert 0.2 < m < 5.0  # a light arm: about a kilogram at the tool
+
+
+def test_arm_solves_at_N_100(arm):
+    q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
+    problem = SafeBrachistochrone.for_arm(arm, q0, qf, ISO15066Safety("chest"), N=100)
+    sol = problem.solve()
+    assert sol.success, (sol.status, sol.violations)
+    assert sol.q.shape == (3, 101) and sol.u.shape == (3, 100)
+    assert np.allclose(sol.q[:, 0], q0) and np.allclose(sol.q[:, -1], qf)
+    assert np.allclose(sol.qdot[:, [0, -1]], 0.0, atol=1e-9)
+    # Torque capacity falls with stiffness: |u| <= c sigma on both ends of each interval.
+    c = arm.torque_per_stiffness[:, None]
+    assert np.all(np.abs(sol.u) <= c * np.minimum(sol.sigma[:, :-1], sol.sigma[:, 1:]) * (1 + 1e-6))
+    # At rest the springs hold gravity: sigma (theta - q) = g(q) at both ends.
+    for k in (0, -1):
+        g = pin.computeGeneralizedGravity(arm.model, arm.model.createData(), sol.q[:, k])
+        assert np.allclose(sol.sigma[:, k] * (sol.theta[:, k] - sol.q[:, k]), g, atol=1e-6)
+    assert sol.violations["injury"] < CHECK_TOLERANCES["injury"]
+    assert np.all((sol.sigma >= arm.sigma_min[:, None] * (1 - 1e-7)) & (sol.sigma <= arm.sigma_max[:, None] * (1 + 1e-7)))
