@@ -20,6 +20,18 @@ so ``T >= 2 sqrt(|qf - q0| (J_l + J_r) / u_max)`` (the rigid bang-bang
 time); and the link never moves faster than the injury bound allows at the
 softest stiffness, ``T >= |qf - q0| / qdot_max(sigma_min)``. A request whose
 lower bound exceeds ``T_max`` raises :class:`InfeasibleProblem` naming it.
+
+The shape of the optimum ("stiff and slow, fast and soft", Bicchi and Tonietti,
+RAM 2004): where the bound is active the stiffness is ``sigma = K / |qdot|``
+(linear rule), softest at the speed peak. Where it is inactive the stiffness
+is not unique; the regularisation picks the stiffest profile of equal time.
+Without a stiffness-rate bound the exact optimum also "catapults": it winds
+the spring at ``sigma_min`` right after the start and stiffens it abruptly
+(raising the stiffness of a deflected spring adds energy at no cost in this
+model), and mirrors this before the stop (design example: ``T`` 0.2667 s,
+against 0.2779 s with ``sigma = sigma_max`` forced on the first and last 8 %).
+A ``sigma_rate_max`` (as a real VSA has) limits it and gives the textbook
+profile: stiff at both ends, softest at the peak.
 """
 
 from __future__ import annotations
