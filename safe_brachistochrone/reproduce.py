@@ -173,6 +173,76 @@ def section_sim2d(out: Path, settings: Settings, progress: bool) -> Section:
     return sec
 
 
+def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
+    """The safe brachistochrone of one joint, its trade-off curve, and the whole arm."""
+    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.ocp import SafeBrachistochrone
+    from safe_brachistochrone.safety import LinearSafety
+    from safe_brachistochrone.tradeoff import plot_tradeoff, tradeoff_curve
+    from safe_brachistochrone.vsa import VSAJoint
+
+    sec = Section("brachistochrone", "The safe brachistochrone: stiff and slow, fast and soft")
+    # The joint of DESIGN.md's example: light link and rotor, a wide stiffness range.
+    joint = VSAJoint(
+        link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
+    )
+    K = 60.0
+    sol = SafeBrachistochrone(joint, LinearSafety(K=K), q0=0.0, qf=1.0, N=settings.ocp_N).solve()
+    path = out / "brachistochrone_profile.png"
+    sol.plot(str(path))
+    sec.figures.append(path)
+    rigid = 2.0 * np.sqrt(1.0 * joint.total_inertia / joint.torque_max)
+    peak = int(np.argmax(np.abs(sol.qdot)))
+    points = tradeoff_curve(
+        joint, lambda k: LinearSafety(K=k), settings.tradeoff_bounds, executor=executor,
+        N=settings.ocp_N,
+    )  # fmt: skip
+    path = out / "brachistochrone_tradeoff.png"
+    plot_tradeoff(points, str(path), xlabel="K of the linear rule sigma |qdot| <= K (N m/s)")
+    sec.figures.append(path)
+    arm = load_arm()
+    q0 = np.zeros(arm.nq)
+    qf = np.array([0.6, -0.4, 0.8])
+    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K=6.0), N=settings.arm_N)
+    arm_sol = arm_problem.solve()
+    sec.results = {
+        "joint": {
+            "K": K, "T": sol.T, "success": sol.success, "status": sol.status,
+            "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
+            "max_violation": sol.max_violation, "violations": sol.violations,
+            "rigid_bang_bang_T": rigid, "sigma_start": float(sol.sigma[0]),
+            "sigma_at_speed_peak": float(sol.sigma[peak]), "qdot_peak": float(sol.qdot[peak]),
+        },
+        "tradeoff": [p.__dict__ for p in points],
+        "arm": {
+            "q0": q0, "qf": qf, "K": 6.0, "N": settings.arm_N, "T": arm_sol.T,
+            "success": arm_sol.success, "status": arm_sol.status,
+            "solve_time_s": arm_sol.solve_time_s, "max_violation": arm_sol.max_violation,
+        },
+    }  # fmt: skip
+    sec.text += [
+        f"One joint (J_l = J_r = 0.05 kg m^2, |u| <= 10 N m, sigma in [5, 200] N m/rad), "
+        f"0 to 1 rad under sigma |qdot| <= {K:g} N m/s, N = {settings.ocp_N}: "
+        f"T* = {sol.T:.4f} s (rigid bang-bang bound {rigid:.4f} s), IPOPT status "
+        f"{sol.status}, largest re-checked violation {sol.max_violation:.2g}. Stiffness "
+        f"{sol.sigma[0]:.1f} N m/rad at rest and {sol.sigma[peak]:.1f} N m/rad at the speed "
+        f"peak ({abs(sol.qdot[peak]):.2f} rad/s).",
+        "",
+    ]
+    sec.text += _table(
+        ["K (N m/s)", "T* (s)", "success", "stiffness at the speed peak (N m/rad)"],
+        [[p.bound, p.T, p.success, p.sigma_peak_speed] for p in points],
+    )
+    sec.text += [
+        "",
+        f"The arm (three elastic joints, link dynamics from CasadiDynamics), q = 0 to "
+        f"{qf.tolist()} rad under the linear rule K = 6 N m/s per joint, N = {settings.arm_N}: "
+        f"T* = {arm_sol.T:.4f} s in {arm_sol.solve_time_s:.2f} s of solver time "
+        f"(status {arm_sol.status}).",
+    ]
+    return sec
+
+
 def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
     """Table I beside the paper's numbers, with Figs. 9 and 10."""
     from safe_brachistochrone.table_i import PAPER_TABLE_I, plot_table1, table1
@@ -230,6 +300,7 @@ def reproduce(
     progress: bool = False,
     cache_dir: str | None = None,
     only: list[str] | None = None,
+    executor=None,
 ) -> dict[str, Any]:
     """Run every part, write ``out/report.md`` and ``out/results.json``; return the results.
 
@@ -240,12 +311,15 @@ def reproduce(
         cache_dir: atlas cache folder (default: ``$CFORCE_CACHE_DIR`` or
             ``~/.cache/safe-coexistence``); cached atlases are reused.
         only: run only these sections (keys of :data:`SECTIONS`).
+        executor: a :class:`concurrent.futures.Executor` for the sweeps (default:
+            a process pool created where needed).
     """
     out = Path(out)
     settings = Settings.quick() if quick else Settings()
     runners: dict[str, Callable[[], Section]] = {
         "cobstacle": lambda: section_cobstacle(out, settings, cache_dir, progress),
         "sim2d": lambda: section_sim2d(out, settings, progress),
+        "brachistochrone": lambda: section_brachistochrone(out, settings, executor),
         "table1": lambda: section_table1(out, settings, progress),
         "compare": lambda: section_compare(out, settings, progress),
     }
@@ -283,7 +357,7 @@ def reproduce(
     return results
 
 
-SECTIONS = ("cobstacle", "sim2d", "table1", "compare")
+SECTIONS = ("cobstacle", "sim2d", "brachistochrone", "table1", "compare")
 
 
 def _report(sections: list[Section], quick: bool) -> str:
