@@ -61,7 +61,9 @@ def _rotation(axis: np.ndarray, angle) -> ca.SX:
 def frame_position(model: pin.Model, frame: str, q: ca.SX) -> ca.SX:
     """World position (m) of a frame's origin as a casadi expression of ``q`` (revolute joints only)."""
     if not model.existFrame(frame):
-        raise InvalidInputError(f"no frame {frame!r} in the model; frames: {[f.name for f in model.frames]}")
+        raise InvalidInputError(
+            f"no frame {frame!r} in the model; frames: {[f.name for f in model.frames]}"
+        )
     f = model.frames[model.getFrameId(frame)]
     chain = []
     j = f.parentJoint
@@ -77,16 +79,25 @@ def frame_position(model: pin.Model, frame: str, q: ca.SX) -> ca.SX:
         elif short == "JointModelRevoluteUnaligned":
             axis = np.asarray(joint.extract().axis, dtype=float)
         else:
-            raise ModelError(f"frame_position supports revolute joints only, joint {model.names[j]!r} is {short}")
+            raise ModelError(
+                f"frame_position supports revolute joints only, joint {model.names[j]!r} is {short}"
+            )
         placement = model.jointPlacements[j]
         p = p + R @ ca.DM(placement.translation)
         R = R @ ca.DM(placement.rotation) @ _rotation(axis, q[joint.idx_q])
     return p + R @ ca.DM(f.placement.translation)
 
 
-def arm_plant(arm, safety: Safety, q0: np.ndarray, qf: np.ndarray,
-              impact_frames: tuple[str, ...] = DEFAULT_IMPACT_FRAMES, capacity: bool = True,
-              sigma_rate: bool = True, sigma_floor: float | None = None) -> Plant:
+def arm_plant(
+    arm,
+    safety: Safety,
+    q0: np.ndarray,
+    qf: np.ndarray,
+    impact_frames: tuple[str, ...] = DEFAULT_IMPACT_FRAMES,
+    capacity: bool = True,
+    sigma_rate: bool = True,
+    sigma_floor: float | None = None,
+) -> Plant:
     """The :class:`~safe_brachistochrone.transcription.Plant` of an arm (see the module docstring)."""
     model = arm.model
     n = int(model.nq)
@@ -96,7 +107,9 @@ def arm_plant(arm, safety: Safety, q0: np.ndarray, qf: np.ndarray,
     sigma_min, sigma_max = np.asarray(arm.sigma_min, float), np.asarray(arm.sigma_max, float)
     if sigma_floor is not None:
         if not 0 < sigma_floor <= 1:
-            raise InvalidInputError(f"sigma_floor must be a fraction in (0, 1] of sigma_max, got {sigma_floor!r}")
+            raise InvalidInputError(
+                f"sigma_floor must be a fraction in (0, 1] of sigma_max, got {sigma_floor!r}"
+            )
         sigma_min = np.maximum(sigma_min, sigma_floor * sigma_max)
     c = np.asarray(arm.torque_per_stiffness, float)
     # The muscles' pressure follows its command with a first-order lag: the stiffness
@@ -106,9 +119,11 @@ def arm_plant(arm, safety: Safety, q0: np.ndarray, qf: np.ndarray,
     x = ca.SX.sym("x", 4 * n)
     u = ca.SX.sym("u", n)
     s = ca.SX.sym("s", n)
-    q, qd, th, thd = x[:n], x[n:2 * n], x[2 * n:3 * n], x[3 * n:]
+    q, qd, th, thd = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
     tau = s * (th - q)
-    ode = ca.Function("ode", [x, u, s], [ca.vertcat(qd, dyn.aba(q, qd, tau - D * qd), thd, (u - tau) / J_r)])
+    ode = ca.Function(
+        "ode", [x, u, s], [ca.vertcat(qd, dyn.aba(q, qd, tau - D * qd), thd, (u - tau) / J_r)]
+    )
     qdd = ca.SX.sym("qdd", n)
     residual = ca.Function("link_residual", [x, qdd, s], [dyn.rnea(q, qd, qdd) + D * qd - tau])
     data = model.createData()
@@ -130,7 +145,9 @@ def arm_plant(arm, safety: Safety, q0: np.ndarray, qf: np.ndarray,
 
         def sigma_guess(Qd):
             # The stiffest safe value, smoothed: 0.95 K / |qdot| capped by sigma_max.
-            return sigma_max[:, None] / np.sqrt(1.0 + (np.abs(Qd) * sigma_max[:, None] / (0.95 * K)) ** 2)
+            return sigma_max[:, None] / np.sqrt(
+                1.0 + (np.abs(Qd) * sigma_max[:, None] / (0.95 * K)) ** 2
+            )
 
         describe = f"linear rule sigma |qdot| <= K = {K:g} N m/s on every joint"
     else:
@@ -163,7 +180,7 @@ def arm_plant(arm, safety: Safety, q0: np.ndarray, qf: np.ndarray,
         p = ca.SX.sym("p", 3 * len(jac_fns))
         cons = []
         for i, (jac, limit) in enumerate(zip(jac_fns, limits, strict=True)):
-            direction = p[3 * i:3 * i + 3]  # u of the node, a numeric parameter
+            direction = p[3 * i : 3 * i + 3]  # u of the node, a numeric parameter
             Jp = jac(q)
             v = Jp @ qd
             a = ca.mtimes(Jp.T, direction)  # displacement along u per joint angle, m/rad
@@ -184,7 +201,7 @@ def arm_plant(arm, safety: Safety, q0: np.ndarray, qf: np.ndarray,
                     if np.linalg.norm(direction) < 1e-9:
                         direction = np.array([1.0, 0.0, 0.0])
                     # Store u (unit direction): the constraint forms a = J(q)^T u with the actual q.
-                    out[3 * i:3 * i + 3, k] = direction / np.linalg.norm(direction)
+                    out[3 * i : 3 * i + 3, k] = direction / np.linalg.norm(direction)
             return out
 
         def speed_cap(q0_, qf_):

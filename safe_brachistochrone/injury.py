@@ -118,7 +118,7 @@ def _chain_matrices(sigma: float, m_r: float, m_l: float, m_b: float, k_cov: flo
     penetration = np.zeros(2 * n)
     penetration[link], penetration[body] = 1.0, -1.0
     x0 = np.zeros(2 * n)
-    x0[n:body + n] = 1.0  # robot bodies at unit speed, body part at rest
+    x0[n : body + n] = 1.0  # robot bodies at unit speed, body part at rest
     return matrix(True), matrix(False), penetration, x0, masses
 
 
@@ -207,8 +207,13 @@ def impact(
             states.append(xs[:k])
         # An exact root of the penetration on the flow from x_before; pen = 0 at t = 0 is
         # the start of a phase, so search from a tiny offset.
-        tau = brentq(lambda s: pen @ expm(a * s) @ x_before, 1e-12 * h if k == 0 else 0.0, h,
-                     xtol=1e-15 * max(h, 1.0), rtol=4 * np.finfo(float).eps)
+        tau = brentq(
+            lambda s, a=a, x0=x_before: pen @ expm(a * s) @ x0,
+            1e-12 * h if k == 0 else 0.0,
+            h,
+            xtol=1e-15 * max(h, 1.0),
+            rtol=4 * np.finfo(float).eps,
+        )
         x = expm(a * tau) @ x_before
         t0 = t0 + h * k + tau
         if tau < 1e-9 * h:  # the switch falls on the last sample: replace it by the exact switch
@@ -259,7 +264,9 @@ def hic(
     t = np.asarray(t, dtype=float)
     a = np.abs(np.asarray(acceleration_g, dtype=float))
     if t.ndim != 1 or t.shape != a.shape or t.size < 2:
-        raise InvalidInputError(f"t and acceleration must be 1-D of equal length >= 2, got {t.shape}, {a.shape}")
+        raise InvalidInputError(
+            f"t and acceleration must be 1-D of equal length >= 2, got {t.shape}, {a.shape}"
+        )
     if np.any(np.diff(t) <= 0):
         raise InvalidInputError("t must be strictly increasing")
     integral = np.concatenate(([0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))))
@@ -270,8 +277,12 @@ def hic(
         valid = dt <= limit
         if not valid.any():
             break  # dt grows with the lag for every start
-        values = np.where(valid, np.maximum(integral[lag:] - integral[:-lag], 0.0) ** 2.5
-                          / np.where(valid, dt, 1.0) ** 1.5, -1.0)
+        values = np.where(
+            valid,
+            np.maximum(integral[lag:] - integral[:-lag], 0.0) ** 2.5
+            / np.where(valid, dt, 1.0) ** 1.5,
+            -1.0,
+        )
         i = int(np.argmax(values))
         if values[i] > best:
             best, best_window = float(values[i]), (float(t[i]), float(t[i + lag]))
@@ -288,7 +299,9 @@ def hic(
         starts = t[t + window <= t[-1]]
         ends = t[t - window >= t[0]]
         for t1 in (starts, ends - window):
-            values = np.maximum(integral_at(t1 + window) - integral_at(t1), 0.0) ** 2.5 / window**1.5
+            values = (
+                np.maximum(integral_at(t1 + window) - integral_at(t1), 0.0) ** 2.5 / window**1.5
+            )
             i = int(np.argmax(values))
             if values[i] > best:
                 best, best_window = float(values[i]), (float(t1[i]), float(t1[i] + window))
@@ -334,7 +347,11 @@ def hic_rigid(
     mu = m_r * m_h / (m_r + m_h)
     omega = math.sqrt(k / mu)
     amplitude = v * math.sqrt(k / m_h) * math.sqrt(m_r / (m_r + m_h)) / STANDARD_GRAVITY
-    x = HALF_SINE_BEST_HALF_WIDTH if window is None else min(HALF_SINE_BEST_HALF_WIDTH, 0.5 * window * omega)
+    x = (
+        HALF_SINE_BEST_HALF_WIDTH
+        if window is None
+        else min(HALF_SINE_BEST_HALF_WIDTH, 0.5 * window * omega)
+    )
     return 2.0 * amplitude**2.5 / omega * math.sin(x) ** 2.5 / x**1.5
 
 
@@ -367,7 +384,9 @@ class InjuryTable:
 
     def hic(self, sigma: float, v: float) -> float:
         """HIC at stiffness ``sigma`` (N/m, on the table) and speed ``v`` (m/s), interpolated in log-log."""
-        return float(np.exp(np.interp(math.log(sigma), np.log(self.sigma), np.log(self.h)))) * v**2.5
+        return (
+            float(np.exp(np.interp(math.log(sigma), np.log(self.sigma), np.log(self.h)))) * v**2.5
+        )
 
 
 def injury_table(
@@ -382,7 +401,9 @@ def injury_table(
     sigmas = np.asarray(sigmas, dtype=float)
     if sigmas.ndim != 1 or sigmas.size == 0 or np.any(np.diff(sigmas) <= 0):
         raise InvalidInputError("sigmas must be a non-empty increasing 1-D array (N/m)")
-    results = [impact(s, 1.0, rotor_mass, link_mass, body_mass, K_cov, samples_per_period) for s in sigmas]
+    results = [
+        impact(s, 1.0, rotor_mass, link_mass, body_mass, K_cov, samples_per_period) for s in sigmas
+    ]
     return InjuryTable(
         sigma=sigmas,
         h=np.array([r.hic for r in results]),
@@ -444,7 +465,9 @@ def iso15066_effective_mass(moving_mass: float, payload: float = 0.0) -> float:
     return 0.5 * _positive("moving_mass", moving_mass) + float(payload)
 
 
-def iso15066_max_speed(region: str | BodyRegion, robot_mass: float, transient: bool = True) -> float:
+def iso15066_max_speed(
+    region: str | BodyRegion, robot_mass: float, transient: bool = True
+) -> float:
     """ISO/TS 15066 largest relative speed ``F_max / sqrt(mu k)``, m/s.
 
     ``mu = (1/m_h + 1/m_r)^-1`` with ``robot_mass`` the effective robot mass, kg.

@@ -71,10 +71,22 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
     s = ca.SX.sym("s")
     q, qd, th, thd = x[0], x[1], x[2], x[3]
     tau = s * (th - q)
-    ode = ca.Function("ode", [x, u, s], [ca.vertcat(qd, (tau - joint.damping * qd) / joint.link_inertia,
-                                                     thd, (u - tau) / joint.rotor_inertia)])
+    ode = ca.Function(
+        "ode",
+        [x, u, s],
+        [
+            ca.vertcat(
+                qd,
+                (tau - joint.damping * qd) / joint.link_inertia,
+                thd,
+                (u - tau) / joint.rotor_inertia,
+            )
+        ],
+    )
     p = ca.SX.sym("p")
-    safety = ca.Function("safety", [x, s, p], [ca.vertcat(qd / limit.v_max(s) - 1, -qd / limit.v_max(s) - 1)])
+    safety = ca.Function(
+        "safety", [x, s, p], [ca.vertcat(qd / limit.v_max(s) - 1, -qd / limit.v_max(s) - 1)]
+    )
     grid = np.geomspace(joint.sigma_min, joint.sigma_max, 400)
     v_grid = np.asarray(limit.v_max(grid), dtype=float)
 
@@ -120,13 +132,27 @@ class SafeBrachistochrone:
         tol: IPOPT's tolerance.
     """
 
-    def __init__(self, joint: VSAJoint, safety: Safety, q0: float = 0.0, qf: float = 1.0, N: int = 100,
-                 substeps: int | None = None, regularization: float = 1e-4, T_max: float = 60.0, tol: float = 1e-9,
-                 *, _plant: Plant | None = None, _limits: dict | None = None) -> None:
+    def __init__(
+        self,
+        joint: VSAJoint,
+        safety: Safety,
+        q0: float = 0.0,
+        qf: float = 1.0,
+        N: int = 100,
+        substeps: int | None = None,
+        regularization: float = 1e-4,
+        T_max: float = 60.0,
+        tol: float = 1e-9,
+        *,
+        _plant: Plant | None = None,
+        _limits: dict | None = None,
+    ) -> None:
         if not isinstance(N, int) or N < 4:
             raise InvalidInputError(f"N must be an integer >= 4, got {N!r}")
         if substeps is not None and (not isinstance(substeps, int) or substeps < 2 or substeps % 2):
-            raise InvalidInputError(f"substeps must be an even integer >= 2 or None, got {substeps!r}")
+            raise InvalidInputError(
+                f"substeps must be an even integer >= 2 or None, got {substeps!r}"
+            )
         if not (regularization >= 0 and math.isfinite(regularization)):
             raise InvalidInputError(f"regularization must be >= 0, got {regularization!r}")
         if not (T_max > 0 and math.isfinite(T_max)):
@@ -136,7 +162,9 @@ class SafeBrachistochrone:
             if not isinstance(joint, VSAJoint):
                 raise InvalidInputError(f"joint must be a VSAJoint, got {type(joint).__name__}")
             if not isinstance(safety, Safety):
-                raise InvalidInputError(f"safety must be a Safety (LinearSafety, ...), got {type(safety).__name__}")
+                raise InvalidInputError(
+                    f"safety must be a Safety (LinearSafety, ...), got {type(safety).__name__}"
+                )
             self.limit = safety.for_joint(joint)
             _plant = joint_plant(joint, self.limit)
         self.plant = _plant
@@ -161,7 +189,11 @@ class SafeBrachistochrone:
         """The three elastic joints of an :class:`~safe_brachistochrone.arm.Arm` (see :mod:`.arm_ocp`)."""
         from safe_brachistochrone.arm_ocp import arm_plant
 
-        kw = {k: kwargs.pop(k) for k in ("impact_frames", "capacity", "sigma_rate", "sigma_floor") if k in kwargs}
+        kw = {
+            k: kwargs.pop(k)
+            for k in ("impact_frames", "capacity", "sigma_rate", "sigma_floor")
+            if k in kwargs
+        }
         plant = arm_plant(arm, safety, np.asarray(q0, float), np.asarray(qf, float), **kw)
         kwargs.setdefault("tol", 1e-8)
         problem = cls(None, safety, q0, qf, N, _plant=plant, **kwargs)
@@ -199,8 +231,10 @@ class SafeBrachistochrone:
             t_safe = float(np.max(np.where(dq > 0, dq / cap, 0.0)))
         if t_safe >= t_rigid:
             j = int(np.argmax(np.where(dq > 0, dq / cap, 0.0)))
-            why = (f"injury bound ({p.describe_injury}): at sigma_min = {p.sigma_min[j]:g} N m/rad "
-                   f"joint {j} may move at most {cap[j]:.4g} rad/s, so {dq[j]:g} rad take at least {t_safe:.4g} s")
+            why = (
+                f"injury bound ({p.describe_injury}): at sigma_min = {p.sigma_min[j]:g} N m/rad "
+                f"joint {j} may move at most {cap[j]:.4g} rad/s, so {dq[j]:g} rad take at least {t_safe:.4g} s"
+            )
         else:
             why = f"torque bound: the rigid bang-bang time is {t_rigid:.4g} s"
         return max(t_rigid, t_safe), why
@@ -215,16 +249,23 @@ class SafeBrachistochrone:
         dq = np.maximum(np.abs(qf - q0), 0.05)
         T = self._guess_profile(q0, qf)[0]
         speed = np.maximum(2 * dq / T, 1e-3)
-        x_scale = np.concatenate([np.maximum(np.abs(q0), np.abs(qf)) + dq, speed,
-                                  np.maximum(np.abs(q0), np.abs(qf)) + dq, speed])
+        x_scale = np.concatenate(
+            [
+                np.maximum(np.abs(q0), np.abs(qf)) + dq,
+                speed,
+                np.maximum(np.abs(q0), np.abs(qf)) + dq,
+                speed,
+            ]
+        )
         return x_scale, T
 
     def _nlp(self, start: str) -> NLP:
         if start not in self._nlps:
             x_scale, T_scale = self._scales(self.q0, self.qf)
             n_params = self.plant.safety.size1_in(2)
-            self._nlps[start] = transcribe(self.plant, self.N, start, self.substeps, self.rho,
-                                           x_scale, T_scale, n_params)
+            self._nlps[start] = transcribe(
+                self.plant, self.N, start, self.substeps, self.rho, x_scale, T_scale, n_params
+            )
         return self._nlps[start]
 
     def _solver(self, start: str, method: str, expand: bool = True) -> ca.Function:
@@ -235,31 +276,72 @@ class SafeBrachistochrone:
             # iterations on the arm at N = 100 (wrong inertia, heavy regularisation);
             # 1e-2 solves it in about 40.
             if method == "ipopt":
-                opts = {"expand": expand, "print_time": False,
-                        "ipopt": {"print_level": 0, "sb": "yes", "tol": self.tol, "max_iter": 3000,
-                                  "mu_strategy": "adaptive", "acceptable_iter": 0, "mumps_pivtol": 1e-2}}
+                opts = {
+                    "expand": expand,
+                    "print_time": False,
+                    "ipopt": {
+                        "print_level": 0,
+                        "sb": "yes",
+                        "tol": self.tol,
+                        "max_iter": 3000,
+                        "mu_strategy": "adaptive",
+                        "acceptable_iter": 0,
+                        "mumps_pivtol": 1e-2,
+                    },
+                }
             elif method == "ipopt-warm":
-                opts = {"expand": expand, "print_time": False,
-                        "ipopt": {"print_level": 0, "sb": "yes", "tol": self.tol, "max_iter": 3000,
-                                  "warm_start_init_point": "yes", "mu_init": 1e-6,
-                                  "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9,
-                                  "acceptable_iter": 0, "mumps_pivtol": 1e-2}}
+                opts = {
+                    "expand": expand,
+                    "print_time": False,
+                    "ipopt": {
+                        "print_level": 0,
+                        "sb": "yes",
+                        "tol": self.tol,
+                        "max_iter": 3000,
+                        "warm_start_init_point": "yes",
+                        "mu_init": 1e-6,
+                        "warm_start_bound_push": 1e-9,
+                        "warm_start_mult_bound_push": 1e-9,
+                        "acceptable_iter": 0,
+                        "mumps_pivtol": 1e-2,
+                    },
+                }
             elif method == "sqpmethod":
                 # OSQP needs a convex QP: the exact Hessian is regularised to positive definite.
                 # OSQP's duals are accurate to about its eps, and the regularised steps make the
                 # dual residual converge slowly, so the dual tolerance is loose (1e-3) while the
                 # primal one is tight; T is held to 1e-4 relative against IPOPT (tests).
-                opts = {"expand": expand, "print_time": False, "print_header": False,
-                        "print_iteration": False, "print_status": False, "qpsol": "osqp",
-                        "convexify_strategy": "regularize", "max_iter": 20, "tol_pr": 1e-6,
-                        "tol_du": 1e-3, "error_on_fail": False,
-                        "qpsol_options": {"error_on_fail": False, "print_time": False,
-                                          "warm_start_primal": True, "warm_start_dual": True,
-                                          "osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5,
-                                                   "max_iter": 4000, "polish": True}}}
+                opts = {
+                    "expand": expand,
+                    "print_time": False,
+                    "print_header": False,
+                    "print_iteration": False,
+                    "print_status": False,
+                    "qpsol": "osqp",
+                    "convexify_strategy": "regularize",
+                    "max_iter": 20,
+                    "tol_pr": 1e-6,
+                    "tol_du": 1e-3,
+                    "error_on_fail": False,
+                    "qpsol_options": {
+                        "error_on_fail": False,
+                        "print_time": False,
+                        "warm_start_primal": True,
+                        "warm_start_dual": True,
+                        "osqp": {
+                            "verbose": False,
+                            "eps_abs": 1e-5,
+                            "eps_rel": 1e-5,
+                            "max_iter": 4000,
+                            "polish": True,
+                        },
+                    },
+                }
             else:
                 raise InvalidInputError(f"solver must be 'ipopt' or 'sqpmethod', got {method!r}")
-            self._solvers[key] = ca.nlpsol(f"sb_{start}_{method.replace('-', '_')}", method.split("-")[0], nlp.nlp, opts)
+            self._solvers[key] = ca.nlpsol(
+                f"sb_{start}_{method.replace('-', '_')}", method.split("-")[0], nlp.nlp, opts
+            )
         return self._solvers[key]
 
     # -- initial guess ----------------------------------------------------------------
@@ -298,8 +380,11 @@ class SafeBrachistochrone:
         t = np.linspace(0.0, T, self.N + 1)
         ta = V / A
         sdot = np.minimum.reduce([A * t, np.full_like(t, V), A * (T - t)])
-        s = np.where(t < ta, 0.5 * A * t**2,
-                     np.where(t > T - ta, 1.0 - 0.5 * A * (T - t) ** 2, 0.5 * A * ta**2 + V * (t - ta)))
+        s = np.where(
+            t < ta,
+            0.5 * A * t**2,
+            np.where(t > T - ta, 1.0 - 0.5 * A * (T - t) ** 2, 0.5 * A * ta**2 + V * (t - ta)),
+        )
         sddot = np.where(t < ta, A, np.where(t > T - ta, -A, 0.0))
         return T, s, sdot, sddot
 
@@ -315,7 +400,9 @@ class SafeBrachistochrone:
         S = np.clip(p.sigma_guess(Qd), p.sigma_min[:, None], p.sigma_max[:, None])
         tau = np.stack([p.inertia(Q[:, k]) @ Qdd[:, k] for k in range(self.N + 1)], axis=1)
         if p.gravity is not None:
-            tau += np.stack([np.asarray(p.gravity(Q[:, k])).ravel() for k in range(self.N + 1)], axis=1)
+            tau += np.stack(
+                [np.asarray(p.gravity(Q[:, k])).ravel() for k in range(self.N + 1)], axis=1
+            )
         Th = Q + tau / S
         U = (tau + p.rotor_inertia[:, None] * Qdd)[:, :-1]
         X = np.concatenate([Q, Qd, Th, np.gradient(Th, T / self.N, axis=1)], axis=0)
@@ -326,7 +413,7 @@ class SafeBrachistochrone:
         if not lay.collocation:
             return lay.join(T, X, S, U)
         n = self.plant.n
-        A = np.gradient(X[n:2 * n], T / self.N, axis=1)
+        A = np.gradient(X[n : 2 * n], T / self.N, axis=1)
         XM = 0.5 * (X[:, :-1] + X[:, 1:])
         AM = 0.5 * (A[:, :-1] + A[:, 1:])
         return lay.join(T, X, S, U, A, XM, AM)
@@ -338,9 +425,15 @@ class SafeBrachistochrone:
         lay = nlp.layout
         inf = np.inf
         lo_X, hi_X = np.full((4 * n, N + 1), -inf), np.full((4 * n, N + 1), inf)
-        lo_S, hi_S = np.tile(p.sigma_min[:, None], (1, N + 1)), np.tile(p.sigma_max[:, None], (1, N + 1))
+        lo_S, hi_S = (
+            np.tile(p.sigma_min[:, None], (1, N + 1)),
+            np.tile(p.sigma_max[:, None], (1, N + 1)),
+        )
         if p.torque_max is not None:
-            lo_U, hi_U = np.tile(-p.torque_max[:, None], (1, N)), np.tile(p.torque_max[:, None], (1, N))
+            lo_U, hi_U = (
+                np.tile(-p.torque_max[:, None], (1, N)),
+                np.tile(p.torque_max[:, None], (1, N)),
+            )
         else:
             lo_U, hi_U = np.full((n, N), -inf), np.full((n, N), inf)
         if p.q_lower is not None:
@@ -349,17 +442,25 @@ class SafeBrachistochrone:
         if start == "rest":
             for k, q in ((0, self.q0), (N, self.qf)):
                 lo_X[:n, k] = hi_X[:n, k] = q
-                lo_X[n:2 * n, k] = hi_X[n:2 * n, k] = 0.0
-                lo_X[3 * n:, k] = hi_X[3 * n:, k] = 0.0
+                lo_X[n : 2 * n, k] = hi_X[n : 2 * n, k] = 0.0
+                lo_X[3 * n :, k] = hi_X[3 * n :, k] = 0.0
         else:
             lo_X[:, 0] = hi_X[:, 0] = x_init
             if sigma_init is not None and p.sigma_rate_max is not None:
                 lo_S[:, 0] = hi_S[:, 0] = sigma_init
             lo_X[:n, N] = hi_X[:n, N] = self.qf
-            lo_X[n:2 * n, N] = hi_X[n:2 * n, N] = 0.0
-            lo_X[3 * n:, N] = hi_X[3 * n:, N] = 0.0
-        T_lo = 0.9 * self.T_lower if start == "rest" else 1e-3 * self._guess_profile(self.q0, self.qf)[0]
-        free = [np.full((n, N + 1), inf), np.full((4 * n, N), inf), np.full((n, N), inf)] if lay.collocation else []
+            lo_X[n : 2 * n, N] = hi_X[n : 2 * n, N] = 0.0
+            lo_X[3 * n :, N] = hi_X[3 * n :, N] = 0.0
+        T_lo = (
+            0.9 * self.T_lower
+            if start == "rest"
+            else 1e-3 * self._guess_profile(self.q0, self.qf)[0]
+        )
+        free = (
+            [np.full((n, N + 1), inf), np.full((4 * n, N), inf), np.full((n, N), inf)]
+            if lay.collocation
+            else []
+        )
         lbx = lay.join(T_lo, lo_X, lo_S, lo_U, *[-f for f in free]) / nlp.scale
         ubx = lay.join(self.T_max, hi_X, hi_S, hi_U, *free) / nlp.scale
         return lbx, ubx
@@ -368,7 +469,9 @@ class SafeBrachistochrone:
         P = np.asarray(self.plant.safety_params(q0, self.qf, self.N), dtype=float)
         return np.concatenate([[T_ref], P.T.ravel()])
 
-    def solve(self, solver: str = "ipopt", expand: bool = True, guess: np.ndarray | None = None) -> Solution:
+    def solve(
+        self, solver: str = "ipopt", expand: bool = True, guess: np.ndarray | None = None
+    ) -> Solution:
         """Solve from rest at ``q0`` to rest at ``qf`` (cold start from :meth:`initial_guess`).
 
         Raises:
@@ -382,8 +485,13 @@ class SafeBrachistochrone:
         T_ref = self._guess_profile(self.q0, self.qf)[0]
         return self._run("rest", solver, expand, z0, lbx, ubx, self._params(T_ref, self.q0), None)
 
-    def resolve(self, from_state: Mapping, warm_start: Solution | None = None, solver: str = "sqpmethod",
-                expand: bool = True) -> Solution:
+    def resolve(
+        self,
+        from_state: Mapping,
+        warm_start: Solution | None = None,
+        solver: str = "sqpmethod",
+        expand: bool = True,
+    ) -> Solution:
         """Re-solve from the current state to rest at ``qf``, warm-started from ``warm_start``.
 
         ``from_state`` holds ``q, qdot, theta, theta_dot`` (rad, rad/s) and
@@ -395,10 +503,14 @@ class SafeBrachistochrone:
         """
         n = self.plant.n
         try:
-            x_init = np.concatenate([self._vector(k, from_state[k], n) for k in ("q", "qdot", "theta", "theta_dot")])
+            x_init = np.concatenate(
+                [self._vector(k, from_state[k], n) for k in ("q", "qdot", "theta", "theta_dot")]
+            )
             sigma_init = self._vector("sigma", from_state["sigma"], n)
         except KeyError as exc:
-            raise InvalidInputError(f"from_state needs q, qdot, theta, theta_dot and sigma; missing {exc}") from None
+            raise InvalidInputError(
+                f"from_state needs q, qdot, theta, theta_dot and sigma; missing {exc}"
+            ) from None
         nlp = self._nlp("state")
         lay = nlp.layout
         if warm_start is None:
@@ -409,26 +521,53 @@ class SafeBrachistochrone:
             t0 = float(from_state.get("t", 0.0))
             T_rest = max(warm_start.T - t0, 1e-3)
             tn = t0 + np.linspace(0.0, T_rest, self.N + 1)
-            old = [np.atleast_2d(a) for a in (warm_start.q, warm_start.qdot, warm_start.theta,
-                                              warm_start.theta_dot, warm_start.sigma)]
-            X = np.concatenate([np.array([np.interp(tn, warm_start.t, row) for row in a]) for a in old[:4]])
+            old = [
+                np.atleast_2d(a)
+                for a in (
+                    warm_start.q,
+                    warm_start.qdot,
+                    warm_start.theta,
+                    warm_start.theta_dot,
+                    warm_start.sigma,
+                )
+            ]
+            X = np.concatenate(
+                [np.array([np.interp(tn, warm_start.t, row) for row in a]) for a in old[:4]]
+            )
             S = np.array([np.interp(tn, warm_start.t, row) for row in old[4]])
             U_old = np.atleast_2d(warm_start.u)
-            idx = np.clip(np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1)
+            idx = np.clip(
+                np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1
+            )
             U = U_old[:, idx]
             X[:, 0], S[:, 0] = x_init, sigma_init
             z0 = self._join(lay, T_rest, X, S, U)
             T_ref = T_rest
-            same_grid = abs(t0) < 1e-12 and warm_start.N == self.N and warm_start.solver_data is not None
+            same_grid = (
+                abs(t0) < 1e-12 and warm_start.N == self.N and warm_start.solver_data is not None
+            )
             lam_x = warm_start.solver_data["lam_x"] if same_grid else None
             lam_g = warm_start.solver_data["lam_g"] if same_grid else None
         lbx, ubx = self._bounds("state", x_init, sigma_init)
-        method = "sqpmethod" if solver == "sqpmethod" else ("ipopt-warm" if warm_start is not None else "ipopt")
+        method = (
+            "sqpmethod"
+            if solver == "sqpmethod"
+            else ("ipopt-warm" if warm_start is not None else "ipopt")
+        )
         if solver not in ("sqpmethod", "ipopt"):
             raise InvalidInputError(f"solver must be 'sqpmethod' or 'ipopt', got {solver!r}")
         z0 = np.clip(z0 / nlp.scale, lbx, ubx)
-        return self._run("state", method, expand, z0, lbx, ubx, self._params(T_ref, x_init[:n]),
-                         (lam_x, lam_g), q_start=x_init[:n])
+        return self._run(
+            "state",
+            method,
+            expand,
+            z0,
+            lbx,
+            ubx,
+            self._params(T_ref, x_init[:n]),
+            (lam_x, lam_g),
+            q_start=x_init[:n],
+        )
 
     def _run(self, start, method, expand, z0, lbx, ubx, p, lams, q_start=None) -> Solution:
         nlp = self._nlp(start)
@@ -445,20 +584,31 @@ class SafeBrachistochrone:
         if status in ("Infeasible_Problem_Detected", "infeasible") or "nfeasib" in status:
             g = np.asarray(out["g"]).ravel()
             excess = np.maximum(g - nlp.ubg, nlp.lbg - g)
-            worst = max(nlp.g_kinds, key=lambda kd: float(np.max(excess[kd[1]:kd[2]], initial=-np.inf)))
+            worst = max(
+                nlp.g_kinds, key=lambda kd: float(np.max(excess[kd[1] : kd[2]], initial=-np.inf))
+            )
             raise InfeasibleProblem(
                 f"{method} reports the problem infeasible ({status}); the most violated constraints at "
-                f"its last iterate are the {worst[0]} bounds ({float(np.max(excess[worst[1]:worst[2]])):.3g}, "
+                f"its last iterate are the {worst[0]} bounds ({float(np.max(excess[worst[1] : worst[2]])):.3g}, "
                 f"relative); lower bound on T known before solving: {self.T_lower:.4g} s ({self._binding})"
             )
         sol = self._extract(start, z * nlp.scale, p, q_start)
         violations = sol.violations
         success = bool(stats.get("success", False)) and all(
-            violations[k] <= tol for k, tol in CHECK_TOLERANCES.items())
-        return replace(sol, success=success, status=status, iterations=int(stats.get("iter_count", -1)),
-                       solve_time_s=elapsed, solver=method.split("-")[0],
-                       solver_data={"lam_x": np.asarray(out["lam_x"]).ravel(),
-                                    "lam_g": np.asarray(out["lam_g"]).ravel()})
+            violations[k] <= tol for k, tol in CHECK_TOLERANCES.items()
+        )
+        return replace(
+            sol,
+            success=success,
+            status=status,
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time_s=elapsed,
+            solver=method.split("-")[0],
+            solver_data={
+                "lam_x": np.asarray(out["lam_x"]).ravel(),
+                "lam_g": np.asarray(out["lam_g"]).ravel(),
+            },
+        )
 
     # -- re-check ---------------------------------------------------------------------
     def _extract(self, start: str, z: np.ndarray, p: np.ndarray, q_start=None) -> Solution:
@@ -470,7 +620,10 @@ class SafeBrachistochrone:
         if self._fine is None:
             self._fine = rk4_function(plant.ode, n, 16 * self.substeps, "fine").map(N, "serial")
         dt = T / N
-        X_end, samples = (np.asarray(a) for a in self._fine(X[:, :-1], U, S[:, :-1], S[:, 1:], np.full((1, N), dt)))
+        X_end, samples = (
+            np.asarray(a)
+            for a in self._fine(X[:, :-1], U, S[:, :-1], S[:, 1:], np.full((1, N), dt))
+        )
         x_scale, _ = self._scales(self.q0, self.qf)
         dyn = float(np.max(np.abs(X_end - X[:, 1:]) / x_scale[:, None]))
         P = p[1:].reshape(N + 1, -1).T
@@ -483,23 +636,36 @@ class SafeBrachistochrone:
         all_P = np.concatenate([P, P[:, k_of]], axis=1)
         c = np.asarray(plant.safety.map(all_X.shape[1])(all_X, all_S, all_P))
         injury = max(float(np.max(c)), 0.0)
-        bounds = [np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
-                  np.max((S - plant.sigma_max[:, None]) / plant.sigma_max[:, None])]
+        bounds = [
+            np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
+            np.max((S - plant.sigma_max[:, None]) / plant.sigma_max[:, None]),
+        ]
         if plant.torque_max is not None:
             bounds.append(np.max(np.abs(U) / plant.torque_max[:, None] - 1))
         else:
             lim = plant.capacity[:, None] * np.minimum(S[:, :-1], S[:, 1:])
             bounds.append(np.max(np.abs(U) / lim - 1))
         if plant.sigma_rate_max is not None:
-            bounds.append(np.max(np.abs(np.diff(S, axis=1)) / (plant.sigma_rate_max[:, None] * dt) - 1))
+            bounds.append(
+                np.max(np.abs(np.diff(S, axis=1)) / (plant.sigma_rate_max[:, None] * dt) - 1)
+            )
         violations = {"dynamics": dyn, "bounds": max(float(max(bounds)), 0.0), "injury": injury}
         squeeze = (lambda a: a[0]) if n == 1 else (lambda a: a)
         return Solution(
-            T=float(T), t=np.linspace(0.0, T, N + 1),
-            q=squeeze(X[:n]), qdot=squeeze(X[n:2 * n]), theta=squeeze(X[2 * n:3 * n]),
-            theta_dot=squeeze(X[3 * n:]), sigma=squeeze(S), u=squeeze(U),
-            success=False, status="", iterations=0, solve_time_s=0.0,
-            max_violation=max(violations.values()), violations=violations,
+            T=float(T),
+            t=np.linspace(0.0, T, N + 1),
+            q=squeeze(X[:n]),
+            qdot=squeeze(X[n : 2 * n]),
+            theta=squeeze(X[2 * n : 3 * n]),
+            theta_dot=squeeze(X[3 * n :]),
+            sigma=squeeze(S),
+            u=squeeze(U),
+            success=False,
+            status="",
+            iterations=0,
+            solve_time_s=0.0,
+            max_violation=max(violations.values()),
+            violations=violations,
         )
 
     def simulate(self, sol: Solution, rtol: float = 1e-10, atol: float = 1e-12):
@@ -511,12 +677,20 @@ class SafeBrachistochrone:
         """
         from scipy.integrate import solve_ivp
 
-        n, N = self.plant.n, sol.N
+        N = sol.N
         U = np.atleast_2d(sol.u)
         S = np.atleast_2d(sol.sigma)
-        x = np.concatenate([np.atleast_1d(a) for a in (np.atleast_2d(sol.q)[:, 0], np.atleast_2d(sol.qdot)[:, 0],
-                                                       np.atleast_2d(sol.theta)[:, 0],
-                                                       np.atleast_2d(sol.theta_dot)[:, 0])])
+        x = np.concatenate(
+            [
+                np.atleast_1d(a)
+                for a in (
+                    np.atleast_2d(sol.q)[:, 0],
+                    np.atleast_2d(sol.qdot)[:, 0],
+                    np.atleast_2d(sol.theta)[:, 0],
+                    np.atleast_2d(sol.theta_dot)[:, 0],
+                )
+            ]
+        )
         ode = self.plant.ode
         ts, xs, ss = [], [], []
         for k in range(N):
@@ -531,5 +705,7 @@ class SafeBrachistochrone:
             x = r.y[:, -1]
             ts.append(grid)
             xs.append(r.y)
-            ss.append(S[:, k:k + 1] + (grid - t0) / (t1 - t0) * (S[:, k + 1:k + 2] - S[:, k:k + 1]))
+            ss.append(
+                S[:, k : k + 1] + (grid - t0) / (t1 - t0) * (S[:, k + 1 : k + 2] - S[:, k : k + 1])
+            )
         return np.concatenate(ts), np.concatenate(xs, axis=1), np.concatenate(ss, axis=1)

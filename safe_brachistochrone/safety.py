@@ -78,7 +78,9 @@ class SpeedLimit:
         """``log v_max(sigma)`` of the fit (float, numpy array or casadi expression)."""
         b, c = self.breaks, self.coefficients
         if c.shape[1] == 0:  # one table point: a constant
-            return np.log(self.table_v_max[0]) + 0.0 * (ca.log(sigma) if _is_symbolic(sigma) else np.log(sigma))
+            return np.log(self.table_v_max[0]) + 0.0 * (
+                ca.log(sigma) if _is_symbolic(sigma) else np.log(sigma)
+            )
         if _is_symbolic(sigma):
             x = ca.fmin(ca.fmax(ca.log(sigma), b[0]), b[-1])
 
@@ -166,7 +168,9 @@ class Safety:
 
     name = "safety"
 
-    def for_point(self, rotor_mass: float, link_mass: float, k_lo: float, k_hi: float) -> SpeedLimit:
+    def for_point(
+        self, rotor_mass: float, link_mass: float, k_lo: float, k_hi: float
+    ) -> SpeedLimit:
         """Limit on an impact point's speed (m/s) against translational stiffness (N/m)."""
         raise NotImplementedError
 
@@ -272,8 +276,13 @@ class HICSafety(_TabulatedSafety):
         return (self.HIC_max / table.h) ** 0.4
 
     def describe(self) -> dict:
-        return {"kind": self.name, "HIC_max": self.HIC_max, "body_mass": self.body_mass,
-                "K_cov": self.K_cov, "lever": self.lever}
+        return {
+            "kind": self.name,
+            "HIC_max": self.HIC_max,
+            "body_mass": self.body_mass,
+            "K_cov": self.K_cov,
+            "lever": self.lever,
+        }
 
 
 @dataclass(frozen=True)
@@ -304,4 +313,9 @@ class ISO15066Safety(_TabulatedSafety):
         return self.body.max_force(self.transient) / table.g
 
     def describe(self) -> dict:
-        return {"kind": self.name, "region": self.region, "transient": self.transient, "lever": self.lever}
+        return {
+            "kind": self.name,
+            "region": self.region,
+            "transient": self.transient,
+            "lever": self.lever,
+        }

@@ -50,10 +50,19 @@ def _solve_point(task: _Task) -> TradeoffPoint:
     try:
         sol = SafeBrachistochrone(task.joint, task.safety, task.q0, task.qf, task.N).solve()
     except InfeasibleProblem as exc:
-        return TradeoffPoint(task.bound, math.inf, False, f"infeasible: {exc}", 0.0, math.nan, math.nan)
+        return TradeoffPoint(
+            task.bound, math.inf, False, f"infeasible: {exc}", 0.0, math.nan, math.nan
+        )
     peak = int(np.argmax(np.abs(sol.qdot)))
-    return TradeoffPoint(task.bound, sol.T, sol.success, sol.status, sol.solve_time_s, sol.max_violation,
-                         float(sol.sigma[peak]))
+    return TradeoffPoint(
+        task.bound,
+        sol.T,
+        sol.success,
+        sol.status,
+        sol.solve_time_s,
+        sol.max_violation,
+        float(sol.sigma[peak]),
+    )
 
 
 def tradeoff_curve(
@@ -74,7 +83,9 @@ def tradeoff_curve(
     """
     values = [float(b) for b in bounds]
     if not values or not all(math.isfinite(b) and b > 0 for b in values):
-        raise InvalidInputError(f"bounds must be a non-empty list of positive numbers, got {bounds!r}")
+        raise InvalidInputError(
+            f"bounds must be a non-empty list of positive numbers, got {bounds!r}"
+        )
     tasks = [_Task(joint, safety_factory(b), b, float(q0), float(qf), int(N)) for b in values]
     if executor is None:
         with concurrent.futures.ProcessPoolExecutor() as pool:

@@ -147,9 +147,13 @@ class Layout:
     def _split_all(self, z):
         out, i = [z[0]], 1
         for rows, cols in self._blocks():
-            block = z[i:i + rows * cols]
+            block = z[i : i + rows * cols]
             i += rows * cols
-            out.append(block.reshape(cols, rows).T if isinstance(z, np.ndarray) else ca.reshape(block, rows, cols))
+            out.append(
+                block.reshape(cols, rows).T
+                if isinstance(z, np.ndarray)
+                else ca.reshape(block, rows, cols)
+            )
         return out
 
     def split(self, z):
@@ -180,8 +184,16 @@ class NLP:
     substeps: int
 
 
-def transcribe(plant: Plant, N: int, start: str, substeps: int, rho: float,
-               x_scale: np.ndarray, T_scale: float, n_params: int) -> NLP:
+def transcribe(
+    plant: Plant,
+    N: int,
+    start: str,
+    substeps: int,
+    rho: float,
+    x_scale: np.ndarray,
+    T_scale: float,
+    n_params: int,
+) -> NLP:
     """Build the scaled NLP (MX graph with mapped SX integrator and constraints).
 
     ``start`` is ``"rest"`` (speeds zero, spring holding gravity) or ``"state"``
@@ -194,7 +206,7 @@ def transcribe(plant: Plant, N: int, start: str, substeps: int, rho: float,
     s_scale = plant.sigma_max
     u_scale = plant.torque_max if plant.torque_max is not None else plant.capacity * plant.sigma_max
     tile = lambda v, cols: np.tile(np.asarray(v, float)[:, None], (1, cols))  # noqa: E731
-    a_scale = x_scale[n:2 * n] / T_scale
+    a_scale = x_scale[n : 2 * n] / T_scale
     blocks = [tile(x_scale, N + 1), tile(s_scale, N + 1), tile(u_scale, N)]
     if hs:
         blocks += [tile(a_scale, N + 1), tile(x_scale, N), tile(a_scale, N)]
@@ -221,7 +233,7 @@ def transcribe(plant: Plant, N: int, start: str, substeps: int, rho: float,
         J_r = ca.repmat(ca.DM(plant.rotor_inertia), 1, N)
 
         def f_of(Xc, Ac, Sc):  # xdot under the interval's torque U
-            q, qd, th, thd = Xc[:n, :], Xc[n:2 * n, :], Xc[2 * n:3 * n, :], Xc[3 * n:, :]
+            q, qd, th, thd = Xc[:n, :], Xc[n : 2 * n, :], Xc[2 * n : 3 * n, :], Xc[3 * n :, :]
             return ca.vertcat(qd, Ac, thd, (U - Sc * (th - q)) / J_r)
 
         S_mid = 0.5 * (S[:, :-1] + S[:, 1:])
@@ -229,11 +241,31 @@ def transcribe(plant: Plant, N: int, start: str, substeps: int, rho: float,
         f_right = f_of(X[:, 1:], A[:, 1:], S[:, 1:])
         f_mid = f_of(XM, AM, S_mid)
         h = ca.repmat(dt, 4 * n, N)
-        add("dynamics", (XM - 0.5 * (X[:, :-1] + X[:, 1:]) - h / 8 * (f_left - f_right)) / xs, 0.0, 0.0)
-        add("dynamics", (X[:, 1:] - X[:, :-1] - h / 6 * (f_left + 4 * f_mid + f_right)) / xs, 0.0, 0.0)
+        add(
+            "dynamics",
+            (XM - 0.5 * (X[:, :-1] + X[:, 1:]) - h / 8 * (f_left - f_right)) / xs,
+            0.0,
+            0.0,
+        )
+        add(
+            "dynamics",
+            (X[:, 1:] - X[:, :-1] - h / 6 * (f_left + 4 * f_mid + f_right)) / xs,
+            0.0,
+            0.0,
+        )
         us_n = ca.DM(u_scale)
-        add("dynamics", plant.link_residual.map(N + 1, "serial")(X, A, S) / ca.repmat(us_n, 1, N + 1), 0.0, 0.0)
-        add("dynamics", plant.link_residual.map(N, "serial")(XM, AM, S_mid) / ca.repmat(us_n, 1, N), 0.0, 0.0)
+        add(
+            "dynamics",
+            plant.link_residual.map(N + 1, "serial")(X, A, S) / ca.repmat(us_n, 1, N + 1),
+            0.0,
+            0.0,
+        )
+        add(
+            "dynamics",
+            plant.link_residual.map(N, "serial")(XM, AM, S_mid) / ca.repmat(us_n, 1, N),
+            0.0,
+            0.0,
+        )
         # The injury bound at the nodes and the midpoints.
         add("injury", plant.safety.map(N + 1, "serial")(X, S, P), -np.inf, 0.0)
         add("injury", plant.safety.map(N, "serial")(XM, S_mid, P[:, :-1]), -np.inf, 0.0)
@@ -247,7 +279,12 @@ def transcribe(plant: Plant, N: int, start: str, substeps: int, rho: float,
         k_of = np.repeat(np.arange(N), substeps)
         S_sub = S[:, k_of] + ca.repmat(ca.DM(frac).T, n, 1) * (S[:, k_of + 1] - S[:, k_of])
         add("injury", plant.safety(X[:, 0], S[:, 0], P[:, 0]), -np.inf, 0.0)
-        add("injury", plant.safety.map(N * substeps, "serial")(X_samples, S_sub, P[:, k_of]), -np.inf, 0.0)
+        add(
+            "injury",
+            plant.safety.map(N * substeps, "serial")(X_samples, S_sub, P[:, k_of]),
+            -np.inf,
+            0.0,
+        )
     if plant.capacity is not None:
         c = ca.repmat(ca.DM(plant.capacity), 1, N)
         us = ca.repmat(ca.DM(u_scale), 1, N)
@@ -262,7 +299,7 @@ def transcribe(plant: Plant, N: int, start: str, substeps: int, rho: float,
         add("sigma_rate", -dS - rs, -np.inf, 0.0)
     ends = [0, N] if start == "rest" else [N]
     for k in ends:
-        q, th = X[:n, k], X[2 * n:3 * n, k]
+        q, th = X[:n, k], X[2 * n : 3 * n, k]
         hold = S[:, k] * (th - q)
         if plant.gravity is not None:
             hold = hold - plant.gravity(q)

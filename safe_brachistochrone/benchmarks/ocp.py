@@ -20,7 +20,9 @@ def run(quick: bool = False) -> dict:
     from safe_brachistochrone.vsa import VSAJoint
 
     out: dict = {}
-    joint = VSAJoint(link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0)
+    joint = VSAJoint(
+        link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
+    )
     N = 50 if quick else 200
     repeat = 1 if quick else 3
     problem = SafeBrachistochrone(joint, LinearSafety(K=60.0), 0.0, 1.0, N=N)
@@ -34,9 +36,12 @@ def run(quick: bool = False) -> dict:
     out["joint_cold_speedup_vs_plain"] = plain / cold
     state = sol.state_at(N // 10)
     problem.resolve(state, warm_start=sol, solver="sqpmethod")
-    warm = median_time(lambda: problem.resolve(state, warm_start=sol, solver="sqpmethod"), repeat=repeat)
-    cold_resolve = median_time(lambda: problem.resolve(state, warm_start=None, solver="ipopt", expand=False),
-                               repeat=repeat)
+    warm = median_time(
+        lambda: problem.resolve(state, warm_start=sol, solver="sqpmethod"), repeat=repeat
+    )
+    cold_resolve = median_time(
+        lambda: problem.resolve(state, warm_start=None, solver="ipopt", expand=False), repeat=repeat
+    )
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt").T
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod").T
     out["resolve_warm_sqp_s"] = warm

@@ -13,9 +13,22 @@ from safe_brachistochrone.injury import BODY_REGIONS
 from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety, Safety
 from safe_brachistochrone.vsa import VSAJoint
 
-DEFAULT_JOINT = {"link_inertia": 0.05, "rotor_inertia": 0.05, "torque_max": 10.0,
-                 "sigma_min": 5.0, "sigma_max": 200.0}
-JOINT_KEYS = ("link_inertia", "rotor_inertia", "torque_max", "sigma_min", "sigma_max", "sigma_rate_max", "damping")
+DEFAULT_JOINT = {
+    "link_inertia": 0.05,
+    "rotor_inertia": 0.05,
+    "torque_max": 10.0,
+    "sigma_min": 5.0,
+    "sigma_max": 200.0,
+}
+JOINT_KEYS = (
+    "link_inertia",
+    "rotor_inertia",
+    "torque_max",
+    "sigma_min",
+    "sigma_max",
+    "sigma_rate_max",
+    "damping",
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,16 +42,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  safe-brachistochrone solve --config problem.toml --json\n",
         run,
     )
-    parser.add_argument("--safety", help="linear:K=VALUE | hic:HIC_MAX[,key=value...] | "
-                        "iso15066:REGION[,transient=false,lever=...] (default linear:K=60)")
-    parser.add_argument("--joint", help=f"joint parameters key=value,... ({', '.join(JOINT_KEYS)}); "
-                        "defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULT_JOINT.items()))
-    parser.add_argument("--config", help="TOML file with [joint], [problem] (q0, qf, N) and safety = '...'")
+    parser.add_argument(
+        "--safety",
+        help="linear:K=VALUE | hic:HIC_MAX[,key=value...] | "
+        "iso15066:REGION[,transient=false,lever=...] (default linear:K=60)",
+    )
+    parser.add_argument(
+        "--joint",
+        help=f"joint parameters key=value,... ({', '.join(JOINT_KEYS)}); "
+        "defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULT_JOINT.items()),
+    )
+    parser.add_argument(
+        "--config", help="TOML file with [joint], [problem] (q0, qf, N) and safety = '...'"
+    )
     parser.add_argument("--q0", type=float, help="start angle, rad (default 0)")
     parser.add_argument("--qf", type=float, help="target angle, rad (default 1)")
     parser.add_argument("--N", type=int, help="number of intervals (default 100)")
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    parser.add_argument("--plot", metavar="FILE", help="save speed, stiffness and torque plots to FILE")
+    parser.add_argument(
+        "--plot", metavar="FILE", help="save speed, stiffness and torque plots to FILE"
+    )
 
 
 def _number(key: str, text: str) -> float:
@@ -87,13 +110,17 @@ def parse_safety(spec: str) -> Safety:
     if kind == "iso15066":
         region = head.strip()
         if region not in BODY_REGIONS:
-            raise InvalidInputError(f"unknown body region {region!r}; known: {', '.join(BODY_REGIONS)}")
+            raise InvalidInputError(
+                f"unknown body region {region!r}; known: {', '.join(BODY_REGIONS)}"
+            )
         pairs = parse_pairs(tail, "iso15066 safety", ("lever", "transient"))
         transient = pairs.pop("transient", "true")
         if transient not in ("true", "false"):
             raise InvalidInputError(f"transient={transient!r} must be true or false")
         return ISO15066Safety(region, transient=transient == "true", **pairs)
-    raise InvalidInputError(f"unknown safety {spec!r}; accepted: linear:K=VALUE, hic:HIC_MAX, iso15066:REGION")
+    raise InvalidInputError(
+        f"unknown safety {spec!r}; accepted: linear:K=VALUE, hic:HIC_MAX, iso15066:REGION"
+    )
 
 
 def build(args: argparse.Namespace):
@@ -110,7 +137,9 @@ def build(args: argparse.Namespace):
     joint_kw = dict(DEFAULT_JOINT)
     for key, value in config.get("joint", {}).items():
         if key not in JOINT_KEYS:
-            raise InvalidInputError(f"[joint] unknown key {key!r}; accepted: {', '.join(JOINT_KEYS)}")
+            raise InvalidInputError(
+                f"[joint] unknown key {key!r}; accepted: {', '.join(JOINT_KEYS)}"
+            )
         joint_kw[key] = value
     if args.joint:
         joint_kw.update(parse_pairs(args.joint, "--joint", JOINT_KEYS))
@@ -127,20 +156,43 @@ def run(args: argparse.Namespace) -> None:
 
     joint, safety, problem = build(args)
     try:
-        sol = SafeBrachistochrone(joint, safety, float(problem["q0"]), float(problem["qf"]),
-                                  int(problem["N"])).solve()
+        sol = SafeBrachistochrone(
+            joint, safety, float(problem["q0"]), float(problem["qf"]), int(problem["N"])
+        ).solve()
     except InfeasibleProblem as exc:
         raise CommandFailed(f"infeasible: {exc}") from None
     if args.plot:
         sol.plot(args.plot)
     if args.json:
-        out = {k: getattr(sol, k) for k in ("T", "success", "status", "iterations", "solve_time_s",
-                                          "max_violation", "violations", "t", "sigma", "qdot", "q", "u")}
+        out = {
+            k: getattr(sol, k)
+            for k in (
+                "T",
+                "success",
+                "status",
+                "iterations",
+                "solve_time_s",
+                "max_violation",
+                "violations",
+                "t",
+                "sigma",
+                "qdot",
+                "q",
+                "u",
+            )
+        }
         out["safety"] = safety.describe()
         print_json(out)
     else:
-        print(f"T = {sol.T:.6f} s  ({sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.3f} s)")
-        print("  re-checked violations: " + ", ".join(f"{k} {v:.2e}" for k, v in sol.violations.items()))
-        print(f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, peak speed {max(abs(sol.qdot)):.4g} rad/s")
+        print(
+            f"T = {sol.T:.6f} s  ({sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.3f} s)"
+        )
+        print(
+            "  re-checked violations: "
+            + ", ".join(f"{k} {v:.2e}" for k, v in sol.violations.items())
+        )
+        print(
+            f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, peak speed {max(abs(sol.qdot)):.4g} rad/s"
+        )
     if not sol.success:
         raise CommandFailed(f"the solve did not succeed: {sol.status}, violations {sol.violations}")

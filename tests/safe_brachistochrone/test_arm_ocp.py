@@ -66,4 +66,7 @@ def test_arm_solves_at_N_100(arm):
         g = pin.computeGeneralizedGravity(arm.model, arm.model.createData(), sol.q[:, k])
         assert np.allclose(sol.sigma[:, k] * (sol.theta[:, k] - sol.q[:, k]), g, atol=1e-6)
     assert sol.violations["injury"] < CHECK_TOLERANCES["injury"]
-    assert np.all((sol.sigma >= arm.sigma_min[:, None] * (1 - 1e-7)) & (sol.sigma <= arm.sigma_max[:, None] * (1 + 1e-7)))
+    assert np.all(
+        (sol.sigma >= arm.sigma_min[:, None] * (1 - 1e-7))
+        & (sol.sigma <= arm.sigma_max[:, None] * (1 + 1e-7))
+    )

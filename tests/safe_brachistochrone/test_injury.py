@@ -48,7 +48,9 @@ def test_hic_rigid_reference_example():
     assert hic_rigid(4.0, 4.0, 25e3, 1.0) == pytest.approx(0.862, abs=1e-3)
 
 
-@pytest.mark.parametrize("m_r,m_h,k,v", [(4.0, 4.0, 25e3, 1.0), (10.0, 4.4, 150e3, 0.7), (1.0, 40.0, 10e3, 2.0)])
+@pytest.mark.parametrize(
+    "m_r,m_h,k,v", [(4.0, 4.0, 25e3, 1.0), (10.0, 4.4, 150e3, 0.7), (1.0, 40.0, 10e3, 2.0)]
+)
 def test_rigid_impact_matches_closed_form(m_r, m_h, k, v):
     r = impact(math.inf, v, 0.3 * m_r, 0.7 * m_r, m_h, k)
     # 400 samples per period: HIC converges as h^2 (1e-4 measured), force and impulse too.
@@ -129,7 +131,9 @@ def test_iso15066_regions_and_speed():
         body_region("knee")
 
 
-@pytest.mark.parametrize("bad", [dict(v=0.0), dict(sigma=-1.0), dict(body_mass=math.nan), dict(K_cov="x")])
+@pytest.mark.parametrize(
+    "bad", [dict(v=0.0), dict(sigma=-1.0), dict(body_mass=math.nan), dict(K_cov="x")]
+)
 def test_bad_input_names_the_value(bad):
     args = dict(sigma=100.0, v=1.0, rotor_mass=1.0, link_mass=1.0, body_mass=4.0, K_cov=25e3) | bad
     with pytest.raises(InvalidInputError, match=next(iter(bad))):

@@ -12,7 +12,9 @@ from safe_brachistochrone import InfeasibleProblem, InvalidInputError, VSAJoint
 from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
 from safe_brachistochrone.safety import HICSafety, LinearSafety
 
-DESIGN = VSAJoint(link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0)
+DESIGN = VSAJoint(
+    link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
+)
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +27,11 @@ def test_design_example_solves_and_rechecks(design_solution):
     problem, sol = design_solution
     assert sol.success, (sol.status, sol.violations)
     assert sol.t.shape == sol.q.shape == sol.sigma.shape == (61,) and sol.u.shape == (60,)
-    assert sol.q[0] == 0.0 and sol.q[-1] == pytest.approx(1.0) and sol.qdot[-1] == pytest.approx(0.0, abs=1e-12)
+    assert (
+        sol.q[0] == 0.0
+        and sol.q[-1] == pytest.approx(1.0)
+        and sol.qdot[-1] == pytest.approx(0.0, abs=1e-12)
+    )
     assert np.all(np.abs(sol.u) <= 10.0 * (1 + 1e-7))
     assert np.all((sol.sigma >= 5.0 * (1 - 1e-7)) & (sol.sigma <= 200.0 * (1 + 1e-7)))
     # The bound binds: slower than the rigid bang-bang time 2 sqrt(qf (J_l + J_r) / u_max) = 0.2 s.
@@ -73,7 +79,9 @@ def test_inactive_bound_gives_the_rigid_bang_bang_time():
     times = []
     for sigma in (200.0, 2000.0):
         joint = VSAJoint(0.05, 0.05, 10.0, sigma, sigma)
-        times.append(SafeBrachistochrone(joint, LinearSafety(K=1e9), 0.0, 1.0, N=40, substeps=8).solve().T)
+        times.append(
+            SafeBrachistochrone(joint, LinearSafety(K=1e9), 0.0, 1.0, N=40, substeps=8).solve().T
+        )
     assert times[0] > times[1] > T_rigid
     # Sigma = 2000 N m/rad: the period 2 pi / 283 rad/s is 0.11 T, the excess is a few per cent.
     assert times[1] == pytest.approx(T_rigid, rel=0.03)
@@ -82,7 +90,9 @@ def test_inactive_bound_gives_the_rigid_bang_bang_time():
 def _fixed_stiffness_time_by_lp(joint, K, qf, N, substeps, lo, hi):
     """Independent: exact zero-order-hold discretisation, feasibility LP in u, bisection on T."""
     s, Jl, Jr = joint.sigma_min, joint.link_inertia, joint.rotor_inertia
-    A = np.array([[0, 1, 0, 0], [-s / Jl, 0, s / Jl, 0], [0, 0, 0, 1], [s / Jr, 0, -s / Jr, 0]], float)
+    A = np.array(
+        [[0, 1, 0, 0], [-s / Jl, 0, s / Jl, 0], [0, 0, 0, 1], [s / Jr, 0, -s / Jr, 0]], float
+    )
     B = np.array([0, 0, 0, 1 / Jr])
 
     def feasible(T):
@@ -101,8 +111,15 @@ def _fixed_stiffness_time_by_lp(joint, K, qf, N, substeps, lo, hi):
         A_ub = np.vstack([rows, -rows])
         b_ub = np.full(A_ub.shape[0], K / s)
         target = np.array([qf, 0.0, qf, 0.0])
-        r = linprog(np.zeros(N), A_ub=A_ub, b_ub=b_ub, A_eq=D, b_eq=target - c,
-                    bounds=[(-joint.torque_max, joint.torque_max)] * N, method="highs")
+        r = linprog(
+            np.zeros(N),
+            A_ub=A_ub,
+            b_ub=b_ub,
+            A_eq=D,
+            b_eq=target - c,
+            bounds=[(-joint.torque_max, joint.torque_max)] * N,
+            method="highs",
+        )
         return r.status == 0
 
     for _ in range(40):
@@ -124,7 +141,10 @@ def test_fixed_stiffness_matches_an_independent_lp(sigma, K):
 
 
 def test_time_converges_as_N_doubles():
-    times = [SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), 0.0, 1.0, N=N).solve().T for N in (25, 50, 100)]
+    times = [
+        SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), 0.0, 1.0, N=N).solve().T
+        for N in (25, 50, 100)
+    ]
     d1, d2 = abs(times[1] - times[0]), abs(times[2] - times[1])
     # Measured: 0.26719, 0.26693 (N = 50), 0.26675 (100), 0.26672 (200): differences shrink.
     assert d2 < d1 and d2 < 1e-3 * times[2]
@@ -182,7 +202,16 @@ def test_bad_arguments():
 def test_json_and_plot(design_solution, tmp_path):
     _, sol = design_solution
     data = json.loads(sol.to_json())
-    for key in ("T", "success", "iterations", "solve_time_s", "max_violation", "t", "sigma", "qdot"):
+    for key in (
+        "T",
+        "success",
+        "iterations",
+        "solve_time_s",
+        "max_violation",
+        "t",
+        "sigma",
+        "qdot",
+    ):
         assert key in data
     assert len(data["t"]) == 61 and "solver_data" not in data
     sol.plot(tmp_path / "p.png")

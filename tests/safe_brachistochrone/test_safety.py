@@ -24,7 +24,9 @@ def test_linear_is_exact():
     assert limit.violation(20.0, -3.5) == pytest.approx(0.5)
 
 
-@pytest.mark.parametrize("safety", [HICSafety(0.02), ISO15066Safety("chest"), ISO15066Safety("hand", lever=0.3)])
+@pytest.mark.parametrize(
+    "safety", [HICSafety(0.02), ISO15066Safety("chest"), ISO15066Safety("hand", lever=0.3)]
+)
 def test_fit_is_conservative_monotone_and_close(safety):
     limit = safety.for_joint(WIDE)
     sig = np.geomspace(WIDE.sigma_min, WIDE.sigma_max, 200)
@@ -40,10 +42,22 @@ def test_fit_is_conservative_monotone_and_close(safety):
     lever = safety.lever
     for s in (7.0, 330.0, 9000.0):
         v = float(limit.v_max(s)) * lever
-        r = impact(s / lever**2, v, WIDE.rotor_inertia / lever**2, WIDE.link_inertia / lever**2,
-                   *((safety.body_mass, safety.K_cov) if isinstance(safety, HICSafety)
-                     else (safety.body.mass, safety.body.stiffness)))
-        measure = r.hic / safety.HIC_max if isinstance(safety, HICSafety) else r.peak_force / safety.body.max_force()
+        r = impact(
+            s / lever**2,
+            v,
+            WIDE.rotor_inertia / lever**2,
+            WIDE.link_inertia / lever**2,
+            *(
+                (safety.body_mass, safety.K_cov)
+                if isinstance(safety, HICSafety)
+                else (safety.body.mass, safety.body.stiffness)
+            ),
+        )
+        measure = (
+            r.hic / safety.HIC_max
+            if isinstance(safety, HICSafety)
+            else r.peak_force / safety.body.max_force()
+        )
         # At the fitted speed the injury is at most the bound (1e-3 for points between the check
         # points, where the fit is not verified), and at most 2.5 times the fit error below it.
         assert 1 - 2.5 * limit.fit_error - 1e-3 < measure <= 1 + 1e-3
@@ -81,11 +95,16 @@ def test_fit_of_an_analytic_curve():
     assert np.all(limit.v_max(dense) <= 1.0 + 0.1 * np.sin(np.log(dense)) + 1e-3)
 
 
-@pytest.mark.parametrize("make,word", [(lambda: LinearSafety(K=-1.0), "K"),
-                                      (lambda: HICSafety(0.0), "HIC_max"),
-                                      (lambda: ISO15066Safety("knee"), "knee"),
-                                      (lambda: HICSafety(1.0, lever=0.0), "lever"),
-                                      (lambda: HICSafety(1.0, n_table=1), "n_table")])
+@pytest.mark.parametrize(
+    "make,word",
+    [
+        (lambda: LinearSafety(K=-1.0), "K"),
+        (lambda: HICSafety(0.0), "HIC_max"),
+        (lambda: ISO15066Safety("knee"), "knee"),
+        (lambda: HICSafety(1.0, lever=0.0), "lever"),
+        (lambda: HICSafety(1.0, n_table=1), "n_table"),
+    ],
+)
 def test_bad_parameters(make, word):
     with pytest.raises(InvalidInputError, match=word):
         make()

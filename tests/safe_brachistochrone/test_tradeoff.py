@@ -5,10 +5,18 @@ import concurrent.futures
 import numpy as np
 import pytest
 
-from safe_brachistochrone import LinearSafety, SafeBrachistochrone, VSAJoint, plot_tradeoff, tradeoff_curve
+from safe_brachistochrone import (
+    LinearSafety,
+    SafeBrachistochrone,
+    VSAJoint,
+    plot_tradeoff,
+    tradeoff_curve,
+)
 from safe_brachistochrone.errors import InvalidInputError
 
-JOINT = VSAJoint(link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0)
+JOINT = VSAJoint(
+    link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
+)
 
 
 def test_curve_through_a_thread_pool_matches_direct_solves(tmp_path):
@@ -37,7 +45,11 @@ def test_bad_bounds():
 
 def test_dask_executor_works_the_same():
     distributed = pytest.importorskip("distributed")
-    with distributed.Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as client:
-        points = tradeoff_curve(JOINT, lambda K: LinearSafety(K=K), [60.0], executor=client.get_executor(), N=20)
+    with distributed.Client(
+        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
+    ) as client:
+        points = tradeoff_curve(
+            JOINT, lambda K: LinearSafety(K=K), [60.0], executor=client.get_executor(), N=20
+        )
     direct = SafeBrachistochrone(JOINT, LinearSafety(K=60.0), 0.0, 1.0, N=20).solve()
     assert points[0].T == pytest.approx(direct.T, rel=1e-9)
