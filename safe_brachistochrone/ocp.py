@@ -587,10 +587,17 @@ class SafeBrachistochrone:
             worst = max(
                 nlp.g_kinds, key=lambda kd: float(np.max(excess[kd[1] : kd[2]], initial=-np.inf))
             )
+            T_last = float(z[0] * nlp.scale[0])
+            at_cap = (
+                f"T = {T_last:.4g} s sits at its bound T_max = {self.T_max:g} s; "
+                if T_last >= self.T_max * (1 - 1e-6)
+                else ""
+            )
+            size = float(np.max(excess[worst[1] : worst[2]]))
             raise InfeasibleProblem(
-                f"{method} reports the problem infeasible ({status}); the most violated constraints at "
-                f"its last iterate are the {worst[0]} bounds ({float(np.max(excess[worst[1] : worst[2]])):.3g}, "
-                f"relative); lower bound on T known before solving: {self.T_lower:.4g} s ({self._binding})"
+                f"{method} reports the problem infeasible ({status}): {at_cap}the most violated "
+                f"constraints at its last iterate are the {worst[0]} ones ({size:.3g}, relative); "
+                f"lower bound on T known before solving: {self.T_lower:.4g} s ({self._binding})"
             )
         sol = self._extract(start, z * nlp.scale, p, q_start)
         violations = sol.violations

@@ -146,7 +146,8 @@ def test_time_converges_as_N_doubles():
         for N in (25, 50, 100)
     ]
     d1, d2 = abs(times[1] - times[0]), abs(times[2] - times[1])
-    # Measured: 0.26719, 0.26693 (N = 50), 0.26675 (100), 0.26672 (200): differences shrink.
+    # Measured: T = 0.267505 (N = 25), 0.266930 (50), 0.266746 (100), 0.266720 (200):
+    # differences 5.7e-4, 1.8e-4, 2.6e-5 shrink.
     assert d2 < d1 and d2 < 1e-3 * times[2]
 
 
@@ -187,6 +188,13 @@ def test_hic_bound_solves():
 def test_infeasible_request_names_the_binding_bound():
     problem = SafeBrachistochrone(DESIGN, LinearSafety(K=1e-3), 0.0, 1.0, N=20)
     with pytest.raises(InfeasibleProblem, match="injury bound.*sigma_min = 5"):
+        problem.solve()
+
+
+def test_infeasibility_reported_by_ipopt_names_T_max():
+    # The analytic lower bound (0.2 s) is below T_max = 0.25 s, but the bound makes T* = 0.267 s.
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), 0.0, 1.0, N=40, T_max=0.25)
+    with pytest.raises(InfeasibleProblem, match="T_max = 0.25"):
         problem.solve()
 
 
