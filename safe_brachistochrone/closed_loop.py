@@ -394,7 +394,7 @@ def run_closed_loop(
     pipeline = DepthPipeline(arm, cam, grid, atlas, config.perception, faults, seed)
     person = PersonMotion(intrusion.human())
     monitor = OutcomeMonitor(config, np.asarray(config.q_target, dtype=float), intrusion.t_end)
-    duration = min(max(config.duration, intrusion.t_end + 0.5), config.max_duration)
+    duration = min(max(config.duration, intrusion.t_end + 1.5), config.max_duration)
     n_steps = int(math.ceil(duration / config.control_dt))
     controller = ClosedLoopController(
         config,

@@ -46,7 +46,7 @@ class ClosedLoopConfig:
         F_blind: risk added to ``|F_R|`` by the fallback, N m.
         fallback_gain: scale of ``Kp`` in fallback.
         fallback_damping: damping added in fallback, N m s/rad.
-        duration: longest run, s, extended to the person's withdrawal plus 0.5 s
+        duration: longest run, s, extended to the person's withdrawal plus 1.5 s
             but not beyond ``max_duration``.
         max_duration: hard limit of a run, s.
         reach_tol, reach_speed: reached when ``|q - q_target| < reach_tol`` (rad) and

@@ -32,11 +32,18 @@ the fallback is enabled):
   seconds it has aged, up to ``max_dilation`` cells: the person may have moved.
 
 Memory. The self-filter frees the pixels the arm explains, so a person the
-arm itself hides from the camera vanishes from the C-obstacle (the space
-behind the arm is grey, in truth). The C-obstacle handed to the C-force is
-therefore the union of the C-obstacles of the last ``memory`` seconds
-(0.5 s by default): a person hidden for a moment by the moving arm stays an
-obstacle, at the price of a trail behind a moving person (10 cm at 0.2 m/s).
+arm itself hides from the camera would vanish from the C-obstacle (the space
+behind the arm is grey, in truth). Two memories keep it:
+
+* in the image (``occlusion_memory``): every pixel the arm does not cover
+  updates a "last seen" depth; on a pixel the arm covers, that depth is put
+  back after the self-filter when it lies beyond the arm's far side (by more
+  than the self-filter margin). A hand the arm hides stays where it was last
+  seen until its pixels are seen again;
+* in C-space (``memory``): the C-obstacle handed to the C-force is the union
+  of the C-obstacles of the last ``memory`` seconds (0.5 s by default),
+  against flicker at the silhouette's edges, at the price of a trail behind
+  a moving person (10 cm at 0.2 m/s).
 
 The atlas is built once per process for a given configuration and cached on
 disk (:func:`shared_atlas`), so campaign workers pay for it once.
@@ -83,6 +90,8 @@ class PerceptionConfig:
         max_dilation: largest dilation of the held C-obstacle, cells.
         memory: the C-obstacle handed on is the union of those of the last
             ``memory`` seconds (0: none), see the module docstring.
+        occlusion_memory: on pixels the arm covers, keep the last depth seen
+            behind it (module docstring).
     """
 
     width: int = 80
@@ -107,6 +116,7 @@ class PerceptionConfig:
     dilate_period: float = 0.25
     max_dilation: int = 2
     memory: float = 0.5
+    occlusion_memory: bool = True
 
     def __post_init__(self) -> None:
         if not (self.frame_rate > 0 and math.isfinite(self.frame_rate)):
@@ -289,6 +299,7 @@ class DepthPipeline:
         self.next_capture = 0.0
         self._pending: deque[Frame] = deque()
         self._recent: deque = deque()
+        self._seen: np.ndarray | None = None
         self._q_at: dict[float, np.ndarray] = {}
         self._data = arm.model.createData()
         self._gdata = pin.GeometryData(arm.collision_model)
@@ -364,6 +375,7 @@ class DepthPipeline:
         # Self-filter first: filling first would spread the arm's own depth onto invalid
         # pixels just off its silhouette, which the filter would then keep.
         depth = self_filter(self._arm_depth, frame.depth, q, margin=cfg.self_filter_margin)
+        depth = self._behind_the_arm(depth, frame.depth, q)
         depth = fill_invalid(depth, 5 if degraded else 3)
         eps = (cfg.eps_fallback if degraded else cfg.eps) + getattr(
             self.atlas, "cell_footprint", 0.0
@@ -375,6 +387,34 @@ class DepthPipeline:
             self.last_good = occ
             self.last_good_t = frame.t_capture
         return occ
+
+    def _behind_the_arm(self, filtered: np.ndarray, observed: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Keep what the arm now hides: the last depth seen behind it on each pixel it covers.
+
+        ``filtered`` is the self-filtered image of ``observed`` at ``q``. On a
+        pixel the arm explains (freed by the self-filter), the last depth seen
+        there while the arm did not cover it is put back if it lies beyond the
+        arm's far side by more than the self-filter margin: a hand the arm
+        hides stays where it was last seen until the pixel is seen again.
+        Every pixel the arm does not cover updates the memory.
+        """
+        if not self.config.occlusion_memory:
+            return filtered
+        margin = self.config.self_filter_margin
+        near, far = self._arm_depth.intervals(q)
+        observed = np.asarray(observed, dtype=float)
+        covered = np.isfinite(near)
+        explained = covered & (filtered == np.inf) & (observed != np.inf)
+        if self._seen is None:
+            self._seen = np.full(observed.shape, np.inf)
+        visible = ~covered & ~np.isnan(observed) & (observed != 0)
+        self._seen[visible] = filtered[visible]
+        hidden = explained & np.isfinite(self._seen) & (self._seen > far + margin)
+        if not hidden.any():
+            return filtered
+        out = filtered.copy()
+        out[hidden] = self._seen[hidden]
+        return out
 
     def _remember(self, occupied: np.ndarray, stamp: float) -> np.ndarray:
         """``occupied`` united with the C-obstacles of the last ``memory`` seconds."""
