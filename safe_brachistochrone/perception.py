@@ -388,7 +388,9 @@ class DepthPipeline:
             self.last_good_t = frame.t_capture
         return occ
 
-    def _behind_the_arm(self, filtered: np.ndarray, observed: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def _behind_the_arm(
+        self, filtered: np.ndarray, observed: np.ndarray, q: np.ndarray
+    ) -> np.ndarray:
         """Keep what the arm now hides: the last depth seen behind it on each pixel it covers.
 
         ``filtered`` is the self-filtered image of ``observed`` at ``q``. On a

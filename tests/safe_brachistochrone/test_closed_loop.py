@@ -207,3 +207,73 @@ def test_bad_input_is_refused():
         ClosedLoopConfig(joint_model="rigid")
     with pytest.raises(InvalidInputError, match="speed"):
         Intrusion(start=(1, 0, 0), target=(0.5, 0, 0), speed=0.0, t_arrive=1.0)
+
+
+# ---------------------------------------------------------------- the vision pipeline's pieces
+def test_fill_invalid_matches_a_per_pixel_loop():
+    from safe_brachistochrone.perception import fill_invalid
+
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(0.5, 3.0, (12, 15))
+    depth[rng.random(depth.shape) < 0.3] = np.nan
+    depth[rng.random(depth.shape) < 0.1] = np.inf
+    depth[rng.random(depth.shape) < 0.05] = 0.0
+    depth[:4, :4] = np.nan  # a hole wider than the window
+    for window in (3, 5):
+        fast = fill_invalid(depth, window)
+        h = window // 2
+        for r in range(depth.shape[0]):
+            for c in range(depth.shape[1]):
+                d = depth[r, c]
+                if not (np.isnan(d) or d == 0):
+                    assert fast[r, c] == d
+                    continue
+                # the window, edges replicated ("nearest"), as scipy's filter sees it
+                rows = np.clip(np.arange(r - h, r + h + 1), 0, depth.shape[0] - 1)
+                cols = np.clip(np.arange(c - h, c + h + 1), 0, depth.shape[1] - 1)
+                block = depth[np.ix_(rows, cols)].ravel()
+                valid = block[~np.isnan(block) & (block != 0)]
+                if valid.size == 0:
+                    assert np.isnan(fast[r, c])
+                else:
+                    assert fast[r, c] == valid.min()
+
+
+class _FakeArmDepth:
+    """An arm covering pixel column 0 of a 1 x 3 image between depths 1.0 and 1.1 m."""
+
+    def __init__(self):
+        self.covered = True
+
+    def intervals(self, q):
+        near = np.array([[1.0 if self.covered else np.inf, np.inf, np.inf]])
+        far = np.array([[1.1 if self.covered else -np.inf, -np.inf, -np.inf]])
+        return near, far
+
+
+def test_occlusion_memory_keeps_what_the_arm_hides():
+    from safe_brachistochrone.perception import DepthPipeline, PerceptionConfig
+
+    pipe = DepthPipeline.__new__(DepthPipeline)
+    pipe.config = PerceptionConfig()
+    pipe._seen = None
+    pipe._arm_depth = arm = _FakeArmDepth()
+    q = np.zeros(3)
+    # 1) the arm is elsewhere: a hand seen at 1.5 m on pixel 0 is remembered
+    arm.covered = False
+    frame = np.array([[1.5, np.inf, 2.0]])
+    assert np.array_equal(pipe._behind_the_arm(frame, frame, q), frame)
+    # 2) the arm covers pixel 0 (self-filtered to inf): the hand behind it is put back
+    arm.covered = True
+    observed = np.array([[1.02, np.inf, 2.0]])
+    filtered = np.array([[np.inf, np.inf, 2.0]])
+    assert pipe._behind_the_arm(filtered, observed, q)[0, 0] == 1.5
+    # 3) a remembered depth inside the arm's span (1.0-1.1 m + margin) is not put back
+    pipe._seen[0, 0] = 1.12
+    assert pipe._behind_the_arm(filtered, observed, q)[0, 0] == np.inf
+    # 4) seen again, free: the memory is cleared
+    arm.covered = False
+    clear = np.array([[np.inf, np.inf, 2.0]])
+    pipe._behind_the_arm(clear, clear, q)
+    arm.covered = True
+    assert pipe._behind_the_arm(filtered, observed, q)[0, 0] == np.inf
