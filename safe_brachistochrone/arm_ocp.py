@@ -34,7 +34,7 @@ Injury bound:
   ``u`` is a parameter per node (``a = J_p(q)^T u`` is formed with the actual
   ``q``). One injury table per point over the range of ``k_p`` on the
   nominal path gives ``v_max_p``; the constraint is
-  ``|v_p|^2 / v_max_p(k_p)^2 - 1 <= 0``.
+  ``|v_p|^2 / v_max_p(k_p)^2 <= 1``.
 """
 
 from __future__ import annotations
@@ -134,8 +134,8 @@ def arm_plant(
     if isinstance(safety, LinearSafety):
         p = ca.SX.sym("p")
         K = float(safety.K)
-        cons = ca.vertcat(s * qd / K - 1, -s * qd / K - 1)
-        safety_fn = ca.Function("safety", [x, s, p], [cons])
+        safety_fn = ca.Function("safety", [x, s, p], [s * qd / K])
+        lower = -1.0
 
         def params(q0_, qf_, N):
             return np.zeros((1, N + 1))
@@ -186,8 +186,9 @@ def arm_plant(
             a = ca.mtimes(Jp.T, direction)  # displacement along u per joint angle, m/rad
             k_p = 1.0 / (ca.sum1(a**2 / s) + 1e-12)
             k_p = ca.fmin(ca.fmax(k_p, limit.table_sigma[0]), limit.table_sigma[-1])
-            cons.append(ca.sumsqr(v) / limit.v_max(k_p) ** 2 - 1)
+            cons.append(ca.sumsqr(v) / limit.v_max(k_p) ** 2)
         safety_fn = ca.Function("safety", [x, s, p], [ca.vertcat(*cons)])
+        lower = -np.inf
         point_limits = limits
 
         def params(q0_, qf_, N):
@@ -222,6 +223,7 @@ def arm_plant(
         n=n,
         ode=ode,
         safety=safety_fn,
+        safety_lower=lower,
         safety_params=params,
         sigma_min=sigma_min,
         sigma_max=sigma_max,

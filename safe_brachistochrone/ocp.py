@@ -85,7 +85,7 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
     )
     p = ca.SX.sym("p")
     safety = ca.Function(
-        "safety", [x, s, p], [ca.vertcat(qd / limit.v_max(s) - 1, -qd / limit.v_max(s) - 1)]
+        "safety", [x, s, p], [qd / limit.v_max(s)]
     )
     grid = np.geomspace(joint.sigma_min, joint.sigma_max, 400)
     v_grid = np.asarray(limit.v_max(grid), dtype=float)
@@ -99,6 +99,7 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         n=1,
         ode=ode,
         safety=safety,
+        safety_lower=-1.0,
         safety_params=lambda q0, qf, N: np.zeros((1, N + 1)),
         sigma_min=np.array([joint.sigma_min]),
         sigma_max=np.array([joint.sigma_max]),
@@ -641,8 +642,8 @@ class SafeBrachistochrone:
         all_X = np.concatenate([X, samples], axis=1)
         all_S = np.concatenate([S, S_fine], axis=1)
         all_P = np.concatenate([P, P[:, k_of]], axis=1)
-        c = np.asarray(plant.safety.map(all_X.shape[1])(all_X, all_S, all_P))
-        injury = max(float(np.max(c)), 0.0)
+        r = np.asarray(plant.safety.map(all_X.shape[1])(all_X, all_S, all_P))
+        injury = max(float(np.max(r - 1.0)), float(np.max(plant.safety_lower - r)), 0.0)
         bounds = [
             np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
             np.max((S - plant.sigma_max[:, None]) / plant.sigma_max[:, None]),

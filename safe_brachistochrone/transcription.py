@@ -47,8 +47,9 @@ class Plant:
     Attributes:
         n: number of joints.
         ode: casadi Function ``(x[4n], u[n], sigma[n]) -> xdot[4n]``.
-        safety: casadi Function ``(x[4n], sigma[n], p[n_p]) -> c[n_c]``, relative
-            injury constraints ``c <= 0`` (``|v| / v_max - 1``).
+        safety: casadi Function ``(x[4n], sigma[n], p[n_p]) -> r[n_c]``, relative
+            injury ratios with ``safety_lower <= r <= 1`` (``v / v_max`` two-sided,
+            ``safety_lower = -1``, or ``|v|^2 / v_max^2``, ``safety_lower = -inf``).
         safety_params: ``(q0, qf, N) -> (n_p, N + 1)`` node parameters of ``safety``.
         sigma_min, sigma_max: stiffness bounds, N m/rad.
         sigma_rate_max: stiffness-rate bounds, N m/(rad s), or ``None``.
@@ -94,6 +95,7 @@ class Plant:
     q_upper: np.ndarray | None = None
     link_residual: ca.Function | None = None
     omega_max: float = 0.0
+    safety_lower: float = -np.inf
 
 
 def rk4_function(ode: ca.Function, n: int, substeps: int, name: str) -> ca.Function:
@@ -218,6 +220,7 @@ def transcribe(
     P = ca.reshape(p[1:], n_params, N + 1)
     dt = T / N
     g_parts, lbg, ubg, kinds = [], [], [], []
+    lo_r = plant.safety_lower
 
     def add(kind: str, expr, lo: float, hi: float):
         expr = ca.vec(expr)
@@ -267,8 +270,8 @@ def transcribe(
             0.0,
         )
         # The injury bound at the nodes and the midpoints.
-        add("injury", plant.safety.map(N + 1, "serial")(X, S, P), -np.inf, 0.0)
-        add("injury", plant.safety.map(N, "serial")(XM, S_mid, P[:, :-1]), -np.inf, 0.0)
+        add("injury", plant.safety.map(N + 1, "serial")(X, S, P), lo_r, 1.0)
+        add("injury", plant.safety.map(N, "serial")(XM, S_mid, P[:, :-1]), lo_r, 1.0)
     else:
         step = rk4_function(plant.ode, n, substeps, "step").map(N, "serial")
         X_end, X_samples = step(X[:, :-1], U, S[:, :-1], S[:, 1:], ca.repmat(dt, 1, N))
@@ -278,12 +281,12 @@ def transcribe(
         frac = np.tile(np.arange(1, substeps + 1) / substeps, N)
         k_of = np.repeat(np.arange(N), substeps)
         S_sub = S[:, k_of] + ca.repmat(ca.DM(frac).T, n, 1) * (S[:, k_of + 1] - S[:, k_of])
-        add("injury", plant.safety(X[:, 0], S[:, 0], P[:, 0]), -np.inf, 0.0)
+        add("injury", plant.safety(X[:, 0], S[:, 0], P[:, 0]), lo_r, 1.0)
         add(
             "injury",
             plant.safety.map(N * substeps, "serial")(X_samples, S_sub, P[:, k_of]),
-            -np.inf,
-            0.0,
+            lo_r,
+            1.0,
         )
     if plant.capacity is not None:
         c = ca.repmat(ca.DM(plant.capacity), 1, N)
