@@ -1,11 +1,11 @@
-"""The safe brachistochrone of the whole arm: three elastic joints, the injury bound at impact points.
+"""The safe brachistochrone of the whole arm: three elastic joints, injury bounds at impact points.
 
 Plant (per joint ``j``, link dynamics of Pinocchio's model through
 :class:`~safe_brachistochrone.dynamics.CasadiDynamics`)::
 
     M(q) qdd + C(q, qd) qd + g(q) = sigma * (theta - q) - D qd
     J_r thetadd = u - sigma * (theta - q)
-    |u| <= c sigma                    (torque capacity falls with stiffness, arm.torque_per_stiffness)
+    |u| <= c sigma    (torque capacity falls with stiffness; c = arm.torque_per_stiffness)
 
 ``capacity=False`` uses the fixed 100 % capacity ``c sigma_max`` instead.
 The stiffness rate is bounded by ``(sigma_max - sigma_min) / tau_p`` with the
@@ -59,7 +59,7 @@ def _rotation(axis: np.ndarray, angle) -> ca.SX:
 
 
 def frame_position(model: pin.Model, frame: str, q: ca.SX) -> ca.SX:
-    """World position (m) of a frame's origin as a casadi expression of ``q`` (revolute joints only)."""
+    """World position (m) of a frame's origin, a casadi expression of ``q`` (revolute joints)."""
     if not model.existFrame(frame):
         raise InvalidInputError(
             f"no frame {frame!r} in the model; frames: {[f.name for f in model.frames]}"
@@ -98,7 +98,7 @@ def arm_plant(
     sigma_rate: bool = True,
     sigma_floor: float | None = None,
 ) -> Plant:
-    """The :class:`~safe_brachistochrone.transcription.Plant` of an arm (see the module docstring)."""
+    """The :class:`~safe_brachistochrone.transcription.Plant` of an arm (module docstring)."""
     model = arm.model
     n = int(model.nq)
     dyn = CasadiDynamics(model)

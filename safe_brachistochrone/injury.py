@@ -383,7 +383,7 @@ class InjuryTable:
     K_cov: float
 
     def hic(self, sigma: float, v: float) -> float:
-        """HIC at stiffness ``sigma`` (N/m, on the table) and speed ``v`` (m/s), interpolated in log-log."""
+        """HIC at stiffness ``sigma`` (N/m) and speed ``v`` (m/s), interpolated in log-log."""
         return (
             float(np.exp(np.interp(math.log(sigma), np.log(self.sigma), np.log(self.h)))) * v**2.5
         )

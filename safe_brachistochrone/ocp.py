@@ -1,4 +1,4 @@
-"""The safe brachistochrone: minimum-time rest-to-rest motion under an injury bound (CasADi + IPOPT).
+"""The safe brachistochrone: minimum-time rest-to-rest motion under an injury bound (CasADi).
 
 Tonietti, Schiavi and Bicchi (ICRA 2005), quoted as Eq. (1) of the paper:
 minimise ``T`` subject to the joint model (REFERENCE.md, :mod:`safe_brachistochrone.vsa`)
@@ -111,7 +111,9 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         rotor_inertia=np.array([joint.rotor_inertia]),
         speed_cap=lambda q0, qf: np.array([float(limit.v_max(joint.sigma_min))]),
         sigma_guess=sigma_guess,
-        describe_injury=f"{type(limit).__name__ if limit.linear_K is None else 'linear rule sigma |qdot| <= K'}",
+        describe_injury=(
+            type(limit).__name__ if limit.linear_K is None else "linear rule sigma |qdot| <= K"
+        ),
         omega_max=joint.natural_frequency(joint.sigma_max),
     )
 
@@ -121,7 +123,8 @@ class SafeBrachistochrone:
 
     Args:
         joint: the :class:`VSAJoint`.
-        safety: the injury bound (:class:`LinearSafety`, :class:`HICSafety`, :class:`ISO15066Safety`).
+        safety: the injury bound (:class:`LinearSafety`, :class:`HICSafety`,
+            :class:`ISO15066Safety`).
         q0, qf: start and target link angle, rad (rest to rest).
         N: number of intervals.
         substeps: RK4 steps per interval (even); ``None`` picks the smallest even
@@ -176,7 +179,7 @@ class SafeBrachistochrone:
         self.substeps = 4
         self.T_lower, self._binding = self._time_lower_bound(self.q0, self.qf)
         if substeps is None:
-            # RK4 is accurate (and stable) for omega h small: omega_max h <= 0.25 on the guess's grid.
+            # RK4 is accurate (and stable) for omega_max h <= 0.25 on the guess's grid.
             T_guess = self._guess_profile(self.q0, self.qf)[0]
             need = math.ceil(self.plant.omega_max * T_guess / N / 0.25)
             substeps = max(4, need + need % 2)
@@ -187,7 +190,7 @@ class SafeBrachistochrone:
 
     @classmethod
     def for_arm(cls, arm, q0, qf, safety: Safety, N: int = 100, **kwargs) -> SafeBrachistochrone:
-        """The three elastic joints of an :class:`~safe_brachistochrone.arm.Arm` (see :mod:`.arm_ocp`)."""
+        """The elastic joints of an :class:`~safe_brachistochrone.arm.Arm` (see :mod:`.arm_ocp`)."""
         from safe_brachistochrone.arm_ocp import arm_plant
 
         kw = {
@@ -221,8 +224,9 @@ class SafeBrachistochrone:
                 if bad.size:
                     j = int(bad[0])
                     raise InfeasibleProblem(
-                        f"torque bound: joint {j} needs {g[j]:.3f} N m to hold gravity at q = {q.tolist()} "
-                        f"but can give at most {u_lim[j]:.3f} N m (at sigma_max = {p.sigma_max[j]:.3f} N m/rad)"
+                        f"torque bound: joint {j} needs {g[j]:.3f} N m to hold gravity at "
+                        f"q = {q.tolist()} but can give at most {u_lim[j]:.3f} N m "
+                        f"(at sigma_max = {p.sigma_max[j]:.3f} N m/rad)"
                     )
         if not p.rigorous_time_bounds:
             return 0.0, "no lower bound on T is known before solving for this plant"
@@ -234,7 +238,8 @@ class SafeBrachistochrone:
             j = int(np.argmax(np.where(dq > 0, dq / cap, 0.0)))
             why = (
                 f"injury bound ({p.describe_injury}): at sigma_min = {p.sigma_min[j]:g} N m/rad "
-                f"joint {j} may move at most {cap[j]:.4g} rad/s, so {dq[j]:g} rad take at least {t_safe:.4g} s"
+                f"joint {j} may move at most {cap[j]:.4g} rad/s, so {dq[j]:g} rad take at least "
+                f"{t_safe:.4g} s"
             )
         else:
             why = f"torque bound: the rigid bang-bang time is {t_rigid:.4g} s"

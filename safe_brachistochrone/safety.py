@@ -48,7 +48,7 @@ def _is_symbolic(x) -> bool:
 
 @dataclass(frozen=True)
 class SpeedLimit:
-    """A speed bound ``|v| <= v_max(sigma)`` (SI units of the caller: m/s and N/m, or rad/s and N m/rad).
+    """A speed bound ``|v| <= v_max(sigma)``: m/s against N/m, or rad/s against N m/rad.
 
     ``log v_max`` is a monotone piecewise cubic (Fritsch-Carlson PCHIP, C1) in
     ``log sigma`` through a table of exact values (``scipy.interpolate.PchipInterpolator``),
@@ -135,7 +135,7 @@ class SpeedLimit:
 def fit_speed_limit(
     sigma: np.ndarray, v_max: np.ndarray, check_sigma: np.ndarray, check_v_max: np.ndarray
 ) -> SpeedLimit:
-    """Monotone PCHIP of ``log v_max`` in ``log sigma`` through a table, checked and made conservative.
+    """Monotone PCHIP of ``log v_max`` in ``log sigma`` through a table, made conservative.
 
     The table is first replaced by its running minimum from the soft end (so
     the interpolant is non-increasing: injury grows with stiffness; where the
@@ -253,7 +253,7 @@ class _TabulatedSafety(Safety):
 
 @dataclass(frozen=True)
 class HICSafety(_TabulatedSafety):
-    """``HIC(sigma, v) <= HIC_max`` for a free head of ``body_mass`` kg behind a cover of ``K_cov`` N/m.
+    """``HIC(sigma, v) <= HIC_max``: a free head of ``body_mass`` kg, a cover of ``K_cov`` N/m.
 
     ``lever`` (m) maps joint speed to impact speed (module docstring); the
     defaults are REFERENCE.md's head example (4 kg, 25 kN/m).

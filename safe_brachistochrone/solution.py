@@ -1,4 +1,4 @@
-"""The result of a safe-brachistochrone solve: trajectories, solver report, re-checked violations."""
+"""The result of a safe-brachistochrone solve: trajectories, solver report, re-checked errors."""
 
 from __future__ import annotations
 

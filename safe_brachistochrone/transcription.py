@@ -99,7 +99,7 @@ class Plant:
 
 
 def rk4_function(ode: ca.Function, n: int, substeps: int, name: str) -> ca.Function:
-    """``(x, u, sigma0, sigma1, dt) -> (x_end, X_samples[4n, substeps])``, sigma linear on the interval."""
+    """``(x, u, sigma0, sigma1, dt) -> (x_end, X_samples[4n, substeps])``, sigma linear."""
     x = ca.SX.sym("x", 4 * n)
     u = ca.SX.sym("u", n)
     s0 = ca.SX.sym("s0", n)
@@ -122,7 +122,7 @@ def rk4_function(ode: ca.Function, n: int, substeps: int, name: str) -> ca.Funct
 
 @dataclass
 class Layout:
-    """Where ``T``, the states, stiffnesses, torques (and collocation extras) sit in the decision vector.
+    """Where ``T``, states, stiffnesses, torques and collocation extras sit in the decision vector.
 
     Order: ``T``, ``X (4n, N+1)``, ``S (n, N+1)``, ``U (n, N)``, then for
     Hermite-Simpson ``A (n, N+1)`` (link accelerations at the nodes),

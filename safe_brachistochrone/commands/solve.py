@@ -37,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "solve",
         "solve the safe brachistochrone of one VSA joint: minimum time under an injury bound",
         "  safe-brachistochrone solve --safety linear:K=60 --json\n"
-        "  safe-brachistochrone solve --safety hic:0.02,lever=0.5 --joint sigma_max=2e4,rotor_inertia=0.2\n"
+        "  safe-brachistochrone solve --safety hic:0.05,lever=0.1 --joint rotor_inertia=0.1\n"
         "  safe-brachistochrone solve --safety iso15066:chest --N 200 --plot sb.png\n"
         "  safe-brachistochrone solve --config problem.toml --json\n",
         run,
@@ -184,15 +184,13 @@ def run(args: argparse.Namespace) -> None:
         out["safety"] = safety.describe()
         print_json(out)
     else:
-        print(
-            f"T = {sol.T:.6f} s  ({sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.3f} s)"
-        )
+        print(f"T = {sol.T:.6f} s  ({sol.status}, {sol.iterations} iterations, "
+              f"{sol.solve_time_s:.3f} s)")
         print(
             "  re-checked violations: "
             + ", ".join(f"{k} {v:.2e}" for k, v in sol.violations.items())
         )
-        print(
-            f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, peak speed {max(abs(sol.qdot)):.4g} rad/s"
-        )
+        print(f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, "
+              f"peak speed {max(abs(sol.qdot)):.4g} rad/s")
     if not sol.success:
         raise CommandFailed(f"the solve did not succeed: {sol.status}, violations {sol.violations}")
