@@ -23,9 +23,10 @@ injury bound as relative constraints ``c(x, sigma, p) <= 0``. The transcription:
 
   The first term picks, among the stiffness profiles of equal time, the
   stiffest one ("stiff and slow"); the second keeps it smooth. With the
-  default ``rho = 1e-4`` it changes the optimal time by a relative amount of
-  order ``1e-5`` (it is ``rho`` times a mean of squares of order one, traded
-  against ``T``).
+  default ``rho = 1e-4`` it is at most ``1e-4`` of ``T_ref`` and, measured on
+  the design example (N = 50), changes ``T`` by 3e-11 relative against
+  ``rho = 0`` (by 1e-4 at ``rho = 1e-3``): it moves the stiffness only where
+  the time does not care.
 
 Variables are scaled to order one (angles by the motion, speeds by the cap,
 stiffness by ``sigma_max``, torques by their bound, ``T`` by its guess).
