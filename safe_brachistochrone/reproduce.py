@@ -182,10 +182,14 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     from safe_brachistochrone.vsa import VSAJoint
 
     sec = Section("brachistochrone", "The safe brachistochrone: stiff and slow, fast and soft")
-    # The joint of DESIGN.md's example: light link and rotor, a wide stiffness range.
+    # The joint of DESIGN.md's example, light link and rotor and a wide stiffness range, with
+    # a bound on the stiffness rate: without one the exact optimum "catapults" (winds the
+    # spring up soft, then stiffens it at once, which adds energy in this model) and starts
+    # soft; with it the profile is the paper's "stiff and slow, fast and soft".
     joint = VSAJoint(
-        link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
-    )
+        link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0,
+        sigma_rate_max=1000.0,
+    )  # fmt: skip
     K = 60.0
     sol = SafeBrachistochrone(joint, LinearSafety(K=K), q0=0.0, qf=1.0, N=settings.ocp_N).solve()
     path = out / "brachistochrone_profile.png"
@@ -221,7 +225,8 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
         },
     }  # fmt: skip
     sec.text += [
-        f"One joint (J_l = J_r = 0.05 kg m^2, |u| <= 10 N m, sigma in [5, 200] N m/rad), "
+        "One joint (J_l = J_r = 0.05 kg m^2, |u| <= 10 N m, sigma in [5, 200] N m/rad, "
+        "|d sigma/dt| <= 1000 N m/(rad s)), "
         f"0 to 1 rad under sigma |qdot| <= {K:g} N m/s, N = {settings.ocp_N}: "
         f"T* = {sol.T:.4f} s (rigid bang-bang bound {rigid:.4f} s), IPOPT status "
         f"{sol.status}, largest re-checked violation {sol.max_violation:.2g}. Stiffness "
