@@ -84,9 +84,7 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         ],
     )
     p = ca.SX.sym("p")
-    safety = ca.Function(
-        "safety", [x, s, p], [qd / limit.v_max(s)]
-    )
+    safety = ca.Function("safety", [x, s, p], [qd / limit.v_max(s)])
     grid = np.geomspace(joint.sigma_min, joint.sigma_max, 400)
     v_grid = np.asarray(limit.v_max(grid), dtype=float)
 
@@ -187,6 +185,7 @@ class SafeBrachistochrone:
         self._nlps: dict[str, NLP] = {}
         self._solvers: dict[tuple[str, str, bool], ca.Function] = {}
         self._fine = None
+        self._guess_step = None
 
     @classmethod
     def for_arm(cls, arm, q0, qf, safety: Safety, N: int = 100, **kwargs) -> SafeBrachistochrone:
@@ -312,7 +311,7 @@ class SafeBrachistochrone:
                         "mumps_pivtol": 1e-2,
                     },
                 }
-            elif method == "sqpmethod":
+            elif method in ("sqpmethod", "sqpmethod-fast"):
                 # OSQP needs a convex QP: the exact Hessian is regularised to positive definite.
                 # OSQP's duals are accurate to about its eps, and the regularised steps make the
                 # dual residual converge slowly, so the dual tolerance is loose (1e-3) while the
@@ -325,7 +324,7 @@ class SafeBrachistochrone:
                     "print_status": False,
                     "qpsol": "osqp",
                     "convexify_strategy": "regularize",
-                    "max_iter": 20,
+                    "max_iter": 4 if method == "sqpmethod-fast" else 20,
                     "tol_pr": 1e-6,
                     "tol_du": 1e-3,
                     "error_on_fail": False,
@@ -541,19 +540,41 @@ class SafeBrachistochrone:
                 [np.array([np.interp(tn, warm_start.t, row) for row in a]) for a in old[:4]]
             )
             S = np.array([np.interp(tn, warm_start.t, row) for row in old[4]])
+            S[:, 0] = sigma_init
             U_old = np.atleast_2d(warm_start.u)
-            idx = np.clip(
-                np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1
-            )
-            U = U_old[:, idx]
-            X[:, 0], S[:, 0] = x_init, sigma_init
+            if lay.collocation:
+                idx = np.clip(
+                    np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1
+                )
+                U = U_old[:, idx]
+                X[:, 0] = x_init
+            z_interp = None
+            if not lay.collocation:
+                idx = np.clip(
+                    np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1
+                )
+                X_i = X.copy()
+                X_i[:, 0] = x_init
+                z_interp = self._join(lay, T_rest, X_i, S, U_old[:, idx])
+                # The torque's integral over each new interval is kept (the old one is
+                # piecewise constant), and the states are re-simulated from x_init by the
+                # transcription's own RK4: the guess meets the dynamics exactly, and only
+                # the drift at the end is left for the SQP to correct.
+                cum = np.concatenate(
+                    [np.zeros((n, 1)), np.cumsum(U_old * np.diff(warm_start.t), axis=1)], axis=1
+                )
+                U = np.diff(
+                    np.array([np.interp(tn, warm_start.t, row) for row in cum]), axis=1
+                ) / np.diff(tn)
+                X = self._simulate_guess(x_init, U, S, T_rest)
             z0 = self._join(lay, T_rest, X, S, U)
             T_ref = T_rest
-            same_grid = (
-                abs(t0) < 1e-12 and warm_start.N == self.N and warm_start.solver_data is not None
-            )
-            lam_x = warm_start.solver_data["lam_x"] if same_grid else None
-            lam_g = warm_start.solver_data["lam_g"] if same_grid else None
+            if solver == "sqpmethod":
+                lam_x, lam_g = self._shift_multipliers(warm_start, t0, T_rest)
+            elif abs(t0) < 1e-12 and warm_start.N == self.N and warm_start.solver_data:
+                lam_x, lam_g = warm_start.solver_data["lam_x"], warm_start.solver_data["lam_g"]
+            else:
+                lam_x = lam_g = None
         lbx, ubx = self._bounds("state", x_init, sigma_init)
         method = (
             "sqpmethod"
@@ -563,7 +584,29 @@ class SafeBrachistochrone:
         if solver not in ("sqpmethod", "ipopt"):
             raise InvalidInputError(f"solver must be 'sqpmethod' or 'ipopt', got {solver!r}")
         z0 = np.clip(z0 / nlp.scale, lbx, ubx)
-        return self._run(
+        if method == "sqpmethod" and lam_g is not None:
+            # Fast path: re-simulated guess and shifted multipliers, at most 4 SQP steps.
+            # With an indefinite exact Hessian the regularised steps can stall from some
+            # states (measured: early states at N = 60); then the robust path below runs
+            # from the interpolated guess with zero multipliers, as a cold SQP would.
+            fast = self._run(
+                "state",
+                "sqpmethod-fast",
+                expand,
+                z0,
+                lbx,
+                ubx,
+                self._params(T_ref, x_init[:n]),
+                (lam_x, lam_g),
+                q_start=x_init[:n],
+            )
+            if fast.status == "Solve_Succeeded":
+                return fast
+            z0, lam_x, lam_g = np.clip(z_interp / nlp.scale, lbx, ubx), None, None
+            elapsed = fast.solve_time_s
+        else:
+            elapsed = 0.0
+        sol = self._run(
             "state",
             method,
             expand,
@@ -574,6 +617,77 @@ class SafeBrachistochrone:
             (lam_x, lam_g),
             q_start=x_init[:n],
         )
+        return replace(sol, solve_time_s=sol.solve_time_s + elapsed)
+
+    def _simulate_guess(self, x_init, U, S, T) -> np.ndarray:
+        """Node states of the controls ``U``, ``S`` from ``x_init`` by the transcription's RK4."""
+        if self._guess_step is None:
+            step = rk4_function(self.plant.ode, self.plant.n, self.substeps, "guess")
+            self._guess_step = step.mapaccum("guess_run", self.N)
+        X_end = self._guess_step(x_init, U, S[:, :-1], S[:, 1:], np.full((1, self.N), T / self.N))[
+            0
+        ]
+        X = np.concatenate([x_init[:, None], np.asarray(X_end)], axis=1)
+        return X
+
+    def _shift_multipliers(self, warm: Solution, t0: float, T_rest: float):
+        """Multipliers of ``warm`` moved onto the re-solve's grid ``t0 + [0, T_rest]``.
+
+        The continuity constraints' multipliers are the costates at the interval ends
+        (independent of the step), so they are interpolated in time; those of pointwise
+        constraints (the injury bound at the RK4 substeps, the stiffness and torque
+        bounds) approximate a multiplier density times the spacing of the points, so
+        they are interpolated and scaled by the ratio of the steps. Other blocks start
+        at zero. ``(None, None)`` for the collocation layout or without solver data.
+        """
+        data = warm.solver_data
+        lay = self._nlp("state").layout
+        if lay.collocation or not data or "start" not in data or warm.N != self.N:
+            return None, None
+        n, N, m = self.plant.n, self.N, self.substeps
+        old_nlp, new_nlp = self._nlp(data["start"]), self._nlp("state")
+        lg_old, lx_old = data["lam_g"], data["lam_x"]
+        t_old = warm.t
+        t_new = t0 + np.linspace(0.0, T_rest, N + 1)
+        ratio = (T_rest / N) / (warm.T / N)
+
+        def interp_rows(rows, t_from, t_to):
+            return np.array([np.interp(t_to, t_from, r) for r in rows])
+
+        def blocks(nlp, kind):
+            return [(a, b) for kd, a, b in nlp.g_kinds if kd == kind]
+
+        lam_g = np.zeros(new_nlp.lbg.size)
+        (a_o, b_o), (a_n, b_n) = blocks(old_nlp, "dynamics")[0], blocks(new_nlp, "dynamics")[0]
+        dyn = lg_old[a_o:b_o].reshape(N, 4 * n).T
+        lam_g[a_n:b_n] = interp_rows(dyn, t_old[1:], t_new[1:]).T.ravel()
+        inj_o, inj_n = blocks(old_nlp, "injury"), blocks(new_nlp, "injury")
+        n_c = inj_o[0][1] - inj_o[0][0]
+        sub = np.arange(1, m + 1) / m
+
+        def points(t):
+            return np.concatenate(
+                [[t[0]], (t[:-1, None] + sub[None, :] * np.diff(t)[:, None]).ravel()]
+            )
+
+        vals = np.concatenate([lg_old[a:b] for a, b in inj_o]).reshape(-1, n_c).T
+        new_vals = interp_rows(vals, points(t_old), points(t_new)) * ratio
+        flat = new_vals.T.ravel()
+        i = 0
+        for a, b in inj_n:
+            lam_g[a:b] = flat[i : i + b - a]
+            i += b - a
+        (a_o, b_o), (a_n, b_n) = blocks(old_nlp, "rest")[-1], blocks(new_nlp, "rest")[-1]
+        lam_g[a_n:b_n] = lg_old[a_o:b_o]
+        _, _, S_o, U_o = lay.split(lx_old)
+        mid_old, mid_new = 0.5 * (t_old[:-1] + t_old[1:]), 0.5 * (t_new[:-1] + t_new[1:])
+        lam_x = lay.join(
+            0.0,
+            np.zeros((4 * n, N + 1)),
+            interp_rows(S_o, t_old, t_new) * ratio,
+            interp_rows(U_o, mid_old, mid_new) * ratio,
+        )
+        return lam_x, lam_g
 
     def _run(self, start, method, expand, z0, lbx, ubx, p, lams, q_start=None) -> Solution:
         nlp = self._nlp(start)
@@ -618,6 +732,7 @@ class SafeBrachistochrone:
             solve_time_s=elapsed,
             solver=method.split("-")[0],
             solver_data={
+                "start": start,
                 "lam_x": np.asarray(out["lam_x"]).ravel(),
                 "lam_g": np.asarray(out["lam_g"]).ravel(),
             },

@@ -49,6 +49,12 @@ def run(quick: bool = False) -> dict:
     out["resolve_speedup_vs_cold_plain"] = cold_resolve / warm
     out["resolve_speedup_vs_cold_expanded"] = cold / warm
     out["resolve_T_rel_diff_sqp_vs_ipopt"] = abs(by_sqp - by_ipopt) / by_ipopt
+    # The names: cold IPOPT solve, its plain (unexpanded) baseline, warm SQP re-solve.
+    out["cold_s"] = cold
+    out["cold_plain_s"] = plain
+    out["warm_s"] = warm
+    out["warm_speedup_vs_cold"] = cold / warm
+    out["warm_T_rel_diff_vs_ipopt"] = out["resolve_T_rel_diff_sqp_vs_ipopt"]
     if not quick:
         arm = load_arm()
         q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])

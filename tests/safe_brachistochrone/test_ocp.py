@@ -162,15 +162,31 @@ def test_resimulation_reaches_the_target_within_the_bound(design_solution):
     assert np.max(sigma[0] * np.abs(x[1]) / 60.0 - 1) < CHECK_TOLERANCES["injury"]
 
 
-@pytest.mark.parametrize("k", [1, 12, 30])
+@pytest.mark.parametrize(
+    "k",
+    [
+        1,
+        3,
+        pytest.param(
+            6,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known: sqpmethod stops at its dual tolerance 1e-3, T 1.2e-4 above IPOPT",
+            ),
+        ),
+        12,
+        30,
+        45,
+    ],
+)
 def test_sqp_resolve_agrees_with_ipopt(design_solution, k):
     problem, sol = design_solution
     state = sol.state_at(k)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_ipopt.success and by_sqp.status == "Solve_Succeeded"
-    # IPOPT at tol 1e-9; sqpmethod's OSQP at eps 1e-5 with a loose dual tolerance (1e-3):
-    # 1e-4 relative (measured 2e-6, 7e-5, 6e-7 for these states).
+    # IPOPT at tol 1e-9; sqpmethod's OSQP at eps 1e-5 with a loose dual tolerance (1e-3),
+    # warm-started from the re-simulated guess and the shifted multipliers: 1e-4 relative.
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
     # The principle of optimality: the rest of the motion takes the rest of the time.
     assert by_ipopt.T == pytest.approx(sol.T - state["t"], rel=2e-3)
