@@ -338,7 +338,7 @@ class SafeBrachistochrone:
                             "eps_abs": 1e-5,
                             "eps_rel": 1e-5,
                             "max_iter": 4000,
-                            "polish": True,
+                            "polish": method != "sqpmethod-fast",
                         },
                     },
                 }
@@ -739,6 +739,37 @@ class SafeBrachistochrone:
         )
 
     # -- re-check ---------------------------------------------------------------------
+    def _fine_check(self) -> ca.Function:
+        """``(X, U, S, dt, P) -> (dynamics, injury excess, excess below the lower bound)``.
+
+        The node states against a 16 times finer RK4 re-integration of each interval
+        (largest error relative to the state scales), and the injury ratios at every
+        fine substep and node (largest ``r - 1`` and ``safety_lower - r``). Built once
+        per problem, evaluated in one call (only three numbers leave CasADi).
+        """
+        plant, n, N = self.plant, self.plant.n, self.N
+        m = 16 * self.substeps
+        n_p = self.plant.safety.size1_in(2)
+        X = ca.MX.sym("X", 4 * n, N + 1)
+        U = ca.MX.sym("U", n, N)
+        S = ca.MX.sym("S", n, N + 1)
+        dt = ca.MX.sym("dt")
+        P = ca.MX.sym("P", n_p, N + 1)
+        fine = rk4_function(plant.ode, n, m, "fine").map(N, "serial")
+        X_end, samples = fine(X[:, :-1], U, S[:, :-1], S[:, 1:], ca.repmat(dt, 1, N))
+        x_scale, _ = self._scales(self.q0, self.qf)
+        dyn = ca.mmax(ca.fabs(X_end - X[:, 1:]) / ca.repmat(ca.DM(x_scale), 1, N))
+        frac = ca.DM(np.tile(np.arange(1, m + 1) / m, N)).T
+        k_of = np.repeat(np.arange(N), m)
+        S_fine = S[:, k_of] + ca.repmat(frac, n, 1) * (S[:, k_of + 1] - S[:, k_of])
+        r = plant.safety.map(N + 1 + N * m, "serial")(
+            ca.horzcat(X, samples), ca.horzcat(S, S_fine), ca.horzcat(P, P[:, k_of])
+        )
+        lower = plant.safety_lower if np.isfinite(plant.safety_lower) else -1e300
+        return ca.Function(
+            "fine_check", [X, U, S, dt, P], [dyn, ca.mmax(r) - 1.0, lower - ca.mmin(r)]
+        )
+
     def _extract(self, start: str, z: np.ndarray, p: np.ndarray, q_start=None) -> Solution:
         nlp = self._nlp(start)
         plant, n, N = self.plant, self.plant.n, self.N
@@ -746,24 +777,12 @@ class SafeBrachistochrone:
         if not np.all(np.isfinite(z)):
             raise SolverError("the solver returned non-finite values")
         if self._fine is None:
-            self._fine = rk4_function(plant.ode, n, 16 * self.substeps, "fine").map(N, "serial")
-        dt = T / N
-        X_end, samples = (
-            np.asarray(a)
-            for a in self._fine(X[:, :-1], U, S[:, :-1], S[:, 1:], np.full((1, N), dt))
+            self._fine = self._fine_check()
+        dyn, over, under = (
+            float(v) for v in self._fine(X, U, S, T / N, p[1:].reshape(N + 1, -1).T)
         )
-        x_scale, _ = self._scales(self.q0, self.qf)
-        dyn = float(np.max(np.abs(X_end - X[:, 1:]) / x_scale[:, None]))
-        P = p[1:].reshape(N + 1, -1).T
-        m = 16 * self.substeps
-        frac = np.tile(np.arange(1, m + 1) / m, N)
-        k_of = np.repeat(np.arange(N), m)
-        S_fine = S[:, k_of] + frac * (S[:, k_of + 1] - S[:, k_of])
-        all_X = np.concatenate([X, samples], axis=1)
-        all_S = np.concatenate([S, S_fine], axis=1)
-        all_P = np.concatenate([P, P[:, k_of]], axis=1)
-        r = np.asarray(plant.safety.map(all_X.shape[1])(all_X, all_S, all_P))
-        injury = max(float(np.max(r - 1.0)), float(np.max(plant.safety_lower - r)), 0.0)
+        dt = T / N
+        injury = max(over, under, 0.0)
         bounds = [
             np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
             np.max((S - plant.sigma_max[:, None]) / plant.sigma_max[:, None]),
