@@ -63,9 +63,8 @@ def run(quick: bool = False) -> dict:
     config = ClosedLoopConfig()
     if quick:
         config = config.quick()
-    intrusion = replace(
-        default_intrusion(0.2), hold=float("inf")
-    )  # the person stays: no early stop
+    # The hand stays past the end of the run, so the run is not stopped at the target.
+    intrusion = replace(default_intrusion(0.2), hold=10.0)
     duration = 2.0 if quick else 6.0
     config = replace(config, duration=duration, max_duration=duration)
     shared_atlas(config.arm, config.perception)  # build or load the atlas outside the timing
