@@ -1,4 +1,4 @@
-"""The ``cforce`` command: depth-map C-obstacles, C-force simulations and benchmarks.
+"""The cforce command: depth-map C-obstacles, C-force simulations and benchmarks.
 
 Each subcommand lives in :mod:`cforce.commands`; this module only assembles them.
 """

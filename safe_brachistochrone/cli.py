@@ -1,4 +1,4 @@
-"""The ``safe-brachistochrone`` command: the arm, the optimal control problem, the experiments.
+"""The safe-brachistochrone command: the arm, the optimal control problem, the experiments.
 
 Each subcommand lives in :mod:`safe_brachistochrone.commands`; this module only
 assembles them.

@@ -1,0 +1,29 @@
+"""The README's library example runs as written, and its set-up lines name real commands."""
+
+import re
+import subprocess
+import sys
+
+
+def test_library_example_runs(pytestconfig, tmp_path):
+    text = (pytestconfig.rootpath / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks, "the README should hold a library example"
+    env_code = "import os; os.environ['CFORCE_CACHE_DIR'] = %r\n" % str(tmp_path / "cache")
+    res = subprocess.run(
+        [sys.executable, "-c", env_code + "\n".join(blocks)],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    T, success, sigma_min = res.stdout.split()[-3:]
+    assert success == "True" and 0.2 <= float(T) < 1.0
+
+
+def test_setup_lines_run_the_main_job_and_the_tests(pytestconfig):
+    lines = (pytestconfig.rootpath / "README.md").read_text().splitlines()
+    first = [l for l in lines if l.startswith("python3 -m venv")]
+    assert len(first) == 2
+    assert "pip install . &&" in first[0] and "safe-brachistochrone reproduce" in first[0]
+    assert "pip install '.[test]'" in first[1] and first[1].endswith("pytest")
+    ci = (pytestconfig.rootpath / ".ci" / "run").read_text()
+    assert "pip install '.[test]'" in ci and ".venv/bin/pytest" in ci
