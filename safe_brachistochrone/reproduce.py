@@ -299,6 +299,55 @@ def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
     return sec
 
 
+def section_closed_loop(out: Path, settings: Settings, executor, progress: bool) -> Section:
+    """Figs. 11 and 12: the arm reaching its target around a person's hand; a small campaign."""
+    from safe_brachistochrone.campaign import plot_campaign, run_campaign
+    from safe_brachistochrone.closed_loop import run_closed_loop
+    from safe_brachistochrone.closed_loop_config import ClosedLoopConfig
+    from safe_brachistochrone.closed_loop_plots import plot_cspace, plot_timeline, plot_workspace
+
+    sec = Section("closed_loop", "The closed loop with a person reaching in (Sections VI-B, VI-C)")
+    config = ClosedLoopConfig().quick() if settings.closed_loop_quick else ClosedLoopConfig()
+    run = run_closed_loop(config, method="md", law="blended")
+    sec.figures += [
+        Path(plot_cspace(run, out / "closed_loop_cspace.png")),
+        Path(plot_workspace(run, out / "closed_loop_workspace.png")),
+        Path(plot_timeline(run, out / "closed_loop_timeline.png")),
+    ]
+    campaign = run_campaign(
+        settings.campaign_n, seed=0, methods=("static", "md"), laws=("blended", "MAX"),
+        config=config, executor=executor, progress=progress,
+    )  # fmt: skip
+    sec.figures += [Path(p) for p in plot_campaign(campaign, out)]
+    summary = campaign.to_json()
+    summary.pop("trials")
+    trial = run.summary()
+    sec.results = {"run": trial.to_dict(), "real_time_factor": run.real_time_factor,
+                   "campaign": summary}  # fmt: skip
+    sec.text += [
+        f"MD C-force with the blended stiffness law, a hand reaching into the arm's path at "
+        f"{run.intrusion.speed:g} m/s: outcome {run.outcome}, smallest true distance "
+        f"{run.min_distance * 1000:.1f} mm (Coal), peak contact force {run.peak_force:.1f} N, "
+        f"{run.real_time_factor:.1f} times real time with the camera at 30 Hz.",
+        "",
+        f"Campaign: {campaign.n} randomized intrusions per C-force and law "
+        f"({summary['collisions']} collisions in all; hand speed uniform in 0.05-2 m/s, "
+        f"executor {campaign.executor}):",
+        "",
+    ]
+    rows = [
+        [key, g["n_trials"], g["collisions"], g["completed"], g["min_distance_m"]["q00"],
+         g["peak_force_N"]["q100"]]
+        for key, g in summary["results"].items()
+    ]  # fmt: skip
+    sec.text += _table(
+        ["method / law", "trials", "collisions", "reached target", "smallest distance (m)",
+         "largest peak force (N)"],
+        rows,
+    )  # fmt: skip
+    return sec
+
+
 def reproduce(
     out: str | Path,
     quick: bool = False,
@@ -327,6 +376,7 @@ def reproduce(
         "brachistochrone": lambda: section_brachistochrone(out, settings, executor),
         "table1": lambda: section_table1(out, settings, progress),
         "compare": lambda: section_compare(out, settings, progress),
+        "closed_loop": lambda: section_closed_loop(out, settings, executor, progress),
     }
     keys = list(runners) if only is None else only
     unknown = [k for k in keys if k not in runners]
@@ -362,7 +412,7 @@ def reproduce(
     return results
 
 
-SECTIONS = ("cobstacle", "sim2d", "brachistochrone", "table1", "compare")
+SECTIONS = ("cobstacle", "sim2d", "brachistochrone", "table1", "compare", "closed_loop")
 
 
 def _report(sections: list[Section], quick: bool) -> str:

@@ -37,6 +37,12 @@ def test_report_numbers_show_the_papers_findings(report):
     assert max(t1["peak_force_N"], key=t1["peak_force_N"].get) == "MAX"
     assert min(t1["impulse_3s_Ns"], key=t1["impulse_3s_Ns"].get) == "CF-VSTb"
     assert s["compare"]["laws"]["CF-VST vision failed"]["max_injury_ratio"] > 1.0
+    joint = s["brachistochrone"]["joint"]
+    assert joint["success"] and joint["T"] >= joint["rigid_bang_bang_T"]
+    assert joint["sigma_start"] > 4 * joint["sigma_at_speed_peak"]  # stiff and slow, fast and soft
+    run = s["closed_loop"]["run"]
+    assert run["outcome"] == "reached" and run["min_distance"] > 0.0
+    assert s["closed_loop"]["campaign"]["n"] == 4
 
 
 def test_unknown_part_is_a_usage_error(tmp_path, capsys):
