@@ -37,6 +37,7 @@ profile: stiff at both ends, softest at the peak.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import replace
@@ -62,6 +63,11 @@ modes, 20-75 rad/s, are resolved by only a few points per period).
 is enforced (the RK4 substeps or collocation midpoints): an O(dt^2) effect, largest
 where the stiffness changes fastest (0.2 % measured at N = 100 for the design example).
 """
+
+
+_BUILD_LOCK = threading.RLock()
+"""Held while CasADi graphs and Functions are built: building them is not thread-safe
+(reference counts of shared nodes), and the trade-off sweep builds problems in threads."""
 
 
 def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
@@ -167,8 +173,9 @@ class SafeBrachistochrone:
                 raise InvalidInputError(
                     f"safety must be a Safety (LinearSafety, ...), got {type(safety).__name__}"
                 )
-            self.limit = safety.for_joint(joint)
-            _plant = joint_plant(joint, self.limit)
+            with _BUILD_LOCK:
+                self.limit = safety.for_joint(joint)
+                _plant = joint_plant(joint, self.limit)
         self.plant = _plant
         n = self.plant.n
         self.q0 = self._vector("q0", q0, n)
@@ -197,7 +204,8 @@ class SafeBrachistochrone:
             for k in ("impact_frames", "capacity", "sigma_rate", "sigma_floor")
             if k in kwargs
         }
-        plant = arm_plant(arm, safety, np.asarray(q0, float), np.asarray(qf, float), **kw)
+        with _BUILD_LOCK:
+            plant = arm_plant(arm, safety, np.asarray(q0, float), np.asarray(qf, float), **kw)
         kwargs.setdefault("tol", 1e-8)
         problem = cls(None, safety, q0, qf, N, _plant=plant, **kwargs)
         problem.arm = arm
@@ -268,9 +276,10 @@ class SafeBrachistochrone:
         if start not in self._nlps:
             x_scale, T_scale = self._scales(self.q0, self.qf)
             n_params = self.plant.safety.size1_in(2)
-            self._nlps[start] = transcribe(
-                self.plant, self.N, start, self.substeps, self.rho, x_scale, T_scale, n_params
-            )
+            with _BUILD_LOCK:
+                self._nlps[start] = transcribe(
+                    self.plant, self.N, start, self.substeps, self.rho, x_scale, T_scale, n_params
+                )
         return self._nlps[start]
 
     def _solver(self, start: str, method: str, expand: bool = True) -> ca.Function:
@@ -344,9 +353,10 @@ class SafeBrachistochrone:
                 }
             else:
                 raise InvalidInputError(f"solver must be 'ipopt' or 'sqpmethod', got {method!r}")
-            self._solvers[key] = ca.nlpsol(
-                f"sb_{start}_{method.replace('-', '_')}", method.split("-")[0], nlp.nlp, opts
-            )
+            with _BUILD_LOCK:
+                self._solvers[key] = ca.nlpsol(
+                    f"sb_{start}_{method.replace('-', '_')}", method.split("-")[0], nlp.nlp, opts
+                )
         return self._solvers[key]
 
     # -- initial guess ----------------------------------------------------------------
@@ -622,8 +632,9 @@ class SafeBrachistochrone:
     def _simulate_guess(self, x_init, U, S, T) -> np.ndarray:
         """Node states of the controls ``U``, ``S`` from ``x_init`` by the transcription's RK4."""
         if self._guess_step is None:
-            step = rk4_function(self.plant.ode, self.plant.n, self.substeps, "guess")
-            self._guess_step = step.mapaccum("guess_run", self.N)
+            with _BUILD_LOCK:
+                step = rk4_function(self.plant.ode, self.plant.n, self.substeps, "guess")
+                self._guess_step = step.mapaccum("guess_run", self.N)
         X_end = self._guess_step(x_init, U, S[:, :-1], S[:, 1:], np.full((1, self.N), T / self.N))[
             0
         ]
@@ -777,7 +788,8 @@ class SafeBrachistochrone:
         if not np.all(np.isfinite(z)):
             raise SolverError("the solver returned non-finite values")
         if self._fine is None:
-            self._fine = self._fine_check()
+            with _BUILD_LOCK:
+                self._fine = self._fine_check()
         dyn, over, under = (
             float(v) for v in self._fine(X, U, S, T / N, p[1:].reshape(N + 1, -1).T)
         )
