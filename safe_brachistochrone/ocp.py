@@ -325,6 +325,8 @@ class SafeBrachistochrone:
                 # OSQP's duals are accurate to about its eps, and the regularised steps make the
                 # dual residual converge slowly, so the dual tolerance is loose (1e-3) while the
                 # primal one is tight; T is held to 1e-4 relative against IPOPT (tests).
+                # "sqpmethod-fast" is the warm path of resolve(): 4 steps at most, and no
+                # polishing (OSQP's polish failed on every QP of this problem measured).
                 opts = {
                     "expand": expand,
                     "print_time": False,
@@ -515,6 +517,18 @@ class SafeBrachistochrone:
         the previous solution's remainder is then stretched onto the new grid as
         the initial guess. ``solver`` is ``"sqpmethod"`` (CasADi's SQP with OSQP
         as QP solver) or ``"ipopt"`` (a warm-started interior point).
+
+        The SQP warm start (one joint, RK4 layout): stiffness interpolated, the
+        torque's integral over each new interval kept, the states re-simulated
+        from the current state by the transcription's own RK4, and the primal and
+        dual multipliers of ``warm_start`` shifted onto the new grid
+        (:meth:`_shift_multipliers`); at most 4 SQP steps. Without the dual warm
+        start OSQP's first QP took most of the time (about 1500 ADMM iterations
+        at N = 200). If this fast path does not converge (the regularised steps
+        of the indefinite Hessian stall from some states), the re-solve runs again
+        from the interpolated guess with zero multipliers (up to 20 steps); the
+        reported ``solve_time_s`` is the sum. The solvers are built once per
+        problem and reused; the state enters through the bounds.
         """
         n = self.plant.n
         try:

@@ -4,6 +4,10 @@ Each figure is printed beside a plain formulation measured in the same run
 (no expansion of the MX graph to SX, and a cold IPOPT start instead of the
 warm SQP), and their ratio. Goals (issue 5): cold one-joint solve <= 0.3 s,
 warm re-solve >= 10 times faster than cold, the arm <= 10 s.
+``cold_s``, ``cold_plain_s``, ``warm_s``, ``warm_speedup_vs_cold`` and
+``warm_T_rel_diff_vs_ipopt`` repeat the one-joint figures under the issue's names
+(the warm re-solve from node N / 10 of the cold solution; its T against IPOPT's
+from the same state).
 """
 
 from __future__ import annotations
