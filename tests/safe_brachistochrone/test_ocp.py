@@ -194,6 +194,27 @@ def test_sqp_resolve_agrees_with_ipopt(design_solution, k):
     assert by_sqp.violations["dynamics"] < CHECK_TOLERANCES["dynamics"]
 
 
+@pytest.fixture(scope="module")
+def benchmark_problem():
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), q0=0.0, qf=1.0, N=200)
+    return problem, problem.solve()
+
+
+@pytest.mark.parametrize("k", [1, 5, 20, 100, 160])
+def test_warm_sqp_path_at_the_benchmark_size(benchmark_problem, k):
+    # N = 200 as in the benchmark: the fast path (re-simulated guess, shifted multipliers,
+    # at most 4 SQP steps) converges from these states without the fallback, and T agrees
+    # with IPOPT from the same state within 1e-4 (measured 2e-5 to 8e-5; 3e-8 late).
+    problem, sol = benchmark_problem
+    state = sol.state_at(k)
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    fast = problem._solvers[("state", "sqpmethod-fast", True)].stats()
+    assert fast["return_status"] == "Solve_Succeeded" and by_sqp.iterations <= 4
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+    assert by_sqp.success and by_ipopt.success
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
+
+
 def test_hic_bound_solves():
     # Impact point 0.1 m from the axis: 5 kg link and rotor masses on a 0.5-20 kN/m transmission.
     sol = SafeBrachistochrone(DESIGN, HICSafety(0.05, lever=0.1, n_table=9), 0.0, 1.0, N=30).solve()
