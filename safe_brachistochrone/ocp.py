@@ -289,37 +289,25 @@ class SafeBrachistochrone:
             # MUMPS's default pivot tolerance (1e-6) let IPOPT crawl for thousands of
             # iterations on the arm at N = 100 (wrong inertia, heavy regularisation);
             # 1e-2 solves it in about 40.
-            if method == "ipopt":
-                opts = {
-                    "expand": expand,
-                    "print_time": False,
-                    "ipopt": {
-                        "print_level": 0,
-                        "sb": "yes",
-                        "tol": self.tol,
-                        "max_iter": 3000,
-                        "mu_strategy": "adaptive",
-                        "acceptable_iter": 0,
-                        "mumps_pivtol": 1e-2,
-                    },
+            if method in ("ipopt", "ipopt-warm"):
+                ipopt = {
+                    "print_level": 0,
+                    "sb": "yes",
+                    "tol": self.tol,
+                    "max_iter": 3000,
+                    "acceptable_iter": 0,
+                    "mumps_pivtol": 1e-2,
                 }
-            elif method == "ipopt-warm":
-                opts = {
-                    "expand": expand,
-                    "print_time": False,
-                    "ipopt": {
-                        "print_level": 0,
-                        "sb": "yes",
-                        "tol": self.tol,
-                        "max_iter": 3000,
+                if method == "ipopt":
+                    ipopt["mu_strategy"] = "adaptive"
+                else:  # start from the given primal-dual point, barrier already small
+                    ipopt |= {
                         "warm_start_init_point": "yes",
                         "mu_init": 1e-6,
                         "warm_start_bound_push": 1e-9,
                         "warm_start_mult_bound_push": 1e-9,
-                        "acceptable_iter": 0,
-                        "mumps_pivtol": 1e-2,
-                    },
-                }
+                    }
+                opts = {"expand": expand, "print_time": False, "ipopt": ipopt}
             elif method in ("sqpmethod", "sqpmethod-fast"):
                 # OSQP needs a convex QP: the exact Hessian is regularised to positive definite.
                 # OSQP's duals are accurate to about its eps, and the regularised steps make the
