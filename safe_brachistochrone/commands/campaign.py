@@ -95,7 +95,7 @@ def open_executor(kind: str, workers: int):
         import distributed
     except ImportError as exc:  # pragma: no cover - distributed is in the test extra
         raise InvalidInputError(
-            "--executor dask needs the 'distributed' package (pip install distributed)"
+            "--executor dask needs the 'distributed' package: pip install 'safe-coexistence[dask]'"
         ) from exc
     with (
         distributed.LocalCluster(
