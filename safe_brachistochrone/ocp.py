@@ -311,8 +311,10 @@ class SafeBrachistochrone:
             elif method in ("sqpmethod", "sqpmethod-fast"):
                 # OSQP needs a convex QP: the exact Hessian is regularised to positive definite.
                 # OSQP's duals are accurate to about its eps, and the regularised steps make the
-                # dual residual converge slowly, so the dual tolerance is loose (1e-3) while the
-                # primal one is tight; T is held to 1e-4 relative against IPOPT (tests).
+                # dual residual converge slowly, so the dual tolerance is loose (1e-3); the
+                # primal one is OSQP's eps (1e-5 of the scales: a tighter 1e-6 kept the SQP
+                # stepping on OSQP's noise from some states). T is held to 1e-4 relative
+                # against IPOPT (tests).
                 # "sqpmethod-fast" is the warm path of resolve(): 4 steps at most, and no
                 # polishing (OSQP's polish failed on every QP of this problem measured).
                 opts = {
@@ -324,7 +326,7 @@ class SafeBrachistochrone:
                     "qpsol": "osqp",
                     "convexify_strategy": "regularize",
                     "max_iter": 4 if method == "sqpmethod-fast" else 20,
-                    "tol_pr": 1e-6,
+                    "tol_pr": 1e-5,
                     "tol_du": 1e-3,
                     "error_on_fail": False,
                     "qpsol_options": {
@@ -470,9 +472,14 @@ class SafeBrachistochrone:
         ubx = lay.join(self.T_max, hi_X, hi_S, hi_U, *free) / nlp.scale
         return lbx, ubx
 
-    def _params(self, T_ref: float, q0: np.ndarray) -> np.ndarray:
+    def _params(
+        self, T_ref: float, q0: np.ndarray, weights: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``[T_ref, interval weights (uniform by default), safety parameters]``."""
         P = np.asarray(self.plant.safety_params(q0, self.qf, self.N), dtype=float)
-        return np.concatenate([[T_ref], P.T.ravel()])
+        if weights is None:
+            weights = np.full(self.N, 1.0 / self.N)
+        return np.concatenate([[T_ref], weights, P.T.ravel()])
 
     def solve(
         self, solver: str = "ipopt", expand: bool = True, guess: np.ndarray | None = None
@@ -501,24 +508,42 @@ class SafeBrachistochrone:
 
         ``from_state`` holds ``q, qdot, theta, theta_dot`` (rad, rad/s) and
         ``sigma`` (N m/rad), one value per joint, and optionally ``t``, the time
-        along ``warm_start`` it was taken at (as :meth:`Solution.state_at` gives):
-        the previous solution's remainder is then stretched onto the new grid as
-        the initial guess. ``solver`` is ``"sqpmethod"`` (CasADi's SQP with OSQP
-        as QP solver) or ``"ipopt"`` (a warm-started interior point).
+        along ``warm_start`` it was taken at (as :meth:`Solution.state_at` gives).
+        ``solver`` is ``"sqpmethod"`` (CasADi's SQP with OSQP as QP solver) or
+        ``"ipopt"`` (a warm-started interior point).
 
-        The SQP warm start (one joint, RK4 layout): stiffness interpolated, the
-        torque's integral over each new interval kept, the states re-simulated
-        from the current state by the transcription's own RK4, and the primal and
-        dual multipliers of ``warm_start`` shifted onto the new grid
-        (:meth:`_shift_multipliers`); at most 4 SQP steps. Without the dual warm
-        start OSQP's first QP took most of the time (about 1500 ADMM iterations
-        at N = 200). If this fast path does not converge (the regularised steps
-        of the indefinite Hessian stall from some states), the re-solve runs again
-        from the interpolated guess with zero multipliers (up to 20 steps); the
-        reported ``solve_time_s`` is the sum. The solvers are built once per
-        problem and reused; the state enters through the bounds.
+        The grid (RK4 layout): the re-solve keeps the nodes of ``warm_start``
+        still ahead of ``t``, so its intervals are those of the previous solution
+        (the first one shortened when ``t`` falls between nodes); the problem's
+        remaining ``N - len(ahead)`` intervals get zero length and collapse onto
+        the initial state (:mod:`~safe_brachistochrone.transcription`; the returned
+        solution leaves them out, so it has fewer intervals than ``N``). By the
+        principle of optimality the rest of the previous optimum is then a KKT point
+        of the re-solve, up to the previous solve's tolerance and a different
+        first interval, when the state lies on it. Without a usable grid (no ``t``
+        in range, a ``warm_start`` with more intervals than ``N``, or the
+        collocation layout of the arm) the grid is uniform over the rest of the
+        previous time, as for a cold re-solve.
+
+        The warm start: stiffness interpolated, the torque's integral over each new
+        interval kept (the previous torques themselves on the previous intervals),
+        the states re-simulated from the current state by the transcription's own
+        RK4, and the multipliers of ``warm_start`` moved onto the new grid
+        (:meth:`_shift_multipliers`); at most 4 SQP steps. If this fast path does
+        not converge, the re-solve runs again from the interpolated guess with zero
+        multipliers (up to 20 steps); the reported ``solve_time_s`` is the sum. The
+        solvers are built once per problem and reused; the state enters through the
+        bounds and the grid through the parameters. Without ``warm_start`` the SQP
+        starts from the straight-line guess and can diverge (a :class:`SolverError`
+        says so); IPOPT is the cold solver.
+
+        Raises:
+            InvalidInputError: a missing or non-finite state entry, or an unknown solver.
+            SolverError: the solver failed (message from CasADi).
         """
         n = self.plant.n
+        if solver not in ("sqpmethod", "ipopt"):
+            raise InvalidInputError(f"solver must be 'sqpmethod' or 'ipopt', got {solver!r}")
         try:
             x_init = np.concatenate(
                 [self._vector(k, from_state[k], n) for k in ("q", "qdot", "theta", "theta_dot")]
@@ -530,14 +555,19 @@ class SafeBrachistochrone:
             ) from None
         nlp = self._nlp("state")
         lay = nlp.layout
+        weights = None
+        z_interp = None
+        lam_x = lam_g = None
         if warm_start is None:
             z0 = self.initial_guess(q0=x_init[:n])
             T_ref = z0[0]
-            lam_x = lam_g = None
         else:
             t0 = float(from_state.get("t", 0.0))
-            T_rest = max(warm_start.T - t0, 1e-3)
-            tn = t0 + np.linspace(0.0, T_rest, self.N + 1)
+            if not math.isfinite(t0):
+                raise InvalidInputError(f"from_state['t'] must be a finite time in s, got {t0!r}")
+            times, c = self._remaining_grid(warm_start, t0, uniform=lay.collocation)
+            T_rest = times[-1] - times[0]
+            weights = np.concatenate([np.zeros(c), np.diff(times) / T_rest])
             old = [
                 np.atleast_2d(a)
                 for a in (
@@ -548,59 +578,66 @@ class SafeBrachistochrone:
                     warm_start.sigma,
                 )
             ]
-            X = np.concatenate(
-                [np.array([np.interp(tn, warm_start.t, row) for row in a]) for a in old[:4]]
-            )
-            S = np.array([np.interp(tn, warm_start.t, row) for row in old[4]])
-            S[:, 0] = sigma_init
+
+            def at_nodes(rows):  # values at the new nodes; the collapsed head at the first
+                v = np.array([np.interp(times, warm_start.t, row) for row in rows])
+                return np.concatenate([np.repeat(v[:, :1], c, axis=1), v], axis=1)
+
+            X_i = np.concatenate([at_nodes(a) for a in old[:4]])
+            x_scale = self._scales(self.q0, self.qf)[0]
+            off_path = float(np.max(np.abs(x_init - X_i[:, c]) / x_scale))
+            X_i[:, : c + 1] = x_init[:, None]
+            S = at_nodes(old[4])
+            S[:, : c + 1] = sigma_init[:, None]
             U_old = np.atleast_2d(warm_start.u)
+            # The torque's integral over each new interval is kept (the old torque is
+            # piecewise constant: on the previous intervals it is copied).
+            cum = np.concatenate(
+                [np.zeros((n, 1)), np.cumsum(U_old * np.diff(warm_start.t), axis=1)], axis=1
+            )
+            U_act = np.diff(
+                np.array([np.interp(times, warm_start.t, row) for row in cum]), axis=1
+            ) / np.diff(times)
+            U = np.concatenate([np.repeat(U_act[:, :1], c, axis=1), U_act], axis=1)
             if lay.collocation:
-                idx = np.clip(
-                    np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1
-                )
-                U = U_old[:, idx]
-                X[:, 0] = x_init
-            z_interp = None
-            if not lay.collocation:
-                idx = np.clip(
-                    np.searchsorted(warm_start.t, tn[:-1], side="right") - 1, 0, warm_start.N - 1
-                )
-                X_i = X.copy()
-                X_i[:, 0] = x_init
-                z_interp = self._join(lay, T_rest, X_i, S, U_old[:, idx])
-                # The torque's integral over each new interval is kept (the old one is
-                # piecewise constant), and the states are re-simulated from x_init by the
-                # transcription's own RK4: the guess meets the dynamics exactly, and only
-                # the drift at the end is left for the SQP to correct.
-                cum = np.concatenate(
-                    [np.zeros((n, 1)), np.cumsum(U_old * np.diff(warm_start.t), axis=1)], axis=1
-                )
-                U = np.diff(
-                    np.array([np.interp(tn, warm_start.t, row) for row in cum]), axis=1
-                ) / np.diff(tn)
-                X = self._simulate_guess(x_init, U, S, T_rest)
-            z0 = self._join(lay, T_rest, X, S, U)
-            T_ref = T_rest
-            if solver == "sqpmethod":
-                lam_x, lam_g = self._shift_multipliers(warm_start, t0, T_rest)
-            elif abs(t0) < 1e-12 and warm_start.N == self.N and warm_start.solver_data:
-                lam_x, lam_g = warm_start.solver_data["lam_x"], warm_start.solver_data["lam_g"]
+                z0 = self._join(lay, T_rest, X_i, S, U)
             else:
-                lam_x = lam_g = None
+                z_interp = self._join(lay, T_rest, X_i, S, U)
+                # The states re-simulated from x_init by the transcription's own RK4: the
+                # guess meets the dynamics exactly, and only the drift at the end (none
+                # when the state lies on the previous solution) is left to correct.
+                X = self._simulate_guess(x_init, U, S, T_rest * weights)
+                z0 = self._join(lay, T_rest, X, S, U)
+            data = warm_start.solver_data or {}
+            T_ref = data.get("T_ref", T_rest)
+            lam_x, lam_g = self._shift_multipliers(warm_start, times, c)
+            if solver == "ipopt":
+                lam_x = lam_g = None  # IPOPT's warm start takes the primal point only
+            elif off_path > 1e-6 and z_interp is not None:
+                # Off the previous solution its multipliers belong to another problem: in
+                # the Hessian they led the regularised SQP astray (4 steps without
+                # converging, from 1 % slower speeds), where the previous states with zero
+                # multipliers converge in 1-2 steps.
+                z0, lam_x, lam_g = z_interp, None, None
+        params = self._params(T_ref, x_init[:n], weights)
         lbx, ubx = self._bounds("state", x_init, sigma_init)
+        lbg, ubg = nlp.lbg, nlp.ubg
+        c = self._collapsed(weights) if weights is not None else 0
+        if c > 0:
+            lbx, ubx, lbg, ubg = self._inert_head(c, x_init, sigma_init, U[:, c], lbx, ubx)
         method = (
             "sqpmethod"
             if solver == "sqpmethod"
             else ("ipopt-warm" if warm_start is not None else "ipopt")
         )
-        if solver not in ("sqpmethod", "ipopt"):
-            raise InvalidInputError(f"solver must be 'sqpmethod' or 'ipopt', got {solver!r}")
         z0 = np.clip(z0 / nlp.scale, lbx, ubx)
+        elapsed = 0.0
         if method == "sqpmethod" and lam_g is not None:
-            # Fast path: re-simulated guess and shifted multipliers, at most 4 SQP steps.
-            # With an indefinite exact Hessian the regularised steps can stall from some
-            # states (measured: early states at N = 60); then the robust path below runs
-            # from the interpolated guess with zero multipliers, as a cold SQP would.
+            # Fast path, from a state on the previous solution: re-simulated guess and
+            # shifted multipliers, at most 4 SQP steps (0 when the rest of the previous
+            # optimum passes sqpmethod's convergence test as it is). Should it not
+            # converge, the robust path below runs from the interpolated guess with zero
+            # multipliers, as from a state off the previous solution.
             fast = self._run(
                 "state",
                 "sqpmethod-fast",
@@ -608,61 +645,137 @@ class SafeBrachistochrone:
                 z0,
                 lbx,
                 ubx,
-                self._params(T_ref, x_init[:n]),
+                params,
                 (lam_x, lam_g),
                 q_start=x_init[:n],
+                g_bounds=(lbg, ubg),
             )
             if fast.status == "Solve_Succeeded":
                 return fast
             z0, lam_x, lam_g = np.clip(z_interp / nlp.scale, lbx, ubx), None, None
             elapsed = fast.solve_time_s
-        else:
-            elapsed = 0.0
-        sol = self._run(
-            "state",
-            method,
-            expand,
-            z0,
-            lbx,
-            ubx,
-            self._params(T_ref, x_init[:n]),
-            (lam_x, lam_g),
-            q_start=x_init[:n],
-        )
+        try:
+            sol = self._run(
+                "state",
+                method,
+                expand,
+                z0,
+                lbx,
+                ubx,
+                params,
+                (lam_x, lam_g),
+                q_start=x_init[:n],
+                g_bounds=(lbg, ubg),
+            )
+        except SolverError as exc:
+            if warm_start is None and method == "sqpmethod":
+                raise SolverError(
+                    f"{exc}; the SQP diverged from the cold guess (measured from N / 10 at "
+                    "N = 60 and 200): re-solve cold with solver='ipopt', or pass warm_start"
+                ) from None
+            raise
         return replace(sol, solve_time_s=sol.solve_time_s + elapsed)
 
-    def _simulate_guess(self, x_init, U, S, T) -> np.ndarray:
-        """Node states of the controls ``U``, ``S`` from ``x_init`` by the transcription's RK4."""
+    def _inert_head(self, c, x_init, sigma_init, u_first, lbx, ubx):
+        """Bounds that make the ``c`` collapsed intervals inert: ``(lbx, ubx, lbg, ubg)``.
+
+        Their states are fixed to the initial state, their torques (which act for no
+        time) to the first active one's, their stiffnesses to the current one; their
+        continuity and injury constraints are dropped (infinite bounds), except the
+        injury bound at the first active node, the end of the last collapsed interval.
+        Without this the zero-length continuity constraints tied the first active node
+        to the initial state only to the solver's tolerance, and left free directions.
+        """
+        nlp = self._nlp("state")
+        lay, n, m = nlp.layout, self.plant.n, self.substeps
+        lbx, ubx = lbx.copy(), ubx.copy()
+        _, ix, i_s, iu = lay.split(np.arange(lay.size))
+        for idx, values in (
+            (ix[:, : c + 1], np.tile(x_init[:, None], (1, c + 1))),
+            (iu[:, :c], np.tile(u_first[:, None], (1, c))),
+            (i_s[:, :c], np.tile(sigma_init[:, None], (1, c))),
+        ):
+            flat = idx.T.ravel()
+            v = np.clip(values.T.ravel() / nlp.scale[flat], lbx[flat], ubx[flat])
+            lbx[flat] = ubx[flat] = v
+        lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
+        kinds = [(kd, a, b) for kd, a, b in nlp.g_kinds]
+        (a, _), (a0, b0), (a1, _) = (
+            [(a, b) for kd, a, b in kinds if kd == "dynamics"][0],
+            *[(a, b) for kd, a, b in kinds if kd == "injury"][:2],
+        )
+        n_c = b0 - a0
+        drop = [
+            np.arange(a, a + 4 * n * c),
+            np.arange(a0, b0),
+            np.arange(a1, a1 + (c * m - 1) * n_c),
+        ]
+        rows = np.concatenate(drop)
+        lbg[rows], ubg[rows] = -np.inf, np.inf
+        return lbx, ubx, lbg, ubg
+
+    @staticmethod
+    def _collapsed(weights: np.ndarray) -> int:
+        """The number of leading intervals of zero weight."""
+        active = np.flatnonzero(np.asarray(weights) > 0)
+        return int(active[0]) if active.size else 0
+
+    def _remaining_grid(self, warm: Solution, t0: float, uniform: bool = False):
+        """Node times ``(t0, nodes of warm ahead of t0)`` and the number of collapsed intervals.
+
+        A node closer to ``t0`` than 1e-6 of an interval is ``t0`` itself. Uniform over
+        ``[t0, warm.T]`` (at least 1 ms) with none collapsed when ``uniform``, when
+        ``t0`` is outside ``warm``'s time span, or when more nodes are ahead than
+        the problem has intervals.
+        """
+        t_old = np.asarray(warm.t, dtype=float)
+        tol = 1e-6 * (t_old[-1] - t_old[0]) / max(warm.N, 1)
+        if not uniform and t_old[0] - tol <= t0 < t_old[-1] - tol:
+            ahead = t_old[t_old > t0 + tol]
+            if 1 <= ahead.size <= self.N:
+                return np.concatenate([[t0], ahead]), self.N - ahead.size
+        return t0 + np.linspace(0.0, max(warm.T - t0, 1e-3), self.N + 1), 0
+
+    def _simulate_guess(self, x_init, U, S, dts) -> np.ndarray:
+        """Node states of the controls ``U``, ``S`` from ``x_init`` by the transcription's RK4.
+
+        ``dts`` are the ``N`` interval lengths (zero for collapsed intervals).
+        """
         if self._guess_step is None:
             with _BUILD_LOCK:
                 step = rk4_function(self.plant.ode, self.plant.n, self.substeps, "guess")
                 self._guess_step = step.mapaccum("guess_run", self.N)
-        X_end = self._guess_step(x_init, U, S[:, :-1], S[:, 1:], np.full((1, self.N), T / self.N))[
-            0
-        ]
-        X = np.concatenate([x_init[:, None], np.asarray(X_end)], axis=1)
-        return X
+        X_end = self._guess_step(x_init, U, S[:, :-1], S[:, 1:], np.asarray(dts)[None, :])[0]
+        return np.concatenate([x_init[:, None], np.asarray(X_end)], axis=1)
 
-    def _shift_multipliers(self, warm: Solution, t0: float, T_rest: float):
-        """Multipliers of ``warm`` moved onto the re-solve's grid ``t0 + [0, T_rest]``.
+    def _shift_multipliers(self, warm: Solution, times: np.ndarray, c: int):
+        """Multipliers of ``warm`` moved onto the re-solve's grid: nodes ``times``, ``c`` collapsed.
 
         The continuity constraints' multipliers are the costates at the interval ends
         (independent of the step), so they are interpolated in time; those of pointwise
         constraints (the injury bound at the RK4 substeps, the stiffness and torque
         bounds) approximate a multiplier density times the spacing of the points, so
-        they are interpolated and scaled by the ratio of the steps. Other blocks start
-        at zero. ``(None, None)`` for the collocation layout or without solver data.
+        they are interpolated and scaled by the ratio of the steps. On the previous
+        grid (:meth:`_remaining_grid`) both are copies. The bound fixing the first
+        active node (the initial state) takes the negative of the costate at ``t0``,
+        which keeps the stationarity there as it was at that node of ``warm``; the
+        collapsed head is inert (:meth:`_inert_head`). Other blocks start at zero.
+        ``(None, None)`` for the collocation layout or without solver data.
         """
         data = warm.solver_data
         lay = self._nlp("state").layout
-        if lay.collocation or not data or "start" not in data or warm.N != self.N:
+        if lay.collocation or not data or "start" not in data or warm.N > self.N:
             return None, None
         n, N, m = self.plant.n, self.N, self.substeps
         old_nlp, new_nlp = self._nlp(data["start"]), self._nlp("state")
+        c_old = int(data.get("collapsed", 0))
+        if N - c_old != warm.N:
+            return None, None
         lg_old, lx_old = data["lam_g"], data["lam_x"]
-        t_old = warm.t
-        t_new = t0 + np.linspace(0.0, T_rest, N + 1)
-        ratio = (T_rest / N) / (warm.T / N)
+        t_old = np.asarray(warm.t)
+        dt_old, dt_new = np.diff(t_old), np.diff(times)
+        j_of = np.clip(np.searchsorted(t_old, times[:-1], side="right") - 1, 0, warm.N - 1)
+        ratio = dt_new / dt_old[j_of]
 
         def interp_rows(rows, t_from, t_to):
             return np.array([np.interp(t_to, t_from, r) for r in rows])
@@ -670,50 +783,75 @@ class SafeBrachistochrone:
         def blocks(nlp, kind):
             return [(a, b) for kd, a, b in nlp.g_kinds if kd == kind]
 
+        def head(values, rows):  # zeros (rows, c) before the values of the active part
+            return np.concatenate([np.zeros((rows, c)), values], axis=1)
+
         lam_g = np.zeros(new_nlp.lbg.size)
         (a_o, b_o), (a_n, b_n) = blocks(old_nlp, "dynamics")[0], blocks(new_nlp, "dynamics")[0]
-        dyn = lg_old[a_o:b_o].reshape(N, 4 * n).T
-        lam_g[a_n:b_n] = interp_rows(dyn, t_old[1:], t_new[1:]).T.ravel()
+        dyn = lg_old[a_o:b_o].reshape(N, 4 * n).T[:, c_old:]
+        costate0 = interp_rows(dyn, t_old[1:], times[:1])
+        dyn_new = np.concatenate(
+            [np.zeros((4 * n, c)), interp_rows(dyn, t_old[1:], times[1:])], axis=1
+        )
+        lam_g[a_n:b_n] = dyn_new.T.ravel()
         inj_o, inj_n = blocks(old_nlp, "injury"), blocks(new_nlp, "injury")
         n_c = inj_o[0][1] - inj_o[0][0]
         sub = np.arange(1, m + 1) / m
 
         def points(t):
-            return np.concatenate(
-                [[t[0]], (t[:-1, None] + sub[None, :] * np.diff(t)[:, None]).ravel()]
-            )
+            return (t[:-1, None] + sub[None, :] * np.diff(t)[:, None]).ravel()
 
-        vals = np.concatenate([lg_old[a:b] for a, b in inj_o]).reshape(-1, n_c).T
-        new_vals = interp_rows(vals, points(t_old), points(t_new)) * ratio
-        flat = new_vals.T.ravel()
-        i = 0
-        for a, b in inj_n:
-            lam_g[a:b] = flat[i : i + b - a]
-            i += b - a
+        # The bound at the first active node is the node-0 block without a collapsed head,
+        # else the last substep of the last collapsed interval.
+        (a_o, b_o), (a_n, b_n) = inj_o[1], inj_n[1]
+        subs = lg_old[a_o:b_o].reshape(N * m, n_c).T
+        first = lg_old[inj_o[0][0] : inj_o[0][1]] if c_old == 0 else subs[:, c_old * m - 1]
+        vals = np.concatenate([np.reshape(first, (n_c, 1)), subs[:, c_old * m :]], axis=1)
+        t_pts_old = np.concatenate([t_old[:1], points(t_old)])
+        moved = interp_rows(vals, t_pts_old, points(times)) * np.repeat(ratio, m)
+        at_t0 = interp_rows(vals, t_pts_old, times[:1])[:, 0]
+        new_subs = np.concatenate([np.zeros((n_c, c * m)), moved], axis=1)
+        if c == 0:
+            lam_g[inj_n[0][0] : inj_n[0][1]] = at_t0
+        else:
+            new_subs[:, c * m - 1] = at_t0
+        lam_g[a_n:b_n] = new_subs.T.ravel()
         (a_o, b_o), (a_n, b_n) = blocks(old_nlp, "rest")[-1], blocks(new_nlp, "rest")[-1]
         lam_g[a_n:b_n] = lg_old[a_o:b_o]
-        _, _, S_o, U_o = lay.split(lx_old)
-        mid_old, mid_new = 0.5 * (t_old[:-1] + t_old[1:]), 0.5 * (t_new[:-1] + t_new[1:])
-        lam_x = lay.join(
-            0.0,
-            np.zeros((4 * n, N + 1)),
-            interp_rows(S_o, t_old, t_new) * ratio,
-            interp_rows(U_o, mid_old, mid_new) * ratio,
-        )
+        _, X_o, S_o, U_o = lay.split(lx_old)
+        X_new = np.zeros((4 * n, N + 1))
+        X_new[:, c] = -costate0[:, 0]
+        X_new[:, N] = X_o[:, N]
+        mid_old = 0.5 * (t_old[:-1] + t_old[1:])
+        mid_new = 0.5 * (times[:-1] + times[1:])
+        S_new = interp_rows(S_o[:, c_old:], t_old, times) * np.append(ratio, ratio[-1])
+        U_new = interp_rows(U_o[:, c_old:], mid_old, mid_new) * ratio
+        lam_x = lay.join(0.0, X_new, head(S_new, n), head(U_new, n))
         return lam_x, lam_g
 
-    def _run(self, start, method, expand, z0, lbx, ubx, p, lams, q_start=None) -> Solution:
+    def _run(
+        self, start, method, expand, z0, lbx, ubx, p, lams, q_start=None, g_bounds=None
+    ) -> Solution:
         nlp = self._nlp(start)
         solver = self._solver(start, method, expand)
-        args = {"x0": z0, "lbx": lbx, "ubx": ubx, "lbg": nlp.lbg, "ubg": nlp.ubg, "p": p}
+        lbg, ubg = (nlp.lbg, nlp.ubg) if g_bounds is None else g_bounds
+        args = {"x0": z0, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": p}
         if lams is not None and lams[0] is not None:
             args["lam_x0"], args["lam_g0"] = lams
         t_start = time.perf_counter()
-        out = solver(**args)
+        try:
+            out = solver(**args)
+        except RuntimeError as exc:  # e.g. OSQP refusing a diverged SQP iterate
+            last = [line for line in str(exc).splitlines() if line.strip()][-1]
+            raise SolverError(f"{method.split('-')[0]} failed on this problem: {last}") from None
         elapsed = time.perf_counter() - t_start
         stats = solver.stats()
         status = str(stats.get("return_status", "unknown"))
         z = np.asarray(out["x"]).ravel()
+        if method.startswith("sqpmethod"):
+            # OSQP meets the simple bounds to its eps (1e-5) only: the iterate is put back
+            # in its box (the re-check below measures what this does to the dynamics).
+            z = np.clip(z, lbx, ubx)
         if status in ("Infeasible_Problem_Detected", "infeasible") or "nfeasib" in status:
             g = np.asarray(out["g"]).ravel()
             excess = np.maximum(g - nlp.ubg, nlp.lbg - g)
@@ -746,6 +884,8 @@ class SafeBrachistochrone:
             solver=method.split("-")[0],
             solver_data={
                 "start": start,
+                "T_ref": float(p[0]),
+                "collapsed": self._collapsed(p[1 : 1 + self.N]),
                 "lam_x": np.asarray(out["lam_x"]).ravel(),
                 "lam_g": np.asarray(out["lam_g"]).ravel(),
             },
@@ -753,7 +893,7 @@ class SafeBrachistochrone:
 
     # -- re-check ---------------------------------------------------------------------
     def _fine_check(self) -> ca.Function:
-        """``(X, U, S, dt, P) -> (dynamics, injury excess, excess below the lower bound)``.
+        """``(X, U, S, dt (1, N), P) -> (dynamics, injury excess, excess below the lower bound)``.
 
         The node states against a 16 times finer RK4 re-integration of each interval
         (largest error relative to the state scales), and the injury ratios at every
@@ -766,10 +906,10 @@ class SafeBrachistochrone:
         X = ca.MX.sym("X", 4 * n, N + 1)
         U = ca.MX.sym("U", n, N)
         S = ca.MX.sym("S", n, N + 1)
-        dt = ca.MX.sym("dt")
+        dt = ca.MX.sym("dt", 1, N)
         P = ca.MX.sym("P", n_p, N + 1)
         fine = rk4_function(plant.ode, n, m, "fine").map(N, "serial")
-        X_end, samples = fine(X[:, :-1], U, S[:, :-1], S[:, 1:], ca.repmat(dt, 1, N))
+        X_end, samples = fine(X[:, :-1], U, S[:, :-1], S[:, 1:], dt)
         x_scale, _ = self._scales(self.q0, self.qf)
         dyn = ca.mmax(ca.fabs(X_end - X[:, 1:]) / ca.repmat(ca.DM(x_scale), 1, N))
         frac = ca.DM(np.tile(np.arange(1, m + 1) / m, N)).T
@@ -792,10 +932,22 @@ class SafeBrachistochrone:
         if self._fine is None:
             with _BUILD_LOCK:
                 self._fine = self._fine_check()
+        weights = p[1 : 1 + N]
+        # Intervals of zero weight (a re-solve's collapsed head) sit at the initial state:
+        # the solution is the rest, and the head is checked as copies of its first node.
+        c = self._collapsed(weights)
+        X_chk, S_chk = X.copy(), S.copy()
+        X_chk[:, :c], S_chk[:, :c] = X[:, c : c + 1], S[:, c : c + 1]
         dyn, over, under = (
-            float(v) for v in self._fine(X, U, S, T / N, p[1:].reshape(N + 1, -1).T)
+            float(v)
+            for v in self._fine(
+                X_chk, U, S_chk, T * weights[None, :], p[1 + N :].reshape(N + 1, -1).T
+            )
         )
-        dt = T / N
+        t = float(T) * np.concatenate([[0.0], np.cumsum(weights[c:])])
+        t[-1] = float(T)
+        X, S, U = X[:, c:], S[:, c:], U[:, c:]
+        dt = np.diff(t)
         injury = max(over, under, 0.0)
         bounds = [
             np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
@@ -814,7 +966,7 @@ class SafeBrachistochrone:
         squeeze = (lambda a: a[0]) if n == 1 else (lambda a: a)
         return Solution(
             T=float(T),
-            t=np.linspace(0.0, T, N + 1),
+            t=t,
             q=squeeze(X[:n]),
             qdot=squeeze(X[n : 2 * n]),
             theta=squeeze(X[2 * n : 3 * n]),

@@ -18,7 +18,8 @@ class Solution:
 
     Attributes:
         T: final time, s.
-        t: node times ``k T / N``, s (``N + 1``).
+        t: node times, s (``N + 1``): ``k T / N`` for a solve from rest; a re-solve
+            keeps the nodes of the previous solution still ahead, from 0.
         q, qdot: link angle (rad) and speed (rad/s) at the nodes.
         theta, theta_dot: rotor angle (rad) and speed (rad/s) at the nodes.
         sigma: joint stiffness at the nodes, N m/rad (linear in between).

@@ -4,7 +4,10 @@ The plant (:class:`Plant`) gives the state equation of ``x = (q, qdot, theta,
 theta_dot)`` under rotor torques ``u`` and stiffnesses ``sigma``, and the
 injury bound as relative constraints ``c(x, sigma, p) <= 0``. The transcription:
 
-- free final time ``T``, uniform steps ``dt = T / N``;
+- free final time ``T``, steps ``dt_k = T w_k`` with fixed weights ``w`` (a
+  parameter; ``w_k = 1 / N`` for a solve from rest; a re-solve keeps the
+  previous solution's remaining grid, and intervals of zero weight are then
+  collapsed onto the initial state);
 - ``u`` piecewise constant, ``sigma`` a decision variable at every node and
   linear in between (the state ``sigma`` under a piecewise-constant rate),
   with ``|sigma_{k+1} - sigma_k| <= sigma_rate_max dt`` when a rate bound is set;
@@ -26,7 +29,9 @@ injury bound as relative constraints ``c(x, sigma, p) <= 0``. The transcription:
   default ``rho = 1e-4`` it is at most ``1e-4`` of ``T_ref`` and, measured on
   the design example (N = 50), changes ``T`` by 3e-11 relative against
   ``rho = 0`` (by 1e-4 at ``rho = 1e-3``): it moves the stiffness only where
-  the time does not care.
+  the time does not care. Its weights are per node and per interval, whatever
+  ``w``: on a re-solve's remaining grid the terms of the nodes still ahead are
+  those of the first solve.
 
 Variables are scaled to order one (angles by the motion, speeds by the cap,
 stiffness by ``sigma_max``, torques by their bound, ``T`` by its guess).
@@ -201,7 +206,7 @@ def transcribe(
 
     ``start`` is ``"rest"`` (speeds zero, spring holding gravity) or ``"state"``
     (the whole initial state fixed by bounds). The NLP's parameter vector is
-    ``[T_ref, vec(safety params (n_p, N+1))]``.
+    ``[T_ref, w (N interval weights, summing to one), vec(safety params (n_p, N+1))]``.
     """
     n = plant.n
     hs = plant.link_residual is not None
@@ -215,11 +220,11 @@ def transcribe(
         blocks += [tile(a_scale, N + 1), tile(x_scale, N), tile(a_scale, N)]
     scale = lay.join(T_scale, *blocks)
     z = ca.MX.sym("z", lay.size)
-    p = ca.MX.sym("p", 1 + n_params * (N + 1))
+    p = ca.MX.sym("p", 1 + N + n_params * (N + 1))
     T, X, S, U = lay.split(z * scale)
     T_ref = p[0]
-    P = ca.reshape(p[1:], n_params, N + 1)
-    dt = T / N
+    dt = T * p[1 : 1 + N].T  # (1, N) interval lengths
+    P = ca.reshape(p[1 + N :], n_params, N + 1)
     g_parts, lbg, ubg, kinds = [], [], [], []
     lo_r = plant.safety_lower
 
@@ -244,7 +249,7 @@ def transcribe(
         f_left = f_of(X[:, :-1], A[:, :-1], S[:, :-1])
         f_right = f_of(X[:, 1:], A[:, 1:], S[:, 1:])
         f_mid = f_of(XM, AM, S_mid)
-        h = ca.repmat(dt, 4 * n, N)
+        h = ca.repmat(dt, 4 * n, 1)
         add(
             "dynamics",
             (XM - 0.5 * (X[:, :-1] + X[:, 1:]) - h / 8 * (f_left - f_right)) / xs,
@@ -275,7 +280,7 @@ def transcribe(
         add("injury", plant.safety.map(N, "serial")(XM, S_mid, P[:, :-1]), lo_r, 1.0)
     else:
         step = rk4_function(plant.ode, n, substeps, "step").map(N, "serial")
-        X_end, X_samples = step(X[:, :-1], U, S[:, :-1], S[:, 1:], ca.repmat(dt, 1, N))
+        X_end, X_samples = step(X[:, :-1], U, S[:, :-1], S[:, 1:], dt)
         add("dynamics", (X_end - X[:, 1:]) / xs, 0.0, 0.0)
         # The injury bound at node 0 and at every RK4 substep state (the last of each
         # interval is the next node), with sigma interpolated linearly.
@@ -296,7 +301,7 @@ def transcribe(
             add("torque", (U - c * Sk) / us, -np.inf, 0.0)
             add("torque", (-U - c * Sk) / us, -np.inf, 0.0)
     if plant.sigma_rate_max is not None:
-        r = ca.repmat(ca.DM(plant.sigma_rate_max), 1, N) * dt
+        r = ca.repmat(ca.DM(plant.sigma_rate_max), 1, N) * ca.repmat(dt, n, 1)
         dS = (S[:, 1:] - S[:, :-1]) / ca.repmat(ca.DM(s_scale), 1, N)
         rs = r / ca.repmat(ca.DM(s_scale), 1, N)
         add("sigma_rate", dS - rs, -np.inf, 0.0)

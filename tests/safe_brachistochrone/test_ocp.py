@@ -8,7 +8,7 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import linprog
 
-from safe_brachistochrone import InfeasibleProblem, InvalidInputError, VSAJoint
+from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
 from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
 from safe_brachistochrone.safety import HICSafety, LinearSafety
 
@@ -162,36 +162,80 @@ def test_resimulation_reaches_the_target_within_the_bound(design_solution):
     assert np.max(sigma[0] * np.abs(x[1]) / 60.0 - 1) < CHECK_TOLERANCES["injury"]
 
 
-@pytest.mark.parametrize(
-    "k",
-    [
-        1,
-        3,
-        pytest.param(
-            6,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known: sqpmethod stops at its dual tolerance 1e-3, T 1.2e-4 above IPOPT",
-            ),
-        ),
-        12,
-        30,
-        45,
-    ],
-)
+@pytest.mark.parametrize("k", [1, 3, 6, 12, 30, 45])
 def test_sqp_resolve_agrees_with_ipopt(design_solution, k):
     problem, sol = design_solution
     state = sol.state_at(k)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
-    assert by_ipopt.success and by_sqp.status == "Solve_Succeeded"
-    # IPOPT at tol 1e-9; sqpmethod's OSQP at eps 1e-5 with a loose dual tolerance (1e-3),
-    # warm-started from the re-simulated guess and the shifted multipliers: 1e-4 relative.
-    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
-    # The principle of optimality: the rest of the motion takes the rest of the time.
-    assert by_ipopt.T == pytest.approx(sol.T - state["t"], rel=2e-3)
+    assert by_ipopt.success and by_sqp.success and by_sqp.status == "Solve_Succeeded"
+    # IPOPT at tol 1e-9; sqpmethod from the rest of the previous optimum and its multipliers
+    # (measured: 2e-8 to 1e-7 relative). The bound is 1e-4.
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-6)
+    # The principle of optimality: on the previous grid the rest of the motion takes the
+    # rest of the time (the previous solve's tolerance and the regularisation aside).
+    assert by_ipopt.T == pytest.approx(sol.T - state["t"], rel=1e-6)
+    # The re-solve keeps the 60 - k intervals ahead; the collapsed ones are left out.
+    assert by_sqp.N == 60 - k
+    np.testing.assert_allclose(by_sqp.t, sol.t[k:] - sol.t[k], rtol=1e-6, atol=1e-12)
     assert by_sqp.q[0] == pytest.approx(state["q"][0])
     assert by_sqp.violations["dynamics"] < CHECK_TOLERANCES["dynamics"]
+
+
+def test_resolve_chains_and_takes_a_state_between_nodes(design_solution):
+    problem, sol = design_solution
+    first = problem.resolve(sol.state_at(10), warm_start=sol)
+    second = problem.resolve(first.state_at(20), warm_start=first)
+    assert first.success and second.success and second.N == 30
+    assert second.T == pytest.approx(sol.T - sol.t[30], rel=1e-6)
+    # Halfway along an interval (the state re-simulated there from node 10): the first
+    # interval is the rest of that one, the others are the previous ones.
+    half = 0.5 * (sol.t[10] + sol.t[11])
+    t, x, sigma = problem.simulate(sol)
+    i = int(np.argmin(np.abs(t - half)))
+    state = {
+        "t": t[i],
+        "q": x[0, i],
+        "qdot": x[1, i],
+        "theta": x[2, i],
+        "theta_dot": x[3, i],
+        "sigma": sigma[0, i],
+    }
+    mid = problem.resolve(state, warm_start=sol)
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+    assert mid.success and by_ipopt.success and mid.N == 50
+    assert mid.t[1] == pytest.approx(sol.t[11] - t[i], rel=1e-3)
+    assert mid.T == pytest.approx(by_ipopt.T, rel=1e-4)
+
+
+@pytest.mark.parametrize("k", [1, 12, 30])
+def test_resolve_from_a_perturbed_state(design_solution, k):
+    # 1 % slower link and rotor than planned: off the previous solution the SQP starts from
+    # its states with zero multipliers (the robust path). Measured: 1e-8 to 3e-6 against IPOPT.
+    problem, sol = design_solution
+    state = sol.state_at(k)
+    state["qdot"], state["theta_dot"] = 0.99 * state["qdot"], 0.99 * state["theta_dot"]
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+    assert by_sqp.success and by_ipopt.success
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
+    assert by_ipopt.T > sol.T - state["t"]  # slower now: the rest takes longer
+    assert by_sqp.qdot[0] == pytest.approx(state["qdot"][0])
+
+
+def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
+    problem, sol = design_solution
+    state = sol.state_at(6)
+    # From the straight-line guess with zero multipliers the SQP diverges (OSQP then
+    # refuses its QP): a SolverError naming the way out, not CasADi's RuntimeError.
+    with pytest.raises(SolverError, match="solver='ipopt'"):
+        problem.resolve(state, warm_start=None, solver="sqpmethod")
+    with pytest.raises(InvalidInputError, match="finite time"):
+        problem.resolve(state | {"t": float("nan")}, warm_start=sol)
+    with pytest.raises(InvalidInputError, match="missing 'sigma'"):
+        problem.resolve({k: v for k, v in state.items() if k != "sigma"}, warm_start=sol)
+    with pytest.raises(InvalidInputError, match="solver must be"):
+        problem.resolve(state, warm_start=sol, solver="snopt")
 
 
 @pytest.fixture(scope="module")
@@ -202,17 +246,27 @@ def benchmark_problem():
 
 @pytest.mark.parametrize("k", [1, 5, 20, 100, 160])
 def test_warm_sqp_path_at_the_benchmark_size(benchmark_problem, k):
-    # N = 200 as in the benchmark: the fast path (re-simulated guess, shifted multipliers,
-    # at most 4 SQP steps) converges from these states without the fallback, and T agrees
-    # with IPOPT from the same state within 1e-4 (measured 2e-5 to 8e-5; 3e-8 late).
+    # N = 200 as in the benchmark: from a node of the previous solution the fast path
+    # (the rest of it, its multipliers) passes sqpmethod's convergence test in at most two
+    # steps (measured: none), and T agrees with IPOPT from the same state (measured 3e-7).
     problem, sol = benchmark_problem
     state = sol.state_at(k)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     fast = problem._solvers[("state", "sqpmethod-fast", True)].stats()
-    assert fast["return_status"] == "Solve_Succeeded" and by_sqp.iterations <= 4
+    assert fast["return_status"] == "Solve_Succeeded" and by_sqp.iterations <= 2
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_sqp.success and by_ipopt.success
-    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-6)
+
+
+def test_resolve_at_the_benchmark_size_from_a_perturbed_state(benchmark_problem):
+    problem, sol = benchmark_problem
+    state = sol.state_at(20)
+    state["qdot"], state["theta_dot"] = 0.99 * state["qdot"], 0.99 * state["theta_dot"]
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+    assert by_sqp.success and by_ipopt.success
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)  # measured 3.5e-5
 
 
 def test_hic_bound_solves():
