@@ -7,7 +7,9 @@ warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 ``cold_s``, ``cold_plain_s``, ``warm_s``, ``warm_speedup_vs_cold`` and
 ``warm_T_rel_diff_vs_ipopt`` repeat the one-joint figures under the issue's names
 (the warm re-solve from node N / 10 of the cold solution; its T against IPOPT's
-from the same state).
+from the same state). The ``resolve_perturbed_*`` figures repeat the re-solve from
+that state with link and rotor 1 % slower than planned, off the previous optimum,
+each beside a cold IPOPT re-solve from the same state.
 """
 
 from __future__ import annotations
@@ -38,26 +40,40 @@ def run(quick: bool = False) -> dict:
     out["joint_cold_s"] = cold
     out["joint_cold_plain_no_expand_s"] = plain
     out["joint_cold_speedup_vs_plain"] = plain / cold
-    state = sol.state_at(N // 10)
-    problem.resolve(state, warm_start=sol, solver="sqpmethod")
-    warm = median_time(
-        lambda: problem.resolve(state, warm_start=sol, solver="sqpmethod"), repeat=repeat
+    # The warm re-solve from node N / 10 of the cold solution (on the previous optimum,
+    # where the rest of it is a KKT point of the re-solve on its own grid), and from the
+    # same state with link and rotor 1 % slower (off it: the SQP must move).
+    on_path = sol.state_at(N // 10)
+    off_path = dict(on_path, qdot=0.99 * on_path["qdot"], theta_dot=0.99 * on_path["theta_dot"])
+    for label, state in (("", on_path), ("_perturbed", off_path)):
+        problem.resolve(state, warm_start=sol, solver="sqpmethod")  # builds the solver once
+        warm = median_time(
+            lambda s=state: problem.resolve(s, warm_start=sol, solver="sqpmethod"), repeat=repeat
+        )
+        cold_state = median_time(
+            lambda s=state: problem.resolve(s, warm_start=None, solver="ipopt"), repeat=repeat
+        )
+        by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+        by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+        out[f"resolve{label}_warm_sqp_s"] = warm
+        out[f"resolve{label}_sqp_iterations"] = by_sqp.iterations
+        out[f"resolve{label}_sqp_success"] = by_sqp.success
+        out[f"resolve{label}_cold_ipopt_s"] = cold_state
+        out[f"resolve{label}_speedup_vs_cold_resolve"] = cold_state / warm
+        out[f"resolve{label}_speedup_vs_cold_solve"] = cold / warm
+        out[f"resolve{label}_T_rel_diff_sqp_vs_ipopt"] = abs(by_sqp.T - by_ipopt.T) / by_ipopt.T
+    out["resolve_cold_plain_ipopt_s"] = median_time(
+        lambda: problem.resolve(on_path, warm_start=None, solver="ipopt", expand=False),
+        repeat=repeat,
     )
-    cold_resolve = median_time(
-        lambda: problem.resolve(state, warm_start=None, solver="ipopt", expand=False), repeat=repeat
+    out["resolve_speedup_vs_cold_plain"] = (
+        out["resolve_cold_plain_ipopt_s"] / out["resolve_warm_sqp_s"]
     )
-    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt").T
-    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod").T
-    out["resolve_warm_sqp_s"] = warm
-    out["resolve_cold_plain_ipopt_s"] = cold_resolve
-    out["resolve_speedup_vs_cold_plain"] = cold_resolve / warm
-    out["resolve_speedup_vs_cold_expanded"] = cold / warm
-    out["resolve_T_rel_diff_sqp_vs_ipopt"] = abs(by_sqp - by_ipopt) / by_ipopt
     # The issue's names: cold IPOPT solve, its plain (unexpanded) baseline, warm SQP re-solve.
     out["cold_s"] = cold
     out["cold_plain_s"] = plain
-    out["warm_s"] = warm
-    out["warm_speedup_vs_cold"] = cold / warm
+    out["warm_s"] = out["resolve_warm_sqp_s"]
+    out["warm_speedup_vs_cold"] = cold / out["warm_s"]
     out["warm_T_rel_diff_vs_ipopt"] = out["resolve_T_rel_diff_sqp_vs_ipopt"]
     if not quick:
         arm = load_arm()
