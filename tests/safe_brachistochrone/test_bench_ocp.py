@@ -1,0 +1,22 @@
+"""The OCP benchmark in its quick form: every figure is there and the solves agree.
+
+Speeds are not asserted here (shared machines); `safe-brachistochrone bench ocp`
+prints them with their baselines.
+"""
+
+import math
+
+from safe_brachistochrone.benchmarks import ocp
+
+
+def test_quick_benchmark_reports_agreeing_solves():
+    out = ocp.run(quick=True)
+    for key in ("cold_s", "cold_plain_s", "warm_s", "warm_speedup_vs_cold"):
+        assert math.isfinite(out[key]) and out[key] > 0
+    for label in ("", "_perturbed"):
+        assert out[f"resolve{label}_sqp_success"]
+        assert out[f"resolve{label}_T_rel_diff_sqp_vs_ipopt"] < 1e-4
+        assert out[f"resolve{label}_speedup_vs_cold_resolve"] > 0
+    # On the previous optimum its rest passes sqpmethod's convergence test as it is.
+    assert out["resolve_sqp_iterations"] == 0
+    assert "arm_solve_s" not in out  # the arm is left out of the quick run
