@@ -132,8 +132,10 @@ class SafeBrachistochrone:
         q0, qf: start and target link angle, rad (rest to rest).
         N: number of intervals.
         substeps: RK4 steps per interval (even); ``None`` picks the smallest even
-            number >= 4 with ``omega_max h <= 0.25`` on the initial guess's grid,
-            ``omega_max`` the fastest rotor-link frequency (at ``sigma_max``).
+            number with ``omega_max h <= 0.25`` on the initial guess's grid,
+            ``omega_max`` the fastest rotor-link frequency (at ``sigma_max``), and at
+            least 4, or ``400 / N`` where that is fewer (2 from ``N = 200``): the
+            injury bound is enforced at the substeps.
         regularization: ``rho`` of the stiffness regularisation
             (:mod:`safe_brachistochrone.transcription`).
         T_max: longest acceptable motion, s.
@@ -184,10 +186,15 @@ class SafeBrachistochrone:
         self.substeps = 4
         self.T_lower, self._binding = self._time_lower_bound(self.q0, self.qf)
         if substeps is None:
-            # RK4 is accurate (and stable) for omega_max h <= 0.25 on the guess's grid.
+            # RK4 is accurate (and stable) for omega_max h <= 0.25 on the guess's grid. The
+            # injury bound holds at the substeps: 4 per interval, or 400 in all where that
+            # is fewer (N >= 200), keep the excess between them at 0.2-0.3 % (measured on
+            # the design example at N = 100 and 200; 1.8 % with 2 substeps at N = 100).
             T_guess = self._guess_profile(self.q0, self.qf)[0]
-            need = math.ceil(self.plant.omega_max * T_guess / N / 0.25)
-            substeps = max(4, need + need % 2)
+            need = max(
+                math.ceil(self.plant.omega_max * T_guess / N / 0.25), min(4, math.ceil(400 / N))
+            )
+            substeps = max(2, need + need % 2)
         self.substeps = substeps
         self._nlps: dict[str, NLP] = {}
         self._solvers: dict[tuple[str, str, bool], ca.Function] = {}
