@@ -638,6 +638,12 @@ class SafeBrachistochrone:
             else ("ipopt-warm" if warm_start is not None else "ipopt")
         )
         z0 = np.clip(z0 / nlp.scale, lbx, ubx)
+
+        def run(how: str, z: np.ndarray, lams) -> Solution:
+            return self._run(
+                "state", how, expand, z, lbx, ubx, params, lams, x_init[:n], (lbg, ubg)
+            )
+
         elapsed = 0.0
         if method == "sqpmethod" and lam_g is not None:
             # Fast path, from a state on the previous solution: re-simulated guess and
@@ -645,35 +651,13 @@ class SafeBrachistochrone:
             # optimum passes sqpmethod's convergence test as it is). Should it not
             # converge, the robust path below runs from the interpolated guess with zero
             # multipliers, as from a state off the previous solution.
-            fast = self._run(
-                "state",
-                "sqpmethod-fast",
-                expand,
-                z0,
-                lbx,
-                ubx,
-                params,
-                (lam_x, lam_g),
-                q_start=x_init[:n],
-                g_bounds=(lbg, ubg),
-            )
+            fast = run("sqpmethod-fast", z0, (lam_x, lam_g))
             if fast.status == "Solve_Succeeded":
                 return fast
             z0, lam_x, lam_g = np.clip(z_interp / nlp.scale, lbx, ubx), None, None
             elapsed = fast.solve_time_s
         try:
-            sol = self._run(
-                "state",
-                method,
-                expand,
-                z0,
-                lbx,
-                ubx,
-                params,
-                (lam_x, lam_g),
-                q_start=x_init[:n],
-                g_bounds=(lbg, ubg),
-            )
+            sol = run(method, z0, (lam_x, lam_g))
         except SolverError as exc:
             if warm_start is None and method == "sqpmethod":
                 raise SolverError(
