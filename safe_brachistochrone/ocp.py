@@ -540,7 +540,15 @@ class SafeBrachistochrone:
         not converge, the re-solve runs again from the interpolated guess with zero
         multipliers (up to 20 steps); the reported ``solve_time_s`` is the sum. The
         solvers are built once per problem and reused; the state enters through the
-        bounds and the grid through the parameters. Without ``warm_start`` the SQP
+        bounds and the grid through the parameters.
+
+        Accuracy against IPOPT from the same state (design example, N = 60 and 200):
+        on the previous solution 1e-7 relative; with link and rotor 1 % slower than
+        planned 1e-5 or better. From 3 % slower at mid-motion the SQP (its dual
+        tolerance is loose, 1e-3, for OSQP's inexact duals) was seen to stop 1e-3
+        above the optimum, reporting success: IPOPT from its point goes on down.
+
+        Without ``warm_start`` the SQP
         starts from the straight-line guess and can diverge (a :class:`SolverError`
         says so); IPOPT is the cold solver.
 
