@@ -528,9 +528,12 @@ class SafeBrachistochrone:
         principle of optimality the rest of the previous optimum is then a KKT point
         of the re-solve, up to the previous solve's tolerance and a different
         first interval, when the state lies on it. Without a usable grid (no ``t``
-        in range, a ``warm_start`` with more intervals than ``N``, or the
-        collocation layout of the arm) the grid is uniform over the rest of the
-        previous time, as for a cold re-solve.
+        in range, or a ``warm_start`` with more intervals than ``N``) the grid is
+        uniform over the rest of the previous time, as for a cold re-solve. The
+        arm's Hermite-Simpson layout needs the previous accelerations and midpoints:
+        from a node of ``warm_start`` the rest of its decision vector is copied, and
+        for the SQP its multipliers too (:meth:`_previous_rest`,
+        :meth:`_carry_multipliers`); between nodes its grid is uniform.
 
         The warm start: stiffness interpolated, the torque's integral over each new
         interval kept (the previous torques themselves on the previous intervals),
@@ -547,6 +550,9 @@ class SafeBrachistochrone:
         planned 1e-5 or better. From 3 % slower at mid-motion the SQP (its dual
         tolerance is loose, 1e-3, for OSQP's inexact duals) was seen to stop 1e-3
         above the optimum, reporting success: IPOPT from its point goes on down.
+        The arm (ISO/TS 15066 chest bound): from a node of the plan 1-3 SQP steps,
+        T within 1e-5 of the rest of the plan (N = 30 and 100, 0.04-0.8 s against
+        IPOPT's 0.4-11 s); from 1 % slower, 5 steps at N = 30 and T 3e-4 above IPOPT.
 
         Without ``warm_start`` the SQP
         starts from the straight-line guess and can diverge (a :class:`SolverError`
@@ -573,6 +579,8 @@ class SafeBrachistochrone:
         weights = None
         z_interp = None
         lam_x = lam_g = None
+        params = None
+        carry = False
         if warm_start is None:
             z0 = self.initial_guess(q0=x_init[:n])
             T_ref = z0[0]
@@ -580,7 +588,15 @@ class SafeBrachistochrone:
             t0 = float(from_state.get("t", 0.0))
             if not math.isfinite(t0):
                 raise InvalidInputError(f"from_state['t'] must be a finite time in s, got {t0!r}")
-            times, c = self._remaining_grid(warm_start, t0, uniform=lay.collocation)
+            data = warm_start.solver_data or {}
+            times, c = self._remaining_grid(warm_start, t0)
+            exact = None
+            if lay.collocation:
+                # Hermite-Simpson needs the previous accelerations and midpoints: the rest
+                # of the previous decision vector, from a node of it; else a uniform grid.
+                exact = self._previous_rest(warm_start, times, c)
+                if exact is None:
+                    times, c = self._remaining_grid(warm_start, t0, uniform=True)
             T_rest = times[-1] - times[0]
             weights = np.concatenate([np.zeros(c), np.diff(times) / T_rest])
             old = [
@@ -614,7 +630,15 @@ class SafeBrachistochrone:
                 np.array([np.interp(times, warm_start.t, row) for row in cum]), axis=1
             ) / np.diff(times)
             U = np.concatenate([np.repeat(U_act[:, :1], c, axis=1), U_act], axis=1)
-            if lay.collocation:
+            if exact is not None:
+                z_prev, params = exact
+                _, Xz, Sz, Uz = (np.array(a) for a in lay.split(z_prev))
+                extras = [np.array(e) for e in lay.extras(z_prev)]
+                Xz[:, : c + 1] = x_init[:, None]  # the head takes the current state
+                Sz[:, : c + 1] = sigma_init[:, None]
+                extras[1][:, :c] = x_init[:, None]
+                z0 = z_interp = lay.join(T_rest, Xz, Sz, Uz, *extras)
+            elif lay.collocation:
                 z0 = self._join(lay, T_rest, X_i, S, U)
             else:
                 z_interp = self._join(lay, T_rest, X_i, S, U)
@@ -623,9 +647,10 @@ class SafeBrachistochrone:
                 # when the state lies on the previous solution) is left to correct.
                 X = self._simulate_guess(x_init, U, S, T_rest * weights)
                 z0 = self._join(lay, T_rest, X, S, U)
-            data = warm_start.solver_data or {}
             T_ref = data.get("T_ref", T_rest)
             lam_x, lam_g = self._shift_multipliers(warm_start, times, c)
+            # The arm's collocation layout carries the multipliers on the same places.
+            carry = exact is not None and solver == "sqpmethod" and off_path <= 1e-6
             if solver == "ipopt":
                 lam_x = lam_g = None  # IPOPT's warm start takes the primal point only
             elif off_path > 1e-6 and z_interp is not None:
@@ -634,18 +659,25 @@ class SafeBrachistochrone:
                 # converging, from 1 % slower speeds), where the previous states with zero
                 # multipliers converge in 1-2 steps.
                 z0, lam_x, lam_g = z_interp, None, None
-        params = self._params(T_ref, x_init[:n], weights)
+        if params is None:
+            params = self._params(T_ref, x_init[:n], weights)
+        params[1 : 1 + self.N] = weights if weights is not None else 1.0 / self.N
         lbx, ubx = self._bounds("state", x_init, sigma_init)
         lbg, ubg = nlp.lbg, nlp.ubg
         c = self._collapsed(weights) if weights is not None else 0
+        z0 = z0 / nlp.scale
         if c > 0:
-            lbx, ubx, lbg, ubg = self._inert_head(c, x_init, sigma_init, U[:, c], lbx, ubx)
+            lbx, ubx, lbg, ubg = self._inert_head(c, z0, lbx, ubx)
         method = (
             "sqpmethod"
             if solver == "sqpmethod"
             else ("ipopt-warm" if warm_start is not None else "ipopt")
         )
-        z0 = np.clip(z0 / nlp.scale, lbx, ubx)
+        z0 = np.clip(z0, lbx, ubx)
+        if carry:
+            lam_x, lam_g = self._carry_multipliers(
+                warm_start, z0, params, (lbx, ubx), (lbg, ubg), expand
+            )
 
         def run(how: str, z: np.ndarray, lams) -> Solution:
             return self._run(
@@ -675,43 +707,105 @@ class SafeBrachistochrone:
             raise
         return replace(sol, solve_time_s=sol.solve_time_s + elapsed)
 
-    def _inert_head(self, c, x_init, sigma_init, u_first, lbx, ubx):
+    def _inert_head(self, c, z0, lbx, ubx):
         """Bounds that make the ``c`` collapsed intervals inert: ``(lbx, ubx, lbg, ubg)``.
 
-        Their states are fixed to the initial state, their torques (which act for no
-        time) to the first active one's, their stiffnesses to the current one; their
-        continuity and injury constraints are dropped (infinite bounds), except the
-        injury bound at the first active node, the end of the last collapsed interval.
+        Their variables are fixed at their values in the scaled guess ``z0`` (the
+        states at the initial state, the stiffness at the current one, the torques,
+        which act for no time, at the first active one's), and so is the initial
+        node. Their constraints are dropped (infinite bounds), except the injury
+        bound at the first active node (RK4: the end of the last collapsed interval).
         Without this the zero-length continuity constraints tied the first active node
         to the initial state only to the solver's tolerance, and left free directions.
         """
         nlp = self._nlp("state")
-        lay, n, m = nlp.layout, self.plant.n, self.substeps
+        lay, N, m = nlp.layout, self.N, self.substeps
+        index = np.arange(lay.size)
+        _, ix, i_s, iu = lay.split(index)
+        heads = [ix[:, : c + 1], i_s[:, :c], iu[:, :c]]
+        if lay.collocation:
+            heads += [e[:, :c] for e in lay.extras(index)]
+        fixed = np.concatenate([h.T.ravel() for h in heads])
         lbx, ubx = lbx.copy(), ubx.copy()
-        _, ix, i_s, iu = lay.split(np.arange(lay.size))
-        for idx, values in (
-            (ix[:, : c + 1], np.tile(x_init[:, None], (1, c + 1))),
-            (iu[:, :c], np.tile(u_first[:, None], (1, c))),
-            (i_s[:, :c], np.tile(sigma_init[:, None], (1, c))),
-        ):
-            flat = idx.T.ravel()
-            v = np.clip(values.T.ravel() / nlp.scale[flat], lbx[flat], ubx[flat])
-            lbx[flat] = ubx[flat] = v
+        lbx[fixed] = ubx[fixed] = np.clip(z0[fixed], lbx[fixed], ubx[fixed])
         lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
-        kinds = [(kd, a, b) for kd, a, b in nlp.g_kinds]
-        (a, _), (a0, b0), (a1, _) = (
-            [(a, b) for kd, a, b in kinds if kd == "dynamics"][0],
-            *[(a, b) for kd, a, b in kinds if kd == "injury"][:2],
-        )
-        n_c = b0 - a0
-        drop = [
-            np.arange(a, a + 4 * n * c),
-            np.arange(a0, b0),
-            np.arange(a1, a1 + (c * m - 1) * n_c),
-        ]
-        rows = np.concatenate(drop)
+        injury = [(a, b) for kd, a, b in nlp.g_kinds if kd == "injury"]
+        rows = []
+        for kind, a, b in nlp.g_kinds:
+            if kind in ("rest", "sigma_rate"):  # the rate bound holds sigma at the state's
+                continue
+            if not lay.collocation and kind == "injury":
+                n_c = injury[0][1] - injury[0][0]
+                stop = b if (a, b) == injury[0] else a + (c * m - 1) * n_c
+                rows.append(np.arange(a, stop))
+                continue
+            size = b - a
+            per_node = size % (N + 1) == 0 and size % N != 0
+            rows.append(np.arange(a, a + size // (N + 1 if per_node else N) * c))
+        rows = np.concatenate(rows)
         lbg[rows], ubg[rows] = -np.inf, np.inf
         return lbx, ubx, lbg, ubg
+
+    def _previous_rest(self, warm: Solution, times: np.ndarray, c: int):
+        """The rest of ``warm``'s decision vector and parameters, when ``times`` are its nodes.
+
+        On the remaining grid from a node of ``warm`` the active intervals keep their
+        places in the decision vector (the head only grows), so the rest is a copy:
+        ``(z (physical), params)``, the head filled with the first active node's
+        values. ``None`` without the stored vector or off a node.
+        """
+        data = warm.solver_data or {}
+        nlp = self._nlp("state")
+        N = self.N
+        z, p = data.get("z"), data.get("p")
+        if z is None or p is None or z.size != nlp.layout.size or p.size != nlp.nlp["p"].size1():
+            return None
+        ahead = times.size - 1
+        tol = 1e-6 * warm.T / max(warm.N, 1)
+        if warm.N < ahead or abs(times[0] - warm.t[warm.N - ahead]) > tol:
+            return None
+        lay = nlp.layout
+        T, X, S, U = (np.array(a, dtype=float) for a in lay.split(z))
+        extras = [np.array(e, dtype=float) for e in lay.extras(z)] if lay.collocation else []
+        for block in (X, S, U, *extras):
+            block[:, :c] = block[:, c : c + 1]
+        if lay.collocation:
+            extras[1][:, :c] = X[:, c : c + 1]  # the collapsed midpoints at the node
+        P = p[1 + N :].reshape(N + 1, -1).T.copy()
+        P[:, :c] = P[:, c : c + 1]
+        params = np.concatenate([p[:1], np.zeros(N), P.T.ravel()])
+        return lay.join(T, X, S, U, *extras), params
+
+    def _carry_multipliers(self, warm: Solution, z0, params, x_bounds, g_bounds, expand=True):
+        """``warm``'s multipliers on the same places, for the rest of it (:meth:`_previous_rest`).
+
+        Constraint multipliers are copied (the 'rest' block from the last one), zero on
+        the dropped rows (both bounds infinite); those of fixed variables are their
+        exact values at ``z0``, ``-(grad f + J' lam_g)``, from one Jacobian evaluation.
+        """
+        data = warm.solver_data
+        old_nlp, new_nlp = self._nlp(data["start"]), self._nlp("state")
+        lam_g = np.zeros(new_nlp.lbg.size)
+        old_blocks = [b for b in old_nlp.g_kinds if b[0] != "rest"]
+        new_blocks = [b for b in new_nlp.g_kinds if b[0] != "rest"]
+        pairs = list(zip(old_blocks, new_blocks, strict=True))
+        pairs.append(
+            (
+                [b for b in old_nlp.g_kinds if b[0] == "rest"][-1],
+                [b for b in new_nlp.g_kinds if b[0] == "rest"][-1],
+            )
+        )
+        for (_, a_o, b_o), (_, a_n, b_n) in pairs:
+            lam_g[a_n:b_n] = data["lam_g"][a_o:b_o]
+        lbg, ubg = g_bounds
+        lam_g[~np.isfinite(lbg) & ~np.isfinite(ubg)] = 0.0
+        lam_x = np.array(data["lam_x"], dtype=float)
+        jac = self._solver("state", "sqpmethod-fast", expand).get_function("nlp_jac_fg")
+        _, grad_f, _, jac_g = jac(z0, params)
+        residual = np.asarray(grad_f).ravel() + np.asarray(ca.mtimes(jac_g.T, lam_g)).ravel()
+        fixed = x_bounds[0] == x_bounds[1]
+        lam_x[fixed] = -residual[fixed]
+        return lam_x, lam_g
 
     @staticmethod
     def _collapsed(weights: np.ndarray) -> int:
@@ -883,6 +977,8 @@ class SafeBrachistochrone:
             solver=method.split("-")[0],
             solver_data={
                 "start": start,
+                "z": z * nlp.scale,
+                "p": np.array(p, dtype=float),
                 "T_ref": float(p[0]),
                 "collapsed": self._collapsed(p[1 : 1 + self.N]),
                 "lam_x": np.asarray(out["lam_x"]).ravel(),
