@@ -9,7 +9,8 @@ warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 (the warm re-solve from node N / 10 of the cold solution; its T against IPOPT's
 from the same state). The ``resolve_perturbed_*`` figures repeat the re-solve from
 that state with link and rotor 1 % slower than planned, off the previous optimum,
-each beside a cold IPOPT re-solve from the same state.
+each beside a cold IPOPT re-solve from the same state; ``arm_resolve_*`` the arm's
+warm re-solve from node 10 of its solution, beside IPOPT warm-started there.
 """
 
 from __future__ import annotations
@@ -91,4 +92,18 @@ def run(quick: bool = False) -> dict:
         plain_arm = arm_problem.solve(expand=False)
         out["arm_plain_no_expand_s"] = plain_arm.solve_time_s
         out["arm_speedup_vs_plain"] = plain_arm.solve_time_s / arm_sol.solve_time_s
+        # The arm's warm re-solve from node 10 (the SQP solver built by the first call).
+        arm_state = arm_sol.state_at(10)
+        arm_problem.resolve(arm_state, warm_start=arm_sol, solver="sqpmethod")
+        arm_warm_s = median_time(
+            lambda: arm_problem.resolve(arm_state, warm_start=arm_sol, solver="sqpmethod"),
+            repeat=3,
+        )
+        arm_warm = arm_problem.resolve(arm_state, warm_start=arm_sol, solver="sqpmethod")
+        arm_ipopt = arm_problem.resolve(arm_state, warm_start=arm_sol, solver="ipopt")
+        out["arm_resolve_warm_sqp_s"] = arm_warm_s  # the whole call, as warm_s
+        out["arm_resolve_sqp_iterations"] = arm_warm.iterations
+        out["arm_resolve_warm_ipopt_s"] = arm_ipopt.solve_time_s
+        out["arm_resolve_speedup_vs_cold_solve"] = arm_sol.solve_time_s / arm_warm_s
+        out["arm_resolve_T_rel_diff_sqp_vs_ipopt"] = abs(arm_warm.T - arm_ipopt.T) / arm_ipopt.T
     return out
