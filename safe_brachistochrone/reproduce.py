@@ -191,7 +191,13 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
         sigma_rate_max=1000.0,
     )  # fmt: skip
     K = 60.0
-    sol = SafeBrachistochrone(joint, LinearSafety(K=K), q0=0.0, qf=1.0, N=settings.ocp_N).solve()
+    problem = SafeBrachistochrone(joint, LinearSafety(K=K), q0=0.0, qf=1.0, N=settings.ocp_N)
+    sol = problem.solve()
+    # The warm re-solve from a quarter of the way (the principle of optimality: the rest
+    # of the optimum is optimal), by the SQP with OSQP and by IPOPT.
+    state = sol.state_at(settings.ocp_N // 4)
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     path = out / "brachistochrone_profile.png"
     sol.plot(str(path))
     sec.figures.append(path)
@@ -217,6 +223,13 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
             "rigid_bang_bang_T": rigid, "sigma_start": float(sol.sigma[0]),
             "sigma_at_speed_peak": float(sol.sigma[peak]), "qdot_peak": float(sol.qdot[peak]),
         },
+        "resolve": {
+            "t0": state["t"], "T_rest_of_plan": sol.T - state["t"],
+            "sqp": {"T": by_sqp.T, "success": by_sqp.success, "iterations": by_sqp.iterations,
+                    "solve_time_s": by_sqp.solve_time_s},
+            "ipopt": {"T": by_ipopt.T, "success": by_ipopt.success,
+                      "iterations": by_ipopt.iterations, "solve_time_s": by_ipopt.solve_time_s},
+        },
         "tradeoff": [p.__dict__ for p in points],
         "arm": {
             "q0": q0, "qf": qf, "K": 6.0, "N": settings.arm_N, "T": arm_sol.T,
@@ -232,6 +245,12 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
         f"{sol.status}, largest re-checked violation {sol.max_violation:.2g}. Stiffness "
         f"{sol.sigma[0]:.1f} N m/rad at rest and {sol.sigma[peak]:.1f} N m/rad at the speed "
         f"peak ({abs(sol.qdot[peak]):.2f} rad/s).",
+        "",
+        f"Re-solved from t = {state['t']:.4f} s on this optimum (warm-started from it, on its "
+        f"remaining grid): sqpmethod with OSQP T = {by_sqp.T:.6f} s ({by_sqp.iterations} SQP "
+        f"steps, {1e3 * by_sqp.solve_time_s:.1f} ms), IPOPT T = {by_ipopt.T:.6f} s "
+        f"({by_ipopt.iterations} iterations, {1e3 * by_ipopt.solve_time_s:.0f} ms); the rest "
+        f"of the optimum takes {sol.T - state['t']:.6f} s (the principle of optimality).",
         "",
     ]
     sec.text += _table(

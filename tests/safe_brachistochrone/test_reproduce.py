@@ -40,6 +40,10 @@ def test_report_numbers_show_the_papers_findings(report):
     joint = s["brachistochrone"]["joint"]
     assert joint["success"] and joint["T"] >= joint["rigid_bang_bang_T"]
     assert joint["sigma_start"] > 4 * joint["sigma_at_speed_peak"]  # stiff and slow, fast and soft
+    again = s["brachistochrone"]["resolve"]  # the principle of optimality, by both solvers
+    assert again["sqp"]["success"] and again["ipopt"]["success"]
+    for solver in ("sqp", "ipopt"):
+        assert abs(again[solver]["T"] / again["T_rest_of_plan"] - 1) < 1e-5
     run = s["closed_loop"]["run"]
     assert run["outcome"] == "reached" and run["min_distance"] > 0.0
     assert s["closed_loop"]["campaign"]["n"] == 4
