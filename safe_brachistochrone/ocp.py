@@ -142,6 +142,13 @@ class SafeBrachistochrone:
         tol: IPOPT's tolerance.
     """
 
+    ON_PATH = 1e-4
+    """Largest deviation of the state from ``warm_start`` (relative to the state scales)
+    for which :meth:`resolve` keeps its multipliers. Measured at N = 200 (design
+    example, speeds scaled by ``1 - eps``): up to 1e-4 they give 0-2 SQP steps and T
+    within 3e-5 of IPOPT; at 1e-3 T was up to 4e-4 off, where zero multipliers stayed
+    within 3e-5."""
+
     def __init__(
         self,
         joint: VSAJoint,
@@ -539,8 +546,9 @@ class SafeBrachistochrone:
         interval kept (the previous torques themselves on the previous intervals),
         the states re-simulated from the current state by the transcription's own
         RK4, and the multipliers of ``warm_start`` moved onto the new grid
-        (:meth:`_shift_multipliers`); at most 4 SQP steps. If this fast path does
-        not converge, the re-solve runs again from the interpolated guess with zero
+        (:meth:`_shift_multipliers`); at most 4 SQP steps. That is for a state within
+        :attr:`ON_PATH` of ``warm_start``; farther off, and if this fast path does
+        not converge, the re-solve runs from the interpolated guess with zero
         multipliers (up to 20 steps); the reported ``solve_time_s`` is the sum. The
         solvers are built once per problem and reused; the state enters through the
         bounds and the grid through the parameters.
@@ -650,14 +658,14 @@ class SafeBrachistochrone:
             T_ref = data.get("T_ref", T_rest)
             lam_x, lam_g = self._shift_multipliers(warm_start, times, c)
             # The arm's collocation layout carries the multipliers on the same places.
-            carry = exact is not None and solver == "sqpmethod" and off_path <= 1e-6
+            carry = exact is not None and solver == "sqpmethod" and off_path <= self.ON_PATH
             if solver == "ipopt":
                 lam_x = lam_g = None  # IPOPT's warm start takes the primal point only
-            elif off_path > 1e-6 and z_interp is not None:
+            elif off_path > self.ON_PATH and z_interp is not None:
                 # Off the previous solution its multipliers belong to another problem: in
-                # the Hessian they led the regularised SQP astray (4 steps without
-                # converging, from 1 % slower speeds), where the previous states with zero
-                # multipliers converge in 1-2 steps.
+                # the Hessian they led the regularised SQP astray (no convergence in 20
+                # steps, or T up to 4e-3 too high, from 1 % slower speeds), where the
+                # previous states with zero multipliers converge in 1-4 steps.
                 z0, lam_x, lam_g = z_interp, None, None
         if params is None:
             params = self._params(T_ref, x_init[:n], weights)
@@ -693,6 +701,7 @@ class SafeBrachistochrone:
             # multipliers, as from a state off the previous solution.
             fast = run("sqpmethod-fast", z0, (lam_x, lam_g))
             if fast.status == "Solve_Succeeded":
+                fast.solver_data["warm_multipliers"] = True
                 return fast
             z0, lam_x, lam_g = np.clip(z_interp / nlp.scale, lbx, ubx), None, None
             elapsed = fast.solve_time_s
@@ -705,6 +714,7 @@ class SafeBrachistochrone:
                     "N = 60 and 200): re-solve cold with solver='ipopt', or pass warm_start"
                 ) from None
             raise
+        sol.solver_data["warm_multipliers"] = lam_g is not None
         return replace(sol, solve_time_s=sol.solve_time_s + elapsed)
 
     def _inert_head(self, c, z0, lbx, ubx):

@@ -9,7 +9,9 @@ warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 (the warm re-solve from node N / 10 of the cold solution; its T against IPOPT's
 from the same state). The ``resolve_perturbed_*`` figures repeat the re-solve from
 that state with link and rotor 1 % slower than planned, off the previous optimum,
-each beside a cold IPOPT re-solve from the same state; ``arm_resolve_*`` the arm's
+and the ``resolve_near_*`` ones from 0.01 % slower (within
+``SafeBrachistochrone.ON_PATH``, so the previous multipliers are kept), each beside
+a cold IPOPT re-solve from the same state; ``arm_resolve_*`` the arm's
 warm re-solve from node 10 of its solution, beside IPOPT warm-started there.
 """
 
@@ -43,10 +45,16 @@ def run(quick: bool = False) -> dict:
     out["joint_cold_speedup_vs_plain"] = plain / cold
     # The warm re-solve from node N / 10 of the cold solution (on the previous optimum,
     # where the rest of it is a KKT point of the re-solve on its own grid), and from the
-    # same state with link and rotor 1 % slower (off it: the SQP must move).
+    # same state with link and rotor 0.01 % slower (near it: its multipliers kept) and
+    # 1 % slower (off it: the SQP must move, from zero multipliers).
     on_path = sol.state_at(N // 10)
-    off_path = dict(on_path, qdot=0.99 * on_path["qdot"], theta_dot=0.99 * on_path["theta_dot"])
-    for label, state in (("", on_path), ("_perturbed", off_path)):
+
+    def slower(eps):
+        return dict(
+            on_path, qdot=(1 - eps) * on_path["qdot"], theta_dot=(1 - eps) * on_path["theta_dot"]
+        )
+
+    for label, state in (("", on_path), ("_near", slower(1e-4)), ("_perturbed", slower(1e-2))):
         problem.resolve(state, warm_start=sol, solver="sqpmethod")  # builds the solver once
         warm = median_time(
             lambda s=state: problem.resolve(s, warm_start=sol, solver="sqpmethod"), repeat=repeat

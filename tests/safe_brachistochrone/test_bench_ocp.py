@@ -13,7 +13,7 @@ def test_quick_benchmark_reports_agreeing_solves():
     out = ocp.run(quick=True)
     for key in ("cold_s", "cold_plain_s", "warm_s", "warm_speedup_vs_cold"):
         assert math.isfinite(out[key]) and out[key] > 0
-    for label in ("", "_perturbed"):
+    for label in ("", "_near", "_perturbed"):
         assert out[f"resolve{label}_sqp_success"]
         assert out[f"resolve{label}_T_rel_diff_sqp_vs_ipopt"] < 1e-4
         assert out[f"resolve{label}_speedup_vs_cold_resolve"] > 0

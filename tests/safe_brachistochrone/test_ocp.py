@@ -217,7 +217,7 @@ def test_resolve_from_a_perturbed_state(design_solution, k):
     state["qdot"], state["theta_dot"] = 0.99 * state["qdot"], 0.99 * state["theta_dot"]
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
-    assert by_sqp.success and by_ipopt.success
+    assert by_sqp.success and by_ipopt.success and not by_sqp.solver_data["warm_multipliers"]
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
     assert by_ipopt.T > sol.T - state["t"]  # slower now: the rest takes longer
     assert by_sqp.qdot[0] == pytest.approx(state["qdot"][0])
@@ -252,11 +252,24 @@ def test_warm_sqp_path_at_the_benchmark_size(benchmark_problem, k):
     problem, sol = benchmark_problem
     state = sol.state_at(k)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
-    fast = problem._solvers[("state", "sqpmethod-fast", True)].stats()
-    assert fast["return_status"] == "Solve_Succeeded" and by_sqp.iterations <= 2
+    assert by_sqp.solver_data["warm_multipliers"] and by_sqp.iterations <= 2
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_sqp.success and by_ipopt.success
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-6)
+
+
+@pytest.mark.parametrize("k", [5, 20, 100, 160])
+def test_resolve_near_the_previous_solution_keeps_its_multipliers(benchmark_problem, k):
+    # Speeds 1e-4 off the plan (ON_PATH): the fast path with the shifted multipliers takes
+    # 0-2 SQP steps (measured), T within 3e-5 of IPOPT from the same state.
+    problem, sol = benchmark_problem
+    state = sol.state_at(k)
+    state["qdot"], state["theta_dot"] = (1 - 1e-4) * state["qdot"], (1 - 1e-4) * state["theta_dot"]
+    by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
+    assert by_sqp.solver_data["warm_multipliers"] and by_sqp.iterations <= 3
+    by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
+    assert by_sqp.success and by_ipopt.success
+    assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
 
 
 def test_resolve_at_the_benchmark_size_from_a_perturbed_state(benchmark_problem):
