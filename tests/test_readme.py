@@ -15,8 +15,11 @@ def test_library_example_runs(pytestconfig, tmp_path):
         cwd=tmp_path, capture_output=True, text=True, timeout=600,
     )
     assert res.returncode == 0, res.stderr[-3000:]
-    T, success, sigma_min = res.stdout.split()[-3:]
+    lines = res.stdout.splitlines()
+    T, success, sigma_min = lines[-2].split()
     assert success == "True" and 0.2 <= float(T) < 1.0
+    T_rest, rest_of_plan, steps = lines[-1].split()  # the re-solve: the rest of the optimum
+    assert abs(float(T_rest) / float(rest_of_plan) - 1) < 1e-5 and int(steps) <= 2
 
 
 def test_setup_lines_run_the_main_job_and_the_tests(pytestconfig):
