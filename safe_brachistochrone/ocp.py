@@ -573,6 +573,11 @@ class SafeBrachistochrone:
         n = self.plant.n
         if solver not in ("sqpmethod", "ipopt"):
             raise InvalidInputError(f"solver must be 'sqpmethod' or 'ipopt', got {solver!r}")
+        if warm_start is not None and not isinstance(warm_start, Solution):
+            raise InvalidInputError(
+                f"warm_start must be a Solution of this problem or None, got "
+                f"{type(warm_start).__name__}"
+            )
         try:
             x_init = np.concatenate(
                 [self._vector(k, from_state[k], n) for k in ("q", "qdot", "theta", "theta_dot")]

@@ -236,6 +236,8 @@ def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
         problem.resolve({k: v for k, v in state.items() if k != "sigma"}, warm_start=sol)
     with pytest.raises(InvalidInputError, match="solver must be"):
         problem.resolve(state, warm_start=sol, solver="snopt")
+    with pytest.raises(InvalidInputError, match="warm_start must be a Solution"):
+        problem.resolve(state, warm_start=sol.to_dict())
 
 
 @pytest.fixture(scope="module")
