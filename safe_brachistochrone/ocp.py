@@ -699,11 +699,11 @@ class SafeBrachistochrone:
 
         elapsed = 0.0
         if method == "sqpmethod" and lam_g is not None:
-            # Fast path, from a state on the previous solution: re-simulated guess and
-            # shifted multipliers, at most 4 SQP steps (0 when the rest of the previous
-            # optimum passes sqpmethod's convergence test as it is). Should it not
-            # converge, the robust path below runs from the interpolated guess with zero
-            # multipliers, as from a state off the previous solution.
+            # Fast path, from a state within ON_PATH of the previous solution: re-simulated
+            # guess and shifted (or, for the arm, carried) multipliers, at most 4 SQP steps
+            # (0 when the rest of the previous optimum passes sqpmethod's convergence test
+            # as it is). Should it not converge, the robust path below runs from the
+            # interpolated guess with zero multipliers, as from a state farther off.
             fast = run("sqpmethod-fast", z0, (lam_x, lam_g))
             if fast.status == "Solve_Succeeded":
                 fast.solver_data["warm_multipliers"] = True
