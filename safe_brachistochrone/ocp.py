@@ -553,11 +553,13 @@ class SafeBrachistochrone:
         solvers are built once per problem and reused; the state enters through the
         bounds and the grid through the parameters.
 
-        Accuracy against IPOPT from the same state (design example, N = 60 and 200):
-        on the previous solution 1e-7 relative; with link and rotor 1 % slower than
-        planned 1e-5 or better. From 3 % slower at mid-motion the SQP (its dual
-        tolerance is loose, 1e-3, for OSQP's inexact duals) was seen to stop 1e-3
-        above the optimum, reporting success: IPOPT from its point goes on down.
+        Accuracy against IPOPT from the same state (design example, N = 60 and 200,
+        the linear rule): on the previous solution 1e-7 relative; with link and rotor
+        1 % slower than planned 1e-5 or better. From 3 % slower at mid-motion the SQP
+        (its dual tolerance is loose, 1e-3, for OSQP's inexact duals) was seen to stop
+        1e-3 above the optimum, reporting success: IPOPT from its point goes on down.
+        Under the HIC bound (N = 60): 2e-6 on the plan, 2e-5 from 1e-4 off it, 4e-4
+        from 1 % off; under ISO/TS 15066 (chest) 1e-7 from 1 % off.
         The arm (ISO/TS 15066 chest bound): from a node of the plan 1-3 SQP steps,
         T within 1e-5 of the rest of the plan (N = 30 and 100, 0.04-0.8 s against
         IPOPT's 0.4-11 s); from 1 % slower, 5 steps at N = 30 and T 3e-4 above IPOPT.

@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 
 from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
 from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
-from safe_brachistochrone.safety import HICSafety, LinearSafety
+from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety
 
 DESIGN = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
@@ -282,6 +282,27 @@ def test_resolve_at_the_benchmark_size_from_a_perturbed_state(benchmark_problem)
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_sqp.success and by_ipopt.success
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)  # measured 3.5e-5
+
+
+@pytest.mark.parametrize("bound", ["hic", "iso15066"])
+def test_resolve_under_the_other_injury_bounds(bound):
+    # On the plan (0-1 SQP steps) and 1e-4 off it (measured at node 15 of 60: T within
+    # 2e-5 of IPOPT; from 1 % off, 4e-4 under the HIC bound: see resolve()).
+    safety = HICSafety(0.05, lever=0.1, n_table=9) if bound == "hic" else ISO15066Safety("chest")
+    problem = SafeBrachistochrone(DESIGN, safety, 0.0, 1.0, N=60)
+    plan = problem.solve()
+    for eps in (0.0, 1e-4):
+        state = plan.state_at(15)
+        state["qdot"], state["theta_dot"] = (
+            (1 - eps) * state["qdot"],
+            (1 - eps) * state["theta_dot"],
+        )
+        by_sqp = problem.resolve(state, warm_start=plan)
+        by_ipopt = problem.resolve(state, warm_start=plan, solver="ipopt")
+        assert by_sqp.success and by_ipopt.success
+        assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
+        if eps == 0.0:
+            assert by_sqp.solver_data["warm_multipliers"] and by_sqp.iterations <= 1
 
 
 def test_hic_bound_solves():
