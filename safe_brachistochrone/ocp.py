@@ -592,6 +592,7 @@ class SafeBrachistochrone:
         nlp = self._nlp("state")
         lay = nlp.layout
         weights = None
+        c = 0  # collapsed intervals
         z_interp = None
         lam_x = lam_g = None
         params = None
@@ -679,7 +680,6 @@ class SafeBrachistochrone:
         params[1 : 1 + self.N] = weights if weights is not None else 1.0 / self.N
         lbx, ubx = self._bounds("state", x_init, sigma_init)
         lbg, ubg = nlp.lbg, nlp.ubg
-        c = self._collapsed(weights) if weights is not None else 0
         z0 = z0 / nlp.scale
         if c > 0:
             lbx, ubx, lbg, ubg = self._inert_head(c, z0, lbx, ubx)
@@ -746,7 +746,7 @@ class SafeBrachistochrone:
         lbx, ubx = lbx.copy(), ubx.copy()
         lbx[fixed] = ubx[fixed] = np.clip(z0[fixed], lbx[fixed], ubx[fixed])
         lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
-        injury = [(a, b) for kd, a, b in nlp.g_kinds if kd == "injury"]
+        injury = nlp.blocks("injury")
         rows = []
         for kind, a, b in nlp.g_kinds:
             if kind in ("rest", "sigma_rate"):  # the rate bound holds sigma at the state's
@@ -806,12 +806,7 @@ class SafeBrachistochrone:
         old_blocks = [b for b in old_nlp.g_kinds if b[0] != "rest"]
         new_blocks = [b for b in new_nlp.g_kinds if b[0] != "rest"]
         pairs = list(zip(old_blocks, new_blocks, strict=True))
-        pairs.append(
-            (
-                [b for b in old_nlp.g_kinds if b[0] == "rest"][-1],
-                [b for b in new_nlp.g_kinds if b[0] == "rest"][-1],
-            )
-        )
+        pairs.append((("rest", *old_nlp.blocks("rest")[-1]), ("rest", *new_nlp.blocks("rest")[-1])))
         for (_, a_o, b_o), (_, a_n, b_n) in pairs:
             lam_g[a_n:b_n] = data["lam_g"][a_o:b_o]
         lbg, ubg = g_bounds
@@ -890,21 +885,18 @@ class SafeBrachistochrone:
         def interp_rows(rows, t_from, t_to):
             return np.array([np.interp(t_to, t_from, r) for r in rows])
 
-        def blocks(nlp, kind):
-            return [(a, b) for kd, a, b in nlp.g_kinds if kd == kind]
-
         def head(values, rows):  # zeros (rows, c) before the values of the active part
             return np.concatenate([np.zeros((rows, c)), values], axis=1)
 
         lam_g = np.zeros(new_nlp.lbg.size)
-        (a_o, b_o), (a_n, b_n) = blocks(old_nlp, "dynamics")[0], blocks(new_nlp, "dynamics")[0]
+        (a_o, b_o), (a_n, b_n) = old_nlp.blocks("dynamics")[0], new_nlp.blocks("dynamics")[0]
         dyn = lg_old[a_o:b_o].reshape(N, 4 * n).T[:, c_old:]
         costate0 = interp_rows(dyn, t_old[1:], times[:1])
         dyn_new = np.concatenate(
             [np.zeros((4 * n, c)), interp_rows(dyn, t_old[1:], times[1:])], axis=1
         )
         lam_g[a_n:b_n] = dyn_new.T.ravel()
-        inj_o, inj_n = blocks(old_nlp, "injury"), blocks(new_nlp, "injury")
+        inj_o, inj_n = old_nlp.blocks("injury"), new_nlp.blocks("injury")
         n_c = inj_o[0][1] - inj_o[0][0]
         sub = np.arange(1, m + 1) / m
 
@@ -926,7 +918,7 @@ class SafeBrachistochrone:
         else:
             new_subs[:, c * m - 1] = at_t0
         lam_g[a_n:b_n] = new_subs.T.ravel()
-        (a_o, b_o), (a_n, b_n) = blocks(old_nlp, "rest")[-1], blocks(new_nlp, "rest")[-1]
+        (a_o, b_o), (a_n, b_n) = old_nlp.blocks("rest")[-1], new_nlp.blocks("rest")[-1]
         lam_g[a_n:b_n] = lg_old[a_o:b_o]
         _, X_o, S_o, U_o = lay.split(lx_old)
         X_new = np.zeros((4 * n, N + 1))

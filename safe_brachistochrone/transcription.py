@@ -191,6 +191,10 @@ class NLP:
     ubg: np.ndarray
     substeps: int
 
+    def blocks(self, kind: str) -> list[tuple[int, int]]:
+        """The ``(start, stop)`` slices of ``g`` of one kind, in order."""
+        return [(a, b) for kd, a, b in self.g_kinds if kd == kind]
+
 
 def transcribe(
     plant: Plant,
