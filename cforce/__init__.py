@@ -6,27 +6,27 @@ Active and Passive Compliance Control for Safe Human-Robot Coexistence"
 ``GeometryModel``.
 """
 
-from cforce.armdepth import ArmDepth
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.camera import PinholeCamera
-from cforce.cobstacle import c_obstacle, c_obstacle_naive, depth_clearance
-from cforce.ellipse2d import EllipseObstacle
-from cforce.exact import exact_c_obstacle
+from cforce.geometry.armdepth import ArmDepth
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.geometry.camera import PinholeCamera
+from cforce.cobstacle.depth_map import c_obstacle, c_obstacle_naive, depth_clearance
+from cforce.sim2d.ellipse import EllipseObstacle
+from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.errors import CacheError, CForceError, InvalidInputError, ModelError
 from cforce.forces import CForce, COGCForce, InverseDistance, MDCForce, PDCForce, StaticCForce
-from cforce.fusion import fused_c_obstacle, grey_area_reduction
+from cforce.cobstacle.fusion import fused_c_obstacle, grey_area_reduction
 from cforce.grid import CGrid
-from cforce.human import HumanArm
-from cforce.localquery import LocalCells, local_cells
-from cforce.raycast import ray_intervals
-from cforce.render import render_depth
+from cforce.scene.human import HumanArm
+from cforce.cobstacle.local import LocalCells, local_cells
+from cforce.geometry.raycast import ray_intervals
+from cforce.geometry.render import render_depth
 from cforce.robot import load_robot
-from cforce.scene import Scene, load_scene
-from cforce.selffilter import self_filter
-from cforce.sensor import DepthSensor
-from cforce.sim2d import Scenario, SimResult, load_scenario, simulate
-from cforce.sim2d_sweep import SweepResult, speed_threshold_sweep
-from cforce.validation import compare_with_exact
+from cforce.scene.scene_file import Scene, load_scene
+from cforce.scene.self_filter import self_filter
+from cforce.scene.sensor import DepthSensor
+from cforce.sim2d.simulate import Scenario, SimResult, load_scenario, simulate
+from cforce.sim2d.sweep import SweepResult, speed_threshold_sweep
+from cforce.cobstacle.validation import compare_with_exact
 
 __all__ = [
     "ArmDepth",

@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
-from cforce.scene import Scene
+from cforce.scene.scene_file import Scene
 
 
 def map_scene(
@@ -49,18 +49,18 @@ def map_scene(
         invalid: policy for NaN/0 pixels, ``"occupied"`` or ``"free"``.
         sensor: pass each image through the scene's sensor model (or a typical
             ToF sensor when the scene has none), seeded by ``seed + camera``.
-        agreement: also compare with :func:`cforce.exact.exact_c_obstacle`
+        agreement: also compare with :func:`cforce.cobstacle.exact.exact_c_obstacle`
             (``eps = 0``), adding ``agreement`` to the summary.
 
     Writes ``depth.npz``/``depth.png`` (``depth_K.*`` per camera when several),
     ``c_obstacle.npz`` and, for a 3-D C-space, ``c_obstacle_3d.png`` and
     ``c_obstacle_slices.png``. The summary lists them under ``written``.
     """
-    from cforce.atlas import ManipulatorDepthAtlas
-    from cforce.cobstacle import c_obstacle, check_eps, depth_clearance
-    from cforce.cobstacle_plot import plot_c_obstacle_3d, plot_c_obstacle_slices, plot_depth
-    from cforce.fusion import fused_c_obstacle
-    from cforce.sensor import DepthSensor
+    from cforce.atlas.atlas import ManipulatorDepthAtlas
+    from cforce.cobstacle.depth_map import c_obstacle, check_eps, depth_clearance
+    from cforce.plotting.cobstacle import plot_c_obstacle_3d, plot_c_obstacle_slices, plot_depth
+    from cforce.cobstacle.fusion import fused_c_obstacle
+    from cforce.scene.sensor import DepthSensor
 
     eps = check_eps(scene.eps if eps is None else eps)
     t = scene.time if t is None else float(t)
@@ -152,8 +152,8 @@ def map_scene(
         "written": [str(p) for p in written],
     }
     if agreement:
-        from cforce.exact import exact_c_obstacle
-        from cforce.validation import compare_with_exact
+        from cforce.cobstacle.exact import exact_c_obstacle
+        from cforce.cobstacle.validation import compare_with_exact
 
         reports = []
         for atlas, depth, cam in views:

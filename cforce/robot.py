@@ -3,7 +3,7 @@
 :mod:`cforce` works for any Pinocchio ``Model`` and ``GeometryModel``; the
 ``cforce map`` command and the benchmarks need a concrete one, the arm shipped
 in ``models/<name>/``. This reads the same files as
-:func:`safe_brachistochrone.arm.load_arm` (which :mod:`cforce` may not import):
+:func:`safe_brachistochrone.hardware.arm.load_arm` (which :mod:`cforce` may not import):
 the URDF, and the ``[collision] capsule_links`` table of ``actuators.toml``
 whose cylinders become capsules of the same radius and length (URDF has no
 capsule, REFERENCE.md "Tools and their quirks").

@@ -6,14 +6,14 @@ Bicchi (ICRA 2005) solved by CasADi as the reference every stiffness law is
 measured against.
 """
 
-from safe_brachistochrone.actuators import McKibbenBank, McKibbenPair, PressureSolution
-from safe_brachistochrone.arm import Arm, available_arms, load_arm, load_arm_from_files
-from safe_brachistochrone.campaign import CampaignResult, run_campaign, run_fault_study
-from safe_brachistochrone.closed_loop import ClosedLoopConfig, ClosedLoopResult, run_closed_loop
-from safe_brachistochrone.compare import CompareScenario, compare_laws
-from safe_brachistochrone.contact import ContactBody, ForceSensor
-from safe_brachistochrone.controllers import ArimotoController
-from safe_brachistochrone.dynamics import CasadiDynamics
+from safe_brachistochrone.hardware.mckibben import McKibbenBank, McKibbenPair, PressureSolution
+from safe_brachistochrone.hardware.arm import Arm, available_arms, load_arm, load_arm_from_files
+from safe_brachistochrone.experiments.campaign import CampaignResult, run_campaign, run_fault_study
+from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, ClosedLoopResult, run_closed_loop
+from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws
+from safe_brachistochrone.sim.contact import ContactBody, ForceSensor
+from safe_brachistochrone.control.free_motion import ArimotoController
+from safe_brachistochrone.hardware.dynamics import CasadiDynamics
 from safe_brachistochrone.errors import (
     InfeasibleProblem,
     InvalidInputError,
@@ -22,10 +22,10 @@ from safe_brachistochrone.errors import (
     SafeBrachistochroneError,
     SolverError,
 )
-from safe_brachistochrone.faults import PerceptionWatchdog
-from safe_brachistochrone.injury import BodyRegion, ImpactResult, hic, hic_rigid, impact, injury_table
-from safe_brachistochrone.intrusion import Intrusion, sample_intrusions
-from safe_brachistochrone.laws import (
+from safe_brachistochrone.closed_loop.faults import PerceptionWatchdog
+from safe_brachistochrone.injury.models import BodyRegion, ImpactResult, hic, hic_rigid, impact, injury_table
+from safe_brachistochrone.closed_loop.intrusion import Intrusion, sample_intrusions
+from safe_brachistochrone.control.laws import (
     BlendedVST,
     CForceVST,
     ConstantStiffness,
@@ -35,14 +35,14 @@ from safe_brachistochrone.laws import (
     StiffnessRange,
     VelocityVST,
 )
-from safe_brachistochrone.ocp import SafeBrachistochrone
-from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety, Safety, SpeedLimit
-from safe_brachistochrone.safety_filter import FilterResult, SafetyFilter
-from safe_brachistochrone.simulator import ArmSimulator, Command, Trajectory
-from safe_brachistochrone.solution import Solution
-from safe_brachistochrone.table_i import Table1Setup, table1
-from safe_brachistochrone.tradeoff import TradeoffPoint, plot_tradeoff, tradeoff_curve
-from safe_brachistochrone.vsa import VSAJoint
+from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, Safety, SpeedLimit
+from safe_brachistochrone.control.safety_filter import FilterResult, SafetyFilter
+from safe_brachistochrone.sim.simulator import ArmSimulator, Command, Trajectory
+from safe_brachistochrone.ocp.solution import Solution
+from safe_brachistochrone.experiments.table_i import Table1Setup, table1
+from safe_brachistochrone.experiments.tradeoff import TradeoffPoint, plot_tradeoff, tradeoff_curve
+from safe_brachistochrone.hardware.vsa import VSAJoint
 
 __all__ = [
     "ArimotoController",

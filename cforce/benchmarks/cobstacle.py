@@ -6,7 +6,7 @@ softarm, a 160 x 120 camera, a box and a human arm in view, a 32^3 grid;
 
 * ``atlas_build_s``: building the manipulator depth atlas (no cache);
   ``atlas_bytes``, ``atlas_bytes_per_cell``, ``atlas_entries``.
-* ``c_obstacle_ms``: median of :func:`cforce.cobstacle.c_obstacle` over the
+* ``c_obstacle_ms``: median of :func:`cforce.cobstacle.depth_map.c_obstacle` over the
   whole grid (the lazy layouts built beforehand by
   :meth:`ManipulatorDepthAtlas.prepare`, once per atlas: ``atlas_prepare_s``).
 * ``c_obstacle_wall_ms``: the same for a hard image, a flat wall at the arm's
@@ -28,8 +28,8 @@ softarm, a 160 x 120 camera, a box and a human arm in view, a 32^3 grid;
   loop's case, where ``q`` stays in a cell for many steps).
 * ``depth_clearance_ms``: the minimum-distance estimate over the grid.
 * ``agreement_with_exact``: fraction of the cells outside the two-pixel band
-  (:mod:`cforce.validation`) on which Eq. 2 with ``eps = 0`` agrees with
-  :func:`cforce.exact.exact_c_obstacle` (shadow volumes), with the band's
+  (:mod:`cforce.cobstacle.validation`) on which Eq. 2 with ``eps = 0`` agrees with
+  :func:`cforce.cobstacle.exact.exact_c_obstacle` (shadow volumes), with the band's
   fraction and the misses / false alarms outside it.
 """
 
@@ -42,15 +42,15 @@ import numpy as np
 import pinocchio as pin
 from scipy import ndimage
 
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.benchkit import median_time
-from cforce.cobstacle import c_obstacle, c_obstacle_naive, depth_clearance
-from cforce.exact import exact_c_obstacle
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.benchmarks.kit import median_time
+from cforce.cobstacle.depth_map import c_obstacle, c_obstacle_naive, depth_clearance
+from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.grid import CGrid
-from cforce.localquery import local_cells
+from cforce.cobstacle.local import local_cells
 from cforce.robot import load_robot
-from cforce.scene import load_scene
-from cforce.validation import compare_with_exact
+from cforce.scene.scene_file import load_scene
+from cforce.cobstacle.validation import compare_with_exact
 
 GOALS = {
     "c_obstacle_ms": 10.0,

@@ -10,7 +10,7 @@ Figures per method (``static``, ``cog``, ``md``, ``pd``):
 
 * ``<m>_force_us``: median time of one ``force(q, qdot, t)`` call, after two
   frames; ``<m>_force_loop_us``: the obvious implementation
-  (:mod:`cforce.forces.reference`: a Python loop over every occupied cell, per
+  (:mod:`cforce.testing.forces`: a Python loop over every occupied cell, per
   frame needed); ``<m>_force_speedup``: their ratio.
 * ``<m>_observe_ms``: median time of ``observe(frame, t)``;
   ``<m>_observe_loop_ms``: the obvious per-frame work (the list of occupied
@@ -26,9 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from cforce.benchkit import median_time
+from cforce.benchmarks.kit import median_time
 from cforce.forces import COGCForce, MDCForce, PDCForce, StaticCForce
-from cforce.forces.reference import (
+from cforce.testing.forces import (
     centroids_loop,
     cog_force_loop,
     label_bfs,

@@ -3,7 +3,7 @@
 On the shipped ``two_cameras`` scene (the default scene seen by a second
 camera from the other side; 32^3 grid, ``quick``: 8^3) this reports, with
 ``eps = 0``: the C-obstacle and grey-area cells of each camera alone and of
-the fused C-obstacle (:func:`cforce.fusion.grey_area_reduction`; grey = in the
+the fused C-obstacle (:func:`cforce.cobstacle.fusion.grey_area_reduction`; grey = in the
 C-obstacle but not touching an obstacle, from ``exact_c_obstacle(shadow=False)``),
 the share of the first camera's grey area that the second removes, the
 touching cells lost by fusion (only where contact is thinner than the pixel
@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.benchkit import median_time
-from cforce.cobstacle import c_obstacle
-from cforce.exact import exact_c_obstacle
-from cforce.fusion import fused_c_obstacle, grey_area_reduction
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.benchmarks.kit import median_time
+from cforce.cobstacle.depth_map import c_obstacle
+from cforce.cobstacle.exact import exact_c_obstacle
+from cforce.cobstacle.fusion import fused_c_obstacle, grey_area_reduction
 from cforce.grid import CGrid
 from cforce.robot import load_robot
-from cforce.scene import load_scene
+from cforce.scene.scene_file import load_scene
 
 
 def run(quick: bool = False) -> dict:

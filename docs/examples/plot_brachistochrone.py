@@ -26,8 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.ocp import SafeBrachistochrone
-from safe_brachistochrone.safety import LinearSafety
+from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+from safe_brachistochrone.injury.safety import LinearSafety
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 N = 30 if quick else 100

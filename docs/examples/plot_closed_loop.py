@@ -25,8 +25,8 @@ import matplotlib
 matplotlib.use("Agg")
 
 from safe_brachistochrone import ClosedLoopConfig, run_closed_loop
-from safe_brachistochrone.closed_loop import default_intrusion
-from safe_brachistochrone.closed_loop_plots import plot_cspace, plot_timeline, plot_workspace
+from safe_brachistochrone.closed_loop.run import default_intrusion
+from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 config = ClosedLoopConfig().quick() if quick else ClosedLoopConfig()

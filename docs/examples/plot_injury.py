@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.injury import (
+from safe_brachistochrone.injury.models import (
     BODY_REGIONS,
     hic_rigid,
     impact,
@@ -30,7 +30,7 @@ from safe_brachistochrone.injury import (
     iso15066_max_speed,
     peak_force_rigid,
 )
-from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety
+from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 

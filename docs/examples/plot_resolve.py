@@ -3,7 +3,7 @@ Re-solving from the current state: the principle of optimality at work
 ======================================================================
 
 A controller that follows a minimum-time profile re-plans from the state it
-measures. :meth:`~safe_brachistochrone.ocp.SafeBrachistochrone.resolve` does it
+measures. :meth:`~safe_brachistochrone.ocp.problem.SafeBrachistochrone.resolve` does it
 warm-started from the previous solution, with CasADi's ``sqpmethod`` and OSQP
 as its QP solver. It keeps the nodes of the previous solution that are still
 ahead, so from a state on that solution the rest of it is already optimal

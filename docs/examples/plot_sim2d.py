@@ -17,8 +17,8 @@ import os
 import numpy as np
 
 from cforce import speed_threshold_sweep
-from cforce.sim2d import compare
-from cforce.sim2d_plot import plot_runs
+from cforce.sim2d.simulate import compare
+from cforce.plotting.sim2d import plot_runs
 
 QUICK = os.environ.get("SAFE_COEXISTENCE_QUICK") == "1"
 

@@ -5,10 +5,10 @@ Table I in simulation, and the laws against the optimum
 The paper's Table I (Section VI-A): the arm steps its base yaw under the
 Arimoto controller, once in free space and once into a force sensor it then
 clamps, with five stiffness laws. The simulation reproduces the paper's
-pattern, not its numbers (see :mod:`safe_brachistochrone.table_i` for the
+pattern, not its numbers (see :mod:`safe_brachistochrone.experiments.table_i` for the
 task, the gains and why). Then every law drives one joint as fast as its
 stiffness allows beside the safe brachistochrone, also when the vision fails
-(:mod:`safe_brachistochrone.compare`).
+(:mod:`safe_brachistochrone.experiments.compare`).
 
 The same figures come from ``safe-brachistochrone table1 --plot DIR`` and
 ``safe-brachistochrone compare --plot DIR``.
@@ -18,8 +18,8 @@ import os
 from pathlib import Path
 
 from safe_brachistochrone import CompareScenario, Table1Setup, compare_laws, table1
-from safe_brachistochrone.compare import plot_comparison
-from safe_brachistochrone.table_i import COLUMNS, PAPER_TABLE_I, plot_table1
+from safe_brachistochrone.experiments.compare import plot_comparison
+from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, plot_table1
 
 quick = os.environ.get("SAFE_COEXISTENCE_QUICK") == "1"
 small = {"free_duration": 1.0, "clamp_window": 0.5, "physics_dt": 1e-3}

@@ -3,7 +3,7 @@
 Measured on one core, sequentially, in the same run:
 
 * ``closed_loop_rtf``: simulated seconds per wall second of the whole system
-  (:func:`safe_brachistochrone.closed_loop.run_closed_loop`: 1 kHz control,
+  (:func:`safe_brachistochrone.closed_loop.run.run_closed_loop`: 1 kHz control,
   the camera at 30 Hz rendering the person and the arm, sensor model,
   self-filter, the Eq. 2 C-obstacle on the 24^3 grid, the MD C-force, the
   blended law, Coal's true distance every step, the simulator with the
@@ -27,10 +27,10 @@ import numpy as np
 
 
 def _baseline(config, intrusion, duration: float) -> float:
-    from safe_brachistochrone.closed_loop import PersonMotion, reference
-    from safe_brachistochrone.controllers import ArimotoController
-    from safe_brachistochrone.perception import shared_atlas
-    from safe_brachistochrone.simulator import ArmSimulator
+    from safe_brachistochrone.closed_loop.run import PersonMotion, reference
+    from safe_brachistochrone.control.free_motion import ArimotoController
+    from safe_brachistochrone.closed_loop.perception import shared_atlas
+    from safe_brachistochrone.sim.simulator import ArmSimulator
 
     arm = shared_atlas(config.arm, config.perception)[0]
     person = PersonMotion(intrusion.human())
@@ -53,12 +53,12 @@ def run(quick: bool = False) -> dict:
     """Real-time factors of the closed loop and of the loop without vision (module docstring)."""
     from dataclasses import replace
 
-    from safe_brachistochrone.closed_loop import (
+    from safe_brachistochrone.closed_loop.run import (
         ClosedLoopConfig,
         default_intrusion,
         run_closed_loop,
     )
-    from safe_brachistochrone.perception import shared_atlas
+    from safe_brachistochrone.closed_loop.perception import shared_atlas
 
     config = ClosedLoopConfig()
     if quick:

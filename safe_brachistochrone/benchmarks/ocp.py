@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from cforce.benchkit import median_time
+from cforce.benchmarks.kit import median_time
 
 
 def run(quick: bool = False) -> dict:
-    from safe_brachistochrone.arm import load_arm
-    from safe_brachistochrone.ocp import SafeBrachistochrone
-    from safe_brachistochrone.safety import LinearSafety
-    from safe_brachistochrone.vsa import VSAJoint
+    from safe_brachistochrone.hardware.arm import load_arm
+    from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+    from safe_brachistochrone.injury.safety import LinearSafety
+    from safe_brachistochrone.hardware.vsa import VSAJoint
 
     out: dict = {}
     joint = VSAJoint(
@@ -87,7 +87,7 @@ def run(quick: bool = False) -> dict:
     if not quick:
         arm = load_arm()
         q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
-        from safe_brachistochrone.safety import ISO15066Safety
+        from safe_brachistochrone.injury.safety import ISO15066Safety
 
         arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, ISO15066Safety("chest"), N=100)
         arm_sol = arm_problem.solve()

@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cforce.armdepth import ArmDepth, geometry_axes
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.atlas_key import ATLAS_FORMAT, atlas_key
-from cforce.camera import PinholeCamera
+from cforce.geometry.armdepth import ArmDepth, geometry_axes
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.atlas.key import ATLAS_FORMAT, atlas_key
+from cforce.geometry.camera import PinholeCamera
 from cforce.errors import CacheError, InvalidInputError, ModelError
 from cforce.grid import CGrid
 from cforce.robot import load_robot
@@ -258,8 +258,8 @@ def test_configuration_not_a_plain_vector_is_refused(cam) -> None:
 
 
 def test_arm_without_geometry_never_collides(cam) -> None:
-    from cforce.cobstacle import c_obstacle, depth_clearance
-    from cforce.localquery import local_cells
+    from cforce.cobstacle.depth_map import c_obstacle, depth_clearance
+    from cforce.cobstacle.local import local_cells
 
     model = pin.Model()
     model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "yaw")

@@ -3,7 +3,7 @@ import pinocchio as pin
 import pytest
 
 from cforce import InvalidInputError, ModelError, PinholeCamera
-from cforce.camera import look_at_pose
+from cforce.geometry.camera import look_at_pose
 
 
 def _cam(**kw):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cforce.atlas import MAX_LEVEL
-from cforce.cellpath import TILE, tile_min_table
+from cforce.atlas.atlas import MAX_LEVEL
+from cforce.atlas.cellpath import TILE, tile_min_table
 
 
 @pytest.mark.parametrize("shape", [(48, 64), (45, 61), (8, 8), (120, 160)])
@@ -32,7 +32,7 @@ def test_tile_table_gives_the_minimum_over_any_box_of_tiles(shape) -> None:
 
 def patchy_atlas(seed: int, image_shape=(24, 40)):
     """Sub-cells covering small rectangles of pixels (as an arm's silhouette does)."""
-    from cforce.atlas import AtlasLayer, ManipulatorDepthAtlas
+    from cforce.atlas.atlas import AtlasLayer, ManipulatorDepthAtlas
     from cforce.grid import CGrid
 
     rng = np.random.default_rng(seed)
@@ -65,8 +65,8 @@ def patchy_atlas(seed: int, image_shape=(24, 40)):
 
 @pytest.mark.parametrize("seed", range(5))
 def test_per_cell_path_decides_hits_free_cells_and_the_rest_exactly(seed) -> None:
-    from cforce.cellpath import classify, layer_occupied_by_cell
-    from cforce.cobstacle import c_obstacle_naive, observed_depth, threshold_levels
+    from cforce.atlas.cellpath import classify, layer_occupied_by_cell
+    from cforce.cobstacle.depth_map import c_obstacle_naive, observed_depth, threshold_levels
 
     atlas = patchy_atlas(seed)
     rng = np.random.default_rng(seed + 50)

@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cforce import cobstacle
-from cforce.atlas import AtlasLayer, ManipulatorDepthAtlas
-from cforce.cobstacle import (
+from cforce.cobstacle import depth_map as cobstacle
+from cforce.atlas.atlas import AtlasLayer, ManipulatorDepthAtlas
+from cforce.cobstacle.depth_map import (
     c_obstacle,
     c_obstacle_naive,
     depth_clearance,
@@ -27,7 +27,7 @@ from cforce.cobstacle import (
 )
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
-from cforce.localquery import local_cells
+from cforce.cobstacle.local import local_cells
 
 LAYER_AXES = [(), (0,), (1, 2), (0, 1, 2)]
 

@@ -2,7 +2,7 @@
 
 With ``eps = 0``, on every cell whose exact signed distance lies outside a band
 of two pixel footprints (at the arm's depth in that cell, see
-:mod:`cforce.validation`) the depth-map C-obstacle must agree with
+:mod:`cforce.cobstacle.validation`) the depth-map C-obstacle must agree with
 ``exact_c_obstacle(shadow=True)``: no miss and no false alarm. Cameras and
 grids are small (64 x 48 pixels, 6^3 to 8^3 cells) to keep the suite fast; the
 band's fraction is printed (``pytest -s``).
@@ -17,16 +17,16 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.camera import PinholeCamera
-from cforce.cobstacle import c_obstacle, c_obstacle_naive
-from cforce.exact import exact_c_obstacle
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.geometry.camera import PinholeCamera
+from cforce.cobstacle.depth_map import c_obstacle, c_obstacle_naive
+from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.grid import CGrid
-from cforce.human import HumanArm
-from cforce.render import render_depth
+from cforce.scene.human import HumanArm
+from cforce.geometry.render import render_depth
 from cforce.robot import load_robot
-from cforce.scene import load_scene
-from cforce.validation import compare_with_exact
+from cforce.scene.scene_file import load_scene
+from cforce.cobstacle.validation import compare_with_exact
 
 CAMERA_POSE = dict(position=[0.55, -1.75, 1.15], target=[0.45, 0.05, 0.35])
 

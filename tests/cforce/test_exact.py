@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cforce import CGrid, InvalidInputError, PinholeCamera, exact_c_obstacle, ray_intervals
-from cforce.exact import arm_depth_bound, covering_points, shadow_volume
-from safe_brachistochrone.arm import load_arm
+from cforce.cobstacle.exact import arm_depth_bound, covering_points, shadow_volume
+from safe_brachistochrone.hardware.arm import load_arm
 
 CAM = PinholeCamera.look_at(
     [0.0, -2.0, 0.5], [0.0, 0.0, 0.5], width=40, height=30, fx=40.0, fy=40.0, cx=19.5, cy=14.5

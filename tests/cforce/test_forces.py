@@ -14,7 +14,7 @@ from cforce import (
 )
 from cforce.forces import inverse_distance
 from cforce.forces.cog import cluster_centroids
-from cforce.forces.reference import (
+from cforce.testing.forces import (
     centroids_loop,
     cog_force_loop,
     label_bfs,

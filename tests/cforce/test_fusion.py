@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.camera import PinholeCamera
-from cforce.cobstacle import c_obstacle
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.geometry.camera import PinholeCamera
+from cforce.cobstacle.depth_map import c_obstacle
 from cforce.errors import InvalidInputError
-from cforce.exact import exact_c_obstacle
-from cforce.fusion import fused_c_obstacle, grey_area_cells, grey_area_reduction
+from cforce.cobstacle.exact import exact_c_obstacle
+from cforce.cobstacle.fusion import fused_c_obstacle, grey_area_cells, grey_area_reduction
 from cforce.grid import CGrid
-from cforce.render import render_depth
+from cforce.geometry.render import render_depth
 from cforce.robot import load_robot
-from cforce.scene import load_scene
-from cforce.validation import cell_max_depth
+from cforce.scene.scene_file import load_scene
+from cforce.cobstacle.validation import cell_max_depth
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def two_views():
         t=scene.time,
     )
     # cells where the arm is deeper in an obstacle than two pixel footprints (at the
-    # arm's depth) for both cameras: no camera can miss those (cforce.validation)
+    # arm's depth) for both cameras: no camera can miss those (cforce.cobstacle.validation)
     band = np.maximum(
         *[
             2 * c.pixel_footprint(np.maximum(cell_max_depth(a), 0.0))

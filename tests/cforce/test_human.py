@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from cforce import HumanArm, InvalidInputError
-from cforce.human import WINTER_FRACTIONS, ArmDimensions, pose_points
+from cforce.scene.human import WINTER_FRACTIONS, ArmDimensions, pose_points
 
 
 def _seg_lengths(p):

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cforce import HumanArm, InvalidInputError, PinholeCamera, ray_intervals, render_depth
-from cforce.render import Obstacle, as_primitives, in_view
+from cforce.geometry.render import Obstacle, as_primitives, in_view
 
 
 def _cam(pose=None, w=64, h=48, f=60.0):

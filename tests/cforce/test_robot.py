@@ -10,7 +10,7 @@ from cforce.robot import load_robot
 
 
 def test_same_geometry_and_kinematics_as_load_arm() -> None:
-    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.hardware.arm import load_arm
 
     arm = load_arm("softarm")
     model, geometry = load_robot("softarm")

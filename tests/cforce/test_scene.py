@@ -3,7 +3,7 @@ import pytest
 
 from cforce import HumanArm, ModelError, Scene, load_scene, render_depth
 from cforce.resources import scene_path
-from safe_brachistochrone.arm import load_arm
+from safe_brachistochrone.hardware.arm import load_arm
 
 _CAMERA = """
 [camera]
@@ -183,7 +183,7 @@ def test_unknown_names_and_missing_files(tmp_path):
 @pytest.mark.parametrize("name", ["default", "two_cameras"])
 def test_shipped_obstacles_stay_in_view(name):
     """Every camera sees every obstacle whole, all along the reach (see render.in_view)."""
-    from cforce.render import in_view
+    from cforce.geometry.render import in_view
 
     s = load_scene(name)
     for t in np.linspace(0.0, 2.0, 9):

@@ -6,16 +6,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cforce.armdepth import ArmDepth
-from cforce.atlas import ManipulatorDepthAtlas
-from cforce.camera import PinholeCamera
-from cforce.cobstacle import c_obstacle
+from cforce.geometry.armdepth import ArmDepth
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.geometry.camera import PinholeCamera
+from cforce.cobstacle.depth_map import c_obstacle
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
-from cforce.render import render_depth
+from cforce.geometry.render import render_depth
 from cforce.robot import load_robot
-from cforce.scene import load_scene
-from cforce.selffilter import explained_pixels, self_filter
+from cforce.scene.scene_file import load_scene
+from cforce.scene.self_filter import explained_pixels, self_filter
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,9 @@ import pytest
 
 from cforce import CGrid, EllipseObstacle, InvalidInputError, ModelError, load_scenario, simulate
 from cforce.cli import main
-from cforce.ellipse2d import ellipse_signed_distance
-from cforce.sim2d import count_reversals, scenario_from_dict
-from cforce.sim2d_sweep import speed_threshold_sweep
+from cforce.sim2d.ellipse import ellipse_signed_distance
+from cforce.sim2d.simulate import count_reversals, scenario_from_dict
+from cforce.sim2d.sweep import speed_threshold_sweep
 
 
 def test_ellipse_distance_matches_sampling_and_refinement():

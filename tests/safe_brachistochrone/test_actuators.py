@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.actuators import McKibbenBank
+from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.vsa import VSAJoint
+from safe_brachistochrone.hardware.vsa import VSAJoint
 
 EPS = np.finfo(float).eps
 

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import ModelError, load_arm, load_arm_from_files
-from safe_brachistochrone.arm import ACTUATOR_FILE
+from safe_brachistochrone.hardware.arm import ACTUATOR_FILE
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import ISO15066Safety, SafeBrachistochrone, load_arm
-from safe_brachistochrone.arm_ocp import DEFAULT_IMPACT_FRAMES, frame_position
-from safe_brachistochrone.ocp import CHECK_TOLERANCES
+from safe_brachistochrone.ocp.arm_plant import DEFAULT_IMPACT_FRAMES, frame_position
+from safe_brachistochrone.ocp.problem import CHECK_TOLERANCES
 
 
 @pytest.fixture(scope="module")

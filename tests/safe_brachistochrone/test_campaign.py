@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from safe_brachistochrone.campaign import (
+from safe_brachistochrone.experiments.campaign import (
     TrialSummary,
     collision_rate_by_speed,
     executor_name,
@@ -152,14 +152,14 @@ def _comparable(trials):
 
 @pytest.fixture(scope="module")
 def quick_config():
-    from safe_brachistochrone.closed_loop import ClosedLoopConfig
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig
 
     return ClosedLoopConfig().quick(max_duration=3.0)
 
 
 def test_campaign_on_a_local_dask_cluster_matches_the_process_pool(quick_config):
     """Dask's executor works, and the results do not depend on the executor (seeded per trial)."""
-    from safe_brachistochrone.campaign import run_campaign
+    from safe_brachistochrone.experiments.campaign import run_campaign
 
     distributed = pytest.importorskip("distributed")
     with distributed.Client(
@@ -227,8 +227,8 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
     """Target: 200 intrusions at 0.05-0.2 m/s, each seen to its end (run-through), no contact."""
     from dataclasses import replace
 
-    from safe_brachistochrone.campaign import run_campaign
-    from safe_brachistochrone.closed_loop import ClosedLoopConfig
+    from safe_brachistochrone.experiments.campaign import run_campaign
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig
 
     config = replace(ClosedLoopConfig(), stop_on_failure=False)
     result = run_campaign(200, seed=2026, config=config, speed_range=(0.05, 0.2))
@@ -239,7 +239,7 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
 @pytest.mark.slow
 def test_blackout_contacts_stay_within_the_iso_hand_limit_over_50_intrusions():
     """Target: under a sensor blackout, every contact force within 2 x 140 N (ISO/TS 15066 hand)."""
-    from safe_brachistochrone.campaign import run_fault_study
+    from safe_brachistochrone.experiments.campaign import run_fault_study
 
     study = run_fault_study(50, seed=7, faults=["blackout", "blackout_invalid"])
     for fault in ("blackout", "blackout_invalid"):

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from safe_brachistochrone.closed_loop import (
+from safe_brachistochrone.closed_loop.run import (
     ClosedLoopConfig,
     ClosedLoopController,
     OutcomeMonitor,
@@ -16,8 +16,8 @@ from safe_brachistochrone.closed_loop import (
     run_closed_loop,
 )
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
-from safe_brachistochrone.ground_truth import TrueDistance
-from safe_brachistochrone.intrusion import Intrusion, planned_points, sample_intrusions
+from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
+from safe_brachistochrone.closed_loop.intrusion import Intrusion, planned_points, sample_intrusions
 
 CONFIG = ClosedLoopConfig().quick()
 
@@ -53,7 +53,7 @@ def test_one_log_row_per_control_step_and_nothing_non_finite(run):
 
 def test_the_logged_distance_is_coal_exact_at_every_step(run):
     """The pruned distance equals the every-pair Coal distance (checked on 40 logged steps)."""
-    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.hardware.arm import load_arm
 
     arm = load_arm()
     truth = TrueDistance(arm.model, arm.collision_model)
@@ -64,7 +64,7 @@ def test_the_logged_distance_is_coal_exact_at_every_step(run):
 
 
 def test_stiffness_stays_in_the_laws_range(run):
-    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.hardware.arm import load_arm
 
     arm = load_arm()
     floor = arm.levels["cf_vst_b_floor"] * arm.sigma_max
@@ -72,7 +72,7 @@ def test_stiffness_stays_in_the_laws_range(run):
 
 
 def test_figures_are_written(run, tmp_path):
-    from safe_brachistochrone.closed_loop_plots import plot_cspace, plot_timeline, plot_workspace
+    from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 
     for fn, name in (
         (plot_cspace, "fig11.png"),
@@ -211,7 +211,7 @@ def test_bad_input_is_refused():
 
 # ---------------------------------------------------------------- the vision pipeline's pieces
 def test_fill_invalid_matches_a_per_pixel_loop():
-    from safe_brachistochrone.perception import fill_invalid
+    from safe_brachistochrone.closed_loop.perception import fill_invalid
 
     rng = np.random.default_rng(3)
     depth = rng.uniform(0.5, 3.0, (12, 15))
@@ -252,7 +252,7 @@ class _FakeArmDepth:
 
 
 def test_occlusion_memory_keeps_what_the_arm_hides():
-    from safe_brachistochrone.perception import DepthPipeline, PerceptionConfig
+    from safe_brachistochrone.closed_loop.perception import DepthPipeline, PerceptionConfig
 
     pipe = DepthPipeline.__new__(DepthPipeline)
     pipe.config = PerceptionConfig()

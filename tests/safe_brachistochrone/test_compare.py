@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.compare import (
+from safe_brachistochrone.experiments.compare import (
     CompareScenario,
     OneJointSetup,
     compare_laws,
@@ -74,7 +74,7 @@ def test_laws_rank_as_their_stiffness_allows(comparison):
 
 
 def test_rms_deviation_of_the_optimum_from_itself_is_zero(comparison):
-    from safe_brachistochrone.compare import LawRun
+    from safe_brachistochrone.experiments.compare import LawRun
 
     t, sigma = comparison.t_opt, comparison.sigma_opt
     run = LawRun(

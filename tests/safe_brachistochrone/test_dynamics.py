@@ -19,7 +19,7 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.dynamics import CasadiDynamics
+from safe_brachistochrone.hardware.dynamics import CasadiDynamics
 from safe_brachistochrone.errors import ModelError
 
 TOL = 1e-10

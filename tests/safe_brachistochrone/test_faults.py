@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.faults import (
+from safe_brachistochrone.closed_loop.faults import (
     FAULT_NAMES,
     Blackout,
     ExtraLatency,
@@ -146,8 +146,8 @@ def test_bad_parameters_are_refused():
 @pytest.fixture(scope="module")
 def blackout_runs():
     """A hand reaching onto the arm's forearm at 0.5 m/s while the camera is blind from 0.3 s on."""
-    from safe_brachistochrone.closed_loop import ClosedLoopConfig, run_closed_loop
-    from safe_brachistochrone.intrusion import Intrusion, planned_points
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, run_closed_loop
+    from safe_brachistochrone.closed_loop.intrusion import Intrusion, planned_points
 
     config = ClosedLoopConfig().quick()
     _, elbow, tool = planned_points(config, 1.5)
@@ -179,7 +179,7 @@ def test_blackout_is_noticed_within_the_stated_time(blackout_runs):
 
 def test_fallback_lowers_stiffness_and_speed(blackout_runs):
     """In fallback the blended law sees |F_R| + F_blind: sigma |qdot| <= the lowered allowance."""
-    from safe_brachistochrone.arm import load_arm
+    from safe_brachistochrone.hardware.arm import load_arm
 
     config, runs = blackout_runs
     arm = load_arm()
@@ -209,7 +209,7 @@ def test_blind_contact_stays_within_the_iso_hand_limit(blackout_runs):
 
 @pytest.mark.parametrize("fault", ["dropout20", "latency100ms", "stale_restamped"])
 def test_other_faults_engage_the_fallback_without_nan(fault):
-    from safe_brachistochrone.closed_loop import (
+    from safe_brachistochrone.closed_loop.run import (
         ClosedLoopConfig,
         default_intrusion,
         run_closed_loop,

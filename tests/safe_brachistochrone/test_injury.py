@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone import InvalidInputError
-from safe_brachistochrone.injury import (
+from safe_brachistochrone.injury.models import (
     BODY_REGIONS,
     HALF_SINE_BEST_HALF_WIDTH,
     HALF_SINE_BEST_WINDOW_FACTOR,

@@ -16,7 +16,7 @@ from safe_brachistochrone import (
     VelocityVST,
     load_arm,
 )
-from safe_brachistochrone.laws import StiffnessRange
+from safe_brachistochrone.control.laws import StiffnessRange
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ from scipy.linalg import expm
 from scipy.optimize import linprog
 
 from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
-from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
-from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety
+from safe_brachistochrone.ocp.problem import CHECK_TOLERANCES, SafeBrachistochrone
+from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
 
 DESIGN = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0

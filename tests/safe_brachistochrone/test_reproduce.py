@@ -5,7 +5,7 @@ import json
 import pytest
 
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.reproduce import SECTIONS
+from safe_brachistochrone.experiments.reproduce import SECTIONS
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import pytest
 from scipy.optimize import minimize
 
 from safe_brachistochrone import InvalidInputError, load_arm
-from safe_brachistochrone.safety_filter import SafetyFilter, closed_form_solution
+from safe_brachistochrone.control.safety_filter import SafetyFilter, closed_form_solution
 
 
 @pytest.fixture(scope="module")
@@ -178,7 +178,7 @@ def test_benchmark_runs_and_reports_a_baseline():
 
 
 def test_from_safety_models(arm):
-    from safe_brachistochrone.safety import HICSafety, LinearSafety
+    from safe_brachistochrone.injury.safety import HICSafety, LinearSafety
 
     linear = SafetyFilter.from_safety(arm, LinearSafety(6.0))
     np.testing.assert_array_equal(linear.K_sigma, 6.0)

@@ -10,13 +10,13 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.actuators import McKibbenBank
-from safe_brachistochrone.contact import ContactBody, ForceSensor
-from safe_brachistochrone.controllers import ArimotoController
-from safe_brachistochrone.elastic_joints import McKibbenJoints
+from safe_brachistochrone.hardware.mckibben import McKibbenBank
+from safe_brachistochrone.sim.contact import ContactBody, ForceSensor
+from safe_brachistochrone.control.free_motion import ArimotoController
+from safe_brachistochrone.sim.elastic_joints import McKibbenJoints
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
-from safe_brachistochrone.simulator import ArmSimulator, Command
-from safe_brachistochrone.trajectory import Trajectory
+from safe_brachistochrone.sim.simulator import ArmSimulator, Command
+from safe_brachistochrone.sim.trajectory import Trajectory
 
 JOINT_MODELS = ("mckibben", "vsa")
 KP = np.array([10.0, 20.0, 8.0])  # N m/rad
@@ -359,7 +359,7 @@ def test_vsa_stiffness_follows_its_command(arm):
 
 def test_contact_damping_uses_the_relative_velocity(arm):
     """Penalty force k delta + c n.(v_p - v_body): a body moving into the arm pushes harder."""
-    from safe_brachistochrone.contact import ContactSet
+    from safe_brachistochrone.sim.contact import ContactSet
 
     q = np.array([0.0, 0.3, 0.6])
     model, data = arm.model, arm.model.createData()

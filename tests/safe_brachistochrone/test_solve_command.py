@@ -5,9 +5,9 @@ import json
 import pytest
 
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.commands.solve import parse_safety
+from safe_brachistochrone.cli.solve import parse_safety
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.safety import HICSafety, ISO15066Safety, LinearSafety
+from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
 
 
 def test_json_output(capsys, tmp_path):

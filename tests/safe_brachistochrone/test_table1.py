@@ -7,7 +7,7 @@ import pytest
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.table_i import (
+from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     Table1Setup,
     make_laws,

@@ -1,0 +1,1 @@
+"""cforce.atlas.atlas."""

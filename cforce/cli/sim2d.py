@@ -1,0 +1,120 @@
+"""``cforce sim2d``: the 2-D C-space simulation of the paper's Section V, and the speed sweep."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from cforce.cli.kit import add_subcommand, print_json
+from cforce.errors import InvalidInputError
+from cforce.sim2d.simulate import METHODS, compare, load_scenario
+from cforce.plotting.sim2d import plot_runs
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = add_subcommand(
+        subparsers,
+        "sim2d",
+        "simulate a point-to-point task in a 2-D C-space with a static or moving elliptic "
+        "C-obstacle and a repulsive C-force (paper, Section V)",
+        "  cforce sim2d --scenario static --method md\n"
+        "  cforce sim2d --scenario moving --method pd --json --plot moving_pd.png\n"
+        "  cforce sim2d --scenario moving --method all --plot fig8.png\n"
+        "  cforce sim2d --scenario my_scene.toml --method cog --json\n"
+        "  cforce sim2d --sweep --plot sweep.png\n",
+        run,
+    )
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        help="shipped scenario (static, moving, sweep) or a TOML file path "
+        "(default: moving; sweep with --sweep)",
+    )
+    parser.add_argument(
+        "--method",
+        default=None,
+        choices=[*METHODS, "all"],
+        help="C-force: static, cog, md, pd, or all (default: md; static for --sweep)",
+    )
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument("--plot", metavar="FILE", help="save a figure (PNG, PDF, SVG) to FILE")
+    parser.add_argument(
+        "--sweep",
+        action="store_true",
+        help="sweep the obstacle speed against Delta t and report where the C-force starts to fail",
+    )
+    parser.add_argument("--speeds", type=_floats, help="sweep speeds (rad/s), comma-separated")
+    parser.add_argument("--delta-ts", type=_floats, help="sweep frame periods (s), comma-separated")
+
+
+def run(args: argparse.Namespace) -> None:
+    scenario = load_scenario(args.scenario or ("sweep" if args.sweep else "moving"))
+    if args.sweep:
+        _run_sweep(args, scenario)
+        return
+    if args.speeds or args.delta_ts:
+        raise InvalidInputError("--speeds and --delta-ts go with --sweep")
+    method = args.method or "md"
+    methods = list(METHODS) if method == "all" else [method]
+    results = compare(scenario, methods)
+    metrics = [r.metrics() for r in results.values()]
+    if args.plot:
+        plot_runs(list(results.values()), args.plot)
+    if args.json:
+        print_json(metrics[0] if method != "all" else metrics)
+        return
+    for m in metrics:
+        end = (
+            "collided"
+            if m["collided"]
+            else ("reached the target" if m["reached"] else "hit the time limit")
+        )
+        t = f" at t = {m['time_to_target']:.3f} s" if m["reached"] else ""
+        print(
+            f"{m['scenario']} / {m['method']}: {end}{t}; "
+            f"min clearance {m['min_clearance']:.4f} rad, "
+            f"path {m['path_length']:.3f} rad, squared jerk {m['smoothness']:.4g} rad^2/s^5, "
+            f"{m['direction_changes']} direction reversals"
+        )
+    if args.plot:
+        print(f"figure saved to {args.plot}")
+
+
+def _run_sweep(args: argparse.Namespace, scenario) -> None:
+    from cforce.sim2d.sweep import speed_threshold_sweep
+
+    method = args.method or "static"
+    if method == "all":
+        raise InvalidInputError("--sweep takes one method (static, cog, md or pd), not all")
+    sweep = speed_threshold_sweep(
+        scenario,
+        speeds=args.speeds,
+        delta_ts=args.delta_ts,
+        method=method,
+        progress=not args.json and sys.stderr.isatty(),
+    )
+    if args.plot:
+        sweep.plot(args.plot)
+    if args.json:
+        print_json(sweep.to_dict())
+        return
+    print(
+        f"sweep of scenario {sweep.scenario}, {sweep.method} C-force: "
+        "slowest colliding obstacle speed"
+    )
+    for dt, v in zip(sweep.delta_ts, sweep.threshold, strict=True):
+        text = "no collision in the sweep" if v != v else f"{v:.3f} rad/s"
+        print(f"  Delta t = {dt:.3f} s: {text}")
+    print(
+        f"  fit threshold = c / (Delta t + tau): c = {sweep.fit_clearance:.4f} rad, "
+        f"tau = {sweep.fit_lag:.4f} s"
+    )
+    if args.plot:
+        print(f"figure saved to {args.plot}")

@@ -1,0 +1,1 @@
+"""cforce.cobstacle.depth_map."""

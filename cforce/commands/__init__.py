@@ -1,1 +1,0 @@
-"""Subcommands of ``cforce``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,1 @@
+"""cforce.scene.scene_file."""

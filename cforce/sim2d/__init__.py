@@ -1,0 +1,1 @@
+"""cforce.sim2d.simulate."""

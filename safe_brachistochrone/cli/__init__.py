@@ -1,0 +1,40 @@
+"""The safe-brachistochrone command: the arm, the optimal control problem, the experiments.
+
+Each subcommand lives in the modules of :mod:`safe_brachistochrone.cli`; this module only
+assembles them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from cforce.cli.kit import run_cli
+from cforce.errors import CForceError
+from safe_brachistochrone.errors import SafeBrachistochroneError
+
+COMMANDS: list[str] = [
+    "safe_brachistochrone.cli.arm",
+    "safe_brachistochrone.cli.bench",
+    "safe_brachistochrone.cli.campaign",
+    "safe_brachistochrone.cli.compare",
+    "safe_brachistochrone.cli.faults",
+    "safe_brachistochrone.cli.reproduce",
+    "safe_brachistochrone.cli.simulate",
+    "safe_brachistochrone.cli.solve",
+    "safe_brachistochrone.cli.table1",
+]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``safe-brachistochrone`` console script."""
+    return run_cli(
+        "safe-brachistochrone",
+        __doc__.splitlines()[0],
+        COMMANDS,
+        argv,
+        usage_errors=(SafeBrachistochroneError, CForceError, ValueError, FileNotFoundError),
+    )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

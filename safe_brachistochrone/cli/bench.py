@@ -1,0 +1,11 @@
+"""``safe-brachistochrone bench``: simulator, optimiser and filter benchmarks."""
+
+from __future__ import annotations
+
+import argparse
+
+from cforce.benchmarks.kit import register_bench_command
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    register_bench_command(subparsers, "safe-brachistochrone", "safe_brachistochrone.benchmarks", default=None)

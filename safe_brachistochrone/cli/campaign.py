@@ -1,0 +1,187 @@
+"""``safe-brachistochrone campaign``: randomized intrusions of a person, in closed loop."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+
+from cforce.cli.kit import add_subcommand, print_json
+from safe_brachistochrone.errors import InvalidInputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = add_subcommand(
+        subparsers,
+        "campaign",
+        "randomized safety campaign: N intrusions of a person's hand per C-force method and law",
+        "  safe-brachistochrone campaign --n 20 --seed 1 --json\n"
+        "  safe-brachistochrone campaign --n 200 --speed 0.05 0.2 --run-through \\\n"
+        "      --method md --law blended\n"
+        "  safe-brachistochrone campaign --n 20 --executor dask --plot out/\n"
+        "  safe-brachistochrone campaign --n 10 --method md pd --law blended MAX --quick\n",
+        run,
+    )
+    add_common_arguments(parser)
+    parser.add_argument(
+        "--method",
+        nargs="+",
+        default=["static", "md"],
+        help="C-force methods: static cog md pd (default static md)",
+    )
+    parser.add_argument(
+        "--law",
+        nargs="+",
+        default=["blended", "MAX"],
+        help="stiffness laws: MAX MIN V-VST CF-VSTa CF-VSTb blended (default blended MAX)",
+    )
+    parser.add_argument(
+        "--speed",
+        nargs=2,
+        type=float,
+        default=(0.05, 2.0),
+        metavar=("LO", "HI"),
+        help="the person's hand speed is uniform in [LO, HI] m/s (default 0.05 2.0)",
+    )
+    parser.add_argument(
+        "--fault",
+        default="none",
+        help="inject one sensor fault from 0.3 s on (see the faults command)",
+    )
+    parser.add_argument(
+        "--no-fallback", action="store_true", help="disable the degraded-perception fallback"
+    )
+    parser.add_argument("--trials", action="store_true", help="include every trial in the JSON")
+    parser.add_argument(
+        "--run-through",
+        action="store_true",
+        help="record a failure mode (stall, unreachable target) but go on until the person "
+        "has left "
+        "(for safety campaigns: every intrusion is seen to its end)",
+    )
+
+
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options shared by ``campaign`` and ``faults``."""
+    parser.add_argument(
+        "--n", type=int, default=20, help="intrusions (per method and law; default 20)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the intrusion distribution and sensor noise"
+    )
+    parser.add_argument(
+        "--executor", choices=("process", "dask"), default="process", help="where trials run"
+    )
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument(
+        "--quick", action="store_true", help="a 12^3 grid and shorter runs (for smoke tests)"
+    )
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument("--plot", metavar="DIR", help="write figures (PNG) into DIR")
+
+
+@contextlib.contextmanager
+def open_executor(kind: str, workers: int):
+    """A ``ProcessPoolExecutor`` or a Dask ``LocalCluster``'s executor, closed on exit."""
+    if workers < 1:
+        raise InvalidInputError(f"--workers must be >= 1, got {workers}")
+    if kind == "process":
+        import concurrent.futures as cf
+
+        with cf.ProcessPoolExecutor(max_workers=workers) as ex:
+            yield ex
+        return
+    try:
+        import distributed
+    except ImportError as exc:  # pragma: no cover - distributed is in the test extra
+        raise InvalidInputError(
+            "--executor dask needs the 'distributed' package: pip install 'safe-coexistence[dask]'"
+        ) from exc
+    with (
+        distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        yield client.get_executor()
+
+
+def config_for(args: argparse.Namespace):
+    """The closed-loop configuration of the command line (``--quick`` shrinks it)."""
+    from dataclasses import replace
+
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig
+
+    config = ClosedLoopConfig()
+    if getattr(args, "run_through", False):
+        config = replace(config, stop_on_failure=False)
+    return config.quick() if args.quick else config
+
+
+def run(args: argparse.Namespace) -> None:
+    from safe_brachistochrone.experiments.campaign import plot_campaign, run_campaign
+    from safe_brachistochrone.closed_loop.run import LAW_NAMES, METHOD_NAMES
+
+    bad = [m for m in args.method if m not in METHOD_NAMES] + [
+        law for law in args.law if law not in LAW_NAMES
+    ]
+    if bad:
+        raise InvalidInputError(
+            f"unknown method or law {bad}; methods: {', '.join(METHOD_NAMES)}; "
+            f"laws: {', '.join(LAW_NAMES)}"
+        )
+    if args.n < 1:
+        raise InvalidInputError(f"--n must be >= 1, got {args.n}")
+    with open_executor(args.executor, args.workers) as executor:
+        result = run_campaign(
+            args.n,
+            seed=args.seed,
+            methods=args.method,
+            laws=args.law,
+            config=config_for(args),
+            executor=executor,
+            speed_range=tuple(args.speed),
+            fault=args.fault,
+            fallback=not args.no_fallback,
+            progress=not args.json and sys.stderr.isatty(),
+        )
+    result.executor = args.executor
+    out = result.to_json()
+    out["executor"] = args.executor
+    if not args.trials:
+        out.pop("trials")
+    if args.plot:
+        out["figures"] = [str(p) for p in plot_campaign(result, args.plot)]
+    if args.json:
+        print_json(out)
+        return
+    s = result.summary
+    print(
+        f"campaign: {args.n} intrusions x {len(args.method)} methods x {len(args.law)} laws, "
+        f"seed {args.seed}, "
+        f"{args.executor} executor, {result.wall_time_s:.1f} s"
+    )
+    print(
+        f"  collisions {s['collisions']} of {s['n_trials']}; completed {s['completed']}; "
+        f"outcomes {s['outcomes']}"
+    )
+    for row in s["collision_rate_by_speed"]:
+        print(
+            f"  speed {row['lo']:.1f}-{row['hi']:.1f} m/s: {row['collisions']}/{row['n']} collided"
+        )
+    md = s["min_distance_m"]
+    print(
+        f"  min true distance: median {md['q50']:.3f} m, 5 % {md['q05']:.3f} m, "
+        f"min {md['q00']:.3f} m"
+    )
+    if s["peak_force_N"]["count"]:
+        pf = s["peak_force_N"]
+        print(
+            f"  peak contact force over {pf['count']} contacts: median {pf['q50']:.0f} N, "
+            f"max {pf['q100']:.0f} N"
+        )
+    for key, group in s["results"].items():
+        print(
+            f"  {key}: collisions {group['collisions']}, "
+            f"completed {group['completed']}/{group['n_trials']}"
+        )

@@ -1,0 +1,54 @@
+"""``safe-brachistochrone reproduce``: the paper on the shipped defaults, as one report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from cforce.cli.kit import add_subcommand, print_json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from safe_brachistochrone.experiments.reproduce import SECTIONS
+
+    parser = add_subcommand(
+        subparsers,
+        "reproduce",
+        "reproduce the paper on the shipped defaults: write DIR/report.md, its figures "
+        "(PNG) and DIR/results.json",
+        "  safe-brachistochrone reproduce --out results\n"
+        "  safe-brachistochrone reproduce --out /tmp/quick --quick --json\n"
+        "  safe-brachistochrone reproduce --out results --only table1 compare\n",
+        run,
+    )
+    parser.add_argument("--out", required=True, help="output folder (created if missing)")
+    parser.add_argument(
+        "--quick", action="store_true", help="small grids and horizons: a minute or two"
+    )
+    parser.add_argument(
+        "--only", nargs="+", metavar="PART", help=f"run only these parts: {', '.join(SECTIONS)}"
+    )
+    parser.add_argument(
+        "--cache-dir",
+        default=None,
+        help="atlas cache folder (default: $CFORCE_CACHE_DIR or ~/.cache/safe-coexistence)",
+    )
+    parser.add_argument("--json", action="store_true", help="print results.json's content")
+
+
+def run(args: argparse.Namespace) -> None:
+    from safe_brachistochrone.experiments.reproduce import reproduce
+
+    results = reproduce(
+        args.out,
+        quick=args.quick,
+        progress=not args.json and sys.stderr.isatty(),
+        cache_dir=args.cache_dir,
+        only=args.only,
+    )
+    if args.json:
+        print_json(results)
+        return
+    for key, sec in results["sections"].items():
+        print(f"{key:12s} {sec['seconds']:7.1f} s  {sec['title']}")
+    print(f"report: {args.out}/report.md")

@@ -1,0 +1,79 @@
+"""``safe-brachistochrone table1``: the paper's Table I in simulation (Sec. VI-A)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+
+from cforce.cli.kit import add_subcommand, print_json
+from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, plot_table1, table1
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = add_subcommand(
+        subparsers,
+        "table1",
+        "simulate Table I: overshoot and mean error of a free step, peak force and 3 s impulse "
+        "of a clamped collision, for MAX, MIN, V-VST, CF-VSTa and CF-VSTb",
+        "  safe-brachistochrone table1\n"
+        "  safe-brachistochrone table1 --json --plot figures/\n"
+        "  safe-brachistochrone table1 --free-duration 2 --json\n",
+        run,
+    )
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument("--plot", metavar="DIR", help="save the Fig. 9 and Fig. 10 plots in DIR")
+    parser.add_argument(
+        "--free-duration",
+        type=float,
+        default=Table1Setup.free_duration,
+        metavar="S",
+        help=f"length of the free run, s (default {Table1Setup.free_duration})",
+    )
+    parser.add_argument(
+        "--clamp-window",
+        type=float,
+        default=Table1Setup.clamp_window,
+        metavar="S",
+        help=f"impulse window after the impact, s (default {Table1Setup.clamp_window})",
+    )
+    parser.add_argument(
+        "--physics-dt",
+        type=float,
+        default=Table1Setup.physics_dt,
+        metavar="S",
+        help=f"simulator step, s (default {Table1Setup.physics_dt}; 1 ms must be a multiple)",
+    )
+    parser.add_argument(
+        "--no-paper", action="store_true", help="leave the paper's numbers out of the JSON"
+    )
+
+
+def run(args: argparse.Namespace) -> None:
+    setup = replace(
+        Table1Setup(),
+        free_duration=args.free_duration,
+        clamp_window=args.clamp_window,
+        physics_dt=args.physics_dt,
+    )
+    result = table1(setup, progress=not args.json and sys.stderr.isatty())
+    out = result.to_json(with_paper=not args.no_paper)
+    if args.plot:
+        out["plots"] = [str(p) for p in plot_table1(result, args.plot)]
+    if args.json:
+        print_json(out)
+        return
+    rows = [
+        ("Overshoot %", "overshoot_pct", "{:8.2f}"),
+        ("Mean error (rad)", "mean_error_rad", "{:8.3f}"),
+        ("Peak force (N)", "peak_force_N", "{:8.1f}"),
+        ("Impulse 3 s (N s)", "impulse_3s_Ns", "{:8.2f}"),
+    ]
+    print(f"{'simulated':18s}" + "".join(f"{c:>9s}" for c in COLUMNS))
+    for label, key, fmt in rows:
+        print(f"{label:18s}" + "".join(" " + fmt.format(out[key][c]) for c in COLUMNS))
+    print(f"{'paper (real arm)':18s}")
+    for label, key, fmt in rows:
+        print(f"{label:18s}" + "".join(" " + fmt.format(PAPER_TABLE_I[key][c]) for c in COLUMNS))
+    for path in out.get("plots", []):
+        print(f"saved {path}")

@@ -1,0 +1,142 @@
+"""What a closed-loop run returns: the logs, the contact measures, the summary for a campaign."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from safe_brachistochrone.closed_loop.intrusion import Intrusion
+
+STANDARD_GRAVITY = 9.80665  # m/s^2, to express accelerations in g for HIC
+
+
+@dataclass
+class ClosedLoopResult:
+    """One closed-loop run, logged at every control step.
+
+    Arrays have one row per control step: ``t`` (s), ``q``, ``qdot`` (rad,
+    rad/s), ``tau_C``, ``F_R``, ``tau`` (N m), ``sigma`` (N m/rad),
+    ``distance`` (Coal's true distance arm-person, m), ``degraded`` (the
+    watchdog's alarm), ``fallback`` (fallback acting), ``contact_force``
+    (N, magnitude of the force of each of the person's capsules, upper arm,
+    forearm, hand, computed with the simulator's contact model). Scalars
+    summarise: ``peak_force`` is the largest force on one capsule, ``impulse``
+    the sum over capsules of the impulse over ``impulse_window`` after each
+    one's first contact, ``hic`` the largest over capsules.
+    """
+
+    method: str
+    law: str
+    fault: str
+    fallback_enabled: bool
+    intrusion: Intrusion
+    outcome: str
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    tau_C: np.ndarray
+    F_R: np.ndarray
+    tau: np.ndarray
+    sigma: np.ndarray
+    distance: np.ndarray
+    degraded: np.ndarray
+    fallback: np.ndarray
+    contact_force: np.ndarray
+    q_target: np.ndarray
+    reached_at: float
+    min_distance: float
+    peak_force: float
+    impulse: float
+    hic: float
+    detection_delay: float
+    wall_time: float
+    frames: int
+    grid: object = None
+    failure: str | None = None
+    failure_at: float = math.nan
+    occupied_snapshots: list = field(default_factory=list)
+    timing: dict = field(default_factory=dict)
+
+    def occupied_at(self, t: float) -> np.ndarray | None:
+        """The C-obstacle (bool, grid shape) of the last frame captured at or before ``t`` (s)."""
+        best = None
+        for stamp, packed in self.occupied_snapshots:
+            if stamp <= t + 1e-12:
+                best = packed
+        if best is None or self.grid is None:
+            return None
+        n = int(np.prod(self.grid.shape))
+        return np.unpackbits(best, count=n).astype(bool).reshape(self.grid.shape)
+
+    @property
+    def collided(self) -> bool:
+        """The arm touched the person (true distance below zero, or contact force)."""
+        return bool(self.min_distance < 0.0 or self.peak_force > 0.0)
+
+    @property
+    def reached(self) -> bool:
+        return not math.isnan(self.reached_at)
+
+    @property
+    def sim_time(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
+
+    def summary(self, index: int = 0):
+        """The campaign's :class:`~safe_brachistochrone.experiments.campaign.TrialSummary` of this run."""
+        from safe_brachistochrone.experiments.campaign import TrialSummary
+
+        sigma_speed = np.abs(self.sigma * self.qdot)
+        return TrialSummary(
+            index=index,
+            method=self.method,
+            law=self.law,
+            fault=self.fault,
+            fallback=self.fallback_enabled,
+            speed=self.intrusion.speed,
+            outcome=self.outcome,
+            collided=self.collided,
+            min_distance=self.min_distance,
+            peak_force=self.peak_force,
+            impulse=self.impulse,
+            hic=self.hic,
+            reached=self.reached,
+            time_to_target=self.reached_at,
+            sim_time=self.sim_time,
+            wall_time=self.wall_time,
+            detection_delay=self.detection_delay,
+            max_sigma_speed=float(sigma_speed.max()) if sigma_speed.size else math.nan,
+            failure=self.failure or "",
+        )
+
+
+def contact_metrics(
+    t: np.ndarray, force: np.ndarray, window: float, body_mass: float
+) -> tuple[float, float, float]:
+    """Peak force (N), impulse over ``window`` s after first contact (N s), HIC of one contact.
+
+    ``force`` is the magnitude of the contact force on the body, N, sampled at ``t`` (s).
+    HIC (:func:`safe_brachistochrone.injury.models.hic`) uses the acceleration
+    ``F / body_mass`` of a free body part of the region's effective mass
+    (ISO/TS 15066, REFERENCE.md): the person's motion is prescribed in the
+    simulation, so this is the acceleration the contact force would give the
+    struck part, an estimate.
+    """
+    force = np.asarray(force, dtype=float)
+    if force.size == 0 or not np.any(force > 0):
+        return 0.0, 0.0, 0.0
+    first = int(np.argmax(force > 0))
+    sel = (t >= t[first]) & (t <= t[first] + window)
+    if np.count_nonzero(sel) < 2:
+        return float(force.max()), 0.0, 0.0
+    from safe_brachistochrone.injury.models import hic
+
+    impulse = float(np.trapezoid(force[sel], t[sel]))
+    hic_value = float(hic(t[sel], force[sel] / body_mass / STANDARD_GRAVITY)[0])
+    return float(force.max()), impulse, hic_value

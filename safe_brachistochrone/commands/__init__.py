@@ -1,1 +1,0 @@
-"""Subcommands of ``safe-brachistochrone``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,521 @@
+"""A randomized safety campaign: many intrusions of a person into the arm's task, on any executor.
+
+The paper reports (Section VI-C) that "a collision could occur if the human
+velocity is greater than a threshold related to the depth sensor bandwidth".
+The campaign measures that threshold: ``n`` intrusions, each with the
+person's speed, path and arrival time drawn from a seeded distribution
+(:func:`sample_intrusions`), are run in closed loop
+(:func:`safe_brachistochrone.closed_loop.run.run_trial`) for every pair of
+C-force method and stiffness law, and summarised (:func:`summarize`) as
+
+* the collision rate against the person's speed (bins),
+* quantiles of the minimum true (Coal) distance between arm and person,
+* quantiles of the peak contact force over the trials that touched,
+* task completion (reached the target) and the time it took.
+
+Work goes through any :class:`concurrent.futures.Executor`: a
+``ProcessPoolExecutor(max_workers=2)`` by default, or Dask's
+``distributed.Client(...).get_executor()``. The work items are plain frozen
+dataclasses and the work function is a top-level function, so they pickle;
+each worker process builds or loads the cached atlas once
+(:func:`safe_brachistochrone.closed_loop.perception.shared_atlas`). Trial ``k`` draws its
+sensor noise from ``SeedSequence(seed).spawn(n)[k]``, so the results do not
+depend on the executor, the number of workers, or the order of completion.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from safe_brachistochrone.errors import InvalidInputError
+
+QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
+#: Edges of the person's speed bins, m/s (the last bin is open).
+SPEED_EDGES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
+
+
+@dataclass(frozen=True)
+class TrialSummary:
+    """What one closed-loop trial reports to the campaign (small, picklable).
+
+    Attributes:
+        index: trial number within the campaign.
+        method: C-force method (``static``, ``cog``, ``md``, ``pd``).
+        law: stiffness law name.
+        fault: name of the injected fault (``none`` without one).
+        fallback: whether the degraded-perception fallback was enabled.
+        speed: the person's hand speed, m/s.
+        outcome: ``reached``, ``collided``, ``stalled_balance``,
+            ``target_unreachable`` or ``timeout``.
+        collided: the arm touched the person (Coal distance < 0 at some step).
+        min_distance: smallest true distance arm-person, m (negative: penetration).
+        peak_force: largest contact force magnitude, N (0 without contact).
+        impulse: integral of the contact force over the 3 s after first contact, N s.
+        hic: HIC of the contact (0 without contact; ``nan`` if not computed).
+        reached: the target was reached.
+        time_to_target: s, ``nan`` if not reached.
+        sim_time: simulated time, s.
+        wall_time: wall time of the trial, s.
+        detection_delay: fault start to the watchdog's first alarm, s (``nan``: none).
+        max_sigma_speed: largest ``sigma |qdot|`` over joints and time, N m/s
+            (the paper's linear injury measure, Eq. 1).
+        failure: the first failure mode declared (``stalled_balance``,
+            ``target_unreachable``), also when the run went on; ``""`` for none.
+    """
+
+    index: int
+    method: str
+    law: str
+    fault: str
+    fallback: bool
+    speed: float
+    outcome: str
+    collided: bool
+    min_distance: float
+    peak_force: float
+    impulse: float
+    hic: float
+    reached: bool
+    time_to_target: float
+    sim_time: float
+    wall_time: float
+    detection_delay: float = math.nan
+    max_sigma_speed: float = math.nan
+    failure: str = ""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class CampaignResult:
+    """All trials of a campaign and their summary per method and law."""
+
+    n: int
+    seed: int
+    trials: list[TrialSummary]
+    wall_time_s: float
+    executor: str
+    summary: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The campaign as a JSON-ready dictionary (issue 7's keys)."""
+        out = dict(self.summary)
+        out["n"] = self.n
+        out["seed"] = self.seed
+        out["executor"] = self.executor
+        out["wall_time_s"] = self.wall_time_s
+        out["trials"] = [t.to_dict() for t in self.trials]
+        return out
+
+
+def _quantiles(values: Sequence[float]) -> dict[str, float | None]:
+    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return {f"q{int(round(100 * q)):02d}": None for q in QUANTILES} | {"count": 0}
+    qs = np.quantile(v, QUANTILES)
+    out: dict[str, float | None] = {
+        f"q{int(round(100 * q)):02d}": float(x) for q, x in zip(QUANTILES, qs, strict=True)
+    }
+    out["mean"] = float(v.mean())
+    out["count"] = int(v.size)
+    return out
+
+
+def collision_rate_by_speed(
+    trials: Sequence[TrialSummary], edges: Sequence[float] = SPEED_EDGES
+) -> list[dict]:
+    """Collision rate per bin of the person's speed.
+
+    Returns one ``{"speed", "lo", "hi", "n", "collisions", "rate"}`` dictionary
+    per non-empty bin; ``speed`` is the mean speed of the bin's trials (m/s);
+    the last bin is ``[edges[-1], inf)``. ``rate`` is collisions over trials.
+    """
+    edges = list(edges)
+    out = []
+    speeds = np.array([t.speed for t in trials], dtype=float)
+    hit = np.array([t.collided for t in trials], dtype=bool)
+    bounds = list(zip(edges, edges[1:] + [math.inf], strict=True))
+    for lo, hi in bounds:
+        sel = (speeds >= lo) & (speeds < hi)
+        n = int(np.count_nonzero(sel))
+        if n == 0:
+            continue
+        c = int(np.count_nonzero(hit & sel))
+        out.append(
+            {
+                "speed": float(speeds[sel].mean()),
+                "lo": lo,
+                "hi": hi,
+                "n": n,
+                "collisions": c,
+                "rate": c / n,
+            }
+        )
+    return out
+
+
+def summarize(trials: Sequence[TrialSummary]) -> dict:
+    """Campaign figures over ``trials`` (issue 7's JSON keys).
+
+    ``n_trials``, ``collisions``, ``collision_rate_by_speed``, ``min_distance_m`` (quantiles),
+    ``peak_force_N`` (quantiles over the trials with contact), ``completed``
+    (trials that reached the target), ``time_to_target_s`` (quantiles),
+    ``outcomes`` (count per outcome), ``failure_modes_declared`` (count of
+    the first failure mode declared, also in runs that went on),
+    ``slow_person`` (the trials at or below
+    0.2 m/s: count and collisions).
+    """
+    trials = list(trials)
+    outcomes: dict[str, int] = {}
+    failures: dict[str, int] = {}
+    for t in trials:
+        outcomes[t.outcome] = outcomes.get(t.outcome, 0) + 1
+        if t.failure:
+            failures[t.failure] = failures.get(t.failure, 0) + 1
+    slow = [t for t in trials if t.speed <= 0.2 + 1e-12]
+    return {
+        "n_trials": len(trials),
+        "collisions": sum(t.collided for t in trials),
+        "collision_rate": (sum(t.collided for t in trials) / len(trials)) if trials else None,
+        "collision_rate_by_speed": collision_rate_by_speed(trials),
+        "min_distance_m": _quantiles([t.min_distance for t in trials]),
+        "peak_force_N": _quantiles([t.peak_force for t in trials if t.collided]),
+        "impulse_Ns": _quantiles([t.impulse for t in trials if t.collided]),
+        "completed": sum(t.reached for t in trials),
+        "completion_rate": (sum(t.reached for t in trials) / len(trials)) if trials else None,
+        "time_to_target_s": _quantiles([t.time_to_target for t in trials if t.reached]),
+        "outcomes": outcomes,
+        "failure_modes_declared": failures,
+        "slow_person": {
+            "max_speed": 0.2,
+            "n": len(slow),
+            "collisions": sum(t.collided for t in slow),
+        },
+    }
+
+
+def summarize_by_group(trials: Sequence[TrialSummary]) -> dict[str, dict]:
+    """:func:`summarize` per ``"method/law"`` (and per fault and fallback when they vary)."""
+    groups: dict[str, list[TrialSummary]] = {}
+    faults = {t.fault for t in trials}
+    fallbacks = {t.fallback for t in trials}
+    for t in trials:
+        key = f"{t.method}/{t.law}"
+        if len(faults) > 1:
+            key += f"/{t.fault}"
+        if len(fallbacks) > 1:
+            key += "/fallback" if t.fallback else "/no-fallback"
+        groups.setdefault(key, []).append(t)
+    return {k: summarize(v) for k, v in sorted(groups.items())}
+
+
+def executor_name(executor: cf.Executor) -> str:
+    """A short name of an executor for reports (``process``, ``thread``, ``dask``, ...)."""
+    kind = type(executor).__name__
+    if "Client" in kind or type(executor).__module__.startswith("distributed"):
+        return "dask"
+    if isinstance(executor, cf.ProcessPoolExecutor):
+        return "process"
+    if isinstance(executor, cf.ThreadPoolExecutor):
+        return "thread"
+    return kind
+
+
+def map_on_executor(
+    fn: Callable,
+    items: Sequence,
+    executor: cf.Executor | None = None,
+    max_workers: int = 2,
+    progress: bool = False,
+    desc: str = "trials",
+) -> list:
+    """``[fn(item) for item in items]`` computed on ``executor``, in the order of ``items``.
+
+    ``executor`` is any :class:`concurrent.futures.Executor`; ``None`` makes a
+    ``ProcessPoolExecutor(max_workers)`` for the call and shuts it down after.
+    ``fn`` and the items must pickle (a top-level function and plain data).
+    A worker's exception is raised here, naming the item that failed.
+    """
+    items = list(items)
+    own = executor is None
+    if own:
+        executor = cf.ProcessPoolExecutor(max_workers=max_workers)
+    try:
+        futures = [executor.submit(fn, item) for item in items]
+        index = {f: k for k, f in enumerate(futures)}
+        results: list = [None] * len(futures)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(futures), desc=desc, unit="trial")
+        for fut in cf.as_completed(futures):
+            k = index[fut]
+            try:
+                results[k] = fut.result()
+            except Exception as exc:
+                for other in futures:
+                    other.cancel()
+                raise RuntimeError(f"work item {k} ({items[k]!r:.200}) failed: {exc}") from exc
+            if bar is not None:
+                bar.update()
+        if bar is not None:
+            bar.close()
+        return results
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+
+
+def trial_seeds(seed: int, n: int) -> list[int]:
+    """``n`` independent 63-bit seeds from ``SeedSequence(seed)`` (trial ``k`` gets entry ``k``)."""
+    if n < 0:
+        raise InvalidInputError(f"n must be >= 0, got {n}")
+    return [
+        int(s.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+        for s in np.random.SeedSequence(seed).spawn(n)
+    ]
+
+
+def run_campaign(
+    n: int,
+    seed: int = 0,
+    methods: Iterable[str] = ("md",),
+    laws: Iterable[str] = ("blended",),
+    config=None,
+    executor: cf.Executor | None = None,
+    max_workers: int = 2,
+    speed_range: tuple[float, float] = (0.05, 2.0),
+    fault: str = "none",
+    fallback: bool = True,
+    progress: bool = False,
+) -> CampaignResult:
+    """Run ``n`` randomized intrusions per (method, law) pair in closed loop.
+
+    Args:
+        n: intrusions per pair (the same ``n`` intrusions for every pair).
+        seed: seed of the intrusion distribution and the sensor noise.
+        methods: C-force methods (``static``, ``cog``, ``md``, ``pd``).
+        laws: stiffness laws (see :data:`safe_brachistochrone.closed_loop.run.LAW_NAMES`).
+        config: a :class:`~safe_brachistochrone.closed_loop.run.ClosedLoopConfig`
+            (default: the shipped task).
+        executor: any :class:`concurrent.futures.Executor`; ``None`` makes a
+            process pool of ``max_workers``.
+        speed_range: the person's hand speed is uniform in this range, m/s.
+        fault: a name of :data:`safe_brachistochrone.closed_loop.faults.FAULT_NAMES`.
+        fallback: enable the degraded-perception fallback.
+        progress: show a progress bar (stderr).
+    """
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, TrialSpec, run_trial_spec
+    from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
+
+    if n < 1:
+        raise InvalidInputError(f"n must be a positive number of intrusions, got {n}")
+    config = ClosedLoopConfig() if config is None else config
+    methods = tuple(methods)
+    laws = tuple(laws)
+    rng = np.random.default_rng(seed)
+    intrusions = sample_intrusions(rng, n, config, speed_range=speed_range)
+    seeds = trial_seeds(seed, n)
+    specs = [
+        TrialSpec(config, intrusions[k], method, law, fault, fallback, seeds[k], index=k)
+        for method in methods
+        for law in laws
+        for k in range(n)
+    ]
+    start = time.perf_counter()
+    name = "process" if executor is None else executor_name(executor)
+    trials = map_on_executor(run_trial_spec, specs, executor, max_workers, progress=progress)
+    wall = time.perf_counter() - start
+    result = CampaignResult(n=n, seed=seed, trials=trials, wall_time_s=wall, executor=name)
+    result.summary = summarize(trials)
+    result.summary["results"] = summarize_by_group(trials)
+    result.summary["methods"] = list(methods)
+    result.summary["laws"] = list(laws)
+    result.summary["fault"] = fault
+    result.summary["fallback"] = fallback
+    return result
+
+
+def run_fault_study(
+    n: int,
+    seed: int = 0,
+    faults: Iterable[str] | None = None,
+    method: str = "md",
+    law: str = "blended",
+    config=None,
+    executor: cf.Executor | None = None,
+    max_workers: int = 2,
+    speed_range: tuple[float, float] = (0.05, 1.0),
+    fault_start: float = 0.3,
+    progress: bool = False,
+) -> dict:
+    """Each sensor fault, with and without the fallback, over the same ``n`` intrusions.
+
+    The fault starts at ``fault_start`` s and lasts to the end of the run. For
+    each fault the dictionary holds, under ``"fallback"`` and
+    ``"no_fallback"``, the :func:`summarize` figures (``collisions``,
+    ``peak_force_N``, ...) and the watchdog's ``detection_delay_s``
+    (quantiles over the runs: fault start to first alarm). ``iso_hand_limit_N``
+    is the ISO/TS 15066 transient limit for the hand (2 x 140 N, REFERENCE.md)
+    and ``within_hand_limit`` says whether every contact stayed below it.
+    """
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, TrialSpec, run_trial_spec
+    from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
+    from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
+
+    faults = tuple(FAULT_NAMES if faults is None else faults)
+    unknown = [f for f in faults if f not in FAULT_NAMES]
+    if unknown:
+        raise InvalidInputError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_NAMES)}")
+    if n < 1:
+        raise InvalidInputError(f"n must be a positive number of intrusions, got {n}")
+    config = ClosedLoopConfig() if config is None else config
+    intrusions = sample_intrusions(np.random.default_rng(seed), n, config, speed_range=speed_range)
+    seeds = trial_seeds(seed, n)
+    specs = [
+        TrialSpec(
+            config,
+            intrusions[k],
+            method,
+            law,
+            fault,
+            fallback,
+            seeds[k],
+            index=k,
+            fault_start=fault_start,
+        )
+        for fault in faults
+        for fallback in (True, False)
+        for k in range(n)
+    ]
+    start = time.perf_counter()
+    trials = map_on_executor(
+        run_trial_spec, specs, executor, max_workers, progress=progress, desc="fault runs"
+    )
+    limit = 2.0 * 140.0
+    out: dict = {
+        "n": n,
+        "seed": seed,
+        "method": method,
+        "law": law,
+        "fault_start_s": fault_start,
+        "speed_range_m_s": list(speed_range),
+        "iso_hand_limit_N": limit,
+        "executor": "process" if executor is None else executor_name(executor),
+        "faults": {},
+    }
+    for fault in faults:
+        entry = {}
+        for fallback in (True, False):
+            ts = [t for t in trials if t.fault == fault and t.fallback == fallback]
+            s = summarize(ts)
+            s["detection_delay_s"] = _quantiles([t.detection_delay for t in ts])
+            s["within_hand_limit"] = all(t.peak_force <= limit for t in ts)
+            s["max_peak_force_N"] = max((t.peak_force for t in ts), default=0.0)
+            entry["fallback" if fallback else "no_fallback"] = s
+        out["faults"][fault] = entry
+    out["wall_time_s"] = time.perf_counter() - start
+    out["trials"] = [t.to_dict() for t in trials]
+    return out
+
+
+def plot_fault_study(study: dict, out_dir) -> list:
+    """Bar charts of collisions and peak contact force per fault, with and without fallback."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(study["faults"])
+    x = np.arange(len(names))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for k, mode in enumerate(("fallback", "no_fallback")):
+        col = [study["faults"][f][mode]["collisions"] for f in names]
+        peak = [study["faults"][f][mode]["max_peak_force_N"] for f in names]
+        axes[0].bar(x + (k - 0.5) * 0.4, col, width=0.4, label=mode.replace("_", " "))
+        axes[1].bar(x + (k - 0.5) * 0.4, peak, width=0.4, label=mode.replace("_", " "))
+    axes[1].axhline(
+        study["iso_hand_limit_N"], color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient"
+    )
+    axes[0].set_ylabel(f"collisions (of {study['n']})")
+    axes[1].set_ylabel("largest peak contact force (N)")
+    for ax in axes:
+        ax.set_xticks(x, names, rotation=30, ha="right")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "faults.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
+def plot_campaign(result: CampaignResult, out_dir) -> list:
+    """Figures of a campaign in ``out_dir``: collision rate vs speed, min distance, peak force.
+
+    Returns the paths written (PNG).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    groups: dict[str, list[TrialSummary]] = {}
+    for t in result.trials:
+        groups.setdefault(f"{t.method}/{t.law}", []).append(t)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for key, ts in groups.items():
+        rows = collision_rate_by_speed(ts)
+        ax.plot([r["speed"] for r in rows], [r["rate"] for r in rows], "o-", label=key)
+    ax.set_xlabel("person's hand speed (m/s)")
+    ax.set_ylabel("collision rate")
+    ax.set_ylim(-0.05, 1.05)
+    ax.axvline(0.2, color="grey", ls=":", lw=1)
+    ax.legend(fontsize=8)
+    ax.set_title(f"collision rate, {result.n} intrusions per pair")
+    fig.tight_layout()
+    paths.append(out / "collision_rate_vs_speed.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for key, ts in groups.items():
+        speeds = [t.speed for t in ts]
+        axes[0].scatter(speeds, [1000 * t.min_distance for t in ts], s=12, label=key)
+        hits = [t for t in ts if t.collided]
+        if hits:
+            axes[1].scatter([t.speed for t in hits], [t.peak_force for t in hits], s=12, label=key)
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[0].set_xlabel("person's hand speed (m/s)")
+    axes[0].set_ylabel("minimum true distance (mm)")
+    axes[1].axhline(
+        280.0, color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient (2 x 140 N)"
+    )
+    axes[1].set_xlabel("person's hand speed (m/s)")
+    axes[1].set_ylabel("peak contact force (N)")
+    peaks = [t.peak_force for t in result.trials if t.collided]
+    axes[1].set_ylim(0.0, 1.1 * max([300.0, *peaks]))
+    for ax in axes:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "distance_and_force_vs_speed.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,165 @@
+"""The arm as data: load a robot of ``models/`` into Pinocchio, Coal and actuator tables."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import cforce.errors
+from cforce.resources import models_dir
+from cforce.robot import available_robots, check_geometry, make_capsules, read_urdf
+from safe_brachistochrone.hardware.mckibben import McKibbenPair
+from safe_brachistochrone.errors import ModelError
+
+ACTUATOR_FILE = "actuators.toml"
+ACTUATOR_FORMAT = 1
+
+
+@dataclass(frozen=True, eq=False)
+class Arm:
+    """A robot arm: its kinematics and dynamics, collision geometry and actuators.
+
+    Attributes:
+        name: the model's folder name in ``models/``.
+        model: the Pinocchio model (joint placements, axes, inertias, limits).
+        collision_model: Pinocchio ``GeometryModel`` whose objects hold Coal shapes.
+        actuators: one :class:`McKibbenPair` per joint, in joint order.
+        levels: the paper's stiffness levels as fractions of 100 %
+            (``max``, ``min``, ``cf_vst_b_floor``).
+        urdf_path: the URDF the model was read from.
+    """
+
+    name: str
+    model: pin.Model
+    collision_model: pin.GeometryModel
+    actuators: tuple[McKibbenPair, ...]
+    levels: dict[str, float]
+    urdf_path: Path
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the actuated joints, in configuration order."""
+        return list(self.model.names)[1:]
+
+    @property
+    def nq(self) -> int:
+        """Number of joints."""
+        return int(self.model.nq)
+
+    @property
+    def sigma_max(self) -> np.ndarray:
+        """Stiffness of each joint at 100 %, N m/rad."""
+        return np.array([a.sigma_max for a in self.actuators])
+
+    @property
+    def sigma_min(self) -> np.ndarray:
+        """Softest usable stiffness of each joint, N m/rad."""
+        return np.array([a.sigma_min for a in self.actuators])
+
+    @property
+    def torque_per_stiffness(self) -> np.ndarray:
+        """Torque capacity per unit stiffness of each joint (rad)."""
+        return np.array([a.torque_per_stiffness for a in self.actuators])
+
+    @property
+    def rotor_inertia(self) -> np.ndarray:
+        """Reflected actuator inertia of each joint, kg m^2."""
+        return np.array([a.rotor_inertia for a in self.actuators])
+
+    @property
+    def damping(self) -> np.ndarray:
+        """Viscous damping of each joint, N m s/rad."""
+        return np.array([a.damping for a in self.actuators])
+
+
+def available_arms() -> list[str]:
+    """Names of the arms shipped in ``models/`` (folders holding ``<name>.urdf``)."""
+    return available_robots()
+
+
+def load_arm(name: str = "softarm") -> Arm:
+    """Load a shipped arm by name (default: the 3-dof SoftArm-like arm).
+
+    Raises:
+        ModelError: the name is unknown (the message lists the available arms),
+            or a file is missing, unreadable or holds out-of-range parameters
+            (the message names the file and the problem).
+    """
+    available = available_arms()
+    if name not in available:
+        raise ModelError(f"no arm named {name!r} in models/; available: {', '.join(available)}")
+    folder = models_dir() / name
+    return load_arm_from_files(folder / f"{name}.urdf", folder / ACTUATOR_FILE, name=name)
+
+
+def load_arm_from_files(urdf_path: Path | str, actuator_path: Path | str, name: str = "") -> Arm:
+    """Load an arm from a URDF and an actuator TOML (same format as ``models/softarm``)."""
+    urdf_path = Path(urdf_path)
+    actuator_path = Path(actuator_path)
+    try:
+        model, collision_model = read_urdf(urdf_path)
+        table = _read_toml(actuator_path)
+        actuators, levels, capsule_links = _parse_actuators(table, model, actuator_path)
+        make_capsules(model, collision_model, capsule_links, actuator_path)
+        check_geometry(model, collision_model, urdf_path)
+    except cforce.errors.ModelError as exc:
+        raise ModelError(str(exc)) from exc
+    return Arm(
+        name=name or urdf_path.stem,
+        model=model,
+        collision_model=collision_model,
+        actuators=actuators,
+        levels=levels,
+        urdf_path=urdf_path,
+    )
+
+
+def _read_toml(path: Path) -> dict:
+    if not path.is_file():
+        raise ModelError(f"{path}: actuator file not found")
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"{path}: not valid TOML: {exc}") from exc
+
+
+def _parse_actuators(
+    table: dict, model: pin.Model, path: Path
+) -> tuple[tuple[McKibbenPair, ...], dict[str, float], list[str]]:
+    if table.get("format") != ACTUATOR_FORMAT:
+        raise ModelError(
+            f"{path}: expected 'format = {ACTUATOR_FORMAT}', got {table.get('format')!r}"
+        )
+    joints = table.get("joints")
+    if not isinstance(joints, dict):
+        raise ModelError(f"{path}: missing [joints.<name>] tables")
+    names = list(model.names)[1:]
+    missing = [n for n in names if n not in joints]
+    extra = [n for n in joints if n not in names]
+    if missing or extra:
+        raise ModelError(
+            f"{path}: actuator tables must match the URDF joints {names}; "
+            f"missing {missing}, not in the URDF {extra}"
+        )
+    actuators = tuple(
+        McKibbenPair.from_mapping(joints[n], where=f"{path} [joints.{n}]") for n in names
+    )
+    levels = dict(table.get("levels", {"max": 1.0, "min": 0.68, "cf_vst_b_floor": 0.30}))
+    for key, value in levels.items():
+        if not isinstance(value, int | float) or not 0 < value <= 1:
+            raise ModelError(f"{path} [levels] {key} must be a fraction in (0, 1], got {value!r}")
+    for a, n in zip(actuators, names, strict=True):
+        floor = a.total_pressure_min / a.total_pressure_max
+        low = min(levels.values())
+        if low < floor - 1e-12:
+            raise ModelError(
+                f"{path}: level {low} is below joint {n}'s softest setting {floor:.3f} "
+                "(total_pressure_min / total_pressure_max)"
+            )
+    capsule_links = list(table.get("collision", {}).get("capsule_links", []))
+    return actuators, levels, capsule_links

@@ -1,0 +1,163 @@
+"""Figures of a closed-loop run, after the paper's Fig. 11 and Fig. 12.
+
+* :func:`plot_cspace` (Fig. 11): the configuration trajectory in the 3-D
+  C-space, the C-obstacle cells seen at the moment of closest approach, and
+  the repulsive C-force along the way (dashed arrows).
+* :func:`plot_workspace` (Fig. 12): superimposed frames of the arm and the
+  person's arm in the workspace, top and side views, the hand moving in and
+  the arm reaching its target around it.
+* :func:`plot_timeline`: distance, force, stiffness and perception health against time.
+
+All save a PNG with matplotlib's Agg backend and return its path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_cspace(result, path, arrows: int = 25) -> Path:
+    """Fig. 11: the C-space trajectory, the C-obstacle at closest approach and the C-forces."""
+    plt = _pyplot()
+    path = Path(path)
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    k_close = int(np.argmin(result.distance)) if result.distance.size else 0
+    t_close = float(result.t[k_close]) if result.t.size else 0.0
+    occ = result.occupied_at(t_close)
+    if occ is not None and occ.any():
+        grid = result.grid
+        centres = grid.lower + (np.argwhere(occ) + 0.5) * grid.cell_size
+        ax.scatter(
+            *centres.T, s=6, c="tab:red", alpha=0.25, label=f"C-obstacle at t = {t_close:.2f} s"
+        )
+    q = result.q
+    ax.plot(*q.T, "k-", lw=1.5, label="configuration trajectory")
+    ax.scatter(*q[0], c="tab:blue", s=40, marker="o", label="start")
+    ax.scatter(*result.q_target, c="tab:green", s=60, marker="*", label="target")
+    ax.scatter(*q[k_close], c="tab:orange", s=30, marker="x", label="closest approach")
+    F = result.F_R
+    active = np.flatnonzero(np.linalg.norm(F, axis=1) > 1e-9)
+    if active.size:
+        pick = active[:: max(1, active.size // arrows)]
+        scale = 0.3 / max(float(np.max(np.linalg.norm(F[pick], axis=1))), 1e-9)
+        U = F[pick] * scale
+        ax.quiver(
+            *q[pick].T,
+            *U.T,
+            color="tab:purple",
+            linestyle="dashed",
+            lw=0.8,
+            label="C-force F_R (scaled)",
+        )
+    ax.set_xlabel("q1 base yaw (rad)")
+    ax.set_ylabel("q2 shoulder (rad)")
+    ax.set_zlabel("q3 elbow (rad)")
+    ax.set_title(f"{result.method} C-force, {result.law} law: {result.outcome}")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _arm_points(arm, q: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    model, data = arm.model, arm.model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    tool = data.oMf[model.getFrameId("tool")].translation
+    return np.array(
+        [data.oMi[1].translation, data.oMi[2].translation, data.oMi[3].translation, tool]
+    )
+
+
+def plot_workspace(result, path, frames: int = 8) -> Path:
+    """Fig. 12: superimposed frames of the arm and the person, top view and side view."""
+    from safe_brachistochrone.hardware.arm import load_arm
+
+    plt = _pyplot()
+    path = Path(path)
+    arm = load_arm()
+    human = result.intrusion.human()
+    times = np.linspace(0.0, float(result.t[-1]), frames)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    cmap = plt.get_cmap("viridis")
+    tool = np.array(
+        [_arm_points(arm, q)[-1] for q in result.q[:: max(1, result.q.shape[0] // 400)]]
+    )
+    for ax, (i, j, label) in zip(
+        axes, ((0, 1, "top view (x, y)"), (0, 2, "side view (x, z)")), strict=True
+    ):
+        for n, t in enumerate(times):
+            k = min(int(np.searchsorted(result.t, t)), result.t.size - 1)
+            colour = cmap(n / max(frames - 1, 1))
+            pts = _arm_points(arm, result.q[k])
+            ax.plot(pts[:, i], pts[:, j], "-o", color=colour, lw=3, ms=3, alpha=0.8)
+            person = human.points(t)
+            ax.plot(person[:, i], person[:, j], "--", color=colour, lw=2, alpha=0.8)
+            ax.plot(person[-1, i], person[-1, j], "s", color=colour, ms=5)
+        ax.plot(tool[:, i], tool[:, j], "k:", lw=1, label="arm tool path")
+        ax.set_title(label)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)" if j == 1 else "z (m)")
+    axes[0].plot([], [], "-", color="grey", lw=3, label="arm (solid)")
+    axes[0].plot([], [], "--", color="grey", lw=2, label="person's arm, hand square (dashed)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(
+        f"hand at {result.intrusion.speed:.2f} m/s; {result.outcome}, min distance "
+        f"{1000 * result.min_distance:.0f} mm; frames at "
+        f"{', '.join(f'{t:.1f}' for t in times)} s (dark to light)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_timeline(result, path) -> Path:
+    """True distance, contact force, ``|F_R|``, stiffness and the perception alarm against time."""
+    plt = _pyplot()
+    path = Path(path)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    t = result.t
+    axes[0].plot(t, 1000 * result.distance, "k-")
+    axes[0].axhline(0, color="r", lw=0.8)
+    axes[0].set_ylabel("true distance (mm)")
+    axes[1].plot(t, result.contact_force.max(axis=1), "r-")
+    axes[1].axhline(280.0, color="r", ls="--", lw=0.8)
+    axes[1].set_ylabel("contact force (N)")
+    axes[2].plot(t, np.linalg.norm(result.F_R, axis=1), "tab:purple")
+    axes[2].set_ylabel("|F_R| (N m)")
+    for j, name in enumerate(("yaw", "shoulder", "elbow")):
+        axes[3].plot(t, result.sigma[:, j], label=name)
+    axes[3].set_ylabel("stiffness (N m/rad)")
+    axes[3].legend(fontsize=7)
+    for ax in axes:
+        ax.fill_between(
+            t,
+            0,
+            1,
+            where=result.fallback,
+            transform=ax.get_xaxis_transform(),
+            color="orange",
+            alpha=0.15,
+        )
+    axes[-1].set_xlabel("t (s); shaded: fallback acting")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

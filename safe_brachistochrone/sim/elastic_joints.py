@@ -1,0 +1,473 @@
+"""The two elastic joint models of the arm simulator, vectorised over the arm's joints.
+
+Both turn a controller's command (desired joint torque ``tau``, N m, and
+stiffness ``sigma``, N m/rad) into the torque the actuator applies to the link,
+and both realise the torque only within the stiffness-dependent capacity
+(softer is weaker, paper Sec. IV).
+
+* :class:`McKibbenJoints`: each joint is an antagonistic McKibben pair
+  (:mod:`safe_brachistochrone.hardware.mckibben`). At every control tick the command is
+  turned into pressure set points with ``pressures_for(tau, sigma, q)`` at the
+  measured ``q``; each pressure follows its set point with first-order dynamics
+  ``T dP/dt = P_cmd - P`` (integrated exactly: ``P <- P_cmd + (P - P_cmd) e^(-dt/T)``);
+  the link feels ``torque(P1, P2, q)``. Between ticks, and during an impact,
+  the pressures cannot follow, so the passive stiffness of the muscles acts.
+  The muscles and pulley move with the link: their inertia is added to the
+  link model as armature.
+* :class:`VSAJoints`: the rotor-spring-link joint of
+  :class:`~safe_brachistochrone.hardware.vsa.VSAJoint` (REFERENCE.md),
+  ``J_r theta'' = u - sigma (theta - q)``, the link feeling ``sigma (theta - q)``.
+  A low-level rotor loop realises the commanded elastic torque by tracking
+  the rotor angle ``theta_d = q + tau_d / sigma`` that gives it:
+  ``u = tau_d + K_r (theta_d - theta) - D_r (theta' - theta_d')`` with
+  ``tau_d`` the command clamped to the stiffness-dependent capacity
+  ``|tau_d| <= torque_per_stiffness * sigma`` (the spring's deflection range)
+  and ``|u| <= torque_max``, the capacity at 100 % (``VSAJoint.torque_max`` of
+  :meth:`~safe_brachistochrone.hardware.mckibben.McKibbenPair.to_vsa_joint`);
+  ``K_r = J_r w^2 - sigma_max`` and ``D_r = 2 zeta J_r w`` place the rotor
+  error's poles at ``w`` (the loop bandwidth) with damping ratio ``zeta``.
+  The torque set point moves from one control tick's value to the next along
+  a ramp over the control period (a first-order hold, one tick late), so
+  ``theta_d'`` is defined and the loop does not kick at each tick. The stiffness follows its command
+  (clamped to ``[sigma_min, sigma_max]``) with a first-order lag and an
+  optional rate limit.
+
+In a *passive* run (no controller) the actuator inputs are frozen: constant
+pressures, or a free rotor (``u = 0``) at constant stiffness, so the arm plus
+its springs is a conservative system.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from safe_brachistochrone.hardware.mckibben import McKibbenBank, McKibbenPair
+from safe_brachistochrone.errors import InvalidInputError
+
+
+class _PairScalars:
+    """One McKibben pair's equations in plain floats: the simulator's fast path.
+
+    For a 3-joint arm, Python float arithmetic beats numpy on 3-element arrays
+    by about ten times; the results equal :class:`McKibbenPair`'s to round-off
+    (tested in ``tests/safe_brachistochrone/test_simulator.py``). Where the
+    command is out of reach, the small linear program that
+    :meth:`McKibbenPair.torque_range` solves by vertex enumeration is solved in
+    closed form: with all of ``g = 1 - eps`` and ``f(eps)`` positive, the
+    stiffest pressures put ``P_t`` max into the muscle of larger ``g``, and the
+    largest torque empties muscle 2 unless muscle 1 alone cannot reach ``P_t``
+    min at that stiffness (then the corner ``P1 + P2 = P_t min`` on the
+    stiffness line).
+    """
+
+    __slots__ = (
+        "c",
+        "k0",
+        "rL",
+        "eps0",
+        "emax",
+        "a",
+        "b",
+        "pm",
+        "pt_lo",
+        "pt_hi",
+        "slack",
+    )
+
+    def __init__(self, pair: McKibbenPair) -> None:
+        self.c, self.k0, self.rL = pair._c, pair._k0, pair._rL
+        self.eps0, self.emax = pair.rest_contraction, pair.max_contraction
+        self.a, self.b = pair.a, pair.b
+        self.pm, self.pt_lo, self.pt_hi = (
+            pair.muscle_pressure_max,
+            pair.total_pressure_min,
+            pair.total_pressure_max,
+        )
+        self.slack = 1e-9 * self.pm
+
+    def _eps(self, q: float) -> tuple[float, float]:
+        d = self.rL * q
+        e1, e2, emax = self.eps0 + d, self.eps0 - d, self.emax
+        e1 = 0.0 if e1 < 0.0 else (emax if e1 > emax else e1)
+        e2 = 0.0 if e2 < 0.0 else (emax if e2 > emax else e2)
+        return e1, e2
+
+    def torque(self, p1: float, p2: float, q: float) -> float:
+        e1, e2 = self._eps(q)
+        a, b = self.a, self.b
+        g1, g2 = 1.0 - e1, 1.0 - e2
+        return self.c * (p1 * (a * g1 * g1 - b) - p2 * (a * g2 * g2 - b))
+
+    def stiffness(self, p1: float, p2: float, q: float) -> float:
+        d = self.rL * q
+        e1, e2 = self.eps0 + d, self.eps0 - d
+        s = 0.0
+        if 0.0 <= e1 <= self.emax:
+            s += p1 * (1.0 - e1)
+        if 0.0 <= e2 <= self.emax:
+            s += p2 * (1.0 - e2)
+        return self.k0 * s
+
+    def pressures(self, tau: float, sigma: float, q: float) -> tuple[float, float, bool]:
+        """``(P1, P2, torque_saturated)``: the algorithm of :meth:`McKibbenPair.pressures_for`."""
+        e1, e2 = self._eps(q)
+        g1, g2 = 1.0 - e1, 1.0 - e2
+        f1, f2 = self.a * g1 * g1 - self.b, self.a * g2 * g2 - self.b
+        c, k0 = self.c, self.k0
+        det = c * k0 * (f1 * g2 + f2 * g1)
+        p1 = (k0 * g2 * tau + c * f2 * sigma) / det
+        p2 = (c * f1 * sigma - k0 * g1 * tau) / det
+        pm, lo_t, hi_t, sl = self.pm, self.pt_lo, self.pt_hi, self.slack
+        top = pm + sl
+        if -sl <= p1 <= top and -sl <= p2 <= top and lo_t - sl <= p1 + p2 <= hi_t + sl:
+            return p1, p2, False
+        # The LP of McKibbenPair.torque_range solved by hand (g1, g2, f1, f2 > 0; P_t max <= P max).
+        # Stiffness extremes: P_t at a bound, poured into the muscle of larger (smaller) g.
+        big, small = (g1, g2) if g1 >= g2 else (g2, g1)
+        s_hi = big * min(pm, hi_t) + small * max(0.0, hi_t - pm)
+        s_lo = small * min(pm, lo_t) + big * max(0.0, lo_t - pm)
+        s = sigma / k0
+        s = s_lo if s < s_lo else (s_hi if s > s_hi else s)
+        # Largest torque at stiffness <= s: muscle 2 empty and P1 as large as allowed, unless
+        # muscle 1 alone cannot reach P_t min; then P_t = P_t min on the stiffness line.
+        p_max = min(pm, hi_t, s / g1)
+        if p_max >= lo_t * (1 - 1e-12):
+            t_hi = c * f1 * p_max
+        else:
+            x = (s - g2 * lo_t) / (g1 - g2)
+            t_hi = c * (f1 * x - f2 * (lo_t - x))
+        p_max = min(pm, hi_t, s / g2)  # the mirror image for the most negative torque
+        if p_max >= lo_t * (1 - 1e-12):
+            t_lo = -c * f2 * p_max
+        else:
+            y = (s - g1 * lo_t) / (g2 - g1)
+            t_lo = c * (f1 * (lo_t - y) - f2 * y)
+        tau_slack = 1e-9 * (abs(t_lo) + abs(t_hi))
+        saturated = tau < t_lo - tau_slack or tau > t_hi + tau_slack
+        u = (t_lo if tau < t_lo else (t_hi if tau > t_hi else tau)) / c
+        ratio = 1 + f1 / f2
+        lo = max(0.0, u / f1, (lo_t + u / f2) / ratio)
+        hi = max(lo, min(pm, (pm * f2 + u) / f1, (hi_t + u / f2) / ratio))
+        p1 = (s + g2 * u / f2) / (g1 + g2 * f1 / f2)
+        p1 = lo if p1 < lo else (hi if p1 > hi else p1)
+        p1 = 0.0 if p1 < 0.0 else (pm if p1 > pm else p1)
+        p2 = (p1 * f1 - u) / f2
+        p2 = 0.0 if p2 < 0.0 else (pm if p2 > pm else p2)
+        return p1, p2, saturated
+
+
+class McKibbenJoints:
+    """Antagonistic McKibben pairs with first-order pressure dynamics (module docstring).
+
+    Args:
+        actuators: one pair per joint.
+        physics_dt: integration step, s.
+        vectorised: evaluate the pairs through :class:`McKibbenBank` (numpy)
+            instead of the float-by-float fast path: the slow, obvious
+            reference the fast path is checked and benchmarked against.
+    """
+
+    name = "mckibben"
+
+    def __init__(
+        self, actuators: Sequence[McKibbenPair], physics_dt: float, vectorised: bool = False
+    ) -> None:
+        self.bank = McKibbenBank(actuators)
+        self.n = len(self.bank)
+        self.decay = np.exp(-physics_dt / self.bank.pressure_time_constant)
+        self.P = np.zeros((2, self.n))
+        self.P_cmd = np.zeros((2, self.n))
+        self.passive = False
+        self._pairs = [_PairScalars(p) for p in actuators]
+        self._flags = np.zeros(self.n, dtype=bool)
+        self._tau = np.zeros(self.n)
+        self.vectorised = vectorised
+
+    def link_model(self, model: pin.Model) -> pin.Model:
+        """A copy of ``model`` whose armature carries the muscles' and pulley's inertia."""
+        model = pin.Model(model)
+        model.armature = np.asarray(model.armature) + self.bank.rotor_inertia
+        return model
+
+    def reset(self, q: np.ndarray, tau: np.ndarray, sigma: np.ndarray, passive: bool) -> np.ndarray:
+        """Start at the pressures realising ``(tau, sigma)`` at ``q``; return saturation flags."""
+        self.passive = passive
+        saturated = self.command(tau, sigma, q, q)
+        self.P[:] = self.P_cmd
+        return saturated
+
+    def command(
+        self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        """Pressure set points for the command at the measured ``q``; return saturation flags."""
+        if self.vectorised:
+            sol = self.bank.pressures_for(tau, sigma, q)
+            self.P_cmd[0], self.P_cmd[1] = sol.P1, sol.P2
+            return sol.torque_saturated
+        flags = self._flags
+        for j, pair in enumerate(self._pairs):
+            self.P_cmd[0, j], self.P_cmd[1, j], flags[j] = pair.pressures(
+                float(tau[j]), float(sigma[j]), float(q[j])
+            )
+        return flags
+
+    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Muscle torque on the link, N m."""
+        if self.vectorised:
+            return self.bank.torque(self.P[0], self.P[1], q, clip=True)
+        p1, p2 = self.P[0].tolist(), self.P[1].tolist()
+        ql = q.tolist()
+        out = self._tau
+        for j, pair in enumerate(self._pairs):
+            out[j] = pair.torque(p1[j], p2[j], ql[j])
+        return out
+
+    def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Pressures over one physics step (exact for the first-order lag)."""
+        if not self.passive:
+            self.P -= self.P_cmd
+            self.P *= self.decay
+            self.P += self.P_cmd
+
+    def stiffness(self, q: np.ndarray) -> np.ndarray:
+        """Actual joint stiffness ``-d tau / d q`` at the current pressures, N m/rad."""
+        if self.vectorised:
+            return self.bank.stiffness(self.P[0], self.P[1], q, clip=True)
+        p1, p2 = self.P[0].tolist(), self.P[1].tolist()
+        return np.array(
+            [pair.stiffness(p1[j], p2[j], float(q[j])) for j, pair in enumerate(self._pairs)]
+        )
+
+    def state(self) -> np.ndarray:
+        """The actuator state (pressures, Pa) for logging and finiteness checks."""
+        return self.P
+
+    def stored_energy(self, q: np.ndarray) -> float:
+        """Elastic energy of the muscles at the current (frozen) pressures, J."""
+        return float(np.sum(self.bank.elastic_energy(self.P[0], self.P[1], q)))
+
+
+class VSAJoints:
+    """Rotor-spring-link joints with a low-level rotor torque loop (module docstring).
+
+    Args:
+        actuators: one McKibben pair per joint: rotor inertia, stiffness range,
+            torque per stiffness and time constant come from it.
+        physics_dt: integration step, s.
+        control_dt: controller period, s (the length of the set point's ramp).
+        rotor_bandwidth: ``w / (2 pi)`` of the rotor loop, Hz.
+        damping_ratio: ``zeta`` of the rotor loop.
+        stiffness_time_constant: first-order lag of the stiffness, s (default:
+            each actuator's ``pressure_time_constant``, the same physics).
+        sigma_rate_max: bound on ``|d sigma / dt|``, N m/(rad s), or None.
+        vectorised: step the rotors with numpy arrays instead of the float
+            loop: the slow, obvious reference the fast path is checked and
+            benchmarked against.
+    """
+
+    name = "vsa"
+
+    def __init__(
+        self,
+        actuators: Sequence[McKibbenPair],
+        physics_dt: float,
+        control_dt: float | None = None,
+        rotor_bandwidth: float = 30.0,
+        damping_ratio: float = 0.7,
+        stiffness_time_constant: float | None = None,
+        sigma_rate_max: float | None = None,
+        vectorised: bool = False,
+    ) -> None:
+        bank = McKibbenBank(actuators)
+        self.n = len(bank)
+        self.vectorised = vectorised
+        for label, value in (
+            ("rotor_bandwidth", rotor_bandwidth),
+            ("damping_ratio", damping_ratio),
+        ):
+            if not math.isfinite(value) or value <= 0:
+                raise InvalidInputError(f"{label} must be positive and finite, got {value!r}")
+        self.J_r = bank.rotor_inertia
+        self.sigma_min = bank.sigma_min
+        self.sigma_max = bank.sigma_max
+        self.torque_per_stiffness = bank.torque_per_stiffness
+        self.torque_max = bank.torque_per_stiffness * bank.sigma_max
+        w = 2 * math.pi * rotor_bandwidth
+        self.K_r = np.maximum(self.J_r * w**2 - self.sigma_max, 0.0)
+        self.D_r = 2 * damping_ratio * self.J_r * w
+        tc = (
+            bank.pressure_time_constant
+            if stiffness_time_constant is None
+            else stiffness_time_constant
+        )
+        if np.any(np.asarray(tc) <= 0):
+            raise InvalidInputError(f"stiffness_time_constant must be positive, got {tc!r}")
+        self.decay = np.exp(-physics_dt / np.asarray(tc, dtype=float)) * np.ones(self.n)
+        if sigma_rate_max is not None and not (
+            math.isfinite(sigma_rate_max) and sigma_rate_max > 0
+        ):
+            raise InvalidInputError(
+                f"sigma_rate_max must be positive or None, got {sigma_rate_max!r}"
+            )
+        self.sigma_step_max = None if sigma_rate_max is None else sigma_rate_max * physics_dt
+        self.passive = False
+        control_dt = physics_dt if control_dt is None else control_dt
+        self._ramp_steps = max(1, int(round(control_dt / physics_dt)))
+        self._ramp_time = self._ramp_steps * physics_dt
+        self._ramp_k = self._ramp_steps
+        # The state and the constants as float lists: the per-step loop runs on floats.
+        n = self.n
+        self._th, self._thv, self._s = [0.0] * n, [0.0] * n, self.sigma_max.tolist()
+        self._s_cmd, self._tau_cmd, self._tau_from = self.sigma_max.tolist(), [0.0] * n, [0.0] * n
+        self._const = list(
+            zip(
+                self.J_r.tolist(),
+                self.K_r.tolist(),
+                self.D_r.tolist(),
+                self.torque_per_stiffness.tolist(),
+                self.torque_max.tolist(),
+                (1.0 - self.decay).tolist(),
+                strict=True,
+            )
+        )
+        self._state = np.zeros((3, n))
+        self._tau = np.zeros(n)
+
+    def link_model(self, model: pin.Model) -> pin.Model:
+        """The link model as is: the rotor is a separate body behind the spring."""
+        return model
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Rotor angles, rad."""
+        return np.array(self._th)
+
+    @property
+    def theta_v(self) -> np.ndarray:
+        """Rotor velocities, rad/s."""
+        return np.array(self._thv)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Actual stiffness, N m/rad."""
+        return np.array(self._s)
+
+    def _saturation(self, tau: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Commanded torque beyond the capacity at the commanded (clamped) stiffness."""
+        cap = self.torque_per_stiffness * np.minimum(
+            np.maximum(sigma, self.sigma_min), self.sigma_max
+        )
+        return np.abs(tau) > cap
+
+    def reset(self, q: np.ndarray, tau: np.ndarray, sigma: np.ndarray, passive: bool) -> np.ndarray:
+        """Start at rest at the rotor angle that gives ``tau`` through the spring ``sigma``."""
+        self.passive = passive
+        s = np.clip(sigma, self.sigma_min, self.sigma_max)
+        cap = self.torque_per_stiffness * s
+        self._s, self._s_cmd = s.tolist(), s.tolist()
+        self._tau_cmd = np.asarray(tau, dtype=float).tolist()
+        self._tau_from = list(self._tau_cmd)
+        self._ramp_k = self._ramp_steps
+        self._th = (q + np.clip(tau, -cap, cap) / s).tolist()
+        self._thv = [0.0] * self.n
+        return self._saturation(tau, sigma)
+
+    def command(
+        self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray
+    ) -> np.ndarray:
+        """Take a new torque and stiffness command; return saturation flags."""
+        lo, hi = self.sigma_min, self.sigma_max
+        self._s_cmd = np.minimum(np.maximum(sigma, lo), hi).tolist()
+        frac = min(1.0, self._ramp_k / self._ramp_steps)
+        self._tau_from = [
+            f + (c - f) * frac for f, c in zip(self._tau_from, self._tau_cmd, strict=True)
+        ]
+        self._tau_cmd = tau.tolist()
+        self._ramp_k = 0
+        return self._saturation(tau, sigma)
+
+    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Elastic torque ``sigma (theta - q)`` on the link, N m."""
+        out = self._tau
+        for j, (s, th, qj) in enumerate(zip(self._s, self._th, q.tolist(), strict=True)):
+            out[j] = s * (th - qj)
+        return out
+
+    def advance(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Rotor and stiffness over one step (semi-implicit Euler; ``q, v`` at the step's start)."""
+        if self.vectorised:
+            self._advance_vectorised(dt, q, v)
+            return
+        th, thv, sig = self._th, self._thv, self._s
+        ql, vl = q.tolist(), v.tolist()
+        passive = self.passive
+        self._ramp_k += 1
+        k, n = self._ramp_k, self._ramp_steps
+        frac = k / n if k < n else 1.0
+        ramping = k <= n
+        step_max = self.sigma_step_max
+        for j, (J, K, D, tps, u_max, blend) in enumerate(self._const):
+            s = sig[j]
+            spring = s * (th[j] - ql[j])
+            if passive:
+                u = 0.0
+            else:
+                cmd, start = self._tau_cmd[j], self._tau_from[j]
+                ref = start + (cmd - start) * frac
+                theta_d_v = vl[j] + (cmd - start) / (self._ramp_time * s) if ramping else vl[j]
+                cap = tps * s
+                ref = -cap if ref < -cap else (cap if ref > cap else ref)
+                u = ref + K * (ql[j] + ref / s - th[j]) - D * (thv[j] - theta_d_v)
+                u = -u_max if u < -u_max else (u_max if u > u_max else u)
+            thv[j] += dt * (u - spring) / J
+            th[j] += dt * thv[j]
+            if not passive:
+                step = (self._s_cmd[j] - s) * blend
+                if step_max is not None:
+                    step = (
+                        -step_max if step < -step_max else (step_max if step > step_max else step)
+                    )
+                sig[j] = s + step
+
+    def _advance_vectorised(self, dt: float, q: np.ndarray, v: np.ndarray) -> None:
+        """:meth:`advance` written with numpy arrays over the joints."""
+        s, th, thv = self.sigma, self.theta, self.theta_v
+        spring = s * (th - q)
+        self._ramp_k += 1
+        if self.passive:
+            u = np.zeros(self.n)
+        else:
+            cmd, start = np.array(self._tau_cmd), np.array(self._tau_from)
+            ramping = self._ramp_k <= self._ramp_steps
+            ref = start + (cmd - start) * min(1.0, self._ramp_k / self._ramp_steps)
+            theta_d_v = v + (cmd - start) / (self._ramp_time * s) if ramping else v
+            cap = self.torque_per_stiffness * s
+            ref = np.clip(ref, -cap, cap)
+            u = ref + self.K_r * (q + ref / s - th) - self.D_r * (thv - theta_d_v)
+            u = np.clip(u, -self.torque_max, self.torque_max)
+        thv = thv + dt * (u - spring) / self.J_r
+        th = th + dt * thv
+        if not self.passive:
+            step = (np.array(self._s_cmd) - s) * (1.0 - self.decay)
+            if self.sigma_step_max is not None:
+                step = np.clip(step, -self.sigma_step_max, self.sigma_step_max)
+            s = s + step
+        self._th, self._thv, self._s = th.tolist(), thv.tolist(), s.tolist()
+
+    def stiffness(self, q: np.ndarray) -> np.ndarray:
+        """Actual joint stiffness, N m/rad."""
+        return np.array(self._s)
+
+    def state(self) -> np.ndarray:
+        """Rotor angle (rad), rotor velocity (rad/s) and stiffness (N m/rad), stacked."""
+        self._state[0], self._state[1], self._state[2] = self._th, self._thv, self._s
+        return self._state
+
+    def stored_energy(self, q: np.ndarray) -> float:
+        """Spring energy plus rotor kinetic energy, J."""
+        s, th, thv = self.sigma, self.theta, self.theta_v
+        return float(np.sum(0.5 * s * (th - q) ** 2 + 0.5 * self.J_r * thv**2))
