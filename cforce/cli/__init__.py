@@ -8,7 +8,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from cforce.cli.kit import run_cli
-from cforce.errors import CForceError
 
 COMMANDS: list[str] = [
     "cforce.cli.bench",
@@ -24,7 +23,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         __doc__.splitlines()[0],
         COMMANDS,
         argv,
-        usage_errors=(CForceError, ValueError, FileNotFoundError),
     )
 
 

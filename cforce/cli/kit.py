@@ -1,7 +1,10 @@
 """Small shared pieces of the command-line tools (``cforce`` and ``safe-brachistochrone``).
 
 Exit codes mean the same in every command: 0 success, 1 a failed solve or
-check, 2 bad usage or bad input (the message names the bad value).
+check, 2 bad usage or bad input (the message names the bad value). Bad input is
+exactly the error tree of :mod:`cforce.errors` (which holds
+:mod:`safe_brachistochrone.errors` too) and argparse's own errors; any other
+exception is a bug and propagates with its traceback.
 """
 
 from __future__ import annotations
@@ -16,9 +19,18 @@ from typing import Any
 
 import numpy as np
 
+from cforce.errors import CForceError
+
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
+
+USAGE_ERRORS: tuple[type[Exception], ...] = (
+    CForceError,
+    argparse.ArgumentError,
+    argparse.ArgumentTypeError,
+)
+"""The exceptions a command turns into exit code 2: bad input, never a bug."""
 
 
 class CommandFailed(Exception):
@@ -57,14 +69,14 @@ def run_cli(
     description: str,
     command_modules: Sequence[str],
     argv: Sequence[str] | None,
-    usage_errors: tuple[type[BaseException], ...],
 ) -> int:
     """Build an argparse tool from command modules and run it.
 
     Each module in ``command_modules`` defines ``register(subparsers)``, which
     adds its subparser and sets ``run=callable(args) -> int | None`` as a
-    default. Exceptions in ``usage_errors`` exit with code 2 and their message;
-    :class:`CommandFailed` exits with code 1.
+    default. The exceptions of :data:`USAGE_ERRORS` exit with code 2 and their
+    message; :class:`CommandFailed` exits with code 1; any other exception
+    propagates (a bug, shown with its traceback).
     """
     parser = argparse.ArgumentParser(
         prog=prog,
@@ -84,7 +96,7 @@ def run_cli(
     except CommandFailed as exc:
         print(f"{prog} {args.command}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except usage_errors as exc:
+    except USAGE_ERRORS as exc:
         print(f"{prog} {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     return EXIT_OK if code is None else int(code)

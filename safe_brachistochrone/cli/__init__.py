@@ -9,8 +9,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from cforce.cli.kit import run_cli
-from cforce.errors import CForceError
-from safe_brachistochrone.errors import SafeBrachistochroneError
 
 COMMANDS: list[str] = [
     "safe_brachistochrone.cli.arm",
@@ -32,7 +30,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         __doc__.splitlines()[0],
         COMMANDS,
         argv,
-        usage_errors=(SafeBrachistochroneError, CForceError, ValueError, FileNotFoundError),
     )
 
 

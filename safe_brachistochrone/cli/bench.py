@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cforce.benchmarks.kit import register_bench_command
+from cforce.cli.bench import register_bench_command
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
