@@ -42,14 +42,18 @@ class CGrid:
         try:
             shp = tuple(int(s) for s in shape)
         except TypeError as exc:
-            raise InvalidInputError(f"shape must be a sequence of integers, got {shape!r}") from exc
+            raise InvalidInputError(
+                f"shape must be a sequence of integers, got {shape!r}", name="shape", value=shape
+            ) from exc
         if not (lo.size == hi.size == len(shp)) or lo.size == 0:
             raise InvalidInputError(
                 f"lower ({lo.size} values), upper ({hi.size}) and shape ({len(shp)}) "
                 "must have the same, non-zero length"
             )
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise InvalidInputError(f"grid bounds must be finite, got lower={lo}, upper={hi}")
+            raise InvalidInputError(
+                f"grid bounds must be finite, got lower={lo}, upper={hi}", name="lower, upper"
+            )
         if np.any(hi <= lo):
             axis = int(np.argmax(hi <= lo))
             raise InvalidInputError(
@@ -59,7 +63,9 @@ class CGrid:
         if any(s < 1 for s in shp) or any(
             float(s) != float(t) for s, t in zip(shp, np.asarray(shape).reshape(-1), strict=True)
         ):
-            raise InvalidInputError(f"shape must hold positive integers, got {tuple(shape)}")
+            raise InvalidInputError(
+                f"shape must hold positive integers, got {tuple(shape)}", name="shape", value=shape
+            )
         lo.setflags(write=False)
         hi.setflags(write=False)
         object.__setattr__(self, "lower", lo)
@@ -139,7 +145,9 @@ class CGrid:
         ``(M, N)``. A superset: callers filter by the exact distance.
         """
         if not np.isfinite(radius) or radius <= 0:
-            raise InvalidInputError(f"radius must be positive and finite, got {radius}")
+            raise InvalidInputError(
+                f"radius must be positive and finite, got {radius}", name="radius", value=radius
+            )
         reach = radius + float(np.linalg.norm(self.cell_size))
         half = np.ceil(reach / self.cell_size).astype(int)
         ranges = [np.arange(-h, h + 1) for h in half]
@@ -151,7 +159,9 @@ class CGrid:
     def _check_q(self, q: ArrayLike) -> NDArray[np.float64]:
         qq = np.asarray(q, dtype=float).reshape(-1)
         if qq.size != self.ndim:
-            raise InvalidInputError(f"configuration has {qq.size} values, the grid has {self.ndim}")
+            raise InvalidInputError(
+                f"configuration has {qq.size} values, the grid has {self.ndim}", name="q", value=qq
+            )
         if not np.all(np.isfinite(qq)):
-            raise InvalidInputError(f"configuration must be finite, got {qq}")
+            raise InvalidInputError(f"configuration must be finite, got {qq}", name="q", value=qq)
         return qq

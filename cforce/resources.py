@@ -30,4 +30,6 @@ def scene_path(name: str) -> Path:
     if candidate.is_file():
         return candidate
     available = sorted(p.stem for p in scenes.glob("*.toml"))
-    raise ModelError(f"no shipped scene named {name!r}; available: {', '.join(available)}")
+    raise ModelError(
+        f"no shipped scene named {name!r}; available: {', '.join(available)}", name=name
+    )

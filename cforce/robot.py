@@ -36,7 +36,9 @@ def load_robot(name: str = "softarm") -> tuple[pin.Model, pin.GeometryModel]:
     """
     shipped = available_robots()
     if name not in shipped:
-        raise ModelError(f"no robot named {name!r} in models/; shipped: {', '.join(shipped)}")
+        raise ModelError(
+            f"no robot named {name!r} in models/; shipped: {', '.join(shipped)}", name=name
+        )
     folder = models_dir() / name
     model, geometry = read_urdf(folder / f"{name}.urdf")
     side = folder / "actuators.toml"
@@ -46,7 +48,7 @@ def load_robot(name: str = "softarm") -> tuple[pin.Model, pin.GeometryModel]:
             with side.open("rb") as fh:
                 links = list(tomllib.load(fh).get("collision", {}).get("capsule_links", []))
         except tomllib.TOMLDecodeError as exc:
-            raise ModelError(f"{side}: not valid TOML: {exc}") from exc
+            raise ModelError(f"{side}: not valid TOML: {exc}", name=name, path=side) from exc
     make_capsules(model, geometry, links, side)
     check_geometry(model, geometry, folder / f"{name}.urdf")
     return model, geometry
@@ -60,14 +62,14 @@ def read_urdf(path: Path) -> tuple[pin.Model, pin.GeometryModel]:
     """
     path = Path(path)
     if not path.is_file():
-        raise ModelError(f"{path}: URDF file not found")
+        raise ModelError(f"{path}: URDF file not found", path=path)
     try:
         model = pin.buildModelFromUrdf(str(path))
         geometry = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION)
     except (ValueError, RuntimeError) as exc:
-        raise ModelError(f"{path}: cannot parse URDF: {exc}") from exc
+        raise ModelError(f"{path}: cannot parse URDF: {exc}", path=path) from exc
     if model.nq == 0:
-        raise ModelError(f"{path}: the URDF has no moving joint")
+        raise ModelError(f"{path}: the URDF has no moving joint", path=path)
     return model, geometry
 
 
@@ -81,7 +83,9 @@ def make_capsules(
     """
     for link in links:
         if not model.existFrame(link):
-            raise ModelError(f"{where} [collision] capsule_links: no link named {link!r}")
+            raise ModelError(
+                f"{where} [collision] capsule_links: no link named {link!r}", name=link, path=where
+            )
         frame = model.getFrameId(link)
         cylinders = [
             obj
@@ -89,7 +93,11 @@ def make_capsules(
             if obj.parentFrame == frame and isinstance(obj.geometry, coal.Cylinder)
         ]
         if not cylinders:
-            raise ModelError(f"{where} [collision] capsule_links: link {link!r} has no cylinder")
+            raise ModelError(
+                f"{where} [collision] capsule_links: link {link!r} has no cylinder",
+                name=link,
+                path=where,
+            )
         for obj in cylinders:
             obj.geometry = coal.Capsule(obj.geometry.radius, 2.0 * obj.geometry.halfLength)
 
@@ -101,5 +109,7 @@ def check_geometry(model: pin.Model, geometry: pin.GeometryModel, where: Path) -
     if bare:
         raise ModelError(
             f"{where}: the links moved by joints {bare} have no collision geometry "
-            "(a <capsule> in URDF is dropped by the parser: use a cylinder)"
+            "(a <capsule> in URDF is dropped by the parser: use a cylinder)",
+            name=", ".join(bare),
+            path=where,
         )

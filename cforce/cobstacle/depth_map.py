@@ -53,9 +53,13 @@ def check_eps(eps: float) -> float:
     try:
         value = float(eps)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"eps must be a number (m), got {eps!r}") from exc
+        raise InvalidInputError(
+            f"eps must be a number (m), got {eps!r}", name="eps", value=eps
+        ) from exc
     if not math.isfinite(value) or value < 0:
-        raise InvalidInputError(f"eps must be finite and >= 0 (m), got {eps!r}")
+        raise InvalidInputError(
+            f"eps must be finite and >= 0 (m), got {eps!r}", name="eps", value=eps
+        )
     return value
 
 

@@ -97,9 +97,13 @@ def check_gain(name: str, value: float) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be a number, got {value!r}") from exc
+        raise InvalidInputError(
+            f"{name} must be a number, got {value!r}", name=name, value=value
+        ) from exc
     if not np.isfinite(v) or v < 0:
-        raise InvalidInputError(f"{name} must be finite and non-negative, got {value!r}")
+        raise InvalidInputError(
+            f"{name} must be finite and non-negative, got {value!r}", name=name, value=value
+        )
     return v
 
 
@@ -221,9 +225,11 @@ class CForce(ABC):
         if qq.ndim != 1:
             qq = qq.reshape(-1)
         if qq.size != self.grid.ndim:
-            raise InvalidInputError(f"{name} has {qq.size} values, the grid has {self.grid.ndim}")
+            raise InvalidInputError(
+                f"{name} has {qq.size} values, the grid has {self.grid.ndim}", name=name, value=qq
+            )
         if not np.isfinite(qq).all():
-            raise InvalidInputError(f"{name} must be finite, got {qq}")
+            raise InvalidInputError(f"{name} must be finite, got {qq}", name=name, value=qq)
         return qq
 
     def pad(self, values: NDArray, dtype: type = bool) -> NDArray:

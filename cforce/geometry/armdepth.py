@@ -80,7 +80,8 @@ class ArmDepth:
         if bad:
             raise ModelError(
                 f"collision objects of unsupported shape type: {', '.join(bad)}; "
-                f"supported: {', '.join(SUPPORTED_SHAPES)}"
+                f"supported: {', '.join(SUPPORTED_SHAPES)}",
+                name=", ".join(bad),
             )
         self.axes = geometry_axes(model, collision_model)
         self._corners = []
@@ -103,7 +104,9 @@ class ArmDepth:
         qq = np.asarray(q, dtype=float).reshape(-1)
         if qq.size != self.model.nq or not np.all(np.isfinite(qq)):
             raise InvalidInputError(
-                f"configuration must hold {self.model.nq} finite values, got {qq}"
+                f"configuration must hold {self.model.nq} finite values, got {qq}",
+                name="q",
+                value=qq,
             )
         with self._lock:  # one Pinocchio Data, shared by the threads that share an atlas
             pin.forwardKinematics(self.model, self._data, qq)

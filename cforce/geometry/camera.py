@@ -61,18 +61,28 @@ class PinholeCamera:
         for name in ("width", "height"):
             value = getattr(self, name)
             if isinstance(value, bool) or not float(value).is_integer() or int(value) < 1:
-                raise InvalidInputError(f"camera {name} must be a positive integer, got {value!r}")
+                raise InvalidInputError(
+                    f"camera {name} must be a positive integer, got {value!r}",
+                    name=name,
+                    value=value,
+                )
             object.__setattr__(self, name, int(value))
         for name in ("fx", "fy", "cx", "cy"):
             value = getattr(self, name)
             try:
                 f = float(value)
             except (TypeError, ValueError) as exc:
-                raise InvalidInputError(f"camera {name} must be a number, got {value!r}") from exc
+                raise InvalidInputError(
+                    f"camera {name} must be a number, got {value!r}", name=name, value=value
+                ) from exc
             if not math.isfinite(f):
-                raise InvalidInputError(f"camera {name} must be finite, got {value!r}")
+                raise InvalidInputError(
+                    f"camera {name} must be finite, got {value!r}", name=name, value=value
+                )
             if name in ("fx", "fy") and f <= 0.0:
-                raise InvalidInputError(f"camera focal length {name} must be positive, got {f}")
+                raise InvalidInputError(
+                    f"camera focal length {name} must be positive, got {f}", name=name, value=f
+                )
             object.__setattr__(self, name, f)
         object.__setattr__(self, "pose", _check_pose(self.pose, "camera pose"))
 
@@ -241,11 +251,13 @@ class PinholeCamera:
             with path.open("rb") as fh:
                 data = tomllib.load(fh)
         except FileNotFoundError as exc:
-            raise ModelError(f"camera file {path} not found") from exc
+            raise ModelError(f"camera file {path} not found", path=path) from exc
         except tomllib.TOMLDecodeError as exc:
-            raise ModelError(f"{path}: malformed TOML: {exc}") from exc
+            raise ModelError(f"{path}: malformed TOML: {exc}", path=path) from exc
         if table not in data:
-            raise ModelError(f"{path}: no [{table}] table; tables present: {sorted(data)}")
+            raise ModelError(
+                f"{path}: no [{table}] table; tables present: {sorted(data)}", name=table, path=path
+            )
         return cls.from_table(data[table], source=f"{path} [{table}]")
 
 
@@ -286,7 +298,9 @@ def _check_pose(pose: object, what: str) -> pin.SE3:
 def _vector(value: object, name: str) -> NDArray[np.float64]:
     v = np.asarray(value, dtype=float).reshape(-1) if not isinstance(value, str) else None
     if v is None or v.size != 3 or not np.all(np.isfinite(v)):
-        raise InvalidInputError(f"'{name}' must be three finite numbers, got {value!r}")
+        raise InvalidInputError(
+            f"'{name}' must be three finite numbers, got {value!r}", name=name, value=value
+        )
     return v
 
 

@@ -122,19 +122,19 @@ def load_scene(path_or_name: str | Path) -> Scene:
     p = Path(path_or_name)
     if not p.is_file():
         if p.suffix == ".toml" and (p.parent != Path(".") or p.is_absolute()):
-            raise ModelError(f"scene file {p} not found")
+            raise ModelError(f"scene file {p} not found", path=p)
         p = scene_path(str(path_or_name))
     try:
         with p.open("rb") as fh:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"{p}: malformed TOML: {exc}") from exc
+        raise ModelError(f"{p}: malformed TOML: {exc}", path=p) from exc
     try:
         return _scene_from_data(data, p)
     except ModelError:
         raise
     except (CForceError, TypeError, ValueError, KeyError) as exc:
-        raise ModelError(f"{p}: {exc}") from exc
+        raise ModelError(f"{p}: {exc}", path=p) from exc
 
 
 def _scene_from_data(data: Mapping[str, Any], path: Path) -> Scene:

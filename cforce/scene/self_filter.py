@@ -64,11 +64,19 @@ def explained_pixels(
     try:
         margin = float(margin)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"margin must be a number (m), got {margin!r}") from exc
+        raise InvalidInputError(
+            f"margin must be a number (m), got {margin!r}", name="margin", value=margin
+        ) from exc
     if not math.isfinite(margin) or margin < 0:
-        raise InvalidInputError(f"margin must be finite and >= 0 (m), got {margin}")
+        raise InvalidInputError(
+            f"margin must be finite and >= 0 (m), got {margin}", name="margin", value=margin
+        )
     if int(dilate) != dilate or dilate < 0:
-        raise InvalidInputError(f"dilate must be a non-negative integer (pixels), got {dilate!r}")
+        raise InvalidInputError(
+            f"dilate must be a non-negative integer (pixels), got {dilate!r}",
+            name="dilate",
+            value=dilate,
+        )
     obs = np.asarray(depth, dtype=np.float64)
     shape = (caster.height, caster.width)
     if obs.shape != shape:

@@ -222,7 +222,7 @@ def scenario_path(source: str | Path) -> Path:
         )
     path = Path(text)
     if not path.is_file():
-        raise FileNotFoundError(f"scenario file {path} does not exist")
+        raise ModelError(f"scenario file {path} does not exist", name="scenario", path=path)
     return path
 
 

@@ -129,7 +129,7 @@ def build(args: argparse.Namespace):
     if args.config:
         path = Path(args.config)
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: config file not found")
+            raise InvalidInputError(f"{path}: config file not found", name="config", value=path)
         try:
             config = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
