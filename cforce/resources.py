@@ -10,6 +10,8 @@ from __future__ import annotations
 import importlib.resources
 from pathlib import Path
 
+from cforce.errors import ModelError
+
 
 def models_dir() -> Path:
     """The folder holding the robot and scene descriptions (``softarm/``, ``scenes/``)."""
@@ -23,8 +25,6 @@ def scene_path(name: str) -> Path:
     Raises :class:`cforce.errors.ModelError` listing the shipped scenes when
     ``name`` is not one of them.
     """
-    from cforce.errors import ModelError
-
     scenes = models_dir() / "scenes"
     candidate = scenes / (name if name.endswith(".toml") else f"{name}.toml")
     if candidate.is_file():

@@ -37,7 +37,7 @@ Each layer is sparse by pixel, in two layouts:
 
 Depth quantisation: ``depth = base + level * unit`` with ``base = 0`` and
 ``unit = 0.1 mm``, enlarged automatically when the arm can reach deeper than
-6.5 m from the camera (:func:`cforce.cobstacle.exact.arm_depth_bound`; see
+6.5 m from the camera (:func:`cforce.geometry.armdepth.arm_depth_bound`; see
 :attr:`ManipulatorDepthAtlas.unit`). Far depths are rounded **up** and near depths
 **down**, so the stored arm is the exact one thickened by less than one unit
 along the ray on each side: quantisation can add a false alarm within 0.1 mm
@@ -48,16 +48,17 @@ entries' cell indices add 8 bytes per entry, the per-cell summaries of
 :attr:`ManipulatorDepthAtlas.nbytes` and ``bytes_per_cell`` report the stored
 size: for the default scene (32^3 cells, 160 x 120 pixels) 5.6 million entries,
 34 MB, 1,042 bytes per cell (``cforce bench``).
+
+The layers live in :mod:`cforce.atlas.layer`, their ray casting in
+:mod:`cforce.atlas.build`, the file format and the cache folder in
+:mod:`cforce.atlas.cache`, the cache key in :mod:`cforce.atlas.key`.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
-import zipfile
 from collections.abc import Sequence
-from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -65,134 +66,32 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from cforce.atlas.key import ATLAS_FORMAT, atlas_key, check_grid_within_limits
+from cforce.atlas.build import build_layers
+from cforce.atlas.cache import (
+    CACHE_ENV,
+    StoredAtlas,
+    cache_path,
+    decode_arrays,
+    default_cache_dir,
+    read_arrays,
+    write_atlas,
+)
+from cforce.atlas.cellpath import cell_summary
+from cforce.atlas.key import atlas_key, check_grid_within_limits
+from cforce.atlas.layer import MAX_LEVEL, AtlasLayer, PixelMajor, check_layers
 from cforce.errors import CacheError, InvalidInputError
+from cforce.geometry.armdepth import ArmDepth
+from cforce.geometry.camera import PinholeCamera
 from cforce.grid import CGrid
 
-MAX_LEVEL = 65535
-"""Largest quantised depth level (``uint16``)."""
-
-CACHE_ENV = "CFORCE_CACHE_DIR"
-"""Environment variable naming the atlas cache folder."""
-
-
-def default_cache_dir() -> Path:
-    """The atlas cache folder: ``$CFORCE_CACHE_DIR`` or ``~/.cache/safe-coexistence``."""
-    env = os.environ.get(CACHE_ENV)
-    return Path(env) if env else Path.home() / ".cache" / "safe-coexistence"
-
-
-@dataclass(frozen=True)
-class PixelMajor:
-    """The entries of a layer sorted by pixel, then by decreasing far depth.
-
-    Attributes:
-        key: ``pixel << 16 | (65535 - far_level)``, ascending (``uint32`` or ``uint64``).
-        cell: the sub-cell index of each entry, in the same order.
-        start: ``(n_pixels + 1,)`` offsets of each pixel's segment in ``key``.
-    """
-
-    key: NDArray[np.unsignedinteger]
-    cell: NDArray[np.unsignedinteger]
-    start: NDArray[np.int64]
-
-
-@dataclass(frozen=True, eq=False)
-class AtlasLayer:
-    """The depth of the shapes that move with the same joint coordinates, per sub-cell.
-
-    Attributes:
-        axes: the grid axes (joint coordinates) the layer's shapes depend on, ascending.
-        shape: the sub-grid shape, ``grid.shape`` restricted to ``axes``.
-        geometry: names of the collision objects in the layer.
-        indptr: ``(n_sub + 1,)`` int64 CSR offsets; sub-cell ``s`` owns entries
-            ``indptr[s]:indptr[s + 1]`` (sub-cells in C order over ``axes``).
-        pixel: pixel index ``row * width + col`` of each entry, ascending within a sub-cell.
-        far: quantised far depth level of each entry (``uint16``, rounded up).
-        near: quantised near depth level of each entry (``uint16``, rounded down).
-        n_pixels: number of pixels of the image.
-    """
-
-    axes: tuple[int, ...]
-    shape: tuple[int, ...]
-    geometry: tuple[str, ...]
-    indptr: NDArray[np.int64]
-    pixel: NDArray[np.unsignedinteger]
-    far: NDArray[np.uint16]
-    near: NDArray[np.uint16]
-    n_pixels: int
-
-    @property
-    def n_sub(self) -> int:
-        """Number of sub-cells."""
-        return int(np.prod(self.shape, dtype=np.int64))
-
-    @property
-    def n_entries(self) -> int:
-        """Number of stored (sub-cell, pixel) pairs."""
-        return int(self.pixel.size)
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes of the stored (cell-major) arrays."""
-        return int(self.indptr.nbytes + self.pixel.nbytes + self.far.nbytes + self.near.nbytes)
-
-    @cached_property
-    def entry_cell(self) -> NDArray[np.unsignedinteger]:
-        """Sub-cell index of every entry (cell-major order)."""
-        dtype = np.uint16 if self.n_sub <= MAX_LEVEL + 1 else np.uint32
-        return np.repeat(np.arange(self.n_sub, dtype=dtype), np.diff(self.indptr))
-
-    @cached_property
-    def by_pixel(self) -> PixelMajor:
-        """The pixel-major layout, built on first use (one sort of the entries)."""
-        wide = self.n_pixels > MAX_LEVEL + 1
-        kdtype = np.uint64 if wide else np.uint32
-        key = (self.pixel.astype(kdtype) << kdtype(16)) | (MAX_LEVEL - self.far).astype(kdtype)
-        order = np.argsort(key, kind="stable")
-        key = key[order]
-        cell = self.entry_cell[order]
-        bounds = np.arange(self.n_pixels + 1, dtype=kdtype) << kdtype(16)
-        start = np.searchsorted(key, bounds, side="left").astype(np.int64)
-        return PixelMajor(key=key, cell=cell, start=start)
-
-    @cached_property
-    def nonempty(self) -> NDArray[np.bool_]:
-        """Whether each sub-cell covers any pixel."""
-        return np.diff(self.indptr) > 0
-
-    @cached_property
-    def deepest(self) -> tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64]]:
-        """``(nonempty, pixel, level)``: for each non-empty sub-cell, a pixel of its
-        largest far depth and that depth's level (built on first use, one pass)."""
-        nonempty = self.nonempty
-        if not nonempty.any():
-            empty = np.zeros(0, dtype=np.int64)
-            return nonempty, empty, empty
-        packed = (self.far.astype(np.int64) << 32) | self.pixel.astype(np.int64)
-        best = np.maximum.reduceat(packed, self.indptr[:-1][nonempty])
-        return nonempty, best & 0xFFFFFFFF, best >> 32
-
-    @cached_property
-    def covered_pixels(self) -> NDArray[np.int64]:
-        """The pixels on which some sub-cell of the layer has an entry, ascending."""
-        counts = np.bincount(self.pixel.astype(np.int64), minlength=self.n_pixels)
-        return np.flatnonzero(counts)
-
-    def sub_index(self, cells: NDArray[np.integer]) -> NDArray[np.int64]:
-        """Sub-cell indices of full-grid multi-indices ``cells`` (shape ``(M, N)``)."""
-        if not self.axes:
-            return np.zeros(len(cells), dtype=np.int64)
-        return np.ravel_multi_index(tuple(cells[:, a] for a in self.axes), self.shape).astype(
-            np.int64
-        )
-
-    def broadcast(self, values: NDArray, grid_shape: tuple[int, ...]) -> NDArray:
-        """Per-sub-cell ``values`` viewed with ``grid_shape`` (broadcast over the other axes)."""
-        full = [1] * len(grid_shape)
-        for a, n in zip(self.axes, self.shape, strict=True):
-            full[a] = n
-        return np.broadcast_to(values.reshape(full), grid_shape)
+__all__ = [
+    "CACHE_ENV",
+    "MAX_LEVEL",
+    "AtlasLayer",
+    "ManipulatorDepthAtlas",
+    "PixelMajor",
+    "default_cache_dir",
+]
 
 
 class ManipulatorDepthAtlas:
@@ -229,7 +128,7 @@ class ManipulatorDepthAtlas:
         self.key = str(key)
         self.build_seconds = float(build_seconds)
         self.arm_depth = None  # an ArmDepth when built in this process (used by self_filter)
-        _check_layers(self)
+        check_layers(self.grid, self.image_shape, self.layers, self.base, self.unit)
         self._pack()
 
     def _pack(self) -> None:
@@ -313,8 +212,6 @@ class ManipulatorDepthAtlas:
         of :mod:`cforce.atlas.cellpath` take about a second for a 32^3 grid: call this
         before a control loop so that no frame pays it.
         """
-        from cforce.atlas.cellpath import cell_summary
-
         for layer in self.layers:
             layer.by_pixel  # noqa: B018 - cached properties, built here
             layer.covered_pixels  # noqa: B018
@@ -391,10 +288,6 @@ class ManipulatorDepthAtlas:
             InvalidInputError: grid of the wrong dimension or outside the joint limits.
             ModelError: a joint or shape type the atlas cannot handle.
         """
-        from cforce.geometry.armdepth import ArmDepth
-        from cforce.atlas.build import build_layers
-        from cforce.geometry.camera import PinholeCamera
-
         if not isinstance(cam, PinholeCamera):
             raise InvalidInputError(f"cam must be a PinholeCamera, got {type(cam).__name__}")
         if not isinstance(grid, CGrid):
@@ -402,10 +295,8 @@ class ManipulatorDepthAtlas:
         check_grid_within_limits(model, grid)
         arm = ArmDepth(model, collision_model, cam)
         key = atlas_key(model, collision_model, cam, grid)
-        path = None
-        if cache_dir is not False:
-            folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-            path = folder / f"atlas-{key[:40]}.npz"
+        path = cache_path(cache_dir, key)
+        if path is not None:
             if path.is_file():
                 try:
                     atlas = cls.load(path, expected_key=key)
@@ -427,34 +318,9 @@ class ManipulatorDepthAtlas:
     # ---------------------------------------------------------------- save/load
     def save(self, path: str | os.PathLike) -> Path:
         """Write the atlas to ``path`` (``.npz``, no pickle), atomically. Returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        arrays: dict[str, NDArray] = {
-            "format": np.array(ATLAS_FORMAT, dtype=np.int64),
-            "key": np.array(self.key),
-            "grid_lower": np.asarray(self.grid.lower, dtype=np.float64),
-            "grid_upper": np.asarray(self.grid.upper, dtype=np.float64),
-            "grid_shape": np.array(self.grid.shape, dtype=np.int64),
-            "image_shape": np.array(self.image_shape, dtype=np.int64),
-            "depth": np.array([self.base, self.unit], dtype=np.float64),
-            "n_layers": np.array(len(self.layers), dtype=np.int64),
-        }
-        for i, layer in enumerate(self.layers):
-            arrays[f"l{i}_axes"] = np.array(layer.axes, dtype=np.int64)
-            arrays[f"l{i}_geometry"] = np.array(layer.geometry, dtype=np.str_)
-            arrays[f"l{i}_indptr"] = layer.indptr
-            arrays[f"l{i}_pixel"] = layer.pixel
-            arrays[f"l{i}_far"] = layer.far
-            arrays[f"l{i}_near"] = layer.near
-        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_atlas(
+            path, self.grid, self.image_shape, self.layers, self.base, self.unit, self.key
+        )
 
     @classmethod
     def load(
@@ -468,92 +334,19 @@ class ManipulatorDepthAtlas:
                 from ``expected_key``.
         """
         path = Path(path)
+        data = read_arrays(path)
         try:
-            with np.load(path, allow_pickle=False) as npz:
-                data = {name: npz[name] for name in npz.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-            raise CacheError(
-                f"{path}: not a readable atlas file ({type(exc).__name__}: {exc})"
-            ) from exc
-        try:
-            return cls._from_arrays(data, expected_key, path)
+            return cls.from_stored(decode_arrays(data, expected_key, path))
         except CacheError:
             raise
         except (KeyError, ValueError, TypeError, IndexError, InvalidInputError) as exc:
-            raise CacheError(f"{path}: corrupt atlas ({type(exc).__name__}: {exc})") from exc
+            raise CacheError(
+                f"{path}: corrupt atlas ({type(exc).__name__}: {exc})", path=path
+            ) from exc
 
     @classmethod
-    def _from_arrays(
-        cls, data: dict, expected_key: str | None, path: Path
-    ) -> ManipulatorDepthAtlas:
-        version = int(data["format"])
-        if version != ATLAS_FORMAT:
-            raise CacheError(f"{path}: atlas format {version}, this version reads {ATLAS_FORMAT}")
-        key = str(data["key"])
-        if expected_key is not None and key != expected_key:
-            raise CacheError(
-                f"{path}: stale atlas (key {key[:12]}..., expected {expected_key[:12]}...)"
-            )
-        grid = CGrid(data["grid_lower"], data["grid_upper"], data["grid_shape"].tolist())
-        image_shape = tuple(int(v) for v in data["image_shape"])
-        base, unit = (float(v) for v in data["depth"])
-        layers = []
-        n_pixels = image_shape[0] * image_shape[1]
-        for i in range(int(data["n_layers"])):
-            axes = tuple(int(a) for a in data[f"l{i}_axes"])
-            layers.append(
-                AtlasLayer(
-                    axes=axes,
-                    shape=tuple(grid.shape[a] for a in axes),
-                    geometry=tuple(str(g) for g in data[f"l{i}_geometry"]),
-                    indptr=data[f"l{i}_indptr"],
-                    pixel=data[f"l{i}_pixel"],
-                    far=data[f"l{i}_far"],
-                    near=data[f"l{i}_near"],
-                    n_pixels=n_pixels,
-                )
-            )
-        return cls(grid, image_shape, layers, base, unit, key)
-
-
-def _check_layers(atlas: ManipulatorDepthAtlas) -> None:
-    """Refuse inconsistent arrays (a corrupt file must never be used)."""
-    grid = atlas.grid
-    if not (np.isfinite(atlas.base) and np.isfinite(atlas.unit) and atlas.unit > 0):
-        raise InvalidInputError(f"bad depth quantisation base={atlas.base}, unit={atlas.unit}")
-    if min(atlas.image_shape) < 1:
-        raise InvalidInputError(f"bad image shape {atlas.image_shape}")
-    pdtype = np.uint16 if atlas.n_pixels <= MAX_LEVEL + 1 else np.uint32
-    for i, layer in enumerate(atlas.layers):
-        name = f"layer {i} ({', '.join(layer.geometry)})"
-        if list(layer.axes) != sorted(set(layer.axes)) or any(
-            not 0 <= a < grid.ndim for a in layer.axes
-        ):
-            raise InvalidInputError(f"{name}: axes {layer.axes} not ascending grid axes")
-        if layer.n_pixels != atlas.n_pixels:
-            raise InvalidInputError(
-                f"{name}: {layer.n_pixels} pixels, the image has {atlas.n_pixels}"
-            )
-        ip = layer.indptr
-        if ip.dtype != np.int64 or ip.shape != (layer.n_sub + 1,):
-            raise InvalidInputError(
-                f"{name}: indptr {ip.dtype}{ip.shape}, expected int64({layer.n_sub + 1},)"
-            )
-        n = layer.pixel.size
-        if ip[0] != 0 or ip[-1] != n or np.any(np.diff(ip) < 0):
-            raise InvalidInputError(f"{name}: indptr not a monotone 0..{n} offset array")
-        for label, arr, dtype in (
-            ("pixel", layer.pixel, pdtype),
-            ("far", layer.far, np.uint16),
-            ("near", layer.near, np.uint16),
-        ):
-            if arr.dtype != dtype or arr.shape != (n,):
-                raise InvalidInputError(
-                    f"{name}: {label} {arr.dtype}{arr.shape}, expected {np.dtype(dtype)}({n},)"
-                )
-        if n and int(layer.pixel.max()) >= atlas.n_pixels:
-            raise InvalidInputError(
-                f"{name}: pixel index {int(layer.pixel.max())} >= {atlas.n_pixels}"
-            )
-        if np.any(layer.near > layer.far):
-            raise InvalidInputError(f"{name}: a near depth exceeds its far depth")
+    def from_stored(cls, stored: StoredAtlas) -> ManipulatorDepthAtlas:
+        """The atlas of a file's content (:func:`cforce.atlas.cache.decode_arrays`)."""
+        return cls(
+            stored.grid, stored.image_shape, stored.layers, stored.base, stored.unit, stored.key
+        )

@@ -16,9 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from cforce.geometry.armdepth import ArmDepth, merge_hits
-from cforce.atlas.atlas import MAX_LEVEL, AtlasLayer
 from cforce.atlas.key import DEPTH_UNIT
+from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
+from cforce.geometry.armdepth import ArmDepth, arm_depth_bound, merge_hits
 from cforce.grid import CGrid
 
 
@@ -61,8 +61,6 @@ def build_layers(
     arm: ArmDepth, grid: CGrid, progress: bool = False
 ) -> tuple[list[AtlasLayer], float, float, float]:
     """Cast every layer over its sub-grid. Returns ``(layers, base, unit, seconds)``."""
-    from cforce.cobstacle.exact import arm_depth_bound
-
     start = time.perf_counter()
     base, unit = depth_quantum(arm_depth_bound(arm.model, arm.collision_model, arm.cam))
     groups = group_layers(arm)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from cforce.atlas.atlas import MAX_LEVEL, AtlasLayer
+from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
 
 TILE = 8
 """Tile edge (pixels) of the free test's bounding boxes."""

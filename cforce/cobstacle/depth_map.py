@@ -38,8 +38,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cforce.atlas.atlas import MAX_LEVEL, AtlasLayer, ManipulatorDepthAtlas
+from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.cellpath import layer_occupied_by_cell
+from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
 from cforce.errors import InvalidInputError
 
 INVALID_POLICIES = ("occupied", "free")

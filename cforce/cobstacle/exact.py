@@ -12,7 +12,8 @@ which is convex and equals the convex hull of ``K`` and its copy scaled by
 ``L`` about ``c`` (REFERENCE.md; derived: the midpoint of ``l1 s1`` and
 ``l2 s2`` is ``m s`` with ``m = (l1 + l2) / 2`` and ``s`` a convex
 combination of ``s1, s2``). ``L`` is chosen so that the far copy lies beyond
-``far`` (m, camera depth), a bound on the arm's depth.
+``far`` (m, camera depth), a bound on the arm's depth
+(:func:`cforce.geometry.armdepth.arm_depth_bound`, importable from here too).
 
 Polytope error. Boxes are exact (8 corners). Round primitives are replaced
 by polytopes that *contain* them: on a sphere of radius ``r`` sample points
@@ -44,13 +45,14 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
+from tqdm import tqdm
 
-from cforce.geometry.camera import PinholeCamera
 from cforce.errors import InvalidInputError
-from cforce.grid import CGrid
+from cforce.geometry.armdepth import arm_depth_bound
+from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import ObstacleLike, as_primitives
+from cforce.grid import CGrid
 
-_TRANSLATING = ("JointModelP", "JointModelFreeFlyer", "JointModelTranslation")
 _SPHERE_SIZES = tuple(64 * 2**k for k in range(9))  # 64 ... 16384 lattice points
 
 
@@ -167,38 +169,6 @@ def shadow_volume(
     return ShadowVolume(_hull(pts), excess, z_near, z_near * scale)
 
 
-def arm_depth_bound(
-    model: pin.Model, collision_model: pin.GeometryModel, cam: PinholeCamera
-) -> float:
-    """An upper bound (m) on the camera depth of any point of the arm, in any configuration.
-
-    Every point lies within ``sum |joint offsets| + max (|geometry offset| +
-    geometry radius)`` of the world origin (rotations keep lengths; a
-    prismatic joint adds its largest travel), hence within that plus
-    ``|camera centre|`` of the camera centre.
-    """
-    reach = 0.0
-    for j in range(1, model.njoints):
-        reach += float(np.linalg.norm(model.jointPlacements[j].translation))
-        joint = model.joints[j]
-        if joint.shortname().startswith(_TRANSLATING):
-            i, n = joint.idx_q, joint.nq
-            lim = np.abs(
-                np.r_[model.lowerPositionLimit[i : i + n], model.upperPositionLimit[i : i + n]]
-            )
-            if not np.all(np.isfinite(lim)):
-                raise InvalidInputError(
-                    f"joint {model.names[j]} translates without finite limits: pass far= explicitly"
-                )
-            reach += float(np.max(lim)) * np.sqrt(n)
-    extent = 0.0
-    for g in collision_model.geometryObjects:
-        g.geometry.computeLocalAABB()
-        r = float(g.geometry.aabb_radius) + float(np.linalg.norm(g.geometry.aabb_center))
-        extent = max(extent, float(np.linalg.norm(g.placement.translation)) + r)
-    return float(np.linalg.norm(cam.center)) + reach + extent
-
-
 def exact_c_obstacle(
     model: pin.Model,
     collision_model: pin.GeometryModel,
@@ -280,8 +250,6 @@ def exact_c_obstacle(
     centers = grid.centers
     iterator = range(grid.n_cells)
     if progress:
-        from tqdm import tqdm
-
         iterator = tqdm(iterator, desc="exact C-obstacle", unit="cell")
     if volumes:
         for k in iterator:

@@ -25,11 +25,14 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.errors import InvalidInputError, ModelError
+from cforce.geometry.raycast import ray_intervals
 
 SUPPORTED_SHAPES = ("Sphere", "Capsule", "Cylinder", "Box")
 """Coal shape types the ray caster handles exactly."""
 
 _MIN_Z = 1e-6  # m: corners closer to the camera plane than this disable the box
+
+_TRANSLATING = ("JointModelP", "JointModelFreeFlyer", "JointModelTranslation")
 
 
 def geometry_axes(model: pin.Model, collision_model: pin.GeometryModel) -> list[tuple[int, ...]]:
@@ -140,8 +143,6 @@ class ArmDepth:
         Pixels ascending; ``near`` clipped at 0 (a shape around the camera's
         centre); rays meeting the shape only behind the camera are dropped.
         """
-        from cforce.geometry.raycast import ray_intervals
-
         pix = self.box_pixels(index, camera_T_shape)
         if pix.size == 0:
             empty = np.zeros(0)
@@ -193,3 +194,39 @@ def merge_hits(
     np.minimum.at(out_near, inverse, near)
     np.maximum.at(out_far, inverse, far)
     return upix, out_near, out_far
+
+
+def arm_depth_bound(
+    model: pin.Model, collision_model: pin.GeometryModel, cam
+) -> float:
+    """An upper bound (m) on the camera depth of any point of the arm, in any configuration.
+
+    ``cam`` is a :class:`cforce.geometry.camera.PinholeCamera` (its centre is used).
+
+    Every point lies within ``sum |joint offsets| + max (|geometry offset| +
+    geometry radius)`` of the world origin (rotations keep lengths; a
+    prismatic joint adds its largest travel), hence within that plus
+    ``|camera centre|`` of the camera centre.
+    """
+    reach = 0.0
+    for j in range(1, model.njoints):
+        reach += float(np.linalg.norm(model.jointPlacements[j].translation))
+        joint = model.joints[j]
+        if joint.shortname().startswith(_TRANSLATING):
+            i, n = joint.idx_q, joint.nq
+            lim = np.abs(
+                np.r_[model.lowerPositionLimit[i : i + n], model.upperPositionLimit[i : i + n]]
+            )
+            if not np.all(np.isfinite(lim)):
+                raise InvalidInputError(
+                    f"joint {model.names[j]} translates without finite limits: "
+                    "pass far= explicitly",
+                    name=model.names[j],
+                )
+            reach += float(np.max(lim)) * np.sqrt(n)
+    extent = 0.0
+    for g in collision_model.geometryObjects:
+        g.geometry.computeLocalAABB()
+        r = float(g.geometry.aabb_radius) + float(np.linalg.norm(g.geometry.aabb_center))
+        extent = max(extent, float(np.linalg.norm(g.placement.translation)) + r)
+    return float(np.linalg.norm(cam.center)) + reach + extent

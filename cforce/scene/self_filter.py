@@ -30,11 +30,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from cforce.errors import InvalidInputError
+from cforce.geometry.armdepth import ArmDepth
 
 
 def _arm_depth(arm):
-    from cforce.geometry.armdepth import ArmDepth
-
     if isinstance(arm, ArmDepth):
         return arm
     inner = getattr(arm, "arm_depth", None)
