@@ -12,10 +12,10 @@ softarm, a 160 x 120 camera, a box and a human arm in view, a 32^3 grid;
 * ``c_obstacle_wall_ms``: the same for a hard image, a flat wall at the arm's
   median far depth (``c_obstacle_wall_depth_m``) filling the frame: the cost
   grows with the (cell, pixel) pairs that satisfy Eq. 2.
-* ``naive_ms``: :func:`c_obstacle_naive` (one full-image comparison per cell)
-  timed on ``naive_cells_timed`` random cells and **extrapolated** to the
-  whole grid (``naive_ms_is_extrapolated``); checked equal to the fast result
-  on those cells (``naive_agrees``).
+* ``naive_ms``: :func:`cforce.testing.cobstacle.c_obstacle_naive` (one full-image
+  comparison per cell) timed on ``naive_cells_timed`` random cells and
+  **extrapolated** to the whole grid (``naive_ms_is_extrapolated``); checked
+  equal to the fast result on those cells (``naive_agrees``).
 * ``coal_octree_ms``: what a MoveIt-style user would do: back-project the depth
   image to points, ``coal.makeOctree(points, resolution)`` (resolution: the
   pixel footprint at the median observed depth), then for every cell Pinocchio
@@ -44,13 +44,14 @@ from scipy import ndimage
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.benchmarks.kit import median_time
-from cforce.cobstacle.depth_map import c_obstacle, c_obstacle_naive, depth_clearance
+from cforce.cobstacle.depth_map import c_obstacle, depth_clearance
 from cforce.cobstacle.exact import exact_c_obstacle
-from cforce.grid import CGrid
 from cforce.cobstacle.local import local_cells
+from cforce.cobstacle.validation import compare_with_exact
+from cforce.grid import CGrid
 from cforce.robot import load_robot
 from cforce.scene.scene_file import load_scene
-from cforce.cobstacle.validation import compare_with_exact
+from cforce.testing.cobstacle import c_obstacle_naive
 
 GOALS = {
     "c_obstacle_ms": 10.0,
@@ -88,6 +89,128 @@ def octree_c_obstacle(model, geometry, octree, grid: CGrid) -> np.ndarray:
     return out.reshape(grid.shape)
 
 
+def _build(model, geometry, cam, grid: CGrid) -> tuple[ManipulatorDepthAtlas, dict]:
+    """The atlas built without cache and prepared, with its build figures."""
+    start = time.perf_counter()
+    atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
+    build_s = time.perf_counter() - start
+    start = time.perf_counter()
+    atlas.prepare()  # the lazy layouts, once per atlas
+    prepare_s = time.perf_counter() - start
+    return atlas, {
+        "atlas_build_s": build_s,
+        "atlas_bytes": atlas.nbytes,
+        "atlas_bytes_per_cell": atlas.bytes_per_cell,
+        "atlas_entries": atlas.n_entries,
+        "atlas_depth_unit_m": atlas.unit,
+        "atlas_prepare_s": prepare_s,
+    }
+
+
+def _time_wall(atlas: ManipulatorDepthAtlas, cam, eps: float) -> dict:
+    """Eq. 2 on a hard image: a flat wall at the arm's median far depth fills the whole
+    image, so about half of all (cell, pixel) pairs satisfy Eq. 2."""
+    wall_depth = float(atlas.depth_of(np.median(atlas.layers[-1].far)))
+    wall = np.full(cam.shape, wall_depth)
+    wall_s = median_time(lambda: c_obstacle(atlas, wall, eps), repeat=7)
+    return {"c_obstacle_wall_ms": 1e3 * wall_s, "c_obstacle_wall_depth_m": wall_depth}
+
+
+def _time_naive(atlas, depth, eps: float, occupied, quick: bool) -> tuple[float, dict]:
+    """The naive reference on random cells, extrapolated to the grid: ``(seconds, figures)``."""
+    grid = atlas.grid
+    rng = np.random.default_rng(0)
+    n_naive = min(grid.n_cells, 64 if quick else 512)
+    cells = rng.choice(grid.n_cells, n_naive, replace=False)
+    start = time.perf_counter()
+    naive = c_obstacle_naive(atlas, depth, eps, cells=cells)
+    naive_s = (time.perf_counter() - start) / n_naive * grid.n_cells
+    naive_agrees = bool(np.array_equal(naive, occupied.reshape(-1)[cells]))
+    return naive_s, {
+        "naive_ms": 1e3 * naive_s,
+        "naive_ms_is_extrapolated": True,
+        "naive_cells_timed": n_naive,
+        "naive_agrees": naive_agrees,
+    }
+
+
+def _time_octree(model, geometry, cam, depth, grid: CGrid) -> tuple[float, dict]:
+    """The Coal octree baseline (build, then every cell): ``(seconds, figures)``."""
+    points = back_projected_points(cam, depth)
+    resolution = float(cam.pixel_footprint(np.median(depth[np.isfinite(depth)])))
+    start = time.perf_counter()
+    octree = coal.makeOctree(np.ascontiguousarray(points), resolution)
+    octree_build_s = time.perf_counter() - start
+    start = time.perf_counter()
+    octree_occ = octree_c_obstacle(model, geometry, octree, grid)
+    octree_s = time.perf_counter() - start
+    return octree_s, {
+        "coal_octree_ms": 1e3 * octree_s,
+        "coal_octree_build_ms": 1e3 * octree_build_s,
+        "coal_octree_resolution_m": resolution,
+        "coal_octree_points": int(len(points)),
+        "coal_octree_occupied_fraction": float(octree_occ.mean()),
+    }
+
+
+def _time_local(atlas, depth, eps: float, occupied) -> dict:
+    """The local query next to the C-obstacle, and the depth clearance over the grid."""
+    grid = atlas.grid
+    # a configuration a third of a cell off the centre of a free cell next to the C-obstacle
+    ring = np.argwhere(ndimage.binary_dilation(occupied) & ~occupied)
+    radius = 0.2
+    q = grid.center(ring[len(ring) // 2]) if len(ring) else (grid.lower + grid.upper) / 2
+    q = q + np.array([0.33, -0.33, 0.33]) * grid.cell_size
+    local = local_cells(atlas, depth, q, radius, eps)
+    local_s = median_time(lambda: local_cells(atlas, depth, q, radius, eps), repeat=51, number=50)
+    clearance_s = median_time(lambda: depth_clearance(atlas, depth), repeat=5)
+    return {
+        "local_query_ms": 1e3 * local_s,
+        "local_query_radius_rad": radius,
+        "local_query_cells_checked": local.n_checked,
+        "local_query_cells_occupied": int(len(local.indices)),
+        "depth_clearance_ms": 1e3 * clearance_s,
+    }
+
+
+def _check_exact(model, geometry, scene, atlas, depth) -> dict:
+    """Eq. 2 with ``eps = 0`` against Coal's exact C-obstacle (shadow volumes)."""
+    cam = scene.camera
+    start = time.perf_counter()
+    exact_occ, distance = exact_c_obstacle(
+        model,
+        geometry,
+        cam,
+        scene.obstacles,
+        atlas.grid,
+        eps=0.0,
+        shadow=True,
+        return_distance=True,
+        t=scene.time,
+    )
+    exact_s = time.perf_counter() - start
+    agreement = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
+    return {
+        "exact_ms": 1e3 * exact_s,
+        "agreement_with_exact": agreement.agreement_outside_band,
+        "exact_band_fraction": agreement.band_fraction,
+        "exact_misses_outside_band": agreement.misses_outside_band,
+        "exact_false_alarms_outside_band": agreement.false_alarms_outside_band,
+        "exact_occupied_fraction": agreement.exact_fraction,
+    }
+
+
+def goals_met(figures: dict) -> dict[str, bool]:
+    """Which of :data:`GOALS` the figures meet."""
+    return {
+        "c_obstacle_ms<=10": figures["c_obstacle_ms"] <= GOALS["c_obstacle_ms"],
+        "speedup_vs_coal_octree>=20": figures["speedup_vs_coal_octree"]
+        >= GOALS["speedup_vs_coal_octree"],
+        "local_query_ms<=0.2": figures["local_query_ms"] <= GOALS["local_query_ms"],
+        "atlas_build_s<=60": figures["atlas_build_s"] <= GOALS["atlas_build_s"],
+    }
+
+
 def run(quick: bool = False) -> dict:
     """Run the benchmark; ``quick`` uses an 8^3 grid. Returns the figures (see module docstring)."""
     model, geometry = load_robot("softarm")
@@ -98,61 +221,14 @@ def run(quick: bool = False) -> dict:
     depth = scene.render()
     eps = scene.eps
 
-    start = time.perf_counter()
-    atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
-    build_s = time.perf_counter() - start
-    start = time.perf_counter()
-    atlas.prepare()  # the lazy layouts, once per atlas
-    prepare_s = time.perf_counter() - start
-
+    atlas, atlas_figures = _build(model, geometry, cam, grid)
     occupied = c_obstacle(atlas, depth, eps)
     fast_s = median_time(lambda: c_obstacle(atlas, depth, eps), repeat=31)
-    # a hard case: a flat wall at the arm's median far depth fills the whole image, so
-    # about half of all (cell, pixel) pairs satisfy Eq. 2
-    wall_depth = float(atlas.depth_of(np.median(atlas.layers[-1].far)))
-    wall = np.full(cam.shape, wall_depth)
-    wall_s = median_time(lambda: c_obstacle(atlas, wall, eps), repeat=7)
-
-    rng = np.random.default_rng(0)
-    n_naive = min(grid.n_cells, 64 if quick else 512)
-    cells = rng.choice(grid.n_cells, n_naive, replace=False)
-    start = time.perf_counter()
-    naive = c_obstacle_naive(atlas, depth, eps, cells=cells)
-    naive_s = (time.perf_counter() - start) / n_naive * grid.n_cells
-    naive_agrees = bool(np.array_equal(naive, occupied.reshape(-1)[cells]))
-
-    points = back_projected_points(cam, depth)
-    resolution = float(cam.pixel_footprint(np.median(depth[np.isfinite(depth)])))
-    start = time.perf_counter()
-    octree = coal.makeOctree(np.ascontiguousarray(points), resolution)
-    octree_build_s = time.perf_counter() - start
-    start = time.perf_counter()
-    octree_occ = octree_c_obstacle(model, geometry, octree, grid)
-    octree_s = time.perf_counter() - start
-
-    # a configuration a third of a cell off the centre of a free cell next to the C-obstacle
-    ring = np.argwhere(ndimage.binary_dilation(occupied) & ~occupied)
-    radius = 0.2
-    q = grid.center(ring[len(ring) // 2]) if len(ring) else (grid.lower + grid.upper) / 2
-    q = q + np.array([0.33, -0.33, 0.33]) * grid.cell_size
-    local = local_cells(atlas, depth, q, radius, eps)
-    local_s = median_time(lambda: local_cells(atlas, depth, q, radius, eps), repeat=51, number=50)
-    clearance_s = median_time(lambda: depth_clearance(atlas, depth), repeat=5)
-
-    start = time.perf_counter()
-    exact_occ, distance = exact_c_obstacle(
-        model,
-        geometry,
-        cam,
-        scene.obstacles,
-        grid,
-        eps=0.0,
-        shadow=True,
-        return_distance=True,
-        t=scene.time,
-    )
-    exact_s = time.perf_counter() - start
-    agreement = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
+    wall_figures = _time_wall(atlas, cam, eps)
+    naive_s, naive_figures = _time_naive(atlas, depth, eps, occupied, quick)
+    octree_s, octree_figures = _time_octree(model, geometry, cam, depth, grid)
+    local_figures = _time_local(atlas, depth, eps, occupied)
+    exact_figures = _check_exact(model, geometry, scene, atlas, depth)
 
     figures = {
         "scene": scene.name,
@@ -162,43 +238,15 @@ def run(quick: bool = False) -> dict:
         "pixels_seen": int(np.isfinite(depth).sum()),
         "eps_m": eps,
         "occupied_fraction": float(occupied.mean()),
-        "atlas_build_s": build_s,
-        "atlas_bytes": atlas.nbytes,
-        "atlas_bytes_per_cell": atlas.bytes_per_cell,
-        "atlas_entries": atlas.n_entries,
-        "atlas_depth_unit_m": atlas.unit,
-        "atlas_prepare_s": prepare_s,
+        **atlas_figures,
         "c_obstacle_ms": 1e3 * fast_s,
-        "c_obstacle_wall_ms": 1e3 * wall_s,
-        "c_obstacle_wall_depth_m": wall_depth,
-        "naive_ms": 1e3 * naive_s,
-        "naive_ms_is_extrapolated": True,
-        "naive_cells_timed": n_naive,
-        "naive_agrees": naive_agrees,
-        "coal_octree_ms": 1e3 * octree_s,
-        "coal_octree_build_ms": 1e3 * octree_build_s,
-        "coal_octree_resolution_m": resolution,
-        "coal_octree_points": int(len(points)),
-        "coal_octree_occupied_fraction": float(octree_occ.mean()),
+        **wall_figures,
+        **naive_figures,
+        **octree_figures,
         "speedup_vs_coal_octree": octree_s / fast_s,
         "speedup_vs_naive": naive_s / fast_s,
-        "local_query_ms": 1e3 * local_s,
-        "local_query_radius_rad": radius,
-        "local_query_cells_checked": local.n_checked,
-        "local_query_cells_occupied": int(len(local.indices)),
-        "depth_clearance_ms": 1e3 * clearance_s,
-        "exact_ms": 1e3 * exact_s,
-        "agreement_with_exact": agreement.agreement_outside_band,
-        "exact_band_fraction": agreement.band_fraction,
-        "exact_misses_outside_band": agreement.misses_outside_band,
-        "exact_false_alarms_outside_band": agreement.false_alarms_outside_band,
-        "exact_occupied_fraction": agreement.exact_fraction,
+        **local_figures,
+        **exact_figures,
     }
-    figures["goals_met"] = {
-        "c_obstacle_ms<=10": figures["c_obstacle_ms"] <= GOALS["c_obstacle_ms"],
-        "speedup_vs_coal_octree>=20": figures["speedup_vs_coal_octree"]
-        >= GOALS["speedup_vs_coal_octree"],
-        "local_query_ms<=0.2": figures["local_query_ms"] <= GOALS["local_query_ms"],
-        "atlas_build_s<=60": figures["atlas_build_s"] <= GOALS["atlas_build_s"],
-    }
+    figures["goals_met"] = goals_met(figures)
     return figures

@@ -28,6 +28,7 @@ import numpy as np
 
 from cforce.benchmarks.kit import median_time
 from cforce.forces import COGCForce, MDCForce, PDCForce, StaticCForce
+from cforce.grid import CGrid
 from cforce.testing.forces import (
     centroids_loop,
     cog_force_loop,
@@ -37,7 +38,6 @@ from cforce.testing.forces import (
     pd_force_loop,
     static_force_loop,
 )
-from cforce.grid import CGrid
 
 GOALS = {"force_us": 100.0, "observe_ms": 5.0}
 """At most these, per method (issue 4)."""
@@ -49,6 +49,77 @@ def blob(grid: CGrid, shift: float) -> np.ndarray:
     a = (((c - [0.3 + shift, 0.2, -0.3]) / [1.8, 1.4, 1.2]) ** 2).sum(axis=1) <= 1
     b = (((c - [-0.9 + shift, 1.0, 0.4]) / [1.0, 1.1, 1.2]) ** 2).sum(axis=1) <= 1
     return (a | b).reshape(grid.shape)
+
+
+def _loop_reference(name, f, frames, grid, dt, q, qdot, K_S, K, radius):
+    """The obvious implementation of ``f.force(q, qdot, t)`` at the last frame, as a callable."""
+    prev_c, now_c = occupied_centres(frames[1], grid), occupied_centres(frames[2], grid)
+    law, floor = f.magnitude, f.min_distance
+    if name == "static":
+        return lambda: static_force_loop(now_c, q, K_S, radius, law, floor)
+    if name == "pd":
+        return lambda: pd_force_loop(prev_c, now_c, dt, q, K_S, K, radius, law, floor)
+    if name == "md":
+        return lambda: md_force_loop(prev_c, now_c, dt, q, qdot, K_S, K, radius, law, floor)
+    flat = np.flatnonzero(frames[-1].reshape(-1))
+    labels = f._labels.reshape(f._padded_shape)[f._inner].reshape(-1)[flat]
+    cogs, vels = f.cluster_cogs, f.cluster_velocities
+    return lambda: cog_force_loop(now_c, labels, cogs, vels, q, qdot, K_S, K, radius, law, floor)
+
+
+def _time_observe(name, f, frames, grid, dt, quick: bool) -> tuple[float, float]:
+    """Median ``observe()`` time of a fresh copy of ``f`` and of the obvious per-frame work, s."""
+    # observe(): alternate two frames on a fresh object, so each call does the full work.
+    g = type(f)(grid, **_kwargs(f))
+    state = {"t": 0.0, "k": 0}
+
+    def observe() -> None:
+        state["t"] += dt
+        state["k"] ^= 1
+        g.observe(frames[state["k"]], state["t"])
+
+    observe()
+    obs_s = median_time(observe, repeat=7, number=3 if quick else 10)
+    if name == "cog":
+
+        def obs_loop():
+            labels, m = label_bfs(frames[1])
+            centroids_loop(labels, m, grid)
+            return occupied_centres(frames[1], grid)
+    else:
+
+        def obs_loop():
+            return occupied_centres(frames[1], grid)
+
+    obs_loop_s = median_time(obs_loop, repeat=3 if name == "cog" else 7, number=1)
+    return obs_s, obs_loop_s
+
+
+def _measure(name, f, frames, grid, dt, q, qdot, K_S, K, radius, quick: bool) -> dict:
+    """The figures of one method (see the module docstring), ``goals_met`` as ``_goal``."""
+    for k, fr in enumerate(frames):
+        f.observe(fr, k * dt)
+    t_now = (len(frames) - 1) * dt
+    fast = f.force(q, qdot, t_now)
+    loop = _loop_reference(name, f, frames, grid, dt, q, qdot, K_S, K, radius)
+    ref = loop()
+    out: dict = {}
+    out[f"{name}_agrees"] = bool(
+        np.allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+    )
+    force_s = median_time(
+        lambda: f.force(q, qdot, t_now), repeat=7, number=50 if quick else 300
+    )
+    loop_s = median_time(loop, repeat=5, number=1 if quick else 3)
+    obs_s, obs_loop_s = _time_observe(name, f, frames, grid, dt, quick)
+    out[f"{name}_force_us"] = round(force_s * 1e6, 2)
+    out[f"{name}_force_loop_us"] = round(loop_s * 1e6, 1)
+    out[f"{name}_force_speedup"] = round(loop_s / force_s, 1)
+    out[f"{name}_observe_ms"] = round(obs_s * 1e3, 3)
+    out[f"{name}_observe_loop_ms"] = round(obs_loop_s * 1e3, 3)
+    out[f"{name}_observe_speedup"] = round(obs_loop_s / obs_s, 2)
+    out["_goal"] = force_s * 1e6 <= GOALS["force_us"] and obs_s * 1e3 <= GOALS["observe_ms"]
+    return out
 
 
 def run(quick: bool = False) -> dict:
@@ -74,81 +145,17 @@ def run(quick: bool = False) -> dict:
         "md": MDCForce(grid, K_S=K_S, K=K, radius=radius),
         "pd": PDCForce(grid, K_S=K_S, K=K, radius=radius),
     }
-    prev_c, now_c = occupied_centres(frames[1], grid), occupied_centres(frames[2], grid)
     goals_met = True
     for name, f in forces.items():
-        for k, fr in enumerate(frames):
-            f.observe(fr, k * dt)
-        t_now = (len(frames) - 1) * dt
-        fast = f.force(q, qdot, t_now)
-        law, floor = f.magnitude, f.min_distance
-        if name == "static":
-
-            def loop(f=f, law=law, floor=floor):
-                return static_force_loop(now_c, q, K_S, radius, law, floor)
-        elif name == "pd":
-
-            def loop(f=f, law=law, floor=floor):
-                return pd_force_loop(prev_c, now_c, dt, q, K_S, K, radius, law, floor)
-        elif name == "md":
-
-            def loop(f=f, law=law, floor=floor):
-                return md_force_loop(prev_c, now_c, dt, q, qdot, K_S, K, radius, law, floor)
-        else:
-            flat = np.flatnonzero(frames[-1].reshape(-1))
-            labels = f._labels.reshape(f._padded_shape)[f._inner].reshape(-1)[flat]
-            cogs, vels = f.cluster_cogs, f.cluster_velocities
-
-            def loop(f=f, law=law, floor=floor, labels=labels, cogs=cogs, vels=vels):
-                return cog_force_loop(
-                    now_c, labels, cogs, vels, q, qdot, K_S, K, radius, law, floor
-                )
-
-        ref = loop()
-        out[f"{name}_agrees"] = bool(
-            np.allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
-        )
-        force_s = median_time(
-            lambda f=f, t_now=t_now: f.force(q, qdot, t_now), repeat=7, number=50 if quick else 300
-        )
-        loop_s = median_time(loop, repeat=5, number=1 if quick else 3)
-
-        # observe(): alternate two frames on a fresh object, so each call does the full work.
-        g = type(f)(grid, **_kwargs(f))
-        state = {"t": 0.0, "k": 0}
-
-        def observe(g=g, state=state):
-            state["t"] += dt
-            state["k"] ^= 1
-            g.observe(frames[state["k"]], state["t"])
-
-        observe()
-        obs_s = median_time(observe, repeat=7, number=3 if quick else 10)
-        if name == "cog":
-
-            def obs_loop():
-                labels, m = label_bfs(frames[1])
-                centroids_loop(labels, m, grid)
-                return occupied_centres(frames[1], grid)
-        else:
-
-            def obs_loop():
-                return occupied_centres(frames[1], grid)
-
-        obs_loop_s = median_time(obs_loop, repeat=3 if name == "cog" else 7, number=1)
-
-        out[f"{name}_force_us"] = round(force_s * 1e6, 2)
-        out[f"{name}_force_loop_us"] = round(loop_s * 1e6, 1)
-        out[f"{name}_force_speedup"] = round(loop_s / force_s, 1)
-        out[f"{name}_observe_ms"] = round(obs_s * 1e3, 3)
-        out[f"{name}_observe_loop_ms"] = round(obs_loop_s * 1e3, 3)
-        out[f"{name}_observe_speedup"] = round(obs_loop_s / obs_s, 2)
-        goals_met &= force_s * 1e6 <= GOALS["force_us"] and obs_s * 1e3 <= GOALS["observe_ms"]
+        figures = _measure(name, f, frames, grid, dt, q, qdot, K_S, K, radius, quick)
+        goals_met &= figures.pop("_goal")
+        out.update(figures)
     out["goals_met"] = bool(goals_met)
     return out
 
 
 def _kwargs(f) -> dict:
+    """The keyword arguments that rebuild ``f`` on the same grid."""
     kw = {"K_S": f.K_S, "radius": f.radius}
     if hasattr(f, "K"):
         kw["K"] = f.K

@@ -1,13 +1,41 @@
 """The cforce command: depth-map C-obstacles, C-force simulations and benchmarks.
 
-Each subcommand lives in the modules of :mod:`cforce.cli`; this module only assembles them.
+Each subcommand lives in the modules of :mod:`cforce.cli`; this module only assembles them:
+``cforce map`` evaluates the C-obstacle of the paper's Section II-A (Eq. 2) for a
+scene, ``cforce sim2d`` runs the C-force simulations of Sections III and V,
+``cforce bench`` the benchmarks of :mod:`cforce.benchmarks`. The pieces shared
+with ``safe-brachistochrone`` (exit codes, JSON output) are in :mod:`cforce.cli.kit`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from cforce.cli.kit import run_cli
+from cforce.cli.kit import (
+    EXIT_FAILED,
+    EXIT_OK,
+    EXIT_USAGE,
+    USAGE_ERRORS,
+    CommandFailed,
+    add_subcommand,
+    print_json,
+    run_cli,
+    to_jsonable,
+)
+
+__all__ = [
+    "COMMANDS",
+    "EXIT_FAILED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "USAGE_ERRORS",
+    "CommandFailed",
+    "add_subcommand",
+    "main",
+    "print_json",
+    "run_cli",
+    "to_jsonable",
+]
 
 COMMANDS: list[str] = [
     "cforce.cli.bench",

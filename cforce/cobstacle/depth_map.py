@@ -23,9 +23,10 @@ far depth reaches ``O - eps`` are a prefix of the atlas's pixel-major list
 (sorted by decreasing far depth), found with one ``searchsorted`` over all
 pixels. When much of the image is near the camera (a wall, a blind sensor)
 that many pairs hold; a per-cell path then decides most cells from a few
-probes and bounds each (:mod:`cforce.atlas.cellpath`). :func:`c_obstacle_naive` is the
-obvious per-cell comparison of full depth maps; they agree exactly (both
-compare the same stored far depths with the same ``O - eps`` in float64).
+probes and bounds each (:mod:`cforce.atlas.cellpath`). The obvious per-cell
+comparison of full depth maps, :func:`cforce.testing.cobstacle.c_obstacle_naive`,
+is the reference they are tested against; they agree exactly (both compare the
+same stored far depths with the same ``O - eps`` in float64).
 The C-obstacle near one configuration only, for the control loop, is
 :func:`cforce.cobstacle.local.local_cells`.
 """
@@ -33,7 +34,6 @@ The C-obstacle near one configuration only, for the control loop, is
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +42,7 @@ from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.cellpath import layer_occupied_by_cell
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
 from cforce.errors import InvalidInputError
+from cforce.testing.cobstacle import c_obstacle_naive  # noqa: F401 - kept for cforce/__init__.py
 
 INVALID_POLICIES = ("occupied", "free")
 """Accepted values of ``invalid``: how NaN and 0 depths are treated."""
@@ -228,32 +229,3 @@ def depth_clearance(
             np.minimum.at(best, pm.cell[entries], gap)
         np.minimum(out, layer.broadcast(best, atlas.grid.shape), out=out)
     return out
-
-
-def c_obstacle_naive(
-    atlas: ManipulatorDepthAtlas,
-    depth: ArrayLike,
-    eps: float = 0.0,
-    invalid: str = "occupied",
-    cells: Sequence[int] | NDArray[np.integer] | None = None,
-) -> NDArray[np.bool_]:
-    """The obvious Eq. 2: for each cell build the full ``M_dm(q)`` and compare it with ``O_dm``.
-
-    Slow (one full-image comparison per cell); the reference for :func:`c_obstacle`.
-    With ``cells`` (flat indices) only those are checked and a 1-D array is returned.
-    """
-    eps = check_eps(eps)
-    if invalid not in INVALID_POLICIES:
-        raise InvalidInputError(f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}")
-    obs = np.array(depth, dtype=np.float64)
-    if obs.shape != atlas.image_shape:
-        raise InvalidInputError(
-            f"depth image has shape {obs.shape}, the atlas camera's is {atlas.image_shape}"
-        )
-    if np.any(obs < 0):
-        raise InvalidInputError("depth must be >= 0 (m) or NaN/inf")
-    unknown = np.isnan(obs) | (obs == 0)
-    obs[unknown] = 0.0 if invalid == "occupied" else np.inf
-    chosen = range(atlas.grid.n_cells) if cells is None else [int(c) for c in cells]
-    result = np.array([bool(np.any(atlas.far_map(c) >= obs - eps)) for c in chosen], dtype=bool)
-    return result.reshape(atlas.grid.shape) if cells is None else result

@@ -1,7 +1,15 @@
-"""The repulsive C-forces of the paper's Section III, one module per variant."""
+"""The repulsive C-forces of the paper's Section III, one module per variant.
+
+The occupied cells near the configuration push it away: the static C-force
+``F_RS`` (:mod:`~cforce.forces.static`), the cluster (centre-of-gravity)
+C-force of Sections III-A and III-B with Eqs. 3 and 4 (:mod:`~cforce.forces.cog`),
+and the MD and PD C-forces of Section III-C (:mod:`~cforce.forces.md`,
+:mod:`~cforce.forces.pd`), on the common base of :mod:`~cforce.forces.base` (the static term
+``F_RS`` of Section III, summed over the occupied cells near ``q``).
+"""
 
 from cforce.forces.base import CForce, InverseDistance, Neighbours, inverse_distance
-from cforce.forces.cog import ClusterTrack, COGCForce, cluster_centroids
+from cforce.forces.cog import COGCForce, ClusterTrack, cluster_centroids
 from cforce.forces.md import MDCForce
 from cforce.forces.pd import PDCForce
 from cforce.forces.static import StaticCForce

@@ -1,1 +1,32 @@
-"""cforce.testing."""
+"""The slow, obvious references the fast paths are tested and benchmarked against.
+
+Each function does the plainest thing the paper describes: Eq. 2 of Section
+II-A by comparing every cell's full depth map with the image
+(:mod:`~cforce.testing.cobstacle`), and the C-forces of Section III by Python
+loops over the occupied cells and a breadth-first flood fill
+(:mod:`~cforce.testing.forces`). They share no code with the fast paths of
+:mod:`cforce.cobstacle` and :mod:`cforce.forces`; the tests check that both
+agree and the benchmarks report speeds as ratios to these.
+"""
+
+from cforce.testing.cobstacle import c_obstacle_naive
+from cforce.testing.forces import (
+    centroids_loop,
+    cog_force_loop,
+    label_bfs,
+    md_force_loop,
+    occupied_centres,
+    pd_force_loop,
+    static_force_loop,
+)
+
+__all__ = [
+    "c_obstacle_naive",
+    "centroids_loop",
+    "cog_force_loop",
+    "label_bfs",
+    "md_force_loop",
+    "occupied_centres",
+    "pd_force_loop",
+    "static_force_loop",
+]

@@ -66,7 +66,8 @@ def patchy_atlas(seed: int, image_shape=(24, 40)):
 @pytest.mark.parametrize("seed", range(5))
 def test_per_cell_path_decides_hits_free_cells_and_the_rest_exactly(seed) -> None:
     from cforce.atlas.cellpath import classify, layer_occupied_by_cell
-    from cforce.cobstacle.depth_map import c_obstacle_naive, observed_depth, threshold_levels
+    from cforce.cobstacle.depth_map import observed_depth, threshold_levels
+    from cforce.testing.cobstacle import c_obstacle_naive
 
     atlas = patchy_atlas(seed)
     rng = np.random.default_rng(seed + 50)

@@ -20,11 +20,11 @@ from cforce.cobstacle import depth_map as cobstacle
 from cforce.atlas.atlas import AtlasLayer, ManipulatorDepthAtlas
 from cforce.cobstacle.depth_map import (
     c_obstacle,
-    c_obstacle_naive,
     depth_clearance,
     observed_depth,
     threshold_levels,
 )
+from cforce.testing.cobstacle import c_obstacle_naive
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
 from cforce.cobstacle.local import local_cells

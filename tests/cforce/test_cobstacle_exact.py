@@ -19,7 +19,8 @@ from hypothesis import strategies as st
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.geometry.camera import PinholeCamera
-from cforce.cobstacle.depth_map import c_obstacle, c_obstacle_naive
+from cforce.cobstacle.depth_map import c_obstacle
+from cforce.testing.cobstacle import c_obstacle_naive
 from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.grid import CGrid
 from cforce.scene.human import HumanArm
