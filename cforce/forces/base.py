@@ -124,6 +124,7 @@ class CForce(ABC):
     def __init__(
         self,
         grid: CGrid,
+        *,
         K_S: float,
         radius: float,
         magnitude: Magnitude | None = None,

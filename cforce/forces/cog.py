@@ -122,6 +122,7 @@ class COGCForce(CForce):
     def __init__(
         self,
         grid: CGrid,
+        *,
         K_S: float,
         K: float,
         radius: float,
@@ -135,7 +136,9 @@ class COGCForce(CForce):
         relative: bool = True,
         approach_only: bool = True,
     ) -> None:
-        super().__init__(grid, K_S, radius, magnitude, min_distance)
+        super().__init__(
+            grid, K_S=K_S, radius=radius, magnitude=magnitude, min_distance=min_distance
+        )
         self.K = check_gain("K", K)
         self.deadband = check_gain("jitter", jitter) * float(np.min(grid.cell_size))
         if int(consistent_frames) != consistent_frames or consistent_frames < 1:

@@ -57,6 +57,7 @@ class MDCForce(CForce):
     def __init__(
         self,
         grid: CGrid,
+        *,
         K_S: float,
         K: float,
         radius: float,
@@ -64,7 +65,9 @@ class MDCForce(CForce):
         min_distance: float | None = None,
         approach_only: bool = True,
     ) -> None:
-        super().__init__(grid, K_S, radius, magnitude, min_distance)
+        super().__init__(
+            grid, K_S=K_S, radius=radius, magnitude=magnitude, min_distance=min_distance
+        )
         self.K = check_gain("K", K)
         self.approach_only = bool(approach_only)
         self._previous: NDArray[np.bool_] | None = None

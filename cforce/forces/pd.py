@@ -40,13 +40,16 @@ class PDCForce(CForce):
     def __init__(
         self,
         grid: CGrid,
+        *,
         K_S: float,
         K: float,
         radius: float,
         magnitude: Magnitude | None = None,
         min_distance: float | None = None,
     ) -> None:
-        super().__init__(grid, K_S, radius, magnitude, min_distance)
+        super().__init__(
+            grid, K_S=K_S, radius=radius, magnitude=magnitude, min_distance=min_distance
+        )
         self.K = check_gain("K", K)
         self._previous: NDArray[np.bool_] | None = None
         self._dt: float | None = None
