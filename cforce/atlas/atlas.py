@@ -239,11 +239,19 @@ class ManipulatorDepthAtlas:
         flat = np.asarray(cell, dtype=np.int64).reshape(-1)
         if flat.size == 1:
             if not 0 <= int(flat[0]) < self.grid.n_cells:
-                raise InvalidInputError(f"cell {int(flat[0])} outside 0..{self.grid.n_cells - 1}")
+                raise InvalidInputError(
+                    f"cell {int(flat[0])} outside 0..{self.grid.n_cells - 1}",
+                    name="cell",
+                    value=cell,
+                )
             multi = np.array(np.unravel_index(int(flat[0]), self.grid.shape)).reshape(1, -1)
         elif flat.size == self.grid.ndim:
             if np.any(flat < 0) or np.any(flat >= np.array(self.grid.shape)):
-                raise InvalidInputError(f"cell {tuple(flat)} outside grid shape {self.grid.shape}")
+                raise InvalidInputError(
+                    f"cell {tuple(flat)} outside grid shape {self.grid.shape}",
+                    name="cell",
+                    value=cell,
+                )
             multi = flat.reshape(1, -1)
         else:
             raise InvalidInputError(

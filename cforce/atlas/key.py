@@ -27,7 +27,8 @@ def check_grid_within_limits(model: pin.Model, grid: CGrid) -> None:
     if model.nq != model.nv:
         raise ModelError(
             f"the atlas needs a model whose configuration is a plain vector (nq == nv); "
-            f"got nq={model.nq}, nv={model.nv}"
+            f"got nq={model.nq}, nv={model.nv}",
+            name=model.name,
         )
     if grid.ndim != model.nq:
         raise InvalidInputError(
@@ -41,7 +42,9 @@ def check_grid_within_limits(model: pin.Model, grid: CGrid) -> None:
             raise InvalidInputError(
                 f"grid axis {k} ({_coordinate_name(model, k)}) spans "
                 f"[{grid.lower[k]}, {grid.upper[k]}], "
-                f"outside the joint limits [{lo[k]}, {hi[k]}]"
+                f"outside the joint limits [{lo[k]}, {hi[k]}]",
+                name=_coordinate_name(model, k),
+                value=(float(grid.lower[k]), float(grid.upper[k])),
             )
 
 

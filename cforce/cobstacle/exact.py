@@ -224,7 +224,9 @@ def exact_c_obstacle(
     if grid.ndim != model.nq:
         raise InvalidInputError(f"grid has {grid.ndim} axes, the model has nq = {model.nq}")
     if not (np.isfinite(eps) and eps >= 0):
-        raise InvalidInputError(f"eps must be finite and >= 0 (m), got {eps!r}")
+        raise InvalidInputError(
+            f"eps must be finite and >= 0 (m), got {eps!r}", name="eps", value=eps
+        )
     prims = as_primitives(obstacles, t)
     # `volumes` keeps a Python reference to every shape handed to Coal.
     volumes: list[tuple[coal.ShapeBase, coal.Transform3s]] = []

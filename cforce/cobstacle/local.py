@@ -152,9 +152,13 @@ def local_cells(
     try:
         radius = float(radius)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"radius must be a number (rad), got {radius!r}") from exc
+        raise InvalidInputError(
+            f"radius must be a number (rad), got {radius!r}", name="radius", value=radius
+        ) from exc
     if not math.isfinite(radius) or radius <= 0:
-        raise InvalidInputError(f"radius must be positive and finite (rad), got {radius}")
+        raise InvalidInputError(
+            f"radius must be positive and finite (rad), got {radius}", name="radius", value=radius
+        )
     arr = np.asarray(depth)
     if arr.shape != atlas.image_shape:
         raise InvalidInputError(
@@ -164,7 +168,9 @@ def local_cells(
     grid = atlas.grid
     qq = np.asarray(q, dtype=float).reshape(-1)
     if qq.size != grid.ndim or not np.isfinite(qq).all():
-        raise InvalidInputError(f"q must hold {grid.ndim} finite values (rad), got {qq}")
+        raise InvalidInputError(
+            f"q must hold {grid.ndim} finite values (rad), got {qq}", name="q", value=qq
+        )
     # grid.index_of(qq), inlined: the cell containing q, clipped onto the grid
     index = np.minimum(
         np.maximum(((qq - grid.lower) // grid.cell_size).astype(np.int64), 0), _grid_last(grid)

@@ -57,7 +57,9 @@ class ArmDimensions:
         for name in ("upper_arm", "forearm", "hand", "r_upper_arm", "r_forearm", "r_hand"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
-                raise InvalidInputError(f"arm dimension {name} must be positive, got {v!r}")
+                raise InvalidInputError(
+                    f"arm dimension {name} must be positive, got {v!r}", name=name, value=v
+                )
         if self.hand <= self.r_hand:
             raise InvalidInputError(
                 f"hand length {self.hand} m must exceed the hand radius {self.r_hand} m"
@@ -67,7 +69,9 @@ class ArmDimensions:
     def from_height(cls, height: float = 1.75) -> ArmDimensions:
         """Dimensions of a person of body height ``height`` (m) by Winter's fractions."""
         if not (np.isfinite(height) and 1.0 <= height <= 2.3):
-            raise InvalidInputError(f"body height must lie in [1.0, 2.3] m, got {height!r}")
+            raise InvalidInputError(
+                f"body height must lie in [1.0, 2.3] m, got {height!r}", name="height", value=height
+            )
         return cls(*(f * height for f in WINTER_FRACTIONS.values()))
 
     @property
