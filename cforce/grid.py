@@ -85,7 +85,8 @@ class CGrid:
         return hash((self.shape, self.lower.tobytes(), self.upper.tobytes()))
 
     def __repr__(self) -> str:
-        return f"CGrid(lower={self.lower.tolist()}, upper={self.upper.tolist()}, shape={self.shape})"
+        lower, upper = self.lower.tolist(), self.upper.tolist()
+        return f"CGrid(lower={lower}, upper={upper}, shape={self.shape})"
 
     @property
     def ndim(self) -> int:

@@ -100,7 +100,9 @@ def test_the_cli_maps_the_tree_to_exit_2(monkeypatch, capsys, exc):
     assert str(exc) in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("exc", [RuntimeError("a bug"), ValueError("a bug"), FileNotFoundError("f")])
+@pytest.mark.parametrize(
+    "exc", [RuntimeError("a bug"), ValueError("a bug"), FileNotFoundError("f")]
+)
 def test_any_other_exception_is_a_traceback(monkeypatch, exc):
     with pytest.raises(type(exc)):
         run_cli("x", "test", _tool(monkeypatch, exc), ["boom"])

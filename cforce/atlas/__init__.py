@@ -11,7 +11,7 @@ per-cell summaries for images near the camera (:mod:`~cforce.atlas.cellpath`).
 from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.cache import CACHE_ENV, StoredAtlas, default_cache_dir
 from cforce.atlas.key import ATLAS_FORMAT, DEPTH_UNIT, atlas_key
-from cforce.atlas.layer import AtlasLayer, MAX_LEVEL, PixelMajor
+from cforce.atlas.layer import MAX_LEVEL, AtlasLayer, PixelMajor
 
 __all__ = [
     "ATLAS_FORMAT",

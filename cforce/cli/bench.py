@@ -35,7 +35,8 @@ def register_bench_command(
     parser = add_subcommand(
         subparsers,
         "bench",
-        "run benchmarks and print their figures with ratios against a baseline measured in the same run",
+        "run benchmarks and print their figures with ratios against a baseline measured "
+        "in the same run",
         f"  {prog} bench --json\n  {prog} bench {' '.join(names[:2])} --quick\n",
         lambda args: _run(args, package),
     )

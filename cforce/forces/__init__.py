@@ -9,7 +9,7 @@ and the MD and PD C-forces of Section III-C (:mod:`~cforce.forces.md`,
 """
 
 from cforce.forces.base import CForce, InverseDistance, Neighbours, inverse_distance
-from cforce.forces.cog import COGCForce, ClusterTrack, cluster_centroids
+from cforce.forces.cog import ClusterTrack, COGCForce, cluster_centroids
 from cforce.forces.md import MDCForce
 from cforce.forces.pd import PDCForce
 from cforce.forces.static import StaticCForce

@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from cforce.geometry.camera import PinholeCamera
 from cforce.errors import InvalidInputError
+from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.raycast import ray_intervals
 
 Primitive = tuple[coal.ShapeBase, pin.SE3]

@@ -8,7 +8,7 @@ the self-filter removes the arm's own surface from ``O_dm`` when the camera
 sees the arm (:mod:`~cforce.scene.self_filter`; not in the paper).
 """
 
-from cforce.scene.human import ArmDimensions, HumanArm, POSE_NAMES, WINTER_FRACTIONS, pose_points
+from cforce.scene.human import POSE_NAMES, WINTER_FRACTIONS, ArmDimensions, HumanArm, pose_points
 from cforce.scene.scene_file import Scene, load_scene
 from cforce.scene.self_filter import explained_pixels, self_filter
 from cforce.scene.sensor import DepthSensor

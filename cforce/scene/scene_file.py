@@ -50,12 +50,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from cforce.geometry.camera import PinholeCamera
 from cforce.errors import CForceError, InvalidInputError, ModelError
-from cforce.grid import CGrid
-from cforce.scene.human import ArmDimensions, HumanArm
+from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import ObstacleLike, Primitive, as_primitives, render_depth
+from cforce.grid import CGrid
 from cforce.resources import scene_path
+from cforce.scene.human import ArmDimensions, HumanArm
 from cforce.scene.sensor import DepthSensor
 
 _TOP_KEYS = {"name", "description", "time", "eps", "camera", "grid", "obstacle", "human", "sensor"}

@@ -7,11 +7,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cforce.geometry.armdepth import ArmDepth, geometry_axes
 from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.key import ATLAS_FORMAT, atlas_key
-from cforce.geometry.camera import PinholeCamera
 from cforce.errors import CacheError, InvalidInputError, ModelError
+from cforce.geometry.armdepth import ArmDepth, geometry_axes
+from cforce.geometry.camera import PinholeCamera
 from cforce.grid import CGrid
 from cforce.robot import load_robot
 

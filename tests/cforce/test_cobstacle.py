@@ -16,18 +16,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cforce.cobstacle import depth_map as cobstacle
 from cforce.atlas.atlas import AtlasLayer, ManipulatorDepthAtlas
+from cforce.cobstacle import depth_map as cobstacle
 from cforce.cobstacle.depth_map import (
     c_obstacle,
     depth_clearance,
     observed_depth,
     threshold_levels,
 )
-from cforce.testing.cobstacle import c_obstacle_naive
+from cforce.cobstacle.local import local_cells
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
-from cforce.cobstacle.local import local_cells
+from cforce.testing.cobstacle import c_obstacle_naive
 
 LAYER_AXES = [(), (0,), (1, 2), (0, 1, 2)]
 

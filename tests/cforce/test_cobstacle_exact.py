@@ -18,16 +18,16 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
-from cforce.geometry.camera import PinholeCamera
 from cforce.cobstacle.depth_map import c_obstacle
-from cforce.testing.cobstacle import c_obstacle_naive
 from cforce.cobstacle.exact import exact_c_obstacle
-from cforce.grid import CGrid
-from cforce.scene.human import HumanArm
-from cforce.geometry.render import render_depth
-from cforce.robot import load_robot
-from cforce.scene.scene_file import load_scene
 from cforce.cobstacle.validation import compare_with_exact
+from cforce.geometry.camera import PinholeCamera
+from cforce.geometry.render import render_depth
+from cforce.grid import CGrid
+from cforce.robot import load_robot
+from cforce.scene.human import HumanArm
+from cforce.scene.scene_file import load_scene
+from cforce.testing.cobstacle import c_obstacle_naive
 
 CAMERA_POSE = dict(position=[0.55, -1.75, 1.15], target=[0.45, 0.05, 0.35])
 

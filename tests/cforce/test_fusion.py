@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
-from cforce.geometry.camera import PinholeCamera
 from cforce.cobstacle.depth_map import c_obstacle
-from cforce.errors import InvalidInputError
 from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.cobstacle.fusion import fused_c_obstacle, grey_area_cells, grey_area_reduction
-from cforce.grid import CGrid
+from cforce.cobstacle.validation import cell_max_depth
+from cforce.errors import InvalidInputError
+from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import render_depth
+from cforce.grid import CGrid
 from cforce.robot import load_robot
 from cforce.scene.scene_file import load_scene
-from cforce.cobstacle.validation import cell_max_depth
 
 
 @pytest.fixture(scope="module")

@@ -6,13 +6,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cforce.geometry.armdepth import ArmDepth
 from cforce.atlas.atlas import ManipulatorDepthAtlas
-from cforce.geometry.camera import PinholeCamera
 from cforce.cobstacle.depth_map import c_obstacle
 from cforce.errors import InvalidInputError
-from cforce.grid import CGrid
+from cforce.geometry.armdepth import ArmDepth
+from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import render_depth
+from cforce.grid import CGrid
 from cforce.robot import load_robot
 from cforce.scene.scene_file import load_scene
 from cforce.scene.self_filter import explained_pixels, self_filter
