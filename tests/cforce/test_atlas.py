@@ -13,38 +13,26 @@ from cforce.atlas.key import ATLAS_FORMAT, atlas_key
 from cforce.geometry.camera import PinholeCamera
 from cforce.errors import CacheError, InvalidInputError, ModelError
 from cforce.grid import CGrid
-from cforce.robot import load_robot
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return load_robot("softarm")
+def robot(softarm):
+    return softarm
 
 
 @pytest.fixture(scope="module")
-def cam():
-    return PinholeCamera.look_at(
-        [0.55, -1.75, 1.15],
-        [0.45, 0.05, 0.35],
-        width=64,
-        height=48,
-        fx=60.0,
-        fy=60.0,
-        cx=31.5,
-        cy=23.5,
-    )
+def cam(small_camera):
+    return small_camera
 
 
 @pytest.fixture(scope="module")
-def grid(robot):
-    model, _ = robot
-    return CGrid(model.lowerPositionLimit, model.upperPositionLimit, (5, 4, 6))
+def grid(small_grid):
+    return small_grid
 
 
 @pytest.fixture(scope="module")
-def atlas(robot, cam, grid):
-    model, geometry = robot
-    return ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
+def atlas(small_atlas):
+    return small_atlas
 
 
 def test_layers_follow_the_kinematic_chain(robot, atlas) -> None:

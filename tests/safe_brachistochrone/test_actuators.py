@@ -7,17 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from safe_brachistochrone import load_arm
 from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 
 EPS = np.finfo(float).eps
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
 
 
 @pytest.fixture(scope="module")

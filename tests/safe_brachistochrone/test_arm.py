@@ -9,11 +9,6 @@ from safe_brachistochrone import ModelError, load_arm, load_arm_from_files
 from safe_brachistochrone.hardware.arm import ACTUATOR_FILE
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
 def test_identity_by_dimensions_and_masses(arm):
     m = arm.model
     assert arm.joint_names == ["base_yaw", "shoulder_pitch", "elbow_pitch"]

@@ -5,14 +5,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from safe_brachistochrone import ISO15066Safety, SafeBrachistochrone, load_arm
+from safe_brachistochrone import ISO15066Safety, SafeBrachistochrone
 from safe_brachistochrone.ocp.arm_plant import DEFAULT_IMPACT_FRAMES, frame_position
 from safe_brachistochrone.ocp.problem import CHECK_TOLERANCES
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
 
 
 def test_frame_positions_and_jacobians_match_pinocchio(arm):

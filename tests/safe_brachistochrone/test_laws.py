@@ -19,11 +19,6 @@ from safe_brachistochrone import (
 from safe_brachistochrone.control.laws import StiffnessRange
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
-
-
 def _reference(kind, gains, qdot, F_R, arm, lo, hi):
     """The paper's formula for one joint at a time, saturated; no vectorisation, no tricks."""
     out = []

@@ -4,13 +4,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from safe_brachistochrone import InvalidInputError, load_arm
+from safe_brachistochrone import InvalidInputError
 from safe_brachistochrone.control.safety_filter import SafetyFilter, closed_form_solution
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
 
 
 def _random_step(rng, arm):

@@ -9,7 +9,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from safe_brachistochrone import load_arm
 from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.sim.contact import ContactBody, ForceSensor
 from safe_brachistochrone.control.free_motion import ArimotoController
@@ -21,11 +20,6 @@ from safe_brachistochrone.sim.trajectory import Trajectory
 JOINT_MODELS = ("mckibben", "vsa")
 KP = np.array([10.0, 20.0, 8.0])  # N m/rad
 KD = np.array([2.5, 3.0, 0.8])  # N m s/rad
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
 
 
 def _fastest_mode(sim: ArmSimulator, q: np.ndarray, sigma: np.ndarray) -> float:
