@@ -17,13 +17,14 @@ from cforce.errors import InvalidInputError
 
 
 def discover(package: str) -> dict[str, ModuleType]:
-    """The benchmark modules of ``package``, by name."""
+    """The benchmark modules of ``package``, by name: those that define ``run``."""
     pkg = importlib.import_module(package)
-    return {
+    modules = {
         info.name: importlib.import_module(f"{package}.{info.name}")
         for info in pkgutil.iter_modules(pkg.__path__)
         if not info.name.startswith("_")
     }
+    return {name: module for name, module in modules.items() if callable(getattr(module, "run", None))}
 
 
 def register_bench_command(
