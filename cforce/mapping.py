@@ -16,9 +16,20 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.cobstacle.depth_map import c_obstacle, check_eps, depth_clearance
+from cforce.cobstacle.exact import exact_c_obstacle
+from cforce.cobstacle.fusion import fused_c_obstacle
+from cforce.cobstacle.validation import compare_with_exact
 from cforce.errors import InvalidInputError
+from cforce.geometry.camera import PinholeCamera
 from cforce.grid import CGrid
+from cforce.plotting.cobstacle import plot_c_obstacle_3d, plot_c_obstacle_slices, plot_depth
 from cforce.scene.scene_file import Scene
+from cforce.scene.sensor import DepthSensor
+
+View = tuple[ManipulatorDepthAtlas, np.ndarray, PinholeCamera]
+"""One camera's atlas, its depth image (m) and the camera."""
 
 
 def map_scene(
@@ -56,52 +67,89 @@ def map_scene(
     ``c_obstacle.npz`` and, for a 3-D C-space, ``c_obstacle_3d.png`` and
     ``c_obstacle_slices.png``. The summary lists them under ``written``.
     """
-    from cforce.atlas.atlas import ManipulatorDepthAtlas
-    from cforce.cobstacle.depth_map import c_obstacle, check_eps, depth_clearance
-    from cforce.plotting.cobstacle import plot_c_obstacle_3d, plot_c_obstacle_slices, plot_depth
-    from cforce.cobstacle.fusion import fused_c_obstacle
-    from cforce.scene.sensor import DepthSensor
-
     eps = check_eps(scene.eps if eps is None else eps)
     t = scene.time if t is None else float(t)
+    grid = _grid(scene, model, grid_shape)
+    cams = _cameras(scene, cameras)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    views, written = [], []
+    for k in cams:
+        atlas = ManipulatorDepthAtlas.build(
+            model, geometry, scene.cameras[k], grid, progress=progress, cache_dir=cache_dir
+        )
+        depth = _depth(scene, k, t, sensor, seed)
+        written += _write_depth(scene, k, t, depth, out, several=len(cams) > 1)
+        views.append((atlas, depth, scene.cameras[k]))
+    occupied, files = _write_c_obstacle(scene, model, grid, views, cams, eps, invalid, out)
+    written += files
+    summary = _summary(scene, cams, t, eps, invalid, grid, occupied, views, sensor, written)
+    if agreement:
+        reports = [_agreement(model, geometry, scene, grid, view, invalid, t) for view in views]
+        summary["agreement"] = reports if len(reports) > 1 else reports[0]
+    return summary
+
+
+def _grid(scene: Scene, model: pin.Model, grid_shape: Sequence[int] | None) -> CGrid:
+    """The scene's C-space grid, re-celled to ``grid_shape`` when given."""
     grid = scene.grid(model)
-    if grid_shape is not None:
-        if len(grid_shape) != model.nq:
-            raise InvalidInputError(
-                f"grid_shape takes {model.nq} numbers (one per joint), got {list(grid_shape)}"
-            )
-        grid = CGrid(grid.lower, grid.upper, grid_shape)
+    if grid_shape is None:
+        return grid
+    if len(grid_shape) != model.nq:
+        raise InvalidInputError(
+            f"grid_shape takes {model.nq} numbers (one per joint), got {list(grid_shape)}"
+        )
+    return CGrid(grid.lower, grid.upper, grid_shape)
+
+
+def _cameras(scene: Scene, cameras: Sequence[int]) -> list[int]:
+    """The camera numbers asked for, checked against the scene's cameras."""
     cams = list(cameras)
     bad = [k for k in cams if not 0 <= k < len(scene.cameras)]
     if bad or not cams:
         raise InvalidInputError(
             f"cameras {cams}: the scene has {len(scene.cameras)} camera(s), numbered from 0"
         )
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    return cams
 
-    views, written = [], []
-    for k in cams:
-        cam = scene.cameras[k]
-        atlas = ManipulatorDepthAtlas.build(
-            model, geometry, cam, grid, progress=progress, cache_dir=cache_dir
-        )
-        depth = scene.render(camera=k, t=t)
-        if sensor:
-            model_k = scene.sensor or DepthSensor.typical_tof()
-            model_k.reset(seed + k)
-            depth = model_k.measure(depth)
-        stem = "depth" if len(cams) == 1 else f"depth_{k}"
-        np.savez(
-            out / f"{stem}.npz",
-            depth=depth,
-            intrinsics=np.array([cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy]),
-            world_T_camera=cam.pose.homogeneous,
-        )
-        plot_depth(depth, out / f"{stem}.png", title=f"{scene.name}: camera {k}, t = {t:g} s")
-        written += [out / f"{stem}.npz", out / f"{stem}.png"]
-        views.append((atlas, depth, cam))
 
+def _depth(scene: Scene, k: int, t: float, sensor: bool, seed: int) -> np.ndarray:
+    """Camera ``k``'s depth image (m) at ``t`` (s), through the sensor model if asked."""
+    depth = scene.render(camera=k, t=t)
+    if sensor:
+        model_k = scene.sensor or DepthSensor.typical_tof()
+        model_k.reset(seed + k)
+        depth = model_k.measure(depth)
+    return depth
+
+
+def _write_depth(
+    scene: Scene, k: int, t: float, depth: np.ndarray, out: Path, several: bool
+) -> list[Path]:
+    """Write camera ``k``'s depth image as ``.npz`` (with the camera) and ``.png``."""
+    cam = scene.cameras[k]
+    stem = f"depth_{k}" if several else "depth"
+    np.savez(
+        out / f"{stem}.npz",
+        depth=depth,
+        intrinsics=np.array([cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy]),
+        world_T_camera=cam.pose.homogeneous,
+    )
+    plot_depth(depth, out / f"{stem}.png", title=f"{scene.name}: camera {k}, t = {t:g} s")
+    return [out / f"{stem}.npz", out / f"{stem}.png"]
+
+
+def _write_c_obstacle(
+    scene: Scene,
+    model: pin.Model,
+    grid: CGrid,
+    views: list[View],
+    cams: list[int],
+    eps: float,
+    invalid: str,
+    out: Path,
+) -> tuple[np.ndarray, list[Path]]:
+    """Eq. 2 over the views (fused when several); write ``c_obstacle.npz`` and its pictures."""
     pairs = [(a, d) for a, d, _ in views]
     occupied = (
         fused_c_obstacle(pairs, eps, invalid)
@@ -121,7 +169,7 @@ def map_scene(
     if len(views) == 1:
         arrays["clearance"] = depth_clearance(*pairs[0], invalid)
     np.savez(out / "c_obstacle.npz", **arrays)
-    written.append(out / "c_obstacle.npz")
+    written = [out / "c_obstacle.npz"]
     label = f"{scene.name}, eps = {eps:g} m" + (", fused" if len(views) > 1 else "")
     if grid.ndim == 3:
         title = f"C-obstacle ({label})"
@@ -133,8 +181,23 @@ def map_scene(
                 occupied, grid, out / "c_obstacle_slices.png", names, title=title
             )
         )
+    return occupied, written
 
-    summary: dict[str, Any] = {
+
+def _summary(
+    scene: Scene,
+    cams: list[int],
+    t: float,
+    eps: float,
+    invalid: str,
+    grid: CGrid,
+    occupied: np.ndarray,
+    views: list[View],
+    sensor: bool,
+    written: list[Path],
+) -> dict[str, Any]:
+    """The JSON-ready summary of :func:`map_scene` (before the agreement)."""
+    return {
         "scene": scene.name,
         "cameras": cams,
         "time_s": t,
@@ -151,17 +214,22 @@ def map_scene(
         "atlas_build_s": [a.build_seconds for a, _, _ in views],
         "written": [str(p) for p in written],
     }
-    if agreement:
-        from cforce.cobstacle.exact import exact_c_obstacle
-        from cforce.cobstacle.validation import compare_with_exact
 
-        reports = []
-        for atlas, depth, cam in views:
-            _, distance = exact_c_obstacle(
-                model, geometry, cam, scene.obstacles, grid,
-                eps=0.0, shadow=True, return_distance=True, t=t,
-            )  # fmt: skip
-            occupied_0 = c_obstacle(atlas, depth, 0.0, invalid)
-            reports.append(compare_with_exact(atlas, cam, occupied_0, distance).as_dict())
-        summary["agreement"] = reports if len(reports) > 1 else reports[0]
-    return summary
+
+def _agreement(
+    model: pin.Model,
+    geometry: pin.GeometryModel,
+    scene: Scene,
+    grid: CGrid,
+    view: View,
+    invalid: str,
+    t: float,
+) -> dict[str, Any]:
+    """One view's Eq. 2 at ``eps = 0`` against Coal's exact C-obstacle, as a dictionary."""
+    atlas, depth, cam = view
+    _, distance = exact_c_obstacle(
+        model, geometry, cam, scene.obstacles, grid,
+        eps=0.0, shadow=True, return_distance=True, t=t,
+    )  # fmt: skip
+    occupied_0 = c_obstacle(atlas, depth, 0.0, invalid)
+    return compare_with_exact(atlas, cam, occupied_0, distance).as_dict()

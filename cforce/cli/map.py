@@ -6,6 +6,9 @@ import argparse
 import sys
 
 from cforce.cli.kit import add_subcommand, print_json
+from cforce.mapping import map_scene
+from cforce.robot import load_robot
+from cforce.scene.scene_file import load_scene
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,6 +23,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cforce map --scene my.toml --out out/mine --eps 0.05 --grid 16 16 16 --agreement\n",
         run,
     )
+    _add_scene_arguments(parser)
+    _add_sensing_arguments(parser)
+
+
+def _add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scene, output, margin, instant and grid options of ``cforce map``."""
     parser.add_argument(
         "--scene", default="default", help="shipped scene name or TOML path (default: default)"
     )
@@ -36,6 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--grid", type=int, nargs="+", metavar="N", help="cells per joint (default: the scene's)"
     )
+
+
+def _add_sensing_arguments(parser: argparse.ArgumentParser) -> None:
+    """The camera, sensor, robot, check, cache and output-format options of ``cforce map``."""
     parser.add_argument(
         "--camera", type=int, default=0, help="camera number of the scene (default: 0)"
     )
@@ -74,10 +87,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from cforce.mapping import map_scene
-    from cforce.robot import load_robot
-    from cforce.scene.scene_file import load_scene
-
+    """Map the scene, then print the summary (or its JSON)."""
     scene = load_scene(args.scene)
     model, geometry = load_robot(args.robot)
     summary = map_scene(

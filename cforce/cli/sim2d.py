@@ -7,8 +7,11 @@ import sys
 
 from cforce.cli.kit import add_subcommand, print_json
 from cforce.errors import InvalidInputError
-from cforce.sim2d.simulate import METHODS, compare, load_scenario
-from cforce.plotting.sim2d import plot_runs
+from cforce.plotting.sim2d import plot_runs, plot_sweep
+from cforce.sim2d.method import Method
+from cforce.sim2d.scenario import Scenario, load_scenario
+from cforce.sim2d.simulate import compare
+from cforce.sim2d.sweep import speed_threshold_sweep
 
 
 def _floats(text: str) -> list[float]:
@@ -40,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--method",
         default=None,
-        choices=[*METHODS, "all"],
+        choices=[*(m.value for m in Method), "all"],
         help="C-force: static, cog, md, pd, or all (default: md; static for --sweep)",
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
@@ -62,8 +65,7 @@ def run(args: argparse.Namespace) -> None:
     if args.speeds or args.delta_ts:
         raise InvalidInputError("--speeds and --delta-ts go with --sweep")
     method = args.method or "md"
-    methods = list(METHODS) if method == "all" else [method]
-    results = compare(scenario, methods)
+    results = compare(scenario, Method.parse_many(method))
     metrics = [r.metrics() for r in results.values()]
     if args.plot:
         plot_runs(list(results.values()), args.plot)
@@ -87,9 +89,7 @@ def run(args: argparse.Namespace) -> None:
         print(f"figure saved to {args.plot}")
 
 
-def _run_sweep(args: argparse.Namespace, scenario) -> None:
-    from cforce.sim2d.sweep import speed_threshold_sweep
-
+def _run_sweep(args: argparse.Namespace, scenario: Scenario) -> None:
     method = args.method or "static"
     if method == "all":
         raise InvalidInputError("--sweep takes one method (static, cog, md or pd), not all")
@@ -97,11 +97,11 @@ def _run_sweep(args: argparse.Namespace, scenario) -> None:
         scenario,
         speeds=args.speeds,
         delta_ts=args.delta_ts,
-        method=method,
+        method=Method.parse(method),
         progress=not args.json and sys.stderr.isatty(),
     )
     if args.plot:
-        sweep.plot(args.plot)
+        plot_sweep(sweep, args.plot)
     if args.json:
         print_json(sweep.to_dict())
         return

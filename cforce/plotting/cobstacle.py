@@ -1,6 +1,7 @@
 """Pictures of a depth image and of a C-obstacle (3-D cells and slices), saved to files.
 
-Plots use matplotlib's Agg backend and are written to a file, never shown.
+Each picture is a :class:`matplotlib.figure.Figure` built without pyplot and written to a
+file; nothing is shown.
 """
 
 from __future__ import annotations
@@ -9,30 +10,30 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def _save(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` at 110 dpi and return the path."""
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    return out
 
 
 def plot_depth(depth: ArrayLike, path: str | Path, title: str = "observed depth") -> Path:
     """Save a depth image (m) as a picture: grey shades near to far, white = nothing seen
     (``inf``), red = invalid (``NaN`` or 0)."""
-    plt = _pyplot()
     d = np.asarray(depth, dtype=float)
     finite = np.isfinite(d) & (d > 0)
-    fig, ax = plt.subplots(figsize=(6.4, 5.2))
+    fig = Figure(figsize=(6.4, 5.2))
+    ax = fig.add_subplot()
     shown = np.ma.masked_where(~finite, d)
-    cmap = plt.get_cmap("viridis_r").with_extremes(bad="white")
+    cmap = colormaps["viridis_r"].with_extremes(bad="white")
     image = ax.imshow(shown, cmap=cmap, interpolation="nearest")
     invalid = np.isnan(d) | (d == 0)
     if invalid.any():
@@ -44,10 +45,7 @@ def plot_depth(depth: ArrayLike, path: str | Path, title: str = "observed depth"
     ax.set_xlabel("u (column, px)")
     ax.set_ylabel("v (row, px)")
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def _axis_names(grid: CGrid, names: Sequence[str] | None) -> list[str]:
@@ -66,7 +64,6 @@ def plot_c_obstacle_3d(
     title: str = "C-obstacle",
 ) -> Path:
     """Save the occupied cells of a 3-D grid as a scatter of cell centres (coloured by q2)."""
-    plt = _pyplot()
     occ = np.asarray(occupied, dtype=bool)
     if grid.ndim != 3 or occ.shape != grid.shape:
         raise InvalidInputError(
@@ -74,7 +71,7 @@ def plot_c_obstacle_3d(
         )
     labels = _axis_names(grid, names)
     pts = grid.centers[occ.reshape(-1)]
-    fig = plt.figure(figsize=(6.4, 5.6))
+    fig = Figure(figsize=(6.4, 5.6))
     ax = fig.add_subplot(projection="3d")
     if len(pts):
         size = max(2.0, 4000.0 / max(grid.shape) ** 2)
@@ -95,10 +92,7 @@ def plot_c_obstacle_3d(
     ax.set_zlabel(labels[2])
     ax.set_title(f"{title}: {int(occ.sum())} of {occ.size} cells")
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path)
 
 
 def plot_c_obstacle_slices(
@@ -110,7 +104,6 @@ def plot_c_obstacle_slices(
     title: str = "C-obstacle slices",
 ) -> Path:
     """Save slices of a 3-D C-obstacle: the (q0, q1) plane at ``n_slices`` values of q2."""
-    plt = _pyplot()
     occ = np.asarray(occupied, dtype=bool)
     if grid.ndim != 3 or occ.shape != grid.shape:
         raise InvalidInputError(
@@ -122,7 +115,8 @@ def plot_c_obstacle_slices(
     )
     cols = min(4, len(picks))
     rows = int(np.ceil(len(picks) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols, 2.9 * rows), squeeze=False)
+    fig = Figure(figsize=(3.0 * cols, 2.9 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     extent = (grid.lower[0], grid.upper[0], grid.lower[1], grid.upper[1])
     for ax, k in zip(axes.flat, picks, strict=False):
         ax.imshow(
@@ -143,7 +137,4 @@ def plot_c_obstacle_slices(
         ax.axis("off")
     fig.suptitle(f"{title} (black: occupied)")
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path)

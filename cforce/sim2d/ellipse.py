@@ -6,7 +6,7 @@ piecewise-linear ``waypoints`` at ``speed`` and/or with a constant
 ``velocity``; it turns at ``angular_velocity``. ``t_ref`` (s) is the time at
 which the centre is at ``center`` and the angle at ``angle``, so a faster
 obstacle meets the same place at the same time (what the speed sweep of
-:mod:`cforce.sim2d.simulate` needs).
+:mod:`cforce.sim2d.sweep` needs).
 
 The exact distance from a point to the ellipse (:meth:`EllipseObstacle.signed_distance`)
 uses the bisection of D. Eberly, "Distance from a Point to an Ellipse, an

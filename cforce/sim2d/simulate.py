@@ -24,8 +24,9 @@ or at ``time_limit``.
 
 Everything the paper calls user-customised (start, target, mobility, the
 ellipse's axes, pose and motion, ``Delta t``, gains) is a field of
-:class:`Scenario`, loaded from TOML by :func:`load_scenario`; see
-``models/scenes/sim2d/*.toml`` for the format.
+:class:`~cforce.sim2d.scenario.Scenario`, loaded from TOML by
+:func:`~cforce.sim2d.scenario.load_scenario`. The figures are drawn by
+:mod:`cforce.plotting.sim2d`.
 
 Metrics (:class:`SimResult`):
 
@@ -45,259 +46,36 @@ Metrics (:class:`SimResult`):
 
 from __future__ import annotations
 
-import dataclasses
-import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
+from scipy import ndimage
 
-from cforce.sim2d.ellipse import EllipseObstacle
-from cforce.errors import InvalidInputError, ModelError
-from cforce.forces import CForce, COGCForce, MDCForce, PDCForce, StaticCForce
-from cforce.grid import CGrid
+from cforce.errors import InvalidInputError
+from cforce.forces import CForce
+from cforce.sim2d.method import METHODS, Method
+from cforce.sim2d.scenario import Scenario, load_scenario, scenario_from_dict, scenario_path
 
-METHODS: dict[str, type[CForce]] = {
-    "static": StaticCForce,
-    "cog": COGCForce,
-    "md": MDCForce,
-    "pd": PDCForce,
-}
+__all__ = [
+    "METHODS",
+    "Method",
+    "Scenario",
+    "SimResult",
+    "add_noise",
+    "compare",
+    "count_reversals",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_path",
+    "simulate",
+]
 
 
 @dataclass(frozen=True)
-class Scenario:
-    """A point-to-point task with an elliptic C-obstacle (all fields user-customised).
-
-    Attributes:
-        name: label of the scenario.
-        start, target: configurations (rad).
-        tolerance: reach tolerance (rad).
-        time_limit: longest simulated time (s).
-        dt: control period (s).
-        max_speed: the point's speed limit (rad/s).
-        max_acceleration: the point's acceleration limit (rad/s^2).
-        kp: attractor gain (1/s): ``v_ref = sat(kp (target - q), max_speed)``.
-        kd: velocity-tracking gain (1/s): ``tau_C = kd (v_ref - qdot)``.
-        grid: the C-space grid the frames are rasterised on.
-        obstacle: the C-obstacle.
-        delta_t: time (s) between two frames told to the C-force.
-        inflate: growth (rad) of the ellipse when rasterised (0: cells whose
-            centre is inside).
-        flip_probability: sensor noise: each cell on the obstacle's boundary
-            flips with this probability in every frame.
-        seed: seed of the noise.
-        K_S: gain of the static term (rad/s^2 per unit of ``1/d``).
-        radius: cut-off radius of the C-forces (rad).
-        K: gain of each method's velocity term, by method name.
-        options: further keyword arguments of each method's constructor.
-        reversal_speed: hysteresis of ``direction_changes`` (rad/s); default
-            5 % of ``max_speed``.
-    """
-
-    name: str
-    start: NDArray[np.float64]
-    target: NDArray[np.float64]
-    grid: CGrid
-    obstacle: EllipseObstacle
-    tolerance: float = 0.02
-    time_limit: float = 20.0
-    dt: float = 0.005
-    max_speed: float = 1.0
-    max_acceleration: float = 5.0
-    kp: float = 2.0
-    kd: float = 5.0
-    delta_t: float = 0.1
-    inflate: float = 0.0
-    flip_probability: float = 0.0
-    seed: int = 0
-    K_S: float = 0.01
-    radius: float = 0.5
-    K: dict[str, float] = field(default_factory=dict)
-    options: dict[str, dict[str, Any]] = field(default_factory=dict)
-    reversal_speed: float | None = None
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        for name in ("start", "target"):
-            v = np.asarray(getattr(self, name), dtype=float).reshape(-1)
-            if v.size != 2 or not np.all(np.isfinite(v)):
-                raise InvalidInputError(
-                    f"{name} must be 2 finite numbers (rad), got {getattr(self, name)!r}"
-                )
-            set_(self, name, v)
-        if self.grid.ndim != 2:
-            raise InvalidInputError(
-                f"the simulator needs a 2-D grid, got {self.grid.ndim} dimensions"
-            )
-        positive = (
-            "tolerance",
-            "time_limit",
-            "dt",
-            "max_speed",
-            "max_acceleration",
-            "kp",
-            "kd",
-            "delta_t",
-            "radius",
-        )
-        for name in positive:
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v <= 0:
-                raise InvalidInputError(
-                    f"{name} must be positive and finite, got {getattr(self, name)!r}"
-                )
-            set_(self, name, v)
-        for name in ("inflate", "K_S"):
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v < 0:
-                raise InvalidInputError(f"{name} must be non-negative and finite, got {v}")
-            set_(self, name, v)
-        if not 0 <= self.flip_probability <= 1:
-            raise InvalidInputError(
-                f"flip_probability must lie in [0, 1], got {self.flip_probability}"
-            )
-        if self.delta_t < self.dt:
-            raise InvalidInputError(
-                f"delta_t ({self.delta_t} s) must be at least the control period dt ({self.dt} s)"
-            )
-        unknown = set(self.K) - set(METHODS)
-        if unknown:
-            raise InvalidInputError(
-                f"K names unknown methods {sorted(unknown)}; methods: {', '.join(METHODS)}"
-            )
-
-    def replace(self, **changes: Any) -> Scenario:
-        """A copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
-    def with_obstacle_speed(self, speed: float) -> Scenario:
-        """A copy whose obstacle moves at ``speed`` (rad/s), same line, same pose at ``t_ref``."""
-        ob = self.obstacle
-        v = np.linalg.norm(ob.velocity)
-        if v == 0 and ob.speed == 0:
-            raise InvalidInputError(
-                f"scenario {self.name!r} has a static obstacle: its speed cannot be scaled"
-            )
-        vel = ob.velocity * (speed / v) if v > 0 else ob.velocity
-        wp_speed = speed if ob.speed > 0 else 0.0
-        return self.replace(obstacle=dataclasses.replace(ob, velocity=vel, speed=wp_speed))
-
-    def make_force(self, method: str) -> CForce:
-        """The C-force ``method`` (static, cog, md or pd) with this scenario's gains."""
-        if method not in METHODS:
-            raise InvalidInputError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
-        kwargs: dict[str, Any] = {"K_S": self.K_S, "radius": self.radius}
-        if method != "static":
-            kwargs["K"] = self.K.get(method, 0.0)
-        kwargs.update(self.options.get(method, {}))
-        return METHODS[method](self.grid, **kwargs)
-
-
-def load_scenario(source: str | Path) -> Scenario:
-    """A scenario by shipped name (``static``, ``moving``) or from a TOML file path."""
-    path = scenario_path(source)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"scenario file {path} is not valid TOML: {exc}") from exc
-    return scenario_from_dict(data, default_name=path.stem)
-
-
-def scenario_path(source: str | Path) -> Path:
-    """Path of a scenario: a shipped name resolves under ``models_dir()/scenes/sim2d``."""
-    from cforce.resources import models_dir
-
-    folder = models_dir() / "scenes" / "sim2d"
-    text = str(source)
-    if "/" not in text and not text.endswith(".toml"):
-        candidate = folder / f"{text}.toml"
-        if candidate.is_file():
-            return candidate
-        shipped = ", ".join(sorted(p.stem for p in folder.glob("*.toml")))
-        raise ModelError(
-            f"no shipped scenario named {text!r}; shipped: {shipped}, or give a TOML path"
-        )
-    path = Path(text)
-    if not path.is_file():
-        raise FileNotFoundError(f"scenario file {path} does not exist")
-    return path
-
-
-def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> Scenario:
-    """Build a :class:`Scenario` from the TOML tables ``task``, ``mobility``, ``controller``,
-    ``grid``, ``obstacle``, ``sensing`` and ``cforce`` (see the shipped files)."""
-    known = {
-        "name",
-        "description",
-        "task",
-        "mobility",
-        "controller",
-        "grid",
-        "obstacle",
-        "sensing",
-        "cforce",
-    }
-    unknown = set(data) - known
-    if unknown:
-        raise ModelError(f"unknown scenario table(s) {sorted(unknown)}; known: {sorted(known)}")
-
-    def table(name: str, keys: set[str], required: set[str] = frozenset()) -> dict[str, Any]:
-        t = dict(data.get(name, {}))
-        bad = set(t) - keys
-        if bad:
-            raise ModelError(f"[{name}] has unknown key(s) {sorted(bad)}; known: {sorted(keys)}")
-        missing = required - set(t)
-        if missing:
-            raise ModelError(f"[{name}] lacks the key(s) {sorted(missing)}")
-        return t
-
-    task = table("task", {"start", "target", "tolerance", "time_limit", "dt"}, {"start", "target"})
-    mob = table("mobility", {"max_speed", "max_acceleration"})
-    ctl = table("controller", {"kp", "kd", "reversal_speed"})
-    g = table("grid", {"lower", "upper", "shape"}, {"lower", "upper", "shape"})
-    ob = table(
-        "obstacle",
-        {"center", "axes", "angle", "velocity", "angular_velocity", "waypoints", "speed", "t_ref"},
-        {"center", "axes"},
-    )
-    sen = table("sensing", {"delta_t", "inflate", "flip_probability", "seed"})
-    cf = dict(data.get("cforce", {}))
-    K: dict[str, float] = {}
-    options: dict[str, dict[str, Any]] = {}
-    for method in METHODS:
-        sub = cf.pop(method, None)
-        if sub is None:
-            continue
-        if not isinstance(sub, dict):
-            raise ModelError(f"[cforce.{method}] must be a table, got {sub!r}")
-        sub = dict(sub)
-        if "K" in sub:
-            K[method] = float(sub.pop("K"))
-        options[method] = sub
-    bad = set(cf) - {"K_S", "radius"}
-    if bad:
-        raise ModelError(
-            f"[cforce] has unknown key(s) {sorted(bad)}; "
-            f"known: K_S, radius, and tables {list(METHODS)}"
-        )
-    return Scenario(
-        name=str(data.get("name", default_name)),
-        grid=CGrid(g["lower"], g["upper"], g["shape"]),
-        obstacle=EllipseObstacle(**ob),
-        K=K,
-        options=options,
-        **task,
-        **mob,
-        **ctl,
-        **sen,
-        **cf,
-    )
-
-
-@dataclass
 class SimResult:
     """One simulated run, with its trajectory, forces, frames and metrics.
 
@@ -375,7 +153,7 @@ class SimResult:
 
     def plot(self, path: str | Path) -> Path:
         """Save the run as an image: trajectory, obstacle at each frame (dashed), forces."""
-        from cforce.plotting.sim2d import plot_runs
+        from cforce.plotting.sim2d import plot_runs  # lazy: cforce.plotting imports this module
 
         return plot_runs([self], path)
 
@@ -390,23 +168,76 @@ def add_noise(frame: NDArray[np.bool_], p: float, rng: np.random.Generator) -> N
     """Flip each boundary cell (occupied next to free, or the reverse) with probability ``p``."""
     if p == 0:
         return frame
-    from scipy import ndimage
-
     boundary = ndimage.binary_dilation(frame) & ~ndimage.binary_erosion(frame)
     flips = boundary & (rng.random(frame.shape) < p)
     return frame ^ flips
 
 
+@dataclass
+class _Log:
+    """What :func:`simulate` records at each control instant and at each frame."""
+
+    t: list[float] = field(default_factory=list)
+    q: list[NDArray[np.float64]] = field(default_factory=list)
+    qdot: list[NDArray[np.float64]] = field(default_factory=list)
+    qddot: list[NDArray[np.float64]] = field(default_factory=list)
+    force: list[NDArray[np.float64]] = field(default_factory=list)
+    frame_times: list[float] = field(default_factory=list)
+    frame_poses: list[list[float]] = field(default_factory=list)
+    frames: list[NDArray[np.bool_]] = field(default_factory=list)
+
+    def frame(self, sc: Scenario, cforce: CForce, t: float, rng: np.random.Generator) -> None:
+        """Rasterise the true obstacle at ``t`` (s), add the noise, tell ``cforce``, record it."""
+        ob = sc.obstacle
+        frame = add_noise(ob.rasterise(sc.grid, t, sc.inflate), sc.flip_probability, rng)
+        cforce.observe(frame, t)
+        c, a = ob.pose(t)
+        self.frame_times.append(t)
+        self.frame_poses.append([c[0], c[1], a])
+        self.frames.append(frame)
+
+
+def _command(
+    sc: Scenario, q: NDArray[np.float64], qd: NDArray[np.float64], F: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The applied acceleration ``kd (v_ref - qdot) + F_R`` (rad/s^2), limited in norm."""
+    v_ref = sc.kp * (sc.target - q)
+    nv = np.linalg.norm(v_ref)
+    if nv > sc.max_speed:
+        v_ref *= sc.max_speed / nv
+    u = sc.kd * (v_ref - qd) + F
+    nu = np.linalg.norm(u)
+    if nu > sc.max_acceleration:
+        u *= sc.max_acceleration / nu
+    return u
+
+
+def _speed_limited(sc: Scenario, qd: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``qd`` (rad/s) scaled down to the point's speed limit when beyond it."""
+    nv = np.linalg.norm(qd)
+    if nv > sc.max_speed:
+        qd *= sc.max_speed / nv
+    return qd
+
+
+def _as_scenario(scenario: Scenario | str | Path) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
 def simulate(
-    scenario: Scenario | str | Path, method: str = "static", force: CForce | None = None
+    scenario: Scenario | str | Path,
+    method: Method | str = Method.STATIC,
+    force: CForce | None = None,
 ) -> SimResult:
     """Run ``scenario`` with the C-force ``method`` (or a ready ``force`` object).
 
     Frame ``k`` is observed at the first control instant at or after
     ``k delta_t`` (exactly at it when ``delta_t`` is a multiple of ``dt``);
-    between frames the last one holds.
+    between frames the last one holds. A ``method`` name that is not one of
+    :class:`~cforce.sim2d.method.Method` raises InvalidInputError.
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    sc = _as_scenario(scenario)
+    method = Method.parse(method)
     cforce = sc.make_force(method) if force is None else force
     if cforce.grid != sc.grid:
         raise InvalidInputError(
@@ -416,65 +247,56 @@ def simulate(
     n_max = int(np.floor(sc.time_limit / sc.dt + 1e-9))
     next_frame = 0.0
     q, qd = sc.start.copy(), np.zeros(2)
-    ts, qs, qds, qdds, fs = [], [], [], [], []
-    frame_times, frame_poses, frames = [], [], []
+    log = _Log()
     collided = reached = False
     t_reach = None
-    ob = sc.obstacle
     for k in range(n_max + 1):
         t = round(k * sc.dt, 12)
         if t >= next_frame - 1e-9 * sc.dt:
             next_frame += sc.delta_t
-            frame = add_noise(ob.rasterise(sc.grid, t, sc.inflate), sc.flip_probability, rng)
-            cforce.observe(frame, t)
-            c, a = ob.pose(t)
-            frame_times.append(t)
-            frame_poses.append([c[0], c[1], a])
-            frames.append(frame)
+            log.frame(sc, cforce, t, rng)
         F = cforce.force(q, qd, t)
-        e = sc.target - q
-        v_ref = sc.kp * e
-        nv = np.linalg.norm(v_ref)
-        if nv > sc.max_speed:
-            v_ref *= sc.max_speed / nv
-        u = sc.kd * (v_ref - qd) + F
-        nu = np.linalg.norm(u)
-        if nu > sc.max_acceleration:
-            u *= sc.max_acceleration / nu
-        ts.append(t)
-        qs.append(q.copy())
-        qds.append(qd.copy())
-        fs.append(F)
-        if bool(ob.contains(q, t)[0]):
+        u = _command(sc, q, qd, F)
+        log.t.append(t)
+        log.q.append(q.copy())
+        log.qdot.append(qd.copy())
+        log.force.append(F)
+        if bool(sc.obstacle.contains(q, t)[0]):
             collided = True
             break
-        if np.linalg.norm(e) <= sc.tolerance:
+        if np.linalg.norm(sc.target - q) <= sc.tolerance:
             reached, t_reach = True, t
             break
         if k == n_max:
             break
-        qd_next = qd + u * sc.dt
-        nv = np.linalg.norm(qd_next)
-        if nv > sc.max_speed:
-            qd_next *= sc.max_speed / nv
-        qdds.append((qd_next - qd) / sc.dt)  # the acceleration actually applied
+        qd_next = _speed_limited(sc, qd + u * sc.dt)
+        log.qddot.append((qd_next - qd) / sc.dt)  # the acceleration actually applied
         qd = qd_next
         q = q + qd * sc.dt
-    t_arr = np.array(ts)
-    q_arr = np.array(qs)
+    label = method.value if force is None else type(force).__name__
+    return _result(sc, label, log, collided, reached, t_reach)
+
+
+def _result(
+    sc: Scenario, label: str, log: _Log, collided: bool, reached: bool, t_reach: float | None
+) -> SimResult:
+    """The :class:`SimResult` of a finished run from its log."""
+    t_arr = np.array(log.t)
+    q_arr = np.array(log.q)
+    qdds = log.qddot
     qdd = np.array(qdds + ([qdds[-1]] if qdds else [np.zeros(2)]))
     return SimResult(
         scenario=sc,
-        method=method if force is None else type(force).__name__,
+        method=label,
         t=t_arr,
         q=q_arr,
-        qdot=np.array(qds),
+        qdot=np.array(log.qdot),
         qddot=qdd,
-        force=np.array(fs),
-        clearance=ob.signed_distance(q_arr, t_arr),
-        frame_times=np.array(frame_times),
-        frame_poses=np.array(frame_poses),
-        frames=np.array(frames),
+        force=np.array(log.force),
+        clearance=sc.obstacle.signed_distance(q_arr, t_arr),
+        frame_times=np.array(log.frame_times),
+        frame_poses=np.array(log.frame_poses),
+        frames=np.array(log.frames),
         collided=collided,
         reached=reached,
         time_to_target=t_reach,
@@ -482,8 +304,9 @@ def simulate(
 
 
 def compare(
-    scenario: Scenario | str | Path, methods: ArrayLike = tuple(METHODS)
+    scenario: Scenario | str | Path, methods: Iterable[Method | str] = tuple(Method)
 ) -> dict[str, SimResult]:
-    """Run ``scenario`` with each method; results by method name."""
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    return {m: simulate(sc, m) for m in list(methods)}
+    """Run ``scenario`` with each method; results by method name (``"static"``, ...)."""
+    sc = _as_scenario(scenario)
+    chosen = [Method.parse(m) for m in methods]
+    return {m.value: simulate(sc, m) for m in chosen}

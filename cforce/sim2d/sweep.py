@@ -28,12 +28,15 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from tqdm import tqdm
 
 from cforce.errors import InvalidInputError
-from cforce.sim2d.simulate import Scenario, load_scenario, simulate
+from cforce.sim2d.method import Method
+from cforce.sim2d.scenario import Scenario, load_scenario
+from cforce.sim2d.simulate import simulate
 
 
-@dataclass
+@dataclass(frozen=True)
 class SweepResult:
     """Collisions over obstacle speed and frame period.
 
@@ -76,7 +79,7 @@ class SweepResult:
 
     def plot(self, path: str | Path) -> Path:
         """Save the collision map and the threshold curve as an image."""
-        from cforce.plotting.sim2d import plot_sweep
+        from cforce.plotting.sim2d import plot_sweep  # lazy: cforce.plotting imports this module
 
         return plot_sweep(self, path)
 
@@ -85,7 +88,7 @@ def speed_threshold_sweep(
     scenario: Scenario | str | Path = "sweep",
     speeds: ArrayLike | None = None,
     delta_ts: ArrayLike | None = None,
-    method: str = "static",
+    method: Method | str = Method.STATIC,
     progress: bool = False,
 ) -> SweepResult:
     """Run ``scenario`` for every (``Delta t``, obstacle speed) pair with C-force ``method``.
@@ -95,10 +98,11 @@ def speed_threshold_sweep(
         speeds: obstacle speeds (rad/s); default 0.1 to 2.4 in steps of 0.1.
         delta_ts: frame periods (s); default 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5
             (each at least the control period ``dt``).
-        method: the C-force (static, cog, md, pd).
+        method: the C-force (static, cog, md, pd); another name raises InvalidInputError.
         progress: show a progress bar on standard error.
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    method = Method.parse(method)
     default_v = np.round(np.arange(1, 25) * 0.1, 10)
     default_dt = [0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5]
     v = np.sort(np.asarray(default_v if speeds is None else speeds, dtype=float).reshape(-1))
@@ -113,9 +117,7 @@ def speed_threshold_sweep(
     clearance = np.zeros(shape)
     pairs = [(i, j) for i in range(dts.size) for j in range(v.size)]
     if progress:
-        from tqdm import tqdm
-
-        pairs = tqdm(pairs, desc=f"sweep {method}", unit="run")
+        pairs = tqdm(pairs, desc=f"sweep {method.value}", unit="run")
     for i, j in pairs:
         run = simulate(sc.with_obstacle_speed(v[j]).replace(delta_t=float(dts[i])), method)
         collided[i, j], reached[i, j], clearance[i, j] = (
@@ -125,7 +127,9 @@ def speed_threshold_sweep(
         )
     threshold = np.array([v[row][0] if row.any() else np.nan for row in collided])
     c, tau = fit_threshold(dts, threshold)
-    return SweepResult(sc.name, method, v, dts, collided, reached, clearance, threshold, c, tau)
+    return SweepResult(
+        sc.name, method.value, v, dts, collided, reached, clearance, threshold, c, tau
+    )
 
 
 def fit_threshold(

@@ -8,7 +8,8 @@ import pytest
 from cforce import CGrid, EllipseObstacle, InvalidInputError, ModelError, load_scenario, simulate
 from cforce.cli import main
 from cforce.sim2d.ellipse import ellipse_signed_distance
-from cforce.sim2d.simulate import count_reversals, scenario_from_dict
+from cforce.sim2d.scenario import scenario_from_dict
+from cforce.sim2d.simulate import count_reversals
 from cforce.sim2d.sweep import speed_threshold_sweep
 
 
@@ -220,3 +221,14 @@ def test_bad_scenarios():
         scenario_from_dict({**base, "task": {"start": [0, np.nan], "target": [1, 1]}})
     with pytest.raises(InvalidInputError, match="unknown method"):
         simulate(scenario_from_dict(base), "xyz")
+
+
+def test_method_names_map_to_the_enum():
+    from cforce.sim2d import Method, compare
+
+    assert Method.parse("md") is Method.MD
+    assert Method.parse_many("all") == tuple(Method)
+    with pytest.raises(InvalidInputError, match="unknown method 'MD'"):
+        Method.parse("MD")
+    with pytest.raises(InvalidInputError, match="unknown method"):
+        compare("static", ["static", "pdd"])
