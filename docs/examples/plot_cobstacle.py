@@ -12,11 +12,8 @@ distances to the obstacles' shadow volumes.
 
 import os
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from cforce import (
     CGrid,
@@ -70,7 +67,8 @@ _, distance = exact_c_obstacle(
 report = compare_with_exact(atlas, cam, c_obstacle(atlas, depth, 0.0), distance)
 print(report)
 
-fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(9, 3.6))
+fig = Figure(figsize=(9, 3.6))
+ax0, ax1 = fig.subplots(1, 2)
 ax0.imshow(np.where(np.isfinite(depth), depth, np.nan), cmap="viridis_r")
 ax0.set_title("observed depth (m)")
 k = int(np.argmax(occupied.sum(axis=(0, 1))))

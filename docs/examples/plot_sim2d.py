@@ -17,8 +17,8 @@ import os
 import numpy as np
 
 from cforce import speed_threshold_sweep
-from cforce.sim2d.simulate import compare
-from cforce.plotting.sim2d import plot_runs
+from cforce.plotting.sim2d import plot_runs, plot_sweep
+from cforce.sim2d import compare
 
 QUICK = os.environ.get("SAFE_COEXISTENCE_QUICK") == "1"
 
@@ -47,4 +47,4 @@ speeds = np.arange(1.0, 2.1, 0.25) if QUICK else None
 delta_ts = [0.05, 0.5] if QUICK else None
 sweep = speed_threshold_sweep("sweep", speeds=speeds, delta_ts=delta_ts)
 print(dict(zip(sweep.delta_ts.tolist(), sweep.threshold.tolist(), strict=True)))
-sweep.plot("sim2d_sweep.png")
+plot_sweep(sweep, "sim2d_sweep.png")

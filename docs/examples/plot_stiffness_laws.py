@@ -10,11 +10,8 @@ under the injury bound at the measured speed, the stiffness-dependent torque
 capacity and the stiffness range.
 """
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from safe_brachistochrone import (
     BlendedVST,
@@ -43,7 +40,8 @@ laws = {
 # The base yaw's stiffness against the speed (no C-force) and against the C-force (at rest).
 speed = np.linspace(0.0, 4.0, 200)
 force = np.linspace(0.0, 10.0, 200)
-fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.5))
+fig = Figure(figsize=(9, 3.5))
+ax1, ax2 = fig.subplots(1, 2)
 for name, law in laws.items():
     ax1.plot(speed, law.stiffness(np.outer(speed, [1, 0, 0]))[:, 0], label=name)
     at_half = law.stiffness(np.full((200, 3), 0.5), np.outer(force, [1, 0, 0]))
@@ -70,7 +68,8 @@ print("mean OSQP iterations:", np.mean([r.iterations for r in out]))
 ratio = [r.sigma * np.abs(qd) / K_sigma for r, qd in zip(out, qdot, strict=True)]
 worst = max(float(np.max(x[r.bound_met])) for x, r in zip(ratio, out, strict=True))
 print(f"largest sigma |qdot| / K where the bound can be met: {worst:.12f}")
-fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+fig = Figure(figsize=(7, 5))
+ax1, ax2 = fig.subplots(2, 1, sharex=True)
 ax1.plot(t, tau_C[:, 0], "k--", label="controller")
 ax1.plot(t, tau[:, 0], label="filtered")
 ax1.plot(t, arm.torque_per_stiffness[0] * sigma[:, 0], ":", label="capacity c sigma")

@@ -18,8 +18,9 @@ import os
 from pathlib import Path
 
 from safe_brachistochrone import CompareScenario, Table1Setup, compare_laws, table1
-from safe_brachistochrone.experiments.compare import plot_comparison
-from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, plot_table1
+from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I
+from safe_brachistochrone.plotting.compare import plot_comparison
+from safe_brachistochrone.plotting.table1 import plot_table1
 
 quick = os.environ.get("SAFE_COEXISTENCE_QUICK") == "1"
 small = {"free_duration": 1.0, "clamp_window": 0.5, "physics_dt": 1e-3}

@@ -7,7 +7,8 @@ import sys
 from dataclasses import replace
 
 from cforce.cli.kit import add_subcommand, print_json
-from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws, plot_comparison
+from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws
+from safe_brachistochrone.plotting.compare import plot_comparison
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -6,11 +6,10 @@ import argparse
 import sys
 
 from cforce.cli.kit import add_subcommand, print_json
+from safe_brachistochrone.experiments.reproduce import SECTIONS, reproduce
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from safe_brachistochrone.experiments.reproduce import SECTIONS
-
     parser = add_subcommand(
         subparsers,
         "reproduce",
@@ -37,8 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from safe_brachistochrone.experiments.reproduce import reproduce
-
+    """Write the report, then print each part's time (or the results' JSON)."""
     results = reproduce(
         args.out,
         quick=args.quick,

@@ -7,9 +7,10 @@ import argparse
 import numpy as np
 
 from cforce.cli.kit import add_subcommand, print_json
-from safe_brachistochrone.hardware.arm import available_arms, load_arm
 from safe_brachistochrone.control.free_motion import DEFAULT_TARGET, point_to_point
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.arm import available_arms, load_arm
+from safe_brachistochrone.plotting.trajectory import plot_trajectory
 from safe_brachistochrone.sim.trajectory import Trajectory
 
 
@@ -98,30 +99,6 @@ def summary(traj: Trajectory, target: np.ndarray, joint_names: list[str]) -> dic
     }
 
 
-def plot(traj: Trajectory, target: np.ndarray, joint_names: list[str], path: str) -> None:
-    """Joint angles against the target, actuator torque and stiffness over time, to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for j, name in enumerate(joint_names):
-        (line,) = axes[0].plot(traj.t, traj.q[:, j], label=name)
-        axes[0].axhline(target[j], color=line.get_color(), linestyle=":", linewidth=1)
-        axes[1].plot(traj.t, traj.tau[:, j], color=line.get_color())
-        axes[2].plot(traj.t, traj.sigma[:, j], color=line.get_color())
-    axes[0].set_ylabel("q (rad)")
-    axes[0].legend(loc="best")
-    axes[1].set_ylabel("actuator torque (N m)")
-    axes[2].set_ylabel("stiffness (N m/rad)")
-    axes[2].set_xlabel("t (s)")
-    axes[0].set_title(f"point-to-point motion, {traj.joint_model} joints")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 def run(args: argparse.Namespace) -> None:
     arm = load_arm(args.name)
     if args.target is not None and args.target.size != arm.nq:
@@ -135,7 +112,7 @@ def run(args: argparse.Namespace) -> None:
     )
     info = summary(traj, target, arm.joint_names)
     if args.plot:
-        plot(traj, target, arm.joint_names, args.plot)
+        plot_trajectory(traj, target, arm.joint_names, args.plot)
         info["plot"] = args.plot
     if args.json:
         print_json(info)

@@ -7,7 +7,8 @@ import sys
 from dataclasses import replace
 
 from cforce.cli.kit import add_subcommand, print_json
-from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, plot_table1, table1
+from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, table1
+from safe_brachistochrone.plotting.table1 import plot_table1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

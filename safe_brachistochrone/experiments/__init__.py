@@ -1,41 +1,55 @@
-"""The paper's experiments in simulation, in one namespace.
+"""The paper's experiments in simulation (Section VI), and their drivers in one namespace.
 
-Section VI-A (Table I) and the comparison of the laws with the optimum.
+* :func:`table1` (:mod:`~safe_brachistochrone.experiments.table_i`): Table I
+  (Section VI-A), the five stiffness laws in a free step and a clamped collision with a
+  force sensor.
+* :func:`compare_laws` (:mod:`~safe_brachistochrone.experiments.compare`, on the one-joint
+  scenario of :mod:`~safe_brachistochrone.experiments.one_joint`): every law of Section IV
+  beside the safe brachistochrone, with the vision failing.
+* :func:`tradeoff_curve` (:mod:`~safe_brachistochrone.experiments.tradeoff`): the optimal
+  time against the injury bound.
+* :func:`reproduce` (:mod:`~safe_brachistochrone.experiments.reproduce`): every part of
+  the paper on the shipped defaults, as one report.
 
-* :func:`table1` (:mod:`safe_brachistochrone.experiments.table_i`): Table I, the five
-  stiffness laws in a free step and a clamped collision with a force sensor.
-* :func:`compare_laws` (:mod:`safe_brachistochrone.experiments.compare`): every law on one
-  joint beside the safe brachistochrone, with the vision failing.
+The randomized campaign is :mod:`~safe_brachistochrone.experiments.campaign`. The
+figures are drawn by :mod:`safe_brachistochrone.plotting`.
 """
 
-from safe_brachistochrone.experiments.compare import (
+from safe_brachistochrone.experiments.compare import Comparison, compare_laws, solve_optimum
+from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
-    Comparison,
     LawRun,
-    compare_laws,
-    plot_comparison,
+    OneJointSetup,
+    simulate_law,
 )
+from safe_brachistochrone.experiments.reproduce import SECTIONS, Settings, reproduce
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     PAPER_TABLE_I,
     ColumnRun,
     Table1Result,
     Table1Setup,
-    plot_table1,
     table1,
 )
+from safe_brachistochrone.experiments.tradeoff import TradeoffPoint, tradeoff_curve
 
 __all__ = [
     "COLUMNS",
     "PAPER_TABLE_I",
+    "SECTIONS",
     "ColumnRun",
     "CompareScenario",
     "Comparison",
     "LawRun",
+    "OneJointSetup",
+    "Settings",
     "Table1Result",
     "Table1Setup",
+    "TradeoffPoint",
     "compare_laws",
-    "plot_comparison",
-    "plot_table1",
+    "reproduce",
+    "simulate_law",
+    "solve_optimum",
     "table1",
+    "tradeoff_curve",
 ]

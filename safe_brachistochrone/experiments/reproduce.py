@@ -26,25 +26,36 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from cforce.cli.kit import to_jsonable
-
-
-@dataclass
-class Section:
-    """One part of the report: its numbers, figures and Markdown text."""
-
-    key: str
-    title: str
-    results: dict[str, Any] = field(default_factory=dict)
-    figures: list[Path] = field(default_factory=list)
-    text: list[str] = field(default_factory=list)
-    seconds: float = 0.0
+from cforce.mapping import map_scene
+from cforce.plotting.sim2d import plot_runs, plot_sweep
+from cforce.scene.scene_file import load_scene
+from cforce.sim2d.simulate import compare
+from cforce.sim2d.sweep import speed_threshold_sweep
+from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
+from safe_brachistochrone.closed_loop.run import run_closed_loop
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.campaign import plot_campaign, run_campaign
+from safe_brachistochrone.experiments.compare import compare_laws
+from safe_brachistochrone.experiments.report import Section, render_report
+from safe_brachistochrone.experiments.report import markdown_table as _table
+from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, table1
+from safe_brachistochrone.experiments.tradeoff import tradeoff_curve
+from safe_brachistochrone.hardware.arm import load_arm
+from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury.safety import LinearSafety
+from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
+from safe_brachistochrone.plotting.compare import plot_comparison
+from safe_brachistochrone.plotting.table1 import plot_table1
+from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
 
 
 @dataclass(frozen=True)
@@ -75,25 +86,10 @@ class Settings:
         )
 
 
-def _table(header: list[str], rows: list[list[Any]]) -> list[str]:
-    def fmt(v: Any) -> str:
-        if isinstance(v, float | np.floating):
-            return "-" if not np.isfinite(v) else f"{v:.4g}"
-        return "-" if v is None else str(v)
-
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
-    return lines
-
-
 def section_cobstacle(
     out: Path, settings: Settings, cache_dir: str | None, progress: bool
 ) -> Section:
     """The default scene's depth image, its C-obstacle (Eq. 2) and the exact agreement."""
-    from cforce.mapping import map_scene
-    from cforce.scene.scene_file import load_scene
-    from safe_brachistochrone.hardware.arm import load_arm
-
     sec = Section("cobstacle", "The C-obstacle from a depth image (Section II, Figs. 2 and 3)")
     arm = load_arm()
     scene = load_scene("default")
@@ -122,14 +118,10 @@ def section_cobstacle(
 
 def section_sim2d(out: Path, settings: Settings, progress: bool) -> Section:
     """Figs. 7 and 8: every C-force in the static and the moving scenario, and the sweep."""
-    from cforce.sim2d.simulate import METHODS, compare
-    from cforce.plotting.sim2d import plot_runs
-    from cforce.sim2d.sweep import speed_threshold_sweep
-
     sec = Section("sim2d", "C-forces in a 2-D C-space (Section V, Figs. 7 and 8)")
     rows = []
     for scenario in ("static", "moving"):
-        runs = compare(scenario, METHODS)
+        runs = compare(scenario)
         sec.figures.append(plot_runs(list(runs.values()), out / f"sim2d_{scenario}.png"))
         sec.results[scenario] = {m: r.metrics() for m, r in runs.items()}
         for m, r in runs.items():
@@ -149,7 +141,7 @@ def section_sim2d(out: Path, settings: Settings, progress: bool) -> Section:
     sweep = speed_threshold_sweep(
         speeds=settings.sweep_speeds, delta_ts=settings.sweep_delta_ts, progress=progress
     )
-    sec.figures.append(sweep.plot(out / "sim2d_sweep.png"))
+    sec.figures.append(plot_sweep(sweep, out / "sim2d_sweep.png"))
     sec.results["sweep"] = sweep.to_dict()
     sec.text += _table(
         [
@@ -173,23 +165,86 @@ def section_sim2d(out: Path, settings: Settings, progress: bool) -> Section:
     return sec
 
 
-def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
-    """The safe brachistochrone of one joint, its trade-off curve, and the whole arm."""
-    from safe_brachistochrone.hardware.arm import load_arm
-    from safe_brachistochrone.ocp.problem import SafeBrachistochrone
-    from safe_brachistochrone.injury.safety import LinearSafety
-    from safe_brachistochrone.experiments.tradeoff import plot_tradeoff, tradeoff_curve
-    from safe_brachistochrone.hardware.vsa import VSAJoint
-
-    sec = Section("brachistochrone", "The safe brachistochrone: stiff and slow, fast and soft")
-    # The joint of DESIGN.md's example, light link and rotor and a wide stiffness range, with
-    # a bound on the stiffness rate: without one the exact optimum "catapults" (winds the
+def _one_joint() -> VSAJoint:
+    """The joint of DESIGN.md's example: light link and rotor, a wide stiffness range."""
+    # With a bound on the stiffness rate: without one the exact optimum "catapults" (winds the
     # spring up soft, then stiffens it at once, which adds energy in this model) and starts
     # soft; with it the profile is the paper's "stiff and slow, fast and soft".
-    joint = VSAJoint(
+    return VSAJoint(
         link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0,
         sigma_rate_max=1000.0,
     )  # fmt: skip
+
+
+def _joint_results(sol, rigid: float, peak: int, K: float) -> dict[str, Any]:
+    """The one-joint optimum's figures for ``results.json``."""
+    return {
+        "K": K, "T": sol.T, "success": sol.success, "status": sol.status,
+        "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
+        "max_violation": sol.max_violation, "violations": sol.violations,
+        "rigid_bang_bang_T": rigid, "sigma_start": float(sol.sigma[0]),
+        "sigma_at_speed_peak": float(sol.sigma[peak]), "qdot_peak": float(sol.qdot[peak]),
+    }  # fmt: skip
+
+
+def _resolve_results(sol, state, by_sqp, by_ipopt) -> dict[str, Any]:
+    """The warm re-solves' figures for ``results.json``."""
+    return {
+        "t0": state["t"], "T_rest_of_plan": sol.T - state["t"],
+        "sqp": {"T": by_sqp.T, "success": by_sqp.success, "iterations": by_sqp.iterations,
+                "solve_time_s": by_sqp.solve_time_s},
+        "ipopt": {"T": by_ipopt.T, "success": by_ipopt.success,
+                  "iterations": by_ipopt.iterations, "solve_time_s": by_ipopt.solve_time_s},
+    }  # fmt: skip
+
+
+def _brachistochrone_text(
+    settings: Settings, K: float, sol, rigid: float, peak: int, state, by_sqp, by_ipopt
+) -> list[str]:
+    """The report's paragraphs on the one-joint optimum and its warm re-solves."""
+    return [
+        "One joint (J_l = J_r = 0.05 kg m^2, |u| <= 10 N m, sigma in [5, 200] N m/rad, "
+        "|d sigma/dt| <= 1000 N m/(rad s)), "
+        f"0 to 1 rad under sigma |qdot| <= {K:g} N m/s, N = {settings.ocp_N}: "
+        f"T* = {sol.T:.4f} s (rigid bang-bang bound {rigid:.4f} s), IPOPT status "
+        f"{sol.status}, largest re-checked violation {sol.max_violation:.2g}. Stiffness "
+        f"{sol.sigma[0]:.1f} N m/rad at rest and {sol.sigma[peak]:.1f} N m/rad at the speed "
+        f"peak ({abs(sol.qdot[peak]):.2f} rad/s).",
+        "",
+        f"Re-solved from t = {state['t']:.4f} s on this optimum (warm-started from it, on its "
+        f"remaining grid): sqpmethod with OSQP T = {by_sqp.T:.6f} s ({by_sqp.iterations} SQP "
+        f"steps, {1e3 * by_sqp.solve_time_s:.1f} ms), IPOPT T = {by_ipopt.T:.6f} s "
+        f"({by_ipopt.iterations} iterations, {1e3 * by_ipopt.solve_time_s:.0f} ms); the rest "
+        f"of the optimum takes {sol.T - state['t']:.6f} s (the principle of optimality).",
+        "",
+    ]
+
+
+def _arm_part(settings: Settings) -> tuple[dict[str, Any], str]:
+    """The whole arm's safe brachistochrone: its figures and its report paragraph."""
+    arm = load_arm()
+    q0 = np.zeros(arm.nq)
+    qf = np.array([0.6, -0.4, 0.8])
+    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K=6.0), N=settings.arm_N)
+    arm_sol = arm_problem.solve()
+    results = {
+        "q0": q0, "qf": qf, "K": 6.0, "N": settings.arm_N, "T": arm_sol.T,
+        "success": arm_sol.success, "status": arm_sol.status,
+        "solve_time_s": arm_sol.solve_time_s, "max_violation": arm_sol.max_violation,
+    }  # fmt: skip
+    text = (
+        f"The arm (three elastic joints, link dynamics from CasadiDynamics), q = 0 to "
+        f"{qf.tolist()} rad under the linear rule K = 6 N m/s per joint, N = {settings.arm_N}: "
+        f"T* = {arm_sol.T:.4f} s in {arm_sol.solve_time_s:.2f} s of solver time "
+        f"(status {arm_sol.status})."
+    )
+    return results, text
+
+
+def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
+    """The safe brachistochrone of one joint, its trade-off curve, and the whole arm."""
+    sec = Section("brachistochrone", "The safe brachistochrone: stiff and slow, fast and soft")
+    joint = _one_joint()
     K = 60.0
     problem = SafeBrachistochrone(joint, LinearSafety(K=K), q0=0.0, qf=1.0, N=settings.ocp_N)
     sol = problem.solve()
@@ -210,67 +265,24 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     path = out / "brachistochrone_tradeoff.png"
     plot_tradeoff(points, str(path), xlabel="K of the linear rule sigma |qdot| <= K (N m/s)")
     sec.figures.append(path)
-    arm = load_arm()
-    q0 = np.zeros(arm.nq)
-    qf = np.array([0.6, -0.4, 0.8])
-    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K=6.0), N=settings.arm_N)
-    arm_sol = arm_problem.solve()
+    arm_results, arm_text = _arm_part(settings)
     sec.results = {
-        "joint": {
-            "K": K, "T": sol.T, "success": sol.success, "status": sol.status,
-            "iterations": sol.iterations, "solve_time_s": sol.solve_time_s,
-            "max_violation": sol.max_violation, "violations": sol.violations,
-            "rigid_bang_bang_T": rigid, "sigma_start": float(sol.sigma[0]),
-            "sigma_at_speed_peak": float(sol.sigma[peak]), "qdot_peak": float(sol.qdot[peak]),
-        },
-        "resolve": {
-            "t0": state["t"], "T_rest_of_plan": sol.T - state["t"],
-            "sqp": {"T": by_sqp.T, "success": by_sqp.success, "iterations": by_sqp.iterations,
-                    "solve_time_s": by_sqp.solve_time_s},
-            "ipopt": {"T": by_ipopt.T, "success": by_ipopt.success,
-                      "iterations": by_ipopt.iterations, "solve_time_s": by_ipopt.solve_time_s},
-        },
+        "joint": _joint_results(sol, rigid, peak, K),
+        "resolve": _resolve_results(sol, state, by_sqp, by_ipopt),
         "tradeoff": [p.__dict__ for p in points],
-        "arm": {
-            "q0": q0, "qf": qf, "K": 6.0, "N": settings.arm_N, "T": arm_sol.T,
-            "success": arm_sol.success, "status": arm_sol.status,
-            "solve_time_s": arm_sol.solve_time_s, "max_violation": arm_sol.max_violation,
-        },
-    }  # fmt: skip
-    sec.text += [
-        "One joint (J_l = J_r = 0.05 kg m^2, |u| <= 10 N m, sigma in [5, 200] N m/rad, "
-        "|d sigma/dt| <= 1000 N m/(rad s)), "
-        f"0 to 1 rad under sigma |qdot| <= {K:g} N m/s, N = {settings.ocp_N}: "
-        f"T* = {sol.T:.4f} s (rigid bang-bang bound {rigid:.4f} s), IPOPT status "
-        f"{sol.status}, largest re-checked violation {sol.max_violation:.2g}. Stiffness "
-        f"{sol.sigma[0]:.1f} N m/rad at rest and {sol.sigma[peak]:.1f} N m/rad at the speed "
-        f"peak ({abs(sol.qdot[peak]):.2f} rad/s).",
-        "",
-        f"Re-solved from t = {state['t']:.4f} s on this optimum (warm-started from it, on its "
-        f"remaining grid): sqpmethod with OSQP T = {by_sqp.T:.6f} s ({by_sqp.iterations} SQP "
-        f"steps, {1e3 * by_sqp.solve_time_s:.1f} ms), IPOPT T = {by_ipopt.T:.6f} s "
-        f"({by_ipopt.iterations} iterations, {1e3 * by_ipopt.solve_time_s:.0f} ms); the rest "
-        f"of the optimum takes {sol.T - state['t']:.6f} s (the principle of optimality).",
-        "",
-    ]
+        "arm": arm_results,
+    }
+    sec.text += _brachistochrone_text(settings, K, sol, rigid, peak, state, by_sqp, by_ipopt)
     sec.text += _table(
         ["K (N m/s)", "T* (s)", "success", "stiffness at the speed peak (N m/rad)"],
         [[p.bound, p.T, p.success, p.sigma_peak_speed] for p in points],
     )
-    sec.text += [
-        "",
-        f"The arm (three elastic joints, link dynamics from CasadiDynamics), q = 0 to "
-        f"{qf.tolist()} rad under the linear rule K = 6 N m/s per joint, N = {settings.arm_N}: "
-        f"T* = {arm_sol.T:.4f} s in {arm_sol.solve_time_s:.2f} s of solver time "
-        f"(status {arm_sol.status}).",
-    ]
+    sec.text += ["", arm_text]
     return sec
 
 
 def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
     """Table I beside the paper's numbers, with Figs. 9 and 10."""
-    from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, plot_table1, table1
-
     sec = Section(
         "table1", "Table I: the stiffness laws in impact and clamping tests (Section VI-A)"
     )
@@ -302,8 +314,6 @@ def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
 
 def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
     """Every law against the safe brachistochrone's optimum."""
-    from safe_brachistochrone.experiments.compare import compare_laws, plot_comparison
-
     sec = Section("compare", "The stiffness laws against the optimum (Section IV)")
     comparison = compare_laws(progress=progress)
     sec.figures += [Path(p) for p in plot_comparison(comparison, out)]
@@ -320,11 +330,6 @@ def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
 
 def section_closed_loop(out: Path, settings: Settings, executor, progress: bool) -> Section:
     """Figs. 11 and 12: the arm reaching its target around a person's hand; a small campaign."""
-    from safe_brachistochrone.experiments.campaign import plot_campaign, run_campaign
-    from safe_brachistochrone.closed_loop.run import run_closed_loop
-    from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
-    from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
-
     sec = Section("closed_loop", "The closed loop with a person reaching in (Sections VI-B, VI-C)")
     config = ClosedLoopConfig().quick() if settings.closed_loop_quick else ClosedLoopConfig()
     run = run_closed_loop(config, method="md", law="blended")
@@ -400,15 +405,11 @@ def reproduce(
     keys = list(runners) if only is None else only
     unknown = [k for k in keys if k not in runners]
     if unknown:
-        from safe_brachistochrone.errors import InvalidInputError
-
         raise InvalidInputError(f"unknown sections {unknown}; available: {', '.join(runners)}")
     out.mkdir(parents=True, exist_ok=True)
     sections = []
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=len(keys), desc="reproduce", unit="part")
     for key in keys:
         start = time.perf_counter()
@@ -427,28 +428,8 @@ def reproduce(
         "figures": {s.key: [p.name for p in s.figures] for s in sections},
     }
     (out / "results.json").write_text(json.dumps(to_jsonable(results), indent=2, allow_nan=False))
-    (out / "report.md").write_text(_report(sections, quick))
+    (out / "report.md").write_text(render_report(sections, quick))
     return results
 
 
 SECTIONS = ("cobstacle", "sim2d", "brachistochrone", "table1", "compare", "closed_loop")
-
-
-def _report(sections: list[Section], quick: bool) -> str:
-    lines = [
-        "# Reproduction of Schiavi, Flacco and Bicchi (ICRA 2009)",
-        "",
-        "Integration of active and passive compliance control for safe human-robot "
-        "coexistence, reproduced in simulation by `safe-brachistochrone reproduce`"
-        + (" (quick settings: smaller grids and horizons)." if quick else "."),
-        "Numbers are in `results.json` beside this file.",
-        "",
-    ]
-    for k, s in enumerate(sections, 1):
-        lines += [f"## {k}. {s.title}", ""]
-        lines += s.text
-        lines.append("")
-        for fig in s.figures:
-            lines += [f"![{fig.stem}]({fig.name})", ""]
-        lines += [f"_Computed in {s.seconds:.1f} s._", ""]
-    return "\n".join(lines)

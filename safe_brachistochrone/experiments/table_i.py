@@ -73,9 +73,13 @@ from dataclasses import dataclass, field
 import coal
 import numpy as np
 import pinocchio as pin
+from tqdm import tqdm
 
-from safe_brachistochrone.hardware.arm import Arm, load_arm
-from safe_brachistochrone.errors import InvalidInputError
+from cforce.cobstacle.exact import exact_c_obstacle
+from cforce.forces import StaticCForce
+from cforce.grid import CGrid
+from cforce.scene.scene_file import load_scene
+from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.control.laws import (
     CForceVST,
     MaxStiffness,
@@ -83,6 +87,10 @@ from safe_brachistochrone.control.laws import (
     StiffnessLaw,
     VelocityVST,
 )
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.arm import Arm, load_arm
+from safe_brachistochrone.sim.contact import ForceSensor
+from safe_brachistochrone.sim.simulator import ArmSimulator, Command
 
 COLUMNS = ("MAX", "MIN", "V-VST", "CF-VSTa", "CF-VSTb")
 
@@ -148,7 +156,7 @@ class Table1Setup:
     shoulder_height: float = 0.38
 
 
-@dataclass
+@dataclass(frozen=True)
 class ColumnRun:
     """One column's two runs (simulator trajectories) and its four figures."""
 
@@ -163,9 +171,13 @@ class ColumnRun:
     impact_time: float
 
 
-@dataclass
+@dataclass(frozen=True)
 class Table1Result:
-    """The simulated Table I: columns in order, and each column's runs."""
+    """The simulated Table I: columns in order, and each column's runs.
+
+    Its figures (the paper's Figs. 9 and 10) are drawn by
+    :func:`safe_brachistochrone.plotting.table1.plot_table1`.
+    """
 
     setup: Table1Setup
     columns: dict[str, ColumnRun] = field(default_factory=dict)
@@ -188,8 +200,6 @@ class Table1Result:
 
 def sensor_body(setup: Table1Setup):
     """The force sensor: a contact body (simulator) and a ``(coal.Box, SE3)`` pair (vision)."""
-    from safe_brachistochrone.sim.contact import ForceSensor
-
     c, s = np.cos(setup.sensor_yaw), np.sin(setup.sensor_yaw)
     position = np.array(
         [setup.sensor_distance * c, setup.sensor_distance * s, setup.shoulder_height]
@@ -207,11 +217,8 @@ def sensor_body(setup: Table1Setup):
 
 
 @functools.lru_cache(maxsize=8)
-def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, object]:
-    from cforce.cobstacle.exact import exact_c_obstacle
-    from cforce.grid import CGrid
-    from cforce.scene.scene_file import load_scene
-
+def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, CGrid]:
+    """The sensor's exact C-obstacle seen by the default scene's camera, and its grid."""
     arm = load_arm(arm_name)
     grid = CGrid(arm.model.lowerPositionLimit, arm.model.upperPositionLimit, setup.grid_shape)
     camera = load_scene("default").camera
@@ -225,8 +232,6 @@ def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, o
 
 def sensor_c_force(arm: Arm, setup: Table1Setup):
     """The static C-force of the sensor's C-obstacle seen by the default camera (cached)."""
-    from cforce.forces import StaticCForce
-
     occupied, grid = _sensor_c_obstacle(arm.name, setup)
     if not occupied.any():
         raise InvalidInputError(
@@ -255,8 +260,6 @@ class LawController:
     """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given."""
 
     def __init__(self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None) -> None:
-        from safe_brachistochrone.control.free_motion import ArimotoController
-
         self.arimoto = ArimotoController(
             arm, np.array(setup.q_ref), np.array(setup.Kp), np.array(setup.Kd)
         )
@@ -264,9 +267,8 @@ class LawController:
         self.cforce = cforce
         self.zero = np.zeros(arm.nq)
 
-    def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray):
-        from safe_brachistochrone.sim.simulator import Command
-
+    def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray) -> Command:
+        """The command at ``t`` (s) for the state ``(q, qdot)`` (rad, rad/s)."""
         tau = self.arimoto(t, q, qdot).tau
         F_R = self.zero if self.cforce is None else self.cforce.force(q)
         return Command(tau=tau, sigma=self.law.stiffness(qdot, F_R))
@@ -281,8 +283,6 @@ def run_column(
     clamp_duration: float | None = None,
 ) -> ColumnRun:
     """Both runs of one column and its figures."""
-    from safe_brachistochrone.sim.simulator import ArmSimulator
-
     q0 = np.zeros(arm.nq)
     q_ref = np.asarray(setup.q_ref, dtype=float)
     free_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt)
@@ -344,8 +344,6 @@ def table1(
     result = Table1Result(setup=setup)
     iterator = columns
     if progress:
-        from tqdm import tqdm
-
         iterator = tqdm(columns, desc="Table I", unit="column")
     for name in iterator:
         needs_vision = name.startswith("CF-VST")
@@ -353,55 +351,3 @@ def table1(
             arm, setup, name, laws[name], cforce if needs_vision else None
         )
     return result
-
-
-def plot_table1(result: Table1Result, directory) -> list:
-    """Save the paper's Fig. 9 (free steps) and Fig. 10 (clamped collisions) in ``directory``.
-
-    Returns the paths written.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from pathlib import Path
-
-    import matplotlib.pyplot as plt
-
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    setup = result.setup
-    paths = []
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for name, col in result.columns.items():
-        ax.plot(col.free.t, col.free.q[:, 0], label=f"{name} ({col.overshoot_pct:.1f} %)")
-    ax.axhline(setup.q_ref[0], color="k", lw=0.8, ls="--", label="reference")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("base yaw (rad)")
-    ax.set_title("Free motion step responses (cf. the paper's Fig. 9)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(directory / "table1_free_motion.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
-
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for name, col in result.columns.items():
-        tr = col.clamped
-        rel = tr.t - col.impact_time
-        ax1.plot(
-            rel,
-            tr.contact_force[:, 0],
-            label=f"{name}: {col.peak_force_N:.0f} N, {col.impulse_3s_Ns:.1f} N s",
-        )
-        ax2.plot(rel, tr.sigma[:, 0], label=name)
-    ax1.set_ylabel("contact force (N)")
-    ax1.set_title("Clamped collisions with the force sensor (cf. the paper's Fig. 10)")
-    ax1.legend(fontsize=8)
-    ax2.set_ylabel("yaw stiffness (N m/rad)")
-    ax2.set_xlabel("time after impact (s)")
-    ax2.set_xlim(-0.15, setup.clamp_window)
-    fig.tight_layout()
-    paths.append(directory / "table1_clamped_collision.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
-    return paths

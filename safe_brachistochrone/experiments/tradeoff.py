@@ -3,7 +3,8 @@
 Each point is an independent safe-brachistochrone solve, so the sweep runs
 through any :class:`concurrent.futures.Executor` (a process pool by default;
 ``dask.distributed.Client(...).get_executor()`` works the same). The work
-items are picklable: a top-level function and frozen dataclasses.
+items are picklable: a top-level function and frozen dataclasses. The curve is drawn by
+:func:`safe_brachistochrone.plotting.tradeoff.plot_tradeoff`.
 """
 
 from __future__ import annotations
@@ -16,8 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
-from safe_brachistochrone.injury.safety import Safety
 from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury.safety import Safety
+from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+
+# Kept importable from here only for ``safe_brachistochrone/__init__.py`` (which imports it
+# from this module): the figure lives in safe_brachistochrone.plotting.tradeoff.
+from safe_brachistochrone.plotting.tradeoff import plot_tradeoff  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -45,8 +51,7 @@ class _Task:
 
 
 def _solve_point(task: _Task) -> TradeoffPoint:
-    from safe_brachistochrone.ocp.problem import SafeBrachistochrone
-
+    """Solve one point of the curve; an infeasible bound gives ``T = inf``."""
     try:
         sol = SafeBrachistochrone(task.joint, task.safety, task.q0, task.qf, task.N).solve()
     except InfeasibleProblem as exc:
@@ -91,26 +96,3 @@ def tradeoff_curve(
         with concurrent.futures.ProcessPoolExecutor() as pool:
             return list(pool.map(_solve_point, tasks))
     return list(executor.map(_solve_point, tasks))
-
-
-def plot_tradeoff(points: Sequence[TradeoffPoint], path: str, xlabel: str = "injury bound") -> None:
-    """Save ``T*`` against the bound (log x) to ``path`` (matplotlib, Agg)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ok = [p for p in points if math.isfinite(p.T)]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.semilogx([p.bound for p in ok], [p.T for p in ok], "o-")
-    bad = [p for p in ok if not p.success]
-    if bad:
-        ax.semilogx([p.bound for p in bad], [p.T for p in bad], "rx", label="not converged")
-        ax.legend()
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("optimal time T* (s)")
-    ax.set_title("safety-performance trade-off")
-    ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)

@@ -10,10 +10,10 @@ from safe_brachistochrone.experiments.compare import (
     CompareScenario,
     OneJointSetup,
     compare_laws,
-    plot_comparison,
     sigma_rms_deviation,
     simulate_law,
 )
+from safe_brachistochrone.plotting.compare import plot_comparison
 
 LAWS = ["MAX", "MIN", "V-VST", "CF-VST", "blended", "CF-VST vision failed", "blended vision failed"]
 # The cascade tracks the speed plan to within about 1 %: the injury ratio of a

@@ -11,10 +11,10 @@ from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     Table1Setup,
     make_laws,
-    plot_table1,
     sensor_c_force,
     table1,
 )
+from safe_brachistochrone.plotting.table1 import plot_table1
 
 
 @pytest.fixture(scope="module")

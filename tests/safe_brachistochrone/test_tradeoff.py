@@ -9,10 +9,10 @@ from safe_brachistochrone import (
     LinearSafety,
     SafeBrachistochrone,
     VSAJoint,
-    plot_tradeoff,
     tradeoff_curve,
 )
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
 
 JOINT = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
