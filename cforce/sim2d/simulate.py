@@ -151,11 +151,6 @@ class SimResult:
             "direction_changes": self.direction_changes,
         }
 
-    def plot(self, path: str | Path) -> Path:
-        """Save the run as an image: trajectory, obstacle at each frame (dashed), forces."""
-        from cforce.plotting.sim2d import plot_runs  # lazy: cforce.plotting imports this module
-
-        return plot_runs([self], path)
 
 
 def count_reversals(v: NDArray[np.float64], eps: float) -> int:

@@ -77,11 +77,6 @@ class SweepResult:
             "fit_lag": self.fit_lag,
         }
 
-    def plot(self, path: str | Path) -> Path:
-        """Save the collision map and the threshold curve as an image."""
-        from cforce.plotting.sim2d import plot_sweep  # lazy: cforce.plotting imports this module
-
-        return plot_sweep(self, path)
 
 
 def speed_threshold_sweep(
