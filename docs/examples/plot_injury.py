@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.injury.models import (
+from safe_brachistochrone.injury import (
     BODY_REGIONS,
     hic_rigid,
     impact,

@@ -14,7 +14,7 @@ impact at every instant. Three injury measures are offered:
   quasi-static value for a transient contact), ``v_max = F_max / g(sigma)``.
   In the rigid limit this is the ISO formula ``F_max / sqrt(mu k)``.
 
-``h`` and ``g`` are tabulated by :func:`safe_brachistochrone.injury.models.injury_table`
+``h`` and ``g`` are tabulated by :func:`safe_brachistochrone.injury.table.injury_table`
 (exact homogeneity in speed), and ``log v_max`` is a monotone piecewise cubic
 (PCHIP, C1) in ``log sigma`` through the table, written as a casadi
 expression too, shifted down to be conservative at independent check points
@@ -36,10 +36,13 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.injury.models import BodyRegion, body_region, injury_table
 from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury._checks import positive
+from safe_brachistochrone.injury.iso15066 import BodyRegion, body_region
+from safe_brachistochrone.injury.table import injury_table
 
 
 def _is_symbolic(x) -> bool:
@@ -145,8 +148,6 @@ def fit_speed_limit(
     conservative on the table and on the check points; ``fit_error`` is the
     largest relative deviation at the check points after the shift.
     """
-    from scipy.interpolate import PchipInterpolator
-
     sigma, v_max = np.asarray(sigma, float), np.asarray(v_max, float)
     check_sigma, check_v_max = np.asarray(check_sigma, float), np.asarray(check_v_max, float)
     v_mono = np.minimum.accumulate(v_max)
@@ -193,16 +194,6 @@ class Safety:
         return {"kind": self.name}
 
 
-def _positive(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise InvalidInputError(f"{name} must be a positive finite number, got {value!r}")
-    return value
-
-
 @dataclass(frozen=True)
 class LinearSafety(Safety):
     """The paper's rule ``sigma |qdot| <= K`` (Section IV), ``K`` in N m/s (N m/rad times rad/s)."""
@@ -211,7 +202,7 @@ class LinearSafety(Safety):
     name = "linear"
 
     def __post_init__(self) -> None:
-        _positive("K", self.K)
+        positive("K", self.K)
 
     def for_joint(self, joint: VSAJoint) -> SpeedLimit:
         return SpeedLimit(linear_K=float(self.K))
@@ -229,7 +220,7 @@ class _TabulatedSafety(Safety):
     n_table: int = 25
 
     def _check(self) -> None:
-        _positive("lever", self.lever)
+        positive("lever", self.lever)
         if not (isinstance(self.n_table, int) and self.n_table >= 2):
             raise InvalidInputError(f"n_table must be an integer >= 2, got {self.n_table!r}")
 
@@ -256,7 +247,7 @@ class HICSafety(_TabulatedSafety):
     """``HIC(sigma, v) <= HIC_max``: a free head of ``body_mass`` kg, a cover of ``K_cov`` N/m.
 
     ``lever`` (m) maps joint speed to impact speed (module docstring); the
-    defaults are REFERENCE.md's head example (4 kg, 25 kN/m).
+    defaults are the HIC literature's head example (4 kg, 25 kN/m).
     """
 
     HIC_max: float
@@ -266,7 +257,7 @@ class HICSafety(_TabulatedSafety):
 
     def __post_init__(self) -> None:
         for n in ("HIC_max", "body_mass", "K_cov"):
-            _positive(n, getattr(self, n))
+            positive(n, getattr(self, n))
         self._check()
 
     def _body(self):
@@ -289,7 +280,7 @@ class HICSafety(_TabulatedSafety):
 class ISO15066Safety(_TabulatedSafety):
     """Peak impact force on an ISO/TS 15066 body region within its permissible force.
 
-    ``region`` is a name of :data:`safe_brachistochrone.injury.models.BODY_REGIONS`
+    ``region`` is a name of :data:`safe_brachistochrone.injury.iso15066.BODY_REGIONS`
     (its stiffness is the cover spring, its mass the free body); ``transient``
     allows twice the quasi-static force.
     """

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone import InvalidInputError
-from safe_brachistochrone.injury.models import (
+from safe_brachistochrone.injury import (
     BODY_REGIONS,
     HALF_SINE_BEST_HALF_WIDTH,
     HALF_SINE_BEST_WINDOW_FACTOR,
@@ -38,7 +38,7 @@ def test_best_window_factor_numerically():
 
 
 def test_hic_rigid_reference_example():
-    # REFERENCE.md: head 4 kg, M_r 4 kg, K_cov 25 kN/m, 1 m/s, "HIC about 0.90": that is the
+    # The HIC literature: head 4 kg, M_r 4 kg, K_cov 25 kN/m, 1 m/s, "HIC about 0.90": that is the
     # value without the 15 ms limit; the best window is 2 x* / omega = 18.8 ms, so HIC15 is lower.
     pulse = 2 * (2 / math.pi) ** 1.5 * (25e3 / 4) ** 0.75 * 0.5**1.75 / STANDARD_GRAVITY**2.5
     assert hic_rigid(4.0, 4.0, 25e3, 1.0, window=None) == pytest.approx(pulse * 1.28226, rel=1e-5)

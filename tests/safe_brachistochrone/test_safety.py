@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone import InvalidInputError, VSAJoint
-from safe_brachistochrone.injury.models import impact, iso15066_max_speed
+from safe_brachistochrone.injury import impact, iso15066_max_speed
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, fit_speed_limit
 
 # A joint whose stiffness range reaches the cover's stiffness (sigma / lever^2 up to 80 kN/m),
