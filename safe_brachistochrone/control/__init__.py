@@ -1,1 +1,50 @@
-"""safe_brachistochrone.control."""
+"""Run-time compliance: the free-motion controller, the stiffness laws and the safety filter.
+
+The Arimoto controller of the paper's free motion
+(:mod:`~safe_brachistochrone.control.free_motion`), the real-time stiffness
+laws of Sec. IV-B with the MAX and MIN settings of Table I (Sec. VI-A):
+V-VST, CF-VST and the blended law (:mod:`~safe_brachistochrone.control.laws`),
+and a per-step safety filter holding the injury bound of Eq. 1 and the
+stiffness-dependent torque capacity (:mod:`~safe_brachistochrone.control.safety_filter`,
+its quadratic program in :mod:`~safe_brachistochrone.control.filter_qp`).
+"""
+
+from safe_brachistochrone.control.filter_qp import SigmaBound, closed_form_solution
+from safe_brachistochrone.control.free_motion import (
+    DEFAULT_TARGET,
+    ArimotoController,
+    default_gains,
+    point_to_point,
+)
+from safe_brachistochrone.control.laws import (
+    BlendedVST,
+    CForceVST,
+    ConstantStiffness,
+    MaxStiffness,
+    MinStiffness,
+    StiffnessLaw,
+    StiffnessRange,
+    VelocityVST,
+    resolve_range,
+)
+from safe_brachistochrone.control.safety_filter import FilterResult, SafetyFilter
+
+__all__ = [
+    "ArimotoController",
+    "BlendedVST",
+    "CForceVST",
+    "ConstantStiffness",
+    "DEFAULT_TARGET",
+    "FilterResult",
+    "MaxStiffness",
+    "MinStiffness",
+    "SafetyFilter",
+    "SigmaBound",
+    "StiffnessLaw",
+    "StiffnessRange",
+    "VelocityVST",
+    "closed_form_solution",
+    "default_gains",
+    "point_to_point",
+    "resolve_range",
+]

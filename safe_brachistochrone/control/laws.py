@@ -40,8 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safe_brachistochrone.hardware.mckibben import McKibbenPair
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.arm import load_arm
+from safe_brachistochrone.hardware.mckibben import McKibbenPair
 
 ArrayLike = float | Sequence[float] | np.ndarray
 
@@ -116,8 +117,6 @@ class StiffnessRange:
 
 @functools.lru_cache(maxsize=1)
 def _default_range() -> StiffnessRange:
-    from safe_brachistochrone.hardware.arm import load_arm
-
     return StiffnessRange.from_actuators(load_arm().actuators)
 
 

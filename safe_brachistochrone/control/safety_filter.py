@@ -27,37 +27,36 @@ range meets the injury bound (the joint is already too fast), the bound is
 relaxed to the softest stiffness, ``sigma_lo``, and the step reports
 ``bound_met = False`` for that joint: no stiffness can do better and only
 braking can. When OSQP does not report "solved", the exact closed-form
-solution (:func:`closed_form_solution`) is used and the step reports
-``fallback = True``. OSQP's answer is then projected onto the constraints
+solution (:func:`~safe_brachistochrone.control.filter_qp.closed_form_solution`)
+is used and the step reports ``fallback = True``. OSQP's answer is then projected onto the constraints
 (a correction of the order of its tolerance, reported as ``raw_violation``),
 so the returned ``(tau, sigma)`` meets every bound exactly.
 
-Accuracy (tests/safe_brachistochrone/test_safety_filter.py): with the default
-tolerances (``eps_abs = eps_rel = 1e-6`` on variables normalised by
-``c sigma_hi`` and ``sigma_hi``) the answer is within 1e-4 of those ranges
-of the exact minimiser for torques up to about 15 times the capacity, speeds
-up to 20 rad/s and any law's stiffness in ``[0, 2] sigma_max``; with
-``1e-9`` and polishing, within 1e-6 N m and N m/rad. Far outside physical
-sizes (targets a thousand times the range) ADMM's relative tolerance lets
-the answer drift from the minimiser by up to tens of percent of the range,
-while the projection still keeps every bound.
+Its accuracy against the exact minimiser is measured in docs/section4_vst.rst.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import osqp
-import pinocchio as pin
 import scipy.sparse as sp
 
+from safe_brachistochrone.control.filter_qp import (
+    SigmaBound,
+    closed_form_solution,
+    compiled_core,
+    constraint_matrix,
+    initial_bounds,
+    positive_per_joint,
+    tabulated_sigma_bound,
+)
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.injury.safety import LinearSafety, Safety
 
-SigmaBound = Callable[[np.ndarray], np.ndarray]
 _SOLVED = osqp.SolverStatus.OSQP_SOLVED
 
 
@@ -86,47 +85,6 @@ class FilterResult:
     iterations: int
     raw_violation: float
     solve_time: float
-
-
-def closed_form_solution(
-    tau_desired: np.ndarray,
-    sigma_desired: np.ndarray,
-    sigma_lower: np.ndarray,
-    sigma_upper: np.ndarray,
-    capacity: np.ndarray,
-    weight_tau: np.ndarray,
-    weight_sigma: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Exact solution of the filter's QP, joint by joint, by enumerating active sets.
-
-    Per joint the QP is ``min w_t (t - t_d)^2 + w_s (s - s_d)^2`` over
-    ``|t| <= c s``, ``s_lo <= s <= s_up`` with ``0 < s_lo <= s_up``. A strictly
-    convex QP's minimiser solves the equality-constrained problem of its active
-    set, so the cheapest feasible candidate among all active sets is the
-    minimiser: none; ``s = s_lo``; ``s = s_up``; ``t = k s`` for ``k = +-c``
-    (``s = (w_t k t_d + w_s s_d) / (w_t k^2 + w_s)``); and ``t = k s`` with
-    ``s`` at a bound. Vectorised over joints; units as the filter's.
-    """
-    td, sd = np.asarray(tau_desired, float), np.asarray(sigma_desired, float)
-    lo, up, c = (
-        np.asarray(sigma_lower, float),
-        np.asarray(sigma_upper, float),
-        np.asarray(capacity, float),
-    )
-    wt, ws = np.asarray(weight_tau, float), np.asarray(weight_sigma, float)
-    cands_t, cands_s = [td, td, td], [sd, lo, up]
-    for k in (c, -c):
-        s_free = (wt * k * td + ws * sd) / (wt * k * k + ws)
-        cands_t += [k * s_free, k * lo, k * up]
-        cands_s += [s_free, lo, up]
-    T, S = np.array(cands_t), np.array(cands_s)
-    scale = np.maximum(1.0, np.maximum(np.abs(td), c * up))
-    tol = 1e-12 * scale
-    feasible = (S >= lo - 1e-12 * up) & (S <= up + 1e-12 * up) & (np.abs(T) <= c * S + tol)
-    cost = np.where(feasible, wt * (T - td) ** 2 + ws * (S - sd) ** 2, np.inf)
-    best = np.argmin(cost, axis=0)
-    cols = np.arange(td.shape[0])
-    return T[best, cols], S[best, cols]
 
 
 class SafetyFilter:
@@ -162,11 +120,11 @@ class SafetyFilter:
         polishing: bool = False,
         max_iter: int = 4000,
     ) -> None:
-        self.sigma_lo = _positive(sigma_lo, "sigma_lo")
+        self.sigma_lo = positive_per_joint(sigma_lo, "sigma_lo")
         n = self.sigma_lo.shape[0]
         self.n = n
-        self.sigma_hi = _positive(sigma_hi, "sigma_hi", n)
-        self.capacity = _positive(torque_per_stiffness, "torque_per_stiffness", n)
+        self.sigma_hi = positive_per_joint(sigma_hi, "sigma_hi", n)
+        self.capacity = positive_per_joint(torque_per_stiffness, "torque_per_stiffness", n)
         if np.any(self.sigma_lo > self.sigma_hi):
             raise InvalidInputError(
                 f"SafetyFilter needs sigma_lo <= sigma_hi, got {self.sigma_lo} and "
@@ -176,7 +134,7 @@ class SafetyFilter:
             raise InvalidInputError(
                 "SafetyFilter needs exactly one of K_sigma (N m/s) and sigma_bound (callable)"
             )
-        self.K_sigma = None if K_sigma is None else _positive(K_sigma, "K_sigma", n)
+        self.K_sigma = None if K_sigma is None else positive_per_joint(K_sigma, "K_sigma", n)
         if sigma_bound is not None and not callable(sigma_bound):
             raise InvalidInputError(
                 f"sigma_bound must be callable speed -> sigma, got {sigma_bound!r}"
@@ -185,12 +143,12 @@ class SafetyFilter:
         self.weight_tau = (
             1.0 / (self.capacity * self.sigma_hi) ** 2
             if weight_tau is None
-            else _positive(weight_tau, "weight_tau", n)
+            else positive_per_joint(weight_tau, "weight_tau", n)
         )
         self.weight_sigma = (
             1.0 / self.sigma_hi**2
             if weight_sigma is None
-            else _positive(weight_sigma, "weight_sigma", n)
+            else positive_per_joint(weight_sigma, "weight_sigma", n)
         )
         self._setup(eps_abs, eps_rel, polishing, max_iter)
 
@@ -223,79 +181,31 @@ class SafetyFilter:
 
         :class:`~safe_brachistochrone.injury.safety.LinearSafety` gives the linear row
         ``sigma |qdot| <= K``. Any other model gives, per joint, its speed limit
-        ``v_max(sigma)`` (``safety.for_joint`` of the joint's VSA model, the link
-        inertia being the arm's at ``q = 0``) inverted on a geometric table of
-        ``samples`` stiffnesses: ``sigma_bound(v)`` is the largest table entry
-        whose ``v_max`` is at least ``v`` (conservative: never above the model's
-        bound), and ``sigma_lo`` where none is.
+        ``v_max(sigma)`` inverted on a table of ``samples`` stiffnesses
+        (:func:`~safe_brachistochrone.control.filter_qp.tabulated_sigma_bound`),
+        ``sigma_lo`` where no entry is safe.
         """
-        from safe_brachistochrone.injury.safety import LinearSafety, Safety
-
         if not isinstance(safety, Safety):
             raise InvalidInputError(f"safety must be a Safety (LinearSafety, ...), got {safety!r}")
         if isinstance(safety, LinearSafety):
             return cls.from_arm(arm, K_sigma=float(safety.K), lo=lo, hi=hi, **kwargs)
-        inertia = np.diag(pin.crba(arm.model, arm.model.createData(), np.zeros(arm.nq)))
-        tables = []
-        for j, act in enumerate(arm.actuators):
-            joint = act.to_vsa_joint(link_inertia=float(inertia[j]))
-            grid = np.geomspace(lo * act.sigma_max, hi * act.sigma_max, samples)
-            v = np.asarray(safety.for_joint(joint).v_max(grid), dtype=float)
-            if np.any(np.diff(v) > 1e-12 * v[:-1]):
-                raise InvalidInputError(
-                    f"{type(safety).__name__}: v_max(sigma) must not grow with sigma (joint {j})"
-                )
-            tables.append((grid, v))
-
-        def sigma_bound(speed: np.ndarray) -> np.ndarray:
-            out = np.empty(len(tables))
-            for j, (grid, v) in enumerate(tables):
-                ok = np.nonzero(v >= speed[j])[0]
-                out[j] = grid[ok[-1]] if ok.size else 0.0
-            return out
-
+        sigma_bound = tabulated_sigma_bound(arm, safety, lo, hi, samples)
         return cls.from_arm(arm, sigma_bound=sigma_bound, lo=lo, hi=hi, **kwargs)
 
-    # -- set-up ---------------------------------------------------------------
-    #
-    # OSQP works on normalised variables x = (tau / (c sigma_hi), sigma / sigma_hi),
-    # all of order one, so that its default step size rho suits every arm. Rows,
-    # in blocks of n:  tau' - sigma' <= 0 | tau' + sigma' >= 0 | sigma' in range |
-    # a sigma' <= b, the injury row. For the linear rule a = |qdot| sigma_hi / K_sigma
-    # (the measured speed over the speed at which 100 % becomes unsafe) and b = 1;
-    # for any other model a = 1 and b = sigma_bound(|qdot|) / sigma_hi.
+    # -- set-up (the normalised problem: see safe_brachistochrone.control.filter_qp) ----
 
     def _setup(self, eps_abs: float, eps_rel: float, polishing: bool, max_iter: int) -> None:
         n = self.n
-        rows, cols, vals = [], [], []
-        for j in range(n):
-            rows += [j, n + j, j, n + j, 2 * n + j, 3 * n + j]
-            cols += [j, j, n + j, n + j, n + j, n + j]
-            vals += [1.0, 1.0, -1.0, 1.0, 1.0, 1.0]
-        A = sp.csc_matrix((vals, (rows, cols)), shape=(4 * n, 2 * n))
-        A.sort_indices()
+        A, self._injury_idx = constraint_matrix(n)
         self._A = A
         self._A_data = A.data.copy()
-        # Position in A.data of each joint's injury coefficient (column n+j, row 3n+j).
-        self._injury_idx = np.array(
-            [
-                next(
-                    k
-                    for k in range(A.indptr[n + j], A.indptr[n + j + 1])
-                    if A.indices[k] == 3 * n + j
-                )
-                for j in range(n)
-            ]
-        )
         self._tau_scale = self.capacity * self.sigma_hi
         self._P_diag = (
             2.0 * np.r_[self.weight_tau * self._tau_scale**2, self.weight_sigma * self.sigma_hi**2]
         )
         self._P = sp.diags(self._P_diag).tocsc()
-        inf = np.inf
         self._lo_n = self.sigma_lo / self.sigma_hi
-        self._l = np.r_[np.full(n, -inf), np.zeros(n), self._lo_n, np.full(n, -inf)]
-        self._u = np.r_[np.zeros(n), np.full(n, inf), np.ones(n), np.ones(n)]
+        self._l, self._u = initial_bounds(self._lo_n)
         self._q = np.zeros(2 * n)
         self._q_tau = -self._P_diag[:n] / self._tau_scale
         self._q_sigma = -self._P_diag[n:] / self.sigma_hi
@@ -314,7 +224,14 @@ class SafetyFilter:
         self._infinity = infinity
         self._ones = np.ones(self.n)
         self._coef_scale = None if self.K_sigma is None else self.sigma_hi / self.K_sigma
-        # Float copies for the hot path of `filter`.
+        self._float_copies()
+        np.clip(self._l, -infinity, infinity, out=self._l)
+        np.clip(self._u, -infinity, infinity, out=self._u)
+        # The compiled solver for the hot path; the public path if it is absent.
+        self._core = compiled_core(self._solver)
+
+    def _float_copies(self) -> None:
+        """Python-float copies of the constants, for the hot path of :meth:`filter`."""
         self._lo_list = self.sigma_lo.tolist()
         self._hi_list = self.sigma_hi.tolist()
         self._cap_list = self.capacity.tolist()
@@ -325,14 +242,6 @@ class SafetyFilter:
         self._q_sigma_list = self._q_sigma.tolist()
         self._tau_scale_list = self._tau_scale.tolist()
         self._injury_idx_list = self._injury_idx.tolist()
-        np.clip(self._l, -infinity, infinity, out=self._l)
-        np.clip(self._u, -infinity, infinity, out=self._u)
-        # OSQP.solve() copies some twenty info fields into a Namespace on every
-        # call (about half of a step's time here); the compiled solver it wraps
-        # gives status, iterations and x directly. Public path if it is absent.
-        core = getattr(self._solver, "_solver", None)
-        needed = ("solve", "info", "solution", "update_data_vec", "update_data_mat")
-        self._core = core if all(hasattr(core, a) for a in needed) else None
 
     def _rows(
         self, speed: np.ndarray, limit: np.ndarray, met: np.ndarray
@@ -384,20 +293,8 @@ class SafetyFilter:
         # The hot path works on Python floats: for a few joints that is several
         # times faster than numpy on tiny arrays (each numpy call costs about a
         # microsecond). `reference` and `fresh_solve` compute the same QP with numpy.
-        try:
-            step = np.array((tau_C, F_R, sigma_law, qdot), dtype=float)
-        except ValueError:
-            step = None
-        if step is None or step.shape != (4, n) or not np.isfinite(step).all():
-            for value, name in (
-                (tau_C, "tau_C"),
-                (F_R, "F_R"),
-                (sigma_law, "sigma_law"),
-                (qdot, "qdot"),
-            ):
-                self._joint(value, name)
-        tc, fr, sd, qd = step.tolist()
-        lo, hi, cap_c = self._lo_list, self._hi_list, self._cap_list
+        tc, fr, sd, qd = self._step_lists(tau_C, F_R, sigma_law, qdot)
+        lo, hi = self._lo_list, self._hi_list
         linear = self.K_sigma is not None
         speed = [abs(v) for v in qd]
         if linear:
@@ -408,6 +305,45 @@ class SafetyFilter:
         tau_d = [a + b for a, b in zip(tc, fr, strict=True)]
         met = [limit[j] >= lo[j] for j in range(n)]
         upper = [min(max(limit[j], lo[j]), hi[j]) for j in range(n)]
+        self._update(tau_d, sd, speed, limit, met, linear)
+        status_val, iterations, x = self._solve(linear)
+        xs = np.asarray(x, dtype=float).tolist()
+        ok = status_val == _SOLVED and all(math.isfinite(v) for v in xs)
+        if ok:
+            status = "solved"
+            tau, sigma, raw_violation = self._project(xs, upper)
+        else:
+            status = f"OSQP status {osqp.SolverStatus(status_val).name}: closed-form fallback"
+            raw_violation = float("nan")
+            tau, sigma = self._closed_form(np.array(tau_d), np.array(sd), np.array(upper))
+        return FilterResult(
+            tau=tau,
+            sigma=sigma,
+            status=status,
+            fallback=not ok,
+            bound_met=np.array(met),
+            iterations=iterations,
+            raw_violation=raw_violation,
+            solve_time=time.perf_counter() - start,
+        )
+
+    __call__ = filter
+
+    def _step_lists(self, tau_C, F_R, sigma_law, qdot) -> list[list[float]]:
+        """The step's four inputs as lists of floats, each refused by name when malformed."""
+        try:
+            step = np.array((tau_C, F_R, sigma_law, qdot), dtype=float)
+        except ValueError:
+            step = None
+        if step is None or step.shape != (4, self.n) or not np.isfinite(step).all():
+            names = ("tau_C", "F_R", "sigma_law", "qdot")
+            for value, name in zip((tau_C, F_R, sigma_law, qdot), names, strict=True):
+                self._joint(value, name)
+        return step.tolist()
+
+    def _update(self, tau_d, sd, speed, limit, met, linear: bool) -> None:
+        """Write the step's linear cost, injury-row bounds and (linear rule) coefficients."""
+        n, lo, hi = self.n, self._lo_list, self._hi_list
         q, u, A_data = self._q, self._u, self._A_data
         qt, qs = self._q_tau_list, self._q_sigma_list
         for j in range(n):
@@ -419,6 +355,10 @@ class SafetyFilter:
                 u[3 * n + j] = 1.0 if met[j] else self._lo_n_list[j] * coef
             else:
                 u[3 * n + j] = min(max(limit[j], lo[j]) / hi[j], self._infinity)
+
+    def _solve(self, linear: bool) -> tuple[int, int, np.ndarray]:
+        """Hand the updated data to OSQP and solve warm-started: status value, iterations, ``x``."""
+        q, u, A_data = self._q, self._u, self._A_data
         core = self._core
         if core is not None:
             # The bounds are kept within +-OSQP_INFTY, as OSQP.update would clamp them.
@@ -436,52 +376,30 @@ class SafetyFilter:
             result = self._solver.solve(raise_error=False)
             info = result.info
             x = result.x
-        status_val, iterations = info.status_val, int(info.iter)
-        xs = np.asarray(x, dtype=float).tolist()
-        ok = status_val == _SOLVED and all(math.isfinite(v) for v in xs)
-        if ok:
-            status = "solved"
-            ts, sh = self._tau_scale_list, hi
-            tau_l = [xs[j] * ts[j] for j in range(n)]
-            sig_l = [xs[n + j] * sh[j] for j in range(n)]
-            raw_violation = 0.0
-            for j in range(n):
-                raw_violation = max(
-                    raw_violation,
-                    lo[j] - sig_l[j],
-                    sig_l[j] - upper[j],
-                    abs(tau_l[j]) - cap_c[j] * sig_l[j],
-                )
-                # Project onto the constraints: moves the answer by about OSQP's tolerance.
-                sig_l[j] = min(max(sig_l[j], lo[j]), upper[j])
-                c = cap_c[j] * sig_l[j]
-                tau_l[j] = min(max(tau_l[j], -c), c)
-            tau, sigma = np.array(tau_l), np.array(sig_l)
-        else:
-            status = f"OSQP status {osqp.SolverStatus(status_val).name}: closed-form fallback"
-            raw_violation = float("nan")
-            tau, sigma = closed_form_solution(
-                np.array(tau_d),
-                np.array(sd),
-                self.sigma_lo,
-                np.array(upper),
-                self.capacity,
-                self.weight_tau,
-                self.weight_sigma,
-            )
-        met = np.array(met)
-        return FilterResult(
-            tau=tau,
-            sigma=sigma,
-            status=status,
-            fallback=not ok,
-            bound_met=met,
-            iterations=iterations,
-            raw_violation=raw_violation,
-            solve_time=time.perf_counter() - start,
-        )
+        return info.status_val, int(info.iter), x
 
-    __call__ = filter
+    def _project(self, xs: list[float], upper: list[float]) -> tuple[np.ndarray, np.ndarray, float]:
+        """OSQP's normalised answer in N m and N m/rad, projected onto the constraints.
+
+        Returns ``(tau, sigma, raw_violation)``: the projection moves the answer by
+        about OSQP's tolerance, and ``raw_violation`` is the largest violation before it.
+        """
+        n, lo, cap_c = self.n, self._lo_list, self._cap_list
+        ts, sh = self._tau_scale_list, self._hi_list
+        tau_l = [xs[j] * ts[j] for j in range(n)]
+        sig_l = [xs[n + j] * sh[j] for j in range(n)]
+        raw_violation = 0.0
+        for j in range(n):
+            raw_violation = max(
+                raw_violation,
+                lo[j] - sig_l[j],
+                sig_l[j] - upper[j],
+                abs(tau_l[j]) - cap_c[j] * sig_l[j],
+            )
+            sig_l[j] = min(max(sig_l[j], lo[j]), upper[j])
+            c = cap_c[j] * sig_l[j]
+            tau_l[j] = min(max(tau_l[j], -c), c)
+        return np.array(tau_l), np.array(sig_l), raw_violation
 
     def reference(self, tau_C, F_R, sigma_law, qdot) -> tuple[np.ndarray, np.ndarray]:
         """The exact solution of the same step's QP (closed form), for checks: ``(tau, sigma)``."""
@@ -489,6 +407,10 @@ class SafetyFilter:
         limit, _ = self.injury_limit(qdot)
         upper = np.minimum(limit, self.sigma_hi)
         sigma_d = self._joint(sigma_law, "sigma_law")
+        return self._closed_form(tau_d, sigma_d, upper)
+
+    def _closed_form(self, tau_d, sigma_d, upper) -> tuple[np.ndarray, np.ndarray]:
+        """The exact minimiser for these targets and upper stiffness bounds: ``(tau, sigma)``."""
         return closed_form_solution(
             tau_d, sigma_d, self.sigma_lo, upper, self.capacity, self.weight_tau, self.weight_sigma
         )
@@ -522,15 +444,3 @@ class SafetyFilter:
             raise InvalidInputError(f"{name} must be finite, got {arr}")
         return arr
 
-
-def _positive(value, name: str, n: int | None = None) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    if n is not None and arr.shape == (1,):
-        arr = np.full(n, arr[0])
-    if arr.ndim != 1 or (n is not None and arr.shape != (n,)):
-        raise InvalidInputError(
-            f"{name} must be a scalar or one value per joint ({n}), got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise InvalidInputError(f"{name} must be positive and finite, got {arr}")
-    return arr

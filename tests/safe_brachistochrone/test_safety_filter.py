@@ -5,7 +5,7 @@ import pytest
 from scipy.optimize import minimize
 
 from safe_brachistochrone import InvalidInputError, load_arm
-from safe_brachistochrone.control.safety_filter import SafetyFilter, closed_form_solution
+from safe_brachistochrone.control import SafetyFilter, closed_form_solution
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,159 @@
+"""The safety filter's quadratic program: its exact closed form and its OSQP set-up.
+
+Per joint the filter's QP is ``min w_t (tau - tau_d)^2 + w_s (sigma - sigma_d)^2``
+over ``|tau| <= c sigma`` and ``sigma_lo <= sigma <= sigma_up``
+(:mod:`safe_brachistochrone.control.safety_filter`). :func:`closed_form_solution`
+solves it exactly; the other functions build the sparse problem OSQP solves
+at every step. OSQP works on normalised variables
+``x = (tau / (c sigma_hi), sigma / sigma_hi)``, all of order one, so that its
+default step size rho suits every arm. Rows, in blocks of ``n``:
+``tau' - sigma' <= 0 | tau' + sigma' >= 0 | sigma' in range | a sigma' <= b``,
+the injury row. For the linear rule ``a = |qdot| sigma_hi / K_sigma`` (the
+measured speed over the speed at which 100 % becomes unsafe) and ``b = 1``;
+for any other model ``a = 1`` and ``b = sigma_bound(|qdot|) / sigma_hi``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import osqp
+import pinocchio as pin
+import scipy.sparse as sp
+
+from safe_brachistochrone.errors import InvalidInputError
+
+SigmaBound = Callable[[np.ndarray], np.ndarray]
+"""``sigma_bound(speed)``: the largest safe stiffness per joint (N m/rad) at ``|qdot|`` (rad/s)."""
+
+
+def closed_form_solution(
+    tau_desired: np.ndarray,
+    sigma_desired: np.ndarray,
+    sigma_lower: np.ndarray,
+    sigma_upper: np.ndarray,
+    capacity: np.ndarray,
+    weight_tau: np.ndarray,
+    weight_sigma: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact solution of the filter's QP, joint by joint, by enumerating active sets.
+
+    Per joint the QP is ``min w_t (t - t_d)^2 + w_s (s - s_d)^2`` over
+    ``|t| <= c s``, ``s_lo <= s <= s_up`` with ``0 < s_lo <= s_up``. A strictly
+    convex QP's minimiser solves the equality-constrained problem of its active
+    set, so the cheapest feasible candidate among all active sets is the
+    minimiser: none; ``s = s_lo``; ``s = s_up``; ``t = k s`` for ``k = +-c``
+    (``s = (w_t k t_d + w_s s_d) / (w_t k^2 + w_s)``); and ``t = k s`` with
+    ``s`` at a bound. Vectorised over joints; torques in N m, stiffnesses in
+    N m/rad, ``c`` in rad, weights in 1/(N m)^2 and (rad/(N m))^2.
+    """
+    td, sd = np.asarray(tau_desired, float), np.asarray(sigma_desired, float)
+    lo, up, c = (
+        np.asarray(sigma_lower, float),
+        np.asarray(sigma_upper, float),
+        np.asarray(capacity, float),
+    )
+    wt, ws = np.asarray(weight_tau, float), np.asarray(weight_sigma, float)
+    cands_t, cands_s = [td, td, td], [sd, lo, up]
+    for k in (c, -c):
+        s_free = (wt * k * td + ws * sd) / (wt * k * k + ws)
+        cands_t += [k * s_free, k * lo, k * up]
+        cands_s += [s_free, lo, up]
+    T, S = np.array(cands_t), np.array(cands_s)
+    scale = np.maximum(1.0, np.maximum(np.abs(td), c * up))
+    tol = 1e-12 * scale
+    feasible = (S >= lo - 1e-12 * up) & (S <= up + 1e-12 * up) & (np.abs(T) <= c * S + tol)
+    cost = np.where(feasible, wt * (T - td) ** 2 + ws * (S - sd) ** 2, np.inf)
+    best = np.argmin(cost, axis=0)
+    cols = np.arange(td.shape[0])
+    return T[best, cols], S[best, cols]
+
+
+def constraint_matrix(n: int) -> tuple[sp.csc_matrix, np.ndarray]:
+    """The ``(4 n, 2 n)`` constraint matrix (module docstring) and, per joint, the
+    position in its ``data`` of the injury row's coefficient (column ``n + j``, row ``3 n + j``)."""
+    rows, cols, vals = [], [], []
+    for j in range(n):
+        rows += [j, n + j, j, n + j, 2 * n + j, 3 * n + j]
+        cols += [j, j, n + j, n + j, n + j, n + j]
+        vals += [1.0, 1.0, -1.0, 1.0, 1.0, 1.0]
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(4 * n, 2 * n))
+    A.sort_indices()
+    injury_idx = np.array(
+        [
+            next(
+                k
+                for k in range(A.indptr[n + j], A.indptr[n + j + 1])
+                if A.indices[k] == 3 * n + j
+            )
+            for j in range(n)
+        ]
+    )
+    return A, injury_idx
+
+
+def initial_bounds(lo_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row bounds ``l, u`` with the injury row at its unbounded value 1; ``lo_n = sigma_lo / sigma_hi``."""
+    n = lo_n.shape[0]
+    inf = np.inf
+    lower = np.r_[np.full(n, -inf), np.zeros(n), lo_n, np.full(n, -inf)]
+    upper = np.r_[np.zeros(n), np.full(n, inf), np.ones(n), np.ones(n)]
+    return lower, upper
+
+
+def compiled_core(solver: osqp.OSQP):
+    """The compiled solver inside ``solver``, or ``None`` where it lacks what the fast path uses.
+
+    ``OSQP.solve()`` copies some twenty info fields into a Namespace on every
+    call (about half of a step's time); the compiled solver it wraps gives
+    status, iterations and ``x`` directly.
+    """
+    core = getattr(solver, "_solver", None)
+    needed = ("solve", "info", "solution", "update_data_vec", "update_data_mat")
+    return core if all(hasattr(core, a) for a in needed) else None
+
+
+def positive_per_joint(value, name: str, n: int | None = None) -> np.ndarray:
+    """``value`` as a 1-D array of positive finite numbers, a scalar broadcast to ``n`` joints."""
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if n is not None and arr.shape == (1,):
+        arr = np.full(n, arr[0])
+    if arr.ndim != 1 or (n is not None and arr.shape != (n,)):
+        raise InvalidInputError(
+            f"{name} must be a scalar or one value per joint ({n}), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise InvalidInputError(f"{name} must be positive and finite, got {arr}")
+    return arr
+
+
+def tabulated_sigma_bound(arm, safety, lo: float, hi: float, samples: int) -> SigmaBound:
+    """Per joint, the speed limit ``v_max(sigma)`` of ``safety`` inverted on a table.
+
+    ``safety.for_joint`` of the joint's VSA model (the link inertia being the
+    arm's at ``q = 0``) is sampled at ``samples`` stiffnesses geometrically
+    spaced on ``[lo, hi]`` times ``sigma_max``; ``sigma_bound(v)`` is the largest
+    table entry whose ``v_max`` is at least ``v`` (conservative: never above the
+    model's bound), and 0 where none is.
+    """
+    inertia = np.diag(pin.crba(arm.model, arm.model.createData(), np.zeros(arm.nq)))
+    tables = []
+    for j, act in enumerate(arm.actuators):
+        joint = act.to_vsa_joint(link_inertia=float(inertia[j]))
+        grid = np.geomspace(lo * act.sigma_max, hi * act.sigma_max, samples)
+        v = np.asarray(safety.for_joint(joint).v_max(grid), dtype=float)
+        if np.any(np.diff(v) > 1e-12 * v[:-1]):
+            raise InvalidInputError(
+                f"{type(safety).__name__}: v_max(sigma) must not grow with sigma (joint {j})"
+            )
+        tables.append((grid, v))
+
+    def sigma_bound(speed: np.ndarray) -> np.ndarray:
+        out = np.empty(len(tables))
+        for j, (grid, v) in enumerate(tables):
+            ok = np.nonzero(v >= speed[j])[0]
+            out[j] = grid[ok[-1]] if ok.size else 0.0
+        return out
+
+    return sigma_bound
