@@ -210,24 +210,44 @@ class ArmSimulator:
                 (the message gives the time and the quantity).
             InvalidInputError: wrong shapes or a non-positive duration.
         """
-        nq = self.nq
         q = self._vector(q0, "q0", 0.0).copy()
-        v = np.zeros(nq) if qdot0 is None else self._vector(qdot0, "qdot0", 0.0).copy()
+        v = np.zeros(self.nq) if qdot0 is None else self._vector(qdot0, "qdot0", 0.0).copy()
         if not isinstance(duration, int | float) or not math.isfinite(duration) or duration <= 0:
             raise InvalidInputError(f"duration must be a positive time in s, got {duration!r}")
         steps = int(round(duration / self.control_dt))
-        n_rows = steps + 1
-        joints, model, data = self.joints, self.model, self.data
-        contacts = self.contacts
-        nb = len(contacts)
-        dt = self.physics_dt
-        damping = self.damping
+        joints = self.joints
         passive = controller is None
-        margin = self.contact_margin
-        near, active = False, None
+        get_command = self._command_source(controller, command0, q, v)
+        log = _RunLog(steps + 1, self.nq, len(self.contacts), joints.state().shape)
+        start = time.perf_counter()
+        tau_cmd, sigma_cmd = get_command(0.0)
+        sat = joints.reset(q, tau_cmd, sigma_cmd, passive)
+        for k in range(steps + 1):
+            t = k * self.control_dt
+            if k > 0:
+                self._check_state(t, q, v)
+                tau_cmd, sigma_cmd = get_command(t)
+                if not passive:
+                    sat = joints.command(tau_cmd, sigma_cmd, q, v)
+            near, active = self._broad_phase(q, t)
+            tau_now = log.record(k, q, v, tau_cmd, sigma_cmd, sat, joints)
+            if k == steps:
+                if near:
+                    log.tau_c[:] = 0.0
+                    self.contacts.forces(q, v, t, log.tau_c, log.forces_now, active)
+                    log.force_vec[k] = log.forces_now
+                break
+            self._physics_tick(q, v, t, tau_now, near, active, log, k)
+        return self._trajectory(log, time.perf_counter() - start)
+
+    def _command_source(
+        self, controller: Controller | None, command0: Command | None, q: np.ndarray, v: np.ndarray
+    ) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
+        """``t -> (tau, sigma)``: the controller's command at the current ``q, v``, checked."""
+        nq = self.nq
 
         def get_command(t: float) -> tuple[np.ndarray, np.ndarray]:
-            if passive:
+            if controller is None:
                 cmd = (
                     command0 if command0 is not None else Command(np.zeros(nq), self.arm.sigma_max)
                 )
@@ -239,84 +259,77 @@ class ArmSimulator:
                 )
             return self._vector(cmd[0], "command tau", t), self._vector(cmd[1], "command sigma", t)
 
-        log = {
-            name: np.zeros((n_rows, nq))
-            for name in ("q", "qdot", "sigma", "tau", "tau_cmd", "sigma_cmd")
-        }
-        saturated = np.zeros((n_rows, nq), dtype=bool)
-        force_vec = np.zeros((n_rows, nb, 3))
-        actuator_log = np.zeros((n_rows,) + joints.state().shape)
-        forces_now = np.zeros((nb, 3))
-        tau_c = np.zeros(nq)
-        tau_total = np.zeros(nq)
+        return get_command
 
-        start = time.perf_counter()
-        tau_cmd, sigma_cmd = get_command(0.0)
-        sat = joints.reset(q, tau_cmd, sigma_cmd, passive)
+    def _check_state(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Raise :class:`NonFiniteStateError` when the state at ``t`` (s) is not finite."""
+        joints = self.joints
+        if not math.isfinite(float(q.sum() + v.sum() + joints.state().sum())):
+            raise NonFiniteStateError(
+                f"t = {t:.4f} s: the state is not finite: q = {q.tolist()}, "
+                f"qdot = {v.tolist()}, "
+                f"actuator state = {joints.state().tolist()}"
+            )
+
+    def _broad_phase(self, q: np.ndarray, t: float) -> tuple[bool, list[bool] | None]:
+        """Whether any body is within ``contact_margin`` at this tick, and which pairs are."""
+        if not len(self.contacts):
+            return False, None
+        if self.reference:
+            return True, None
+        active = [d <= self.contact_margin for d in self.contacts.pair_distances(q, t)]
+        return any(active), active
+
+    def _physics_tick(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        t: float,
+        tau_now: np.ndarray,
+        near: bool,
+        active: list[bool] | None,
+        log: _RunLog,
+        k: int,
+    ) -> None:
+        """Advance ``q, v`` (in place) and the joints over one control period from ``t`` (s)."""
+        joints, model, data, contacts = self.joints, self.model, self.data, self.contacts
+        dt, damping = self.physics_dt, self.damping
+        tau_c, tau_total, forces_now = log.tau_c, log.tau_total, log.forces_now
         aba = _reference_forward_dynamics if self.reference else pin.aba
-        for k in range(n_rows):
-            t = k * self.control_dt
-            if k > 0:
-                if not math.isfinite(float(q.sum() + v.sum() + joints.state().sum())):
-                    raise NonFiniteStateError(
-                        f"t = {t:.4f} s: the state is not finite: q = {q.tolist()}, "
-                        f"qdot = {v.tolist()}, "
-                        f"actuator state = {joints.state().tolist()}"
-                    )
-                tau_cmd, sigma_cmd = get_command(t)
-                if not passive:
-                    sat = joints.command(tau_cmd, sigma_cmd, q, v)
-            if nb and self.reference:
-                near, active = True, None
-            elif nb:
-                active = [d <= margin for d in contacts.pair_distances(q, t)]
-                near = any(active)
-            # Log the tick.
-            log["q"][k], log["qdot"][k] = q, v
-            log["tau_cmd"][k], log["sigma_cmd"][k] = tau_cmd, sigma_cmd
-            log["sigma"][k] = joints.stiffness(q)
-            tau_now = log["tau"][k]
-            tau_now[:] = joints.torque(q, v)
-            saturated[k] = sat
-            actuator_log[k] = joints.state()
-            if k == steps:
-                if near:
-                    tau_c[:] = 0.0
-                    contacts.forces(q, v, t, tau_c, forces_now, active)
-                    force_vec[k] = forces_now
-                break
-            for s in range(self.substeps):
-                tau_total[:] = tau_now if s == 0 else joints.torque(q, v)
-                tau_total -= damping * v
-                if near:
-                    tau_c[:] = 0.0
-                    contacts.forces(q, v, t + s * dt, tau_c, forces_now, active)
-                    tau_total += tau_c
-                    if s == 0:
-                        force_vec[k] = forces_now
-                a = aba(model, data, q, v, tau_total)
-                joints.advance(dt, q, v)
-                v += dt * a
-                q += dt * v
-        wall = time.perf_counter() - start
+        for s in range(self.substeps):
+            tau_total[:] = tau_now if s == 0 else joints.torque(q, v)
+            tau_total -= damping * v
+            if near:
+                tau_c[:] = 0.0
+                contacts.forces(q, v, t + s * dt, tau_c, forces_now, active)
+                tau_total += tau_c
+                if s == 0:
+                    log.force_vec[k] = forces_now
+            a = aba(model, data, q, v, tau_total)
+            joints.advance(dt, q, v)
+            v += dt * a
+            q += dt * v
 
-        state = actuator_log
+    def _trajectory(self, log: _RunLog, wall: float) -> Trajectory:
+        """The logged run as a :class:`Trajectory`; ``wall`` is its computer time, s."""
+        state = log.actuator
+        mckibben = self.joint_model == "mckibben"
         return Trajectory(
             joint_model=self.joint_model,
-            t=np.arange(n_rows) * self.control_dt,
-            q=log["q"],
-            qdot=log["qdot"],
-            sigma=log["sigma"],
-            tau=log["tau"],
-            tau_cmd=log["tau_cmd"],
-            sigma_cmd=log["sigma_cmd"],
-            saturated=saturated,
-            contact_names=tuple(b.name for b in contacts.bodies),
-            contact_force=np.linalg.norm(force_vec, axis=2),
-            contact_force_vector=force_vec,
-            pressures=np.moveaxis(state, 1, 2).copy() if self.joint_model == "mckibben" else None,
-            rotor_angle=state[:, 0].copy() if self.joint_model == "vsa" else None,
-            rotor_velocity=state[:, 1].copy() if self.joint_model == "vsa" else None,
+            t=np.arange(log.saturated.shape[0]) * self.control_dt,
+            q=log.q,
+            qdot=log.qdot,
+            sigma=log.sigma,
+            tau=log.tau,
+            tau_cmd=log.tau_cmd,
+            sigma_cmd=log.sigma_cmd,
+            saturated=log.saturated,
+            contact_names=tuple(b.name for b in self.contacts.bodies),
+            contact_force=np.linalg.norm(log.force_vec, axis=2),
+            contact_force_vector=log.force_vec,
+            pressures=np.moveaxis(state, 1, 2).copy() if mckibben else None,
+            rotor_angle=state[:, 0].copy() if not mckibben else None,
+            rotor_velocity=state[:, 1].copy() if not mckibben else None,
             physics_dt=self.physics_dt,
             control_dt=self.control_dt,
             wall_time=wall,
@@ -348,3 +361,29 @@ class ArmSimulator:
                     np.sum(spring + 0.5 * self.joints.J_r * traj.rotor_velocity[k] ** 2)
                 )
         return out
+
+
+class _RunLog:
+    """The preallocated logs of one run (one row per control tick) and its scratch arrays."""
+
+    def __init__(self, n_rows: int, nq: int, n_bodies: int, actuator_shape: tuple[int, ...]):
+        self.q, self.qdot, self.sigma, self.tau, self.tau_cmd, self.sigma_cmd = (
+            np.zeros((n_rows, nq)) for _ in range(6)
+        )
+        self.saturated = np.zeros((n_rows, nq), dtype=bool)
+        self.force_vec = np.zeros((n_rows, n_bodies, 3))
+        self.actuator = np.zeros((n_rows,) + actuator_shape)
+        self.forces_now = np.zeros((n_bodies, 3))
+        self.tau_c = np.zeros(nq)
+        self.tau_total = np.zeros(nq)
+
+    def record(self, k, q, v, tau_cmd, sigma_cmd, saturated, joints) -> np.ndarray:
+        """Log tick ``k``; return its row of the actuator torque (N m), computed here."""
+        self.q[k], self.qdot[k] = q, v
+        self.tau_cmd[k], self.sigma_cmd[k] = tau_cmd, sigma_cmd
+        self.sigma[k] = joints.stiffness(q)
+        tau_now = self.tau[k]
+        tau_now[:] = joints.torque(q, v)
+        self.saturated[k] = saturated
+        self.actuator[k] = joints.state()
+        return tau_now
