@@ -12,8 +12,8 @@ import pinocchio as pin
 import cforce.errors
 from cforce.resources import models_dir
 from cforce.robot import available_robots, check_geometry, make_capsules, read_urdf
-from safe_brachistochrone.hardware.mckibben import McKibbenPair
 from safe_brachistochrone.errors import ModelError
+from safe_brachistochrone.hardware.mckibben import McKibbenPair
 
 ACTUATOR_FILE = "actuators.toml"
 ACTUATOR_FORMAT = 1

@@ -1,6 +1,6 @@
 """Rigid-body dynamics of a Pinocchio model as CasADi functions.
 
-The ``pin`` wheel has no ``pinocchio.casadi`` (REFERENCE.md, Pinocchio issue
+The ``pin`` wheel has no ``pinocchio.casadi`` (Pinocchio issue
 2759), so :class:`CasadiDynamics` rebuilds the dynamics symbolically (CasADi
 ``SX``) from the model's own data: ``model.jointPlacements`` (the joint frame in
 its parent joint's frame), each joint's axis and ``model.inertias`` (mass,

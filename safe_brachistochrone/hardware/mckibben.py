@@ -1,6 +1,6 @@
 """Variable stiffness actuators: the antagonistic McKibben pair of the SoftArm.
 
-Tondu-Lopez muscle model (REFERENCE.md; Tondu and Lopez, IEEE Control Systems
+Tondu-Lopez muscle model (Tondu and Lopez, IEEE Control Systems
 Magazine 20(2), 2000): a muscle of initial radius ``r0`` and braid angle
 ``alpha0`` at gauge pressure ``P`` (Pa) and contraction ratio ``eps`` pulls with
 

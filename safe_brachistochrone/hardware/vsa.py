@@ -1,6 +1,6 @@
 """The variable-stiffness joint of the safe brachistochrone: rotor, spring, link.
 
-Model (REFERENCE.md; Tonietti, Schiavi and Bicchi, ICRA 2005):
+Model (Tonietti, Schiavi and Bicchi, ICRA 2005):
 
 .. math::
     J_l \\ddot q = \\sigma (\\theta - q), \\qquad
