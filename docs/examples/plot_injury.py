@@ -39,7 +39,7 @@ quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 # and a 1 kg link joined by a 20 kN/m spring.
 rotor, link, head, K_cov = 2.0, 1.0, 4.0, 25e3
 hit = impact(sigma=2e4, v=1.0, rotor_mass=rotor, link_mass=link, body_mass=head, K_cov=K_cov)
-print(f"HIC {hit.hic:.3f} over {hit.hic_window[0] * 1e3:.1f}-{hit.hic_window[1] * 1e3:.1f} ms, "
+print(f"HIC {hit.hic:.3f} over {hit.hic_window_s[0] * 1e3:.1f}-{hit.hic_window_s[1] * 1e3:.1f} ms, "
       f"peak force {hit.peak_force:.1f} N, impulse {hit.impulse:.2f} N s, {hit.contacts} contact phase(s)")
 
 # %%
@@ -61,7 +61,7 @@ for name, (h, g) in limits.items():
 # time. The second contact is what sets the HIC at 10-100 N/m.
 for sigma in (1.0, 10.0, 100.0, 1e4, 1e6):
     r = impact(sigma, 1.0, rotor, link, head, K_cov)
-    print(f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window[0]:.3f} s, "
+    print(f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window_s[0]:.3f} s, "
           f"{r.contacts} contact phase(s)")
 
 fig, axes = plt.subplots(1, 3, figsize=(13, 3.5))

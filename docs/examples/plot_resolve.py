@@ -27,7 +27,7 @@ N = 40 if quick else 100
 joint = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
 )
-problem = SafeBrachistochrone(joint, LinearSafety(K=60.0), q0=0.0, qf=1.0, N=N)
+problem = SafeBrachistochrone(joint, LinearSafety(K_sigma=60.0), q0=0.0, qf=1.0, N=N)
 plan = problem.solve()
 print(f"plan: T* = {plan.T:.4f} s in {plan.iterations} IPOPT iterations")
 

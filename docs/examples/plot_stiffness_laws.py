@@ -28,14 +28,14 @@ from safe_brachistochrone import (
 
 arm = load_arm()
 K_sigma = 6.0  # N m/s: the linear injury bound sigma |qdot| <= K_sigma
-vvst = VelocityVST.from_injury_bound(K_sigma, actuators=arm)
+vvst = VelocityVST.from_injury_bound(arm, K_sigma=K_sigma)
 kp = np.array([a.stiffness_per_pressure for a in arm.actuators])
 K2 = 0.5 * arm.sigma_max / kp  # CF-VST softens beyond |F_R| = 0.5 N m
 laws = {
     "MAX": MaxStiffness(arm),
     "MIN": MinStiffness(arm),
     "V-VST": vvst,
-    "CF-VSTb": CForceVST.variant_b(K2, actuators=arm),
+    "CF-VSTb": CForceVST.variant_b(arm, K2=K2),
     "blended": BlendedVST(K1=vvst.K1, gamma=vvst.K1 / 10.0, actuators=arm),
 }
 

@@ -21,7 +21,7 @@ from safe_brachistochrone.control.safety_filter import SafetyFilter
 
 
 def _smooth_stream(arm, steps: int, dt: float = 1e-3):
-    law = VelocityVST.from_injury_bound(6.0, lo=0.3, actuators=arm)
+    law = VelocityVST.from_injury_bound(arm, K_sigma=6.0, lo=0.3)
     t = np.arange(steps) * dt
     w = np.array([2.0, 3.0, 4.0])  # rad/s
     qdot = 2.0 * np.cos(t[:, None] * w)  # rad/s

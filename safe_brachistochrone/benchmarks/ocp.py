@@ -34,7 +34,7 @@ def run(quick: bool = False) -> dict:
     )
     N = 50 if quick else 200
     repeat = 1 if quick else 3
-    problem = SafeBrachistochrone(joint, LinearSafety(K=60.0), 0.0, 1.0, N=N)
+    problem = SafeBrachistochrone(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=N)
     sol = problem.solve()  # builds the solver once
     cold = median_time(lambda: problem.solve(), repeat=repeat)
     plain = median_time(lambda: problem.solve(expand=False), repeat=repeat)

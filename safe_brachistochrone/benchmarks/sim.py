@@ -62,7 +62,7 @@ def run(quick: bool = False, duration: float | None = None) -> dict:
             figures = {
                 "rtf": fast.real_time_factor,
                 "baseline_rtf": base.real_time_factor,
-                "speedup": base.wall_time / fast.wall_time,
+                "speedup": base.wall_time_s / fast.wall_time_s,
                 "max_q_difference_rad": float(np.max(np.abs(fast.q - base.q))),
                 "final_error_rad": fast.final_error(target).max(),
                 "meets_goal": fast.real_time_factor >= GOAL_RTF,

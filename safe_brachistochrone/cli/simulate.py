@@ -94,7 +94,7 @@ def summary(traj: Trajectory, target: np.ndarray, joint_names: list[str]) -> dic
         "final_stiffness_Nm_per_rad": traj.sigma[-1],
         "saturated_ticks": traj.saturated.sum(axis=0),
         "real_time_factor": traj.real_time_factor,
-        "wall_time_s": traj.wall_time,
+        "wall_time_s": traj.wall_time_s,
     }
 
 

@@ -100,8 +100,8 @@ def parse_safety(spec: str) -> Safety:
             pairs = parse_pairs(rest, "linear safety", ("K",))
             if "K" not in pairs:
                 raise InvalidInputError("linear safety needs K, e.g. linear:K=60")
-            return LinearSafety(K=pairs["K"])
-        return LinearSafety(K=_number("K", head))
+            return LinearSafety(K_sigma=pairs["K"])
+        return LinearSafety(K_sigma=_number("K", head))
     if kind == "hic":
         if not head:
             raise InvalidInputError("hic safety needs HIC_MAX, e.g. hic:0.02")

@@ -153,13 +153,13 @@ def make_law(name: str, arm, config: ClosedLoopConfig):
     if name == "MIN":
         return MinStiffness(arm, fraction=low)
     if name == "V-VST":
-        return VelocityVST(K1, lo=low, hi=1.0, actuators=arm)
+        return VelocityVST(arm, K1=K1, lo=low, hi=1.0)
     if name == "CF-VSTa":
-        return CForceVST(K2, lo=low, hi=1.0, actuators=arm)
+        return CForceVST(arm, K2=K2, lo=low, hi=1.0)
     if name == "CF-VSTb":
-        return CForceVST(K2, lo=floor, hi=1.0, actuators=arm)
+        return CForceVST(arm, K2=K2, lo=floor, hi=1.0)
     if name == "blended":
-        return BlendedVST(K1, gamma=K1 / config.gamma_F0, lo=floor, hi=1.0, actuators=arm)
+        return BlendedVST(arm, K1=K1, gamma=K1 / config.gamma_F0, lo=floor, hi=1.0)
     raise InvalidInputError(f"unknown stiffness law {name!r}; known: {', '.join(LAW_NAMES)}")
 
 

@@ -140,10 +140,12 @@ class StiffnessLaw:
     """Base class: a map ``(qdot, F_R) -> sigma`` saturated to ``[lo, hi]`` of 100 %.
 
     Args:
-        lo: lowest stiffness as a fraction of each joint's 100 % (0.68 = 68 %).
-        hi: highest stiffness as a fraction (1.0 = 100 %).
         actuators: an ``Arm``, a sequence of :class:`McKibbenPair`, a
             :class:`StiffnessRange`, or ``None`` for the shipped arm.
+        lo: lowest stiffness as a fraction of each joint's 100 % (0.68 = 68 %).
+        hi: highest stiffness as a fraction (1.0 = 100 %).
+
+    Every law takes the actuators first and its gains and range by keyword.
 
     Raises:
         InvalidInputError: ``lo > hi``, ``hi > 1`` or ``lo`` below a joint's
@@ -152,7 +154,7 @@ class StiffnessLaw:
 
     name = "law"
 
-    def __init__(self, lo: float, hi: float, actuators=None) -> None:
+    def __init__(self, actuators=None, *, lo: float, hi: float) -> None:
         self.range = resolve_range(actuators)
         lo = _scalar(lo, "lo")
         hi = _scalar(hi, "hi")
@@ -251,8 +253,8 @@ class ConstantStiffness(StiffnessLaw):
 
     name = "constant"
 
-    def __init__(self, fraction: float, actuators=None) -> None:
-        super().__init__(lo=fraction, hi=fraction, actuators=actuators)
+    def __init__(self, actuators=None, *, fraction: float) -> None:
+        super().__init__(actuators, lo=fraction, hi=fraction)
         self.fraction_value = self.lo
 
     def _raw(self, speed: np.ndarray, force: np.ndarray) -> np.ndarray:
@@ -267,8 +269,8 @@ class MaxStiffness(ConstantStiffness):
 
     name = "MAX"
 
-    def __init__(self, actuators=None, fraction: float = 1.0) -> None:
-        super().__init__(fraction, actuators)
+    def __init__(self, actuators=None, *, fraction: float = 1.0) -> None:
+        super().__init__(actuators, fraction=fraction)
 
 
 class MinStiffness(ConstantStiffness):
@@ -276,19 +278,19 @@ class MinStiffness(ConstantStiffness):
 
     name = "MIN"
 
-    def __init__(self, actuators=None, fraction: float = 0.68) -> None:
-        super().__init__(fraction, actuators)
+    def __init__(self, actuators=None, *, fraction: float = 0.68) -> None:
+        super().__init__(actuators, fraction=fraction)
 
 
 class VelocityVST(StiffnessLaw):
     """V-VST (Section IV): ``P_t = K1 / |qdot_j|``, saturated to ``[lo, hi]``. Speaks in pressure.
 
     Args:
+        actuators: see :class:`StiffnessLaw`.
         K1: scale factor, Pa rad/s (scalar or per joint). While unsaturated,
             ``sigma_j |qdot_j| = stiffness_per_pressure_j * K1`` (N m/s): the
             linear injury bound of Eq. 1 held with equality.
         lo, hi: range as fractions of 100 % (the paper: 68 % and 100 %).
-        actuators: see :class:`StiffnessLaw`.
 
     At ``qdot = 0`` the law gives ``hi``: it stiffens when the joint stops,
     also when it stops because it is clamping someone (the paper's warning).
@@ -296,13 +298,15 @@ class VelocityVST(StiffnessLaw):
 
     name = "V-VST"
 
-    def __init__(self, K1: ArrayLike, lo: float = 0.68, hi: float = 1.0, actuators=None) -> None:
-        super().__init__(lo, hi, actuators)
+    def __init__(
+        self, actuators=None, *, K1: ArrayLike, lo: float = 0.68, hi: float = 1.0
+    ) -> None:
+        super().__init__(actuators, lo=lo, hi=hi)
         self.K1 = self._gain(K1, "K1", "Pa rad/s")
 
     @classmethod
     def from_injury_bound(
-        cls, K_sigma: ArrayLike, lo: float = 0.68, hi: float = 1.0, actuators=None
+        cls, actuators=None, *, K_sigma: ArrayLike, lo: float = 0.68, hi: float = 1.0
     ) -> VelocityVST:
         """The V-VST whose unsaturated stiffness keeps ``sigma |qdot| = K_sigma`` (N m/s)."""
         rng = resolve_range(actuators)
@@ -312,7 +316,7 @@ class VelocityVST(StiffnessLaw):
                 f"K_sigma must be a scalar or one value per joint ({rng.n_joints}), got shape "
                 f"{K_sigma.shape}"
             )
-        return cls(K1=K_sigma / rng.stiffness_per_pressure, lo=lo, hi=hi, actuators=rng)
+        return cls(rng, K1=K_sigma / rng.stiffness_per_pressure, lo=lo, hi=hi)
 
     def _raw(self, speed: np.ndarray, force: np.ndarray) -> np.ndarray:
         numerator = np.broadcast_to(self.range.stiffness_per_pressure * self.K1, speed.shape)
@@ -326,29 +330,31 @@ class CForceVST(StiffnessLaw):
     """CF-VST (Section IV): ``P_t = K2 / |F_R_j|``, saturated to ``[lo, hi]``. Speaks in pressure.
 
     Args:
+        actuators: see :class:`StiffnessLaw`.
         K2: scale factor, Pa N m (scalar or per joint). With no obstacle seen
             (``F_R = 0``) the joint stays at ``hi``; the stiffness drops below
             ``hi`` once ``|F_R_j| > K2 * stiffness_per_pressure_j / sigma_hi_j``.
         lo, hi: range as fractions of 100 %: variant a 68 %-100 %
             (:meth:`variant_a`), variant b 30 %-100 % (:meth:`variant_b`).
-        actuators: see :class:`StiffnessLaw`.
     """
 
     name = "CF-VST"
 
-    def __init__(self, K2: ArrayLike, lo: float = 0.68, hi: float = 1.0, actuators=None) -> None:
-        super().__init__(lo, hi, actuators)
+    def __init__(
+        self, actuators=None, *, K2: ArrayLike, lo: float = 0.68, hi: float = 1.0
+    ) -> None:
+        super().__init__(actuators, lo=lo, hi=hi)
         self.K2 = self._gain(K2, "K2", "Pa N m")
 
     @classmethod
-    def variant_a(cls, K2: ArrayLike, actuators=None) -> CForceVST:
+    def variant_a(cls, actuators=None, *, K2: ArrayLike) -> CForceVST:
         """CF-VSTa of Table I: between 68 % and 100 %."""
-        return cls(K2, lo=0.68, hi=1.0, actuators=actuators)
+        return cls(actuators, K2=K2, lo=0.68, hi=1.0)
 
     @classmethod
-    def variant_b(cls, K2: ArrayLike, actuators=None) -> CForceVST:
+    def variant_b(cls, actuators=None, *, K2: ArrayLike) -> CForceVST:
         """CF-VSTb of Table I: between 30 % and 100 %."""
-        return cls(K2, lo=0.30, hi=1.0, actuators=actuators)
+        return cls(actuators, K2=K2, lo=0.30, hi=1.0)
 
     def _raw(self, speed: np.ndarray, force: np.ndarray) -> np.ndarray:
         numerator = np.broadcast_to(self.range.stiffness_per_pressure * self.K2, force.shape)
@@ -366,11 +372,11 @@ class BlendedVST(StiffnessLaw):
     so it stays safe at speed when the vision fails.
 
     Args:
+        actuators: see :class:`StiffnessLaw`.
         K1: scale factor, Pa rad/s (scalar or per joint).
         gamma: weight of the C-force, Pa rad/(s N m) (scalar or per joint),
             set by how much the vision system is trusted.
         lo, hi: range as fractions of 100 %.
-        actuators: see :class:`StiffnessLaw`.
 
     An allowance ``K1 - gamma |F_R| <= 0`` gives ``lo``, also at ``qdot = 0``.
     """
@@ -378,9 +384,15 @@ class BlendedVST(StiffnessLaw):
     name = "blended"
 
     def __init__(
-        self, K1: ArrayLike, gamma: ArrayLike, lo: float = 0.68, hi: float = 1.0, actuators=None
+        self,
+        actuators=None,
+        *,
+        K1: ArrayLike,
+        gamma: ArrayLike,
+        lo: float = 0.68,
+        hi: float = 1.0,
     ) -> None:
-        super().__init__(lo, hi, actuators)
+        super().__init__(actuators, lo=lo, hi=hi)
         self.K1 = self._gain(K1, "K1", "Pa rad/s")
         self.gamma = self._gain(gamma, "gamma", "Pa rad/(s N m)")
 

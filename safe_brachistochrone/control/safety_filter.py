@@ -74,7 +74,7 @@ class FilterResult:
         iterations: OSQP iterations.
         raw_violation: largest constraint violation of OSQP's raw answer,
             before the projection (N m or N m/rad; about OSQP's ``eps_abs``).
-        solve_time: wall time of the update and solve, s.
+        solve_time_s: wall time of the update and solve, s.
     """
 
     tau: np.ndarray
@@ -84,7 +84,7 @@ class FilterResult:
     bound_met: np.ndarray
     iterations: int
     raw_violation: float
-    solve_time: float
+    solve_time_s: float
 
 
 class SafetyFilter:
@@ -111,6 +111,7 @@ class SafetyFilter:
         sigma_lo,
         sigma_hi,
         torque_per_stiffness,
+        *,
         K_sigma=None,
         sigma_bound: SigmaBound | None = None,
         weight_tau=None,
@@ -154,7 +155,14 @@ class SafetyFilter:
 
     @classmethod
     def from_arm(
-        cls, arm, K_sigma=None, sigma_bound=None, lo: float = 0.3, hi: float = 1.0, **kwargs
+        cls,
+        arm,
+        *,
+        K_sigma=None,
+        sigma_bound=None,
+        lo: float = 0.3,
+        hi: float = 1.0,
+        **kwargs,
     ) -> SafetyFilter:
         """A filter for ``arm`` with the range ``[lo, hi]`` in fractions of each joint's 100 %."""
         if not 0 < lo <= hi <= 1:
@@ -175,12 +183,12 @@ class SafetyFilter:
 
     @classmethod
     def from_safety(
-        cls, arm, safety, lo: float = 0.3, hi: float = 1.0, samples: int = 400, **kwargs
+        cls, arm, safety, *, lo: float = 0.3, hi: float = 1.0, samples: int = 400, **kwargs
     ) -> SafetyFilter:
         """A filter for ``arm`` under a :mod:`safe_brachistochrone.injury.safety` injury model.
 
         :class:`~safe_brachistochrone.injury.safety.LinearSafety` gives the linear row
-        ``sigma |qdot| <= K``. Any other model gives, per joint, its speed limit
+        ``sigma |qdot| <= K_sigma``. Any other model gives, per joint, its speed limit
         ``v_max(sigma)`` inverted on a table of ``samples`` stiffnesses
         (:func:`~safe_brachistochrone.control.filter_qp.tabulated_sigma_bound`),
         ``sigma_lo`` where no entry is safe.
@@ -188,7 +196,7 @@ class SafetyFilter:
         if not isinstance(safety, Safety):
             raise InvalidInputError(f"safety must be a Safety (LinearSafety, ...), got {safety!r}")
         if isinstance(safety, LinearSafety):
-            return cls.from_arm(arm, K_sigma=float(safety.K), lo=lo, hi=hi, **kwargs)
+            return cls.from_arm(arm, K_sigma=float(safety.K_sigma), lo=lo, hi=hi, **kwargs)
         sigma_bound = tabulated_sigma_bound(arm, safety, lo, hi, samples)
         return cls.from_arm(arm, sigma_bound=sigma_bound, lo=lo, hi=hi, **kwargs)
 
@@ -324,7 +332,7 @@ class SafetyFilter:
             bound_met=np.array(met),
             iterations=iterations,
             raw_violation=raw_violation,
-            solve_time=time.perf_counter() - start,
+            solve_time_s=time.perf_counter() - start,
         )
 
     __call__ = filter

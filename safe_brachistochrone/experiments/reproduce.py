@@ -191,7 +191,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
         sigma_rate_max=1000.0,
     )  # fmt: skip
     K = 60.0
-    problem = SafeBrachistochrone(joint, LinearSafety(K=K), q0=0.0, qf=1.0, N=settings.ocp_N)
+    problem = SafeBrachistochrone(joint, LinearSafety(K_sigma=K), q0=0.0, qf=1.0, N=settings.ocp_N)
     sol = problem.solve()
     # The warm re-solve from a quarter of the way (the principle of optimality: the rest
     # of the optimum is optimal), by the SQP with OSQP and by IPOPT.
@@ -204,7 +204,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     rigid = 2.0 * np.sqrt(1.0 * joint.total_inertia / joint.torque_max)
     peak = int(np.argmax(np.abs(sol.qdot)))
     points = tradeoff_curve(
-        joint, lambda k: LinearSafety(K=k), settings.tradeoff_bounds, executor=executor,
+        joint, lambda k: LinearSafety(K_sigma=k), settings.tradeoff_bounds, executor=executor,
         N=settings.ocp_N,
     )  # fmt: skip
     path = out / "brachistochrone_tradeoff.png"
@@ -213,7 +213,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     arm = load_arm()
     q0 = np.zeros(arm.nq)
     qf = np.array([0.6, -0.4, 0.8])
-    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K=6.0), N=settings.arm_N)
+    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K_sigma=6.0), N=settings.arm_N)
     arm_sol = arm_problem.solve()
     sec.results = {
         "joint": {

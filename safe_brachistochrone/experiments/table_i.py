@@ -245,9 +245,9 @@ def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
     return {
         "MAX": MaxStiffness(arm),
         "MIN": MinStiffness(arm),
-        "V-VST": VelocityVST.from_injury_bound(K_sigma, lo=0.68, hi=1.0, actuators=arm),
-        "CF-VSTa": CForceVST.variant_a(K2, actuators=arm),
-        "CF-VSTb": CForceVST.variant_b(K2, actuators=arm),
+        "V-VST": VelocityVST.from_injury_bound(arm, K_sigma=K_sigma, lo=0.68, hi=1.0),
+        "CF-VSTa": CForceVST.variant_a(arm, K2=K2),
+        "CF-VSTb": CForceVST.variant_b(arm, K2=K2),
     }
 
 

@@ -43,7 +43,7 @@ class ImpactResult:
 
     Attributes:
         hic: HIC15 of the body part's acceleration (dimensionless, accelerations in g).
-        hic_window: ``(t1, t2)`` of the maximising window, s.
+        hic_window_s: ``(t1, t2)`` of the maximising window, s.
         peak_force: largest contact force, N.
         impulse: time integral of the contact force, N s (the momentum given to the body).
         t: sample times, s.
@@ -53,7 +53,7 @@ class ImpactResult:
     """
 
     hic: float
-    hic_window: tuple[float, float]
+    hic_window_s: tuple[float, float]
     peak_force: float
     impulse: float
     t: np.ndarray
@@ -133,7 +133,7 @@ def impact(
     impulse = float(np.trapezoid(force, t))
     return ImpactResult(
         hic=value,
-        hic_window=window,
+        hic_window_s=window,
         peak_force=float(force.max()),
         impulse=impulse,
         t=t,

@@ -5,8 +5,8 @@ of the paper, ``f(sigma, v) <= K_sigma``) bounds the injury of an unforeseen
 impact at every instant. Three injury measures are offered:
 
 - :class:`LinearSafety`: the paper's suboptimal rule ``f(sigma, v) = sigma v``
-  on the joint, ``sigma |qdot| <= K`` (``sigma`` N m/rad, ``qdot`` rad/s,
-  ``K`` N m/s). Exact, no fit.
+  on the joint, ``sigma |qdot| <= K_sigma`` (``sigma`` N m/rad, ``qdot`` rad/s,
+  ``K_sigma`` N m/s). Exact, no fit.
 - :class:`HICSafety`: ``HIC(sigma, v) = h(sigma) v^2.5 <= HIC_max``, so
   ``v_max = (HIC_max / h(sigma))^0.4``.
 - :class:`ISO15066Safety`: the peak force ``g(sigma) v`` of the impact on an
@@ -56,7 +56,7 @@ class SpeedLimit:
     ``log v_max`` is a monotone piecewise cubic (Fritsch-Carlson PCHIP, C1) in
     ``log sigma`` through a table of exact values (``scipy.interpolate.PchipInterpolator``),
     written out as a casadi expression too. Outside the table's range it is
-    held at the end values. The linear rule is ``v_max = K / sigma`` (``linear_K``).
+    held at the end values. The linear rule is ``v_max = K_sigma / sigma`` (``K_sigma``).
 
     Attributes:
         breaks: ``log sigma`` of the table points (increasing).
@@ -65,7 +65,7 @@ class SpeedLimit:
         check_sigma, check_v_max: exact values halfway (in log) between table points.
         fit_error: largest relative deviation ``|v_fit / v_exact - 1|`` at the check points
             (0 for the linear rule).
-        linear_K: ``K`` of the linear rule ``sigma |v| <= K``, else ``None``.
+        K_sigma: the bound of the linear rule ``sigma |v| <= K_sigma``, else ``None``.
     """
 
     breaks: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -75,7 +75,7 @@ class SpeedLimit:
     check_sigma: np.ndarray = field(default_factory=lambda: np.zeros(0))
     check_v_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fit_error: float = 0.0
-    linear_K: float | None = None
+    K_sigma: float | None = None
 
     def log_v_max(self, sigma):
         """``log v_max(sigma)`` of the fit (float, numpy array or casadi expression)."""
@@ -102,14 +102,14 @@ class SpeedLimit:
 
     def v_max(self, sigma):
         """The fitted bound at ``sigma`` (float, numpy array or casadi expression)."""
-        if self.linear_K is not None:
-            return self.linear_K / sigma
+        if self.K_sigma is not None:
+            return self.K_sigma / sigma
         return (ca.exp if _is_symbolic(sigma) else np.exp)(self.log_v_max(sigma))
 
     def constraints(self, sigma, v) -> list:
         """Expressions that must be ``<= 0``: the bound on both signs of ``v``, smooth."""
-        if self.linear_K is not None:
-            return [sigma * v - self.linear_K, -sigma * v - self.linear_K]
+        if self.K_sigma is not None:
+            return [sigma * v - self.K_sigma, -sigma * v - self.K_sigma]
         limit = self.v_max(sigma)
         return [v - limit, -v - limit]
 
@@ -131,7 +131,7 @@ class SpeedLimit:
             table_v_max=self.table_v_max * v_factor,
             check_sigma=self.check_sigma * sigma_factor,
             check_v_max=self.check_v_max * v_factor,
-            linear_K=None if self.linear_K is None else self.linear_K * sigma_factor * v_factor,
+            K_sigma=None if self.K_sigma is None else self.K_sigma * sigma_factor * v_factor,
         )
 
 
@@ -196,22 +196,22 @@ class Safety:
 
 @dataclass(frozen=True)
 class LinearSafety(Safety):
-    """The paper's rule ``sigma |qdot| <= K`` (Section IV), ``K`` in N m/s (N m/rad times rad/s)."""
+    """The paper's rule ``sigma |qdot| <= K_sigma`` (Eq. 1, Sec. IV), ``K_sigma`` in N m/s."""
 
-    K: float
+    K_sigma: float
     name = "linear"
 
     def __post_init__(self) -> None:
-        positive("K", self.K)
+        positive("K_sigma", self.K_sigma)
 
     def for_joint(self, joint: VSAJoint) -> SpeedLimit:
-        return SpeedLimit(linear_K=float(self.K))
+        return SpeedLimit(K_sigma=float(self.K_sigma))
 
     def for_point(self, rotor_mass, link_mass, k_lo, k_hi) -> SpeedLimit:
-        return SpeedLimit(linear_K=float(self.K))
+        return SpeedLimit(K_sigma=float(self.K_sigma))
 
     def describe(self) -> dict:
-        return {"kind": self.name, "K": self.K}
+        return {"kind": self.name, "K": self.K_sigma}
 
 
 @dataclass(frozen=True, kw_only=True)

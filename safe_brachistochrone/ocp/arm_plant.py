@@ -133,7 +133,7 @@ def arm_plant(
 
     if isinstance(safety, LinearSafety):
         p = ca.SX.sym("p")
-        K = float(safety.K)
+        K = float(safety.K_sigma)
         safety_fn = ca.Function("safety", [x, s, p], [s * qd / K])
         lower = -1.0
 

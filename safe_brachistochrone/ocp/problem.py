@@ -116,7 +116,7 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         speed_cap=lambda q0, qf: np.array([float(limit.v_max(joint.sigma_min))]),
         sigma_guess=sigma_guess,
         describe_injury=(
-            type(limit).__name__ if limit.linear_K is None else "linear rule sigma |qdot| <= K"
+            type(limit).__name__ if limit.K_sigma is None else "linear rule sigma |qdot| <= K"
         ),
         omega_max=joint.natural_frequency(joint.sigma_max),
     )

@@ -332,7 +332,7 @@ class ArmSimulator:
             rotor_velocity=state[:, 1].copy() if not mckibben else None,
             physics_dt=self.physics_dt,
             control_dt=self.control_dt,
-            wall_time=wall,
+            wall_time_s=wall,
         )
 
     def energy(self, traj: Trajectory) -> np.ndarray:

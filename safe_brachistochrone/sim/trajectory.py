@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass
+@dataclass(frozen=True)
 class Trajectory:
     """A simulated run, sampled at every control tick (``len(t) = steps + 1``).
 
@@ -33,7 +33,7 @@ class Trajectory:
         rotor_velocity: ``(N, nq)`` rotor velocities, rad/s (VSA model) or None.
         physics_dt: integration step, s.
         control_dt: controller period, s.
-        wall_time: seconds of computer time the run took.
+        wall_time_s: computer time the run took, s.
     """
 
     joint_model: str
@@ -53,7 +53,7 @@ class Trajectory:
     rotor_velocity: np.ndarray | None
     physics_dt: float
     control_dt: float
-    wall_time: float
+    wall_time_s: float
 
     @property
     def duration(self) -> float:
@@ -63,7 +63,7 @@ class Trajectory:
     @property
     def real_time_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
-        return self.duration / self.wall_time if self.wall_time > 0 else math.inf
+        return self.duration / self.wall_time_s if self.wall_time_s > 0 else math.inf
 
     def final_error(self, q_ref: Sequence[float]) -> np.ndarray:
         """``|q_ref - q(T)|`` per joint, rad."""

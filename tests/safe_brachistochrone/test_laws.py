@@ -101,7 +101,7 @@ def test_limits_at_zero_speed_and_zero_force_are_finite(arm):
 
 def test_v_vst_is_the_linear_injury_rule_while_unsaturated(arm):
     K_sigma = 6.0  # N m/s
-    law = VelocityVST.from_injury_bound(K_sigma, actuators=arm)
+    law = VelocityVST.from_injury_bound(arm, K_sigma=K_sigma)
     qdot = np.array([1.2, 0.7, -1.3])
     sigma = law.stiffness(qdot)
     inside = (sigma > law.sigma_lo) & (sigma < law.sigma_hi)

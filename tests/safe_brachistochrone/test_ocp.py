@@ -19,7 +19,7 @@ DESIGN = VSAJoint(
 
 @pytest.fixture(scope="module")
 def design_solution():
-    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), q0=0.0, qf=1.0, N=60)
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=60.0), q0=0.0, qf=1.0, N=60)
     return problem, problem.solve()
 
 
@@ -58,7 +58,7 @@ def test_stiff_and_slow_fast_and_soft_with_a_rate_bound():
     # stiffening a loaded spring adds energy in this model) is limited, and the profile is the
     # paper's: stiff while slow at both ends, softest at the speed peak.
     joint = VSAJoint(0.05, 0.05, 10.0, 5.0, 200.0, sigma_rate_max=1000.0)
-    sol = SafeBrachistochrone(joint, LinearSafety(K=60.0), 0.0, 1.0, N=60).solve()
+    sol = SafeBrachistochrone(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=60).solve()
     assert sol.success
     peak, softest = int(np.argmax(np.abs(sol.qdot))), int(np.argmin(sol.sigma))
     assert abs(peak - softest) <= 2
@@ -71,7 +71,7 @@ def test_inactive_bound_gives_the_rigid_bang_bang_time():
     # (J_l + J_r) a = u). With the stiffness free in [5, 200] N m/rad the optimiser attains it:
     # modulating sigma cancels the residual rotor-link oscillation. The tolerance 1e-6 is the
     # effect of the regularisation (rho = 1e-4 times terms below 1e-2 at this optimum).
-    sol = SafeBrachistochrone(DESIGN, LinearSafety(K=1e6), 0.0, 1.0, N=40).solve()
+    sol = SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=1e6), 0.0, 1.0, N=40).solve()
     T_rigid = 2 * math.sqrt(1.0 * 0.1 / 10.0)
     assert sol.success
     assert sol.T == pytest.approx(T_rigid, rel=1e-6)
@@ -80,7 +80,7 @@ def test_inactive_bound_gives_the_rigid_bang_bang_time():
     for sigma in (200.0, 2000.0):
         joint = VSAJoint(0.05, 0.05, 10.0, sigma, sigma)
         times.append(
-            SafeBrachistochrone(joint, LinearSafety(K=1e9), 0.0, 1.0, N=40, substeps=8).solve().T
+            SafeBrachistochrone(joint, LinearSafety(K_sigma=1e9), 0.0, 1.0, N=40, substeps=8).solve().T
         )
     assert times[0] > times[1] > T_rigid
     # Sigma = 2000 N m/rad: the period 2 pi / 283 rad/s is 0.11 T, the excess is a few per cent.
@@ -132,7 +132,7 @@ def _fixed_stiffness_time_by_lp(joint, K, qf, N, substeps, lo, hi):
 def test_fixed_stiffness_matches_an_independent_lp(sigma, K):
     joint = VSAJoint(0.05, 0.05, 10.0, sigma, sigma)
     N = 40
-    sol = SafeBrachistochrone(joint, LinearSafety(K=K), 0.0, 1.0, N=N).solve()
+    sol = SafeBrachistochrone(joint, LinearSafety(K_sigma=K), 0.0, 1.0, N=N).solve()
     assert sol.success
     T_lp = _fixed_stiffness_time_by_lp(joint, K, 1.0, N, 4, 0.5 * sol.T, 2.0 * sol.T)
     # Same grid, same constraint points; the OCP's RK4 (4 substeps) against the exact
@@ -142,7 +142,7 @@ def test_fixed_stiffness_matches_an_independent_lp(sigma, K):
 
 def test_time_converges_as_N_doubles():
     times = [
-        SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), 0.0, 1.0, N=N).solve().T
+        SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=N).solve().T
         for N in (25, 50, 100)
     ]
     d1, d2 = abs(times[1] - times[0]), abs(times[2] - times[1])
@@ -242,7 +242,7 @@ def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
 
 @pytest.fixture(scope="module")
 def benchmark_problem():
-    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), q0=0.0, qf=1.0, N=200)
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=60.0), q0=0.0, qf=1.0, N=200)
     return problem, problem.solve()
 
 
@@ -313,23 +313,23 @@ def test_hic_bound_solves():
 
 
 def test_infeasible_request_names_the_binding_bound():
-    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=1e-3), 0.0, 1.0, N=20)
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=1e-3), 0.0, 1.0, N=20)
     with pytest.raises(InfeasibleProblem, match="injury bound.*sigma_min = 5"):
         problem.solve()
 
 
 def test_infeasibility_reported_by_ipopt_names_T_max():
     # The analytic lower bound (0.2 s) is below T_max = 0.25 s, but the bound makes T* = 0.267 s.
-    problem = SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), 0.0, 1.0, N=40, T_max=0.25)
+    problem = SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=40, T_max=0.25)
     with pytest.raises(InfeasibleProblem, match="T_max = 0.25"):
         problem.solve()
 
 
 def test_bad_arguments():
     with pytest.raises(InvalidInputError, match="N must be"):
-        SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), N=2)
+        SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=60.0), N=2)
     with pytest.raises(InvalidInputError, match="qf"):
-        SafeBrachistochrone(DESIGN, LinearSafety(K=60.0), qf=math.nan)
+        SafeBrachistochrone(DESIGN, LinearSafety(K_sigma=60.0), qf=math.nan)
     with pytest.raises(InvalidInputError, match="safety"):
         SafeBrachistochrone(DESIGN, "linear", qf=1.0)
 

@@ -17,7 +17,7 @@ WIDE = VSAJoint(link_inertia=0.05, rotor_inertia=0.2, torque_max=10.0, sigma_min
 
 def test_linear_is_exact():
     joint = VSAJoint(0.05, 0.05, 10.0, 5.0, 200.0)
-    limit = LinearSafety(K=60.0).for_joint(joint)
+    limit = LinearSafety(K_sigma=60.0).for_joint(joint)
     assert limit.v_max(20.0) == 3.0 and limit.fit_error == 0.0
     g = limit.constraints(ca.SX.sym("s"), ca.SX.sym("v"))
     assert len(g) == 2 and all(isinstance(e, ca.SX) for e in g)
@@ -98,7 +98,7 @@ def test_fit_of_an_analytic_curve():
 @pytest.mark.parametrize(
     "make,word",
     [
-        (lambda: LinearSafety(K=-1.0), "K"),
+        (lambda: LinearSafety(K_sigma=-1.0), "K_sigma"),
         (lambda: HICSafety(0.0), "HIC_max"),
         (lambda: ISO15066Safety("knee"), "knee"),
         (lambda: HICSafety(1.0, lever=0.0), "lever"),

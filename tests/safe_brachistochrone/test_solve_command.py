@@ -73,7 +73,7 @@ def test_infeasible_exits_1(capsys):
 
 
 def test_parse_safety_kinds():
-    assert parse_safety("linear:60") == LinearSafety(K=60.0)
+    assert parse_safety("linear:60") == LinearSafety(K_sigma=60.0)
     assert parse_safety("hic:0.5,lever=0.3") == HICSafety(0.5, lever=0.3)
     assert parse_safety("iso15066:hand,transient=false") == ISO15066Safety("hand", transient=False)
     with pytest.raises(InvalidInputError, match="transient"):

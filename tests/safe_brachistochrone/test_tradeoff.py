@@ -22,9 +22,9 @@ JOINT = VSAJoint(
 def test_curve_through_a_thread_pool_matches_direct_solves(tmp_path):
     bounds = [20.0, 60.0, 1e-3]
     with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-        points = tradeoff_curve(JOINT, lambda K: LinearSafety(K=K), bounds, executor=pool, N=30)
+        points = tradeoff_curve(JOINT, lambda K: LinearSafety(K_sigma=K), bounds, executor=pool, N=30)
     assert [p.bound for p in points] == bounds
-    direct = SafeBrachistochrone(JOINT, LinearSafety(K=60.0), 0.0, 1.0, N=30).solve()
+    direct = SafeBrachistochrone(JOINT, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=30).solve()
     assert points[1].T == pytest.approx(direct.T, rel=1e-9)
     # A looser bound is never slower; the infeasible one is reported, not raised.
     assert points[0].T > points[1].T and points[0].success and points[1].success
@@ -34,13 +34,13 @@ def test_curve_through_a_thread_pool_matches_direct_solves(tmp_path):
 
 
 def test_default_process_pool_pickles_the_work():
-    points = tradeoff_curve(JOINT, lambda K: LinearSafety(K=K), [60.0], N=20)
+    points = tradeoff_curve(JOINT, lambda K: LinearSafety(K_sigma=K), [60.0], N=20)
     assert points[0].success and 0.2 < points[0].T < 0.4
 
 
 def test_bad_bounds():
     with pytest.raises(InvalidInputError, match="bounds"):
-        tradeoff_curve(JOINT, lambda K: LinearSafety(K=K), [])
+        tradeoff_curve(JOINT, lambda K: LinearSafety(K_sigma=K), [])
 
 
 def test_dask_executor_works_the_same():
@@ -49,7 +49,7 @@ def test_dask_executor_works_the_same():
         processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
     ) as client:
         points = tradeoff_curve(
-            JOINT, lambda K: LinearSafety(K=K), [60.0], executor=client.get_executor(), N=20
+            JOINT, lambda K: LinearSafety(K_sigma=K), [60.0], executor=client.get_executor(), N=20
         )
-    direct = SafeBrachistochrone(JOINT, LinearSafety(K=60.0), 0.0, 1.0, N=20).solve()
+    direct = SafeBrachistochrone(JOINT, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=20).solve()
     assert points[0].T == pytest.approx(direct.T, rel=1e-9)
