@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.control.laws import VelocityVST
 from safe_brachistochrone.control.safety_filter import SafetyFilter
+from safe_brachistochrone.hardware.arm import load_arm
 
 
 def _smooth_stream(arm, steps: int, dt: float = 1e-3):

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from safe_brachistochrone.control.free_motion import DEFAULT_TARGET, point_to_point
 from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.sim.contact import ForceSensor
-from safe_brachistochrone.control.free_motion import DEFAULT_TARGET, point_to_point
 
 GOAL_RTF = 5.0
 

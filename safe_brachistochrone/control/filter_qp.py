@@ -83,9 +83,7 @@ def constraint_matrix(n: int) -> tuple[sp.csc_matrix, np.ndarray]:
     injury_idx = np.array(
         [
             next(
-                k
-                for k in range(A.indptr[n + j], A.indptr[n + j + 1])
-                if A.indices[k] == 3 * n + j
+                k for k in range(A.indptr[n + j], A.indptr[n + j + 1]) if A.indices[k] == 3 * n + j
             )
             for j in range(n)
         ]
@@ -94,7 +92,7 @@ def constraint_matrix(n: int) -> tuple[sp.csc_matrix, np.ndarray]:
 
 
 def initial_bounds(lo_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Row bounds ``l, u`` with the injury row at its unbounded value 1; ``lo_n = sigma_lo / sigma_hi``."""
+    """Row bounds ``l, u``; the injury row at its unbounded 1. ``lo_n = sigma_lo / sigma_hi``."""
     n = lo_n.shape[0]
     inf = np.inf
     lower = np.r_[np.full(n, -inf), np.zeros(n), lo_n, np.full(n, -inf)]

@@ -11,8 +11,8 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.simulator import ArmSimulator, Command, Trajectory
 
 ArrayOrSchedule = float | np.ndarray | Callable[[float], np.ndarray]

@@ -298,9 +298,7 @@ class VelocityVST(StiffnessLaw):
 
     name = "V-VST"
 
-    def __init__(
-        self, actuators=None, *, K1: ArrayLike, lo: float = 0.68, hi: float = 1.0
-    ) -> None:
+    def __init__(self, actuators=None, *, K1: ArrayLike, lo: float = 0.68, hi: float = 1.0) -> None:
         super().__init__(actuators, lo=lo, hi=hi)
         self.K1 = self._gain(K1, "K1", "Pa rad/s")
 
@@ -340,9 +338,7 @@ class CForceVST(StiffnessLaw):
 
     name = "CF-VST"
 
-    def __init__(
-        self, actuators=None, *, K2: ArrayLike, lo: float = 0.68, hi: float = 1.0
-    ) -> None:
+    def __init__(self, actuators=None, *, K2: ArrayLike, lo: float = 0.68, hi: float = 1.0) -> None:
         super().__init__(actuators, lo=lo, hi=hi)
         self.K2 = self._gain(K2, "K2", "Pa N m")
 

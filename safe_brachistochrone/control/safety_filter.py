@@ -28,9 +28,10 @@ relaxed to the softest stiffness, ``sigma_lo``, and the step reports
 ``bound_met = False`` for that joint: no stiffness can do better and only
 braking can. When OSQP does not report "solved", the exact closed-form
 solution (:func:`~safe_brachistochrone.control.filter_qp.closed_form_solution`)
-is used and the step reports ``fallback = True``. OSQP's answer is then projected onto the constraints
-(a correction of the order of its tolerance, reported as ``raw_violation``),
-so the returned ``(tau, sigma)`` meets every bound exactly.
+is used and the step reports ``fallback = True``. OSQP's answer is then
+projected onto the constraints (a correction of the order of its tolerance,
+reported as ``raw_violation``), so the returned ``(tau, sigma)`` meets every
+bound exactly.
 
 Its accuracy against the exact minimiser is measured in docs/section4_vst.rst.
 """
@@ -155,14 +156,7 @@ class SafetyFilter:
 
     @classmethod
     def from_arm(
-        cls,
-        arm,
-        *,
-        K_sigma=None,
-        sigma_bound=None,
-        lo: float = 0.3,
-        hi: float = 1.0,
-        **kwargs,
+        cls, arm, *, K_sigma=None, sigma_bound=None, lo: float = 0.3, hi: float = 1.0, **kwargs
     ) -> SafetyFilter:
         """A filter for ``arm`` with the range ``[lo, hi]`` in fractions of each joint's 100 %."""
         if not 0 < lo <= hi <= 1:
@@ -451,4 +445,3 @@ class SafetyFilter:
         if not np.all(np.isfinite(arr)):
             raise InvalidInputError(f"{name} must be finite, got {arr}")
         return arr
-

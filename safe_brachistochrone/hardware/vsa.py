@@ -49,13 +49,15 @@ class VSAJoint:
                 raise ModelError(f"VSAJoint.{name} must be a positive finite number, got {value!r}")
         if self.sigma_min > self.sigma_max:
             raise ModelError(
-                f"VSAJoint needs sigma_min <= sigma_max, got {self.sigma_min} > {self.sigma_max} N m/rad"
+                "VSAJoint needs sigma_min <= sigma_max, got "
+                f"{self.sigma_min} > {self.sigma_max} N m/rad"
             )
         if self.sigma_rate_max is not None and not (
             math.isfinite(self.sigma_rate_max) and self.sigma_rate_max > 0
         ):
             raise ModelError(
-                f"VSAJoint.sigma_rate_max must be positive and finite or None, got {self.sigma_rate_max!r}"
+                "VSAJoint.sigma_rate_max must be positive and finite or None, got "
+                f"{self.sigma_rate_max!r}"
             )
         if not math.isfinite(self.damping) or self.damping < 0:
             raise ModelError(f"VSAJoint.damping must be non-negative, got {self.damping!r}")

@@ -146,7 +146,7 @@ def impact(
 def _mode_steps(
     a_contact: np.ndarray, a_free: np.ndarray, samples_per_period: int, t_max: float
 ) -> dict[bool, tuple[np.ndarray, np.ndarray, float]]:
-    """Per mode (``True``: in contact): its matrix, the powers ``expm(a h)^k``, the step ``h`` (s)."""
+    """Per mode (``True``: in contact): its matrix, the powers of ``expm(a h)``, ``h`` in s."""
     size = a_contact.shape[0]
     omega = np.abs(np.linalg.eigvals(a_contact).imag).max()
     h_contact = 2.0 * math.pi / omega / int(samples_per_period)

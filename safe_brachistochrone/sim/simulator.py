@@ -48,10 +48,10 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody, ContactSet
 from safe_brachistochrone.sim.elastic_joints import McKibbenJoints, VSAJoints
-from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.sim.trajectory import Trajectory
 
 __all__ = ["ArmSimulator", "Command", "Controller", "Trajectory"]

@@ -19,8 +19,8 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.hardware.dynamics import CasadiDynamics
 from safe_brachistochrone.errors import ModelError
+from safe_brachistochrone.hardware.dynamics import CasadiDynamics
 
 TOL = 1e-10
 N_STATES = 40

@@ -8,7 +8,12 @@ import pytest
 
 from safe_brachistochrone import InvalidInputError, VSAJoint
 from safe_brachistochrone.injury import impact, iso15066_max_speed
-from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, fit_speed_limit
+from safe_brachistochrone.injury.safety import (
+    HICSafety,
+    ISO15066Safety,
+    LinearSafety,
+    fit_speed_limit,
+)
 
 # A joint whose stiffness range reaches the cover's stiffness (sigma / lever^2 up to 80 kN/m),
 # so that the rotor's participation in the impact, and thus the bound, varies a lot.

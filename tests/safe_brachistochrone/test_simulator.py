@@ -10,11 +10,11 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import load_arm
+from safe_brachistochrone.control.free_motion import ArimotoController
+from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.sim.contact import ContactBody, ForceSensor
-from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.sim.elastic_joints import McKibbenJoints
-from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.sim.simulator import ArmSimulator, Command
 from safe_brachistochrone.sim.trajectory import Trajectory
 
