@@ -13,6 +13,7 @@ import pinocchio as pin
 
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import Arm
+from safe_brachistochrone.sim.elastic_joints import JointModel
 from safe_brachistochrone.sim.simulator import ArmSimulator, Command, Trajectory
 
 ArrayOrSchedule = float | np.ndarray | Callable[[float], np.ndarray]
@@ -100,7 +101,7 @@ def point_to_point(
     arm: Arm,
     target: np.ndarray | None = None,
     duration: float = 3.0,
-    joint_model: str = "mckibben",
+    joint_model: JointModel | str = JointModel.MCKIBBEN,
     q0: np.ndarray | None = None,
     sigma: ArrayOrSchedule | None = None,
     **simulator_options: object,
@@ -111,7 +112,7 @@ def point_to_point(
         arm: the arm.
         target: reference angles, rad (default :data:`DEFAULT_TARGET` for a 3-joint arm).
         duration: simulated time, s.
-        joint_model: ``"mckibben"`` or ``"vsa"``.
+        joint_model: a :class:`~safe_brachistochrone.sim.elastic_joints.JointModel` or its value.
         q0: start, rad (default zeros).
         sigma: commanded stiffness, N m/rad (default 100 %).
         simulator_options: passed to :class:`~safe_brachistochrone.sim.simulator.ArmSimulator`.

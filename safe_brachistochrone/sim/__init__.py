@@ -9,7 +9,7 @@ Sec. VI; a run is a :class:`~safe_brachistochrone.sim.trajectory.Trajectory`
 """
 
 from safe_brachistochrone.sim.contact import ContactBody, ContactSet, ForceSensor
-from safe_brachistochrone.sim.elastic_joints import McKibbenJoints, VSAJoints
+from safe_brachistochrone.sim.elastic_joints import JointModel, McKibbenJoints, VSAJoints
 from safe_brachistochrone.sim.pair_scalars import PairScalars
 from safe_brachistochrone.sim.simulator import ArmSimulator, Command, Controller
 from safe_brachistochrone.sim.trajectory import Trajectory
@@ -21,6 +21,7 @@ __all__ = [
     "ContactSet",
     "Controller",
     "ForceSensor",
+    "JointModel",
     "McKibbenJoints",
     "PairScalars",
     "Trajectory",

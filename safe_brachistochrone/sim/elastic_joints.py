@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from enum import StrEnum
 
 import numpy as np
 import pinocchio as pin
@@ -48,6 +49,15 @@ import pinocchio as pin
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.mckibben import McKibbenBank, McKibbenPair
 from safe_brachistochrone.sim.pair_scalars import PairScalars
+
+
+class JointModel(StrEnum):
+    """The elastic joint model of the arm simulator (a ``str``: ``"mckibben"`` or ``"vsa"``)."""
+
+    MCKIBBEN = "mckibben"
+    """Antagonistic McKibben pairs with pressure dynamics: :class:`McKibbenJoints`."""
+    VSA = "vsa"
+    """Rotor-spring-link joints with a low-level rotor loop: :class:`VSAJoints`."""
 
 
 class McKibbenJoints:
@@ -61,7 +71,7 @@ class McKibbenJoints:
             reference the fast path is checked and benchmarked against.
     """
 
-    name = "mckibben"
+    name = JointModel.MCKIBBEN
 
     def __init__(
         self, actuators: Sequence[McKibbenPair], physics_dt: float, vectorised: bool = False
@@ -159,7 +169,7 @@ class VSAJoints:
             benchmarked against.
     """
 
-    name = "vsa"
+    name = JointModel.VSA
 
     def __init__(
         self,

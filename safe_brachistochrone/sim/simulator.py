@@ -51,7 +51,7 @@ import pinocchio as pin
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody, ContactSet
-from safe_brachistochrone.sim.elastic_joints import McKibbenJoints, VSAJoints
+from safe_brachistochrone.sim.elastic_joints import JointModel, McKibbenJoints, VSAJoints
 from safe_brachistochrone.sim.trajectory import Trajectory
 
 __all__ = ["ArmSimulator", "Command", "Controller", "Trajectory"]
@@ -72,7 +72,7 @@ class Command(NamedTuple):
 Controller = Callable[[float, np.ndarray, np.ndarray], Command]
 
 
-_JOINT_MODELS = ("mckibben", "vsa")
+_JOINT_MODELS = tuple(m.value for m in JointModel)
 
 
 def _reference_forward_dynamics(
@@ -89,8 +89,9 @@ class ArmSimulator:
 
     Args:
         arm: the arm (:func:`~safe_brachistochrone.hardware.arm.load_arm`).
-        joint_model: ``"mckibben"`` (antagonistic pairs with pressure dynamics)
-            or ``"vsa"`` (rotor-spring-link joints).
+        joint_model: a :class:`~safe_brachistochrone.sim.elastic_joints.JointModel`
+            or its value: ``"mckibben"`` (antagonistic pairs with pressure
+            dynamics) or ``"vsa"`` (rotor-spring-link joints); any other raises.
         physics_dt: integration step, s; ``control_dt`` must be a whole multiple of it.
         control_dt: controller period, s (1 kHz by default).
         contacts: :class:`~safe_brachistochrone.sim.contact.ContactBody` objects.
@@ -112,7 +113,7 @@ class ArmSimulator:
     def __init__(
         self,
         arm: Arm,
-        joint_model: str = "mckibben",
+        joint_model: JointModel | str = JointModel.MCKIBBEN,
         physics_dt: float = 5e-4,
         control_dt: float = 1e-3,
         contacts: Sequence[ContactBody] = (),
@@ -123,10 +124,12 @@ class ArmSimulator:
         sigma_rate_max: float | None = None,
         reference: bool = False,
     ) -> None:
-        if joint_model not in _JOINT_MODELS:
+        try:
+            joint_model = JointModel(joint_model)
+        except ValueError:
             raise InvalidInputError(
                 f"joint_model must be one of {_JOINT_MODELS}, got {joint_model!r}"
-            )
+            ) from None
         for label, value in (("physics_dt", physics_dt), ("control_dt", control_dt)):
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise InvalidInputError(f"{label} must be a positive time in s, got {value!r}")
@@ -140,7 +143,7 @@ class ArmSimulator:
         self.physics_dt = float(physics_dt)
         self.control_dt = float(control_dt)
         self.substeps = int(round(ratio))
-        if joint_model == "mckibben":
+        if joint_model is JointModel.MCKIBBEN:
             self.joints: McKibbenJoints | VSAJoints = McKibbenJoints(
                 arm.actuators, physics_dt, vectorised=reference
             )
@@ -313,7 +316,7 @@ class ArmSimulator:
     def _trajectory(self, log: _RunLog, wall: float) -> Trajectory:
         """The logged run as a :class:`Trajectory`; ``wall`` is its computer time, s."""
         state = log.actuator
-        mckibben = self.joint_model == "mckibben"
+        mckibben = self.joint_model is JointModel.MCKIBBEN
         return Trajectory(
             joint_model=self.joint_model,
             t=np.arange(log.saturated.shape[0]) * self.control_dt,

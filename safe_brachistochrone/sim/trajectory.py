@@ -14,7 +14,7 @@ class Trajectory:
     """A simulated run, sampled at every control tick (``len(t) = steps + 1``).
 
     Attributes:
-        joint_model: ``"mckibben"`` or ``"vsa"``.
+        joint_model: the simulator's joint model (a ``str``: ``"mckibben"`` or ``"vsa"``).
         t: time, s, ``(N,)``.
         q: joint angles, rad, ``(N, nq)``.
         qdot: joint velocities, rad/s, ``(N, nq)``.
