@@ -6,12 +6,9 @@ Load the 3-dof SoftArm-like arm, look at its joints, stiffness range and
 torque capacity, and draw it at a few configurations.
 """
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pinocchio as pin
+from matplotlib.figure import Figure
 
 from safe_brachistochrone import load_arm
 
@@ -25,7 +22,8 @@ print("torque capacity at 100 % (N m):", np.round(arm.sigma_max * arm.torque_per
 model = arm.model
 data = model.createData()
 tool = model.getFrameId("tool")
-fig, ax = plt.subplots(figsize=(5, 4))
+fig = Figure(figsize=(5, 4))
+ax = fig.add_subplot()
 for q in ([0.0, 0.0, 0.0], [0.0, -0.6, 1.0], [0.0, 0.5, -0.8]):
     pin.framesForwardKinematics(model, data, np.array(q))
     points = [data.oMi[j].translation for j in range(1, model.njoints)] + [data.oMf[tool].translation]

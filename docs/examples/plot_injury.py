@@ -14,12 +14,9 @@ Eq. 1 that the safe brachistochrone keeps at every instant.
 
 import os
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pinocchio as pin
+from matplotlib.figure import Figure
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.injury import (
@@ -64,7 +61,8 @@ for sigma in (1.0, 10.0, 100.0, 1e4, 1e6):
     print(f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window_s[0]:.3f} s, "
           f"{r.contacts} contact phase(s)")
 
-fig, axes = plt.subplots(1, 3, figsize=(13, 3.5))
+fig = Figure(figsize=(13, 3.5))
+axes = fig.subplots(1, 3)
 axes[0].plot(hit.t * 1e3, hit.force)
 axes[0].set_xlabel("time (ms)")
 axes[0].set_ylabel("contact force (N)")
@@ -106,7 +104,8 @@ bounds = {
     "ISO/TS 15066 hand": ISO15066Safety("hand", n_table=n_table).for_joint(joint),
     "sigma |qdot| <= 6 N m/s": LinearSafety(6.0).for_joint(joint),
 }
-fig, ax = plt.subplots(figsize=(5.5, 3.8))
+fig = Figure(figsize=(5.5, 3.8))
+ax = fig.add_subplot()
 for name, limit in bounds.items():
     ax.loglog(s, limit.v_max(s), label=f"{name} (fit error {limit.fit_error:.1e})")
 ax.set_xlabel("joint stiffness (N m/rad)")
