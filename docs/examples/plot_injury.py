@@ -14,15 +14,12 @@ Eq. 1 that the safe brachistochrone keeps at every instant.
 
 import os
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pinocchio as pin
+from matplotlib.figure import Figure
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.injury.models import (
+from safe_brachistochrone.injury import (
     BODY_REGIONS,
     hic_rigid,
     impact,
@@ -39,7 +36,7 @@ quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 # and a 1 kg link joined by a 20 kN/m spring.
 rotor, link, head, K_cov = 2.0, 1.0, 4.0, 25e3
 hit = impact(sigma=2e4, v=1.0, rotor_mass=rotor, link_mass=link, body_mass=head, K_cov=K_cov)
-print(f"HIC {hit.hic:.3f} over {hit.hic_window[0] * 1e3:.1f}-{hit.hic_window[1] * 1e3:.1f} ms, "
+print(f"HIC {hit.hic:.3f} over {hit.hic_window_s[0] * 1e3:.1f}-{hit.hic_window_s[1] * 1e3:.1f} ms, "
       f"peak force {hit.peak_force:.1f} N, impulse {hit.impulse:.2f} N s, {hit.contacts} contact phase(s)")
 
 # %%
@@ -61,10 +58,11 @@ for name, (h, g) in limits.items():
 # time. The second contact is what sets the HIC at 10-100 N/m.
 for sigma in (1.0, 10.0, 100.0, 1e4, 1e6):
     r = impact(sigma, 1.0, rotor, link, head, K_cov)
-    print(f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window[0]:.3f} s, "
+    print(f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window_s[0]:.3f} s, "
           f"{r.contacts} contact phase(s)")
 
-fig, axes = plt.subplots(1, 3, figsize=(13, 3.5))
+fig = Figure(figsize=(13, 3.5))
+axes = fig.subplots(1, 3)
 axes[0].plot(hit.t * 1e3, hit.force)
 axes[0].set_xlabel("time (ms)")
 axes[0].set_ylabel("contact force (N)")
@@ -106,7 +104,8 @@ bounds = {
     "ISO/TS 15066 hand": ISO15066Safety("hand", n_table=n_table).for_joint(joint),
     "sigma |qdot| <= 6 N m/s": LinearSafety(6.0).for_joint(joint),
 }
-fig, ax = plt.subplots(figsize=(5.5, 3.8))
+fig = Figure(figsize=(5.5, 3.8))
+ax = fig.add_subplot()
 for name, limit in bounds.items():
     ax.loglog(s, limit.v_max(s), label=f"{name} (fit error {limit.fit_error:.1e})")
 ax.set_xlabel("joint stiffness (N m/rad)")

@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument("--plot", metavar="DIR", help="save the stiffness/speed/injury plot in DIR")
     parser.add_argument(
-        "--K", type=float, default=CompareScenario.K, help="injury bound sigma |qdot| <= K, N m/s"
+        "--K", type=float, default=CompareScenario.K_sigma, help="injury bound sigma |qdot| <= K, N m/s"
     )
     parser.add_argument(
         "--qf", type=float, default=CompareScenario.qf, help="goal angle of the base yaw, rad"
@@ -57,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> None:
     scenario = replace(
         CompareScenario(),
-        K=args.K,
+        K_sigma=args.K,
         qf=args.qf,
         N=args.N,
         duration=args.duration,
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> None:
         print_json(out)
         return
     print(
-        f"optimum: T* = {out['T_opt']:.3f} s (K = {scenario.K} N m/s, {scenario.q0} -> "
+        f"optimum: T* = {out['T_opt']:.3f} s (K = {scenario.K_sigma} N m/s, {scenario.q0} -> "
         f"{scenario.qf} rad)"
     )
     print(f"{'law':24s}{'T (s)':>8s}{'T/T*':>7s}{'injury':>8s}{'near':>7s}{'sigma RMS':>11s}")

@@ -122,7 +122,7 @@ class Comparison:
             "optimum": {
                 "T": self.T_opt,
                 "max_injury_ratio": float(
-                    np.max(np.asarray(sol.sigma) * np.abs(np.asarray(sol.qdot))) / s.K
+                    np.max(np.asarray(sol.sigma) * np.abs(np.asarray(sol.qdot))) / s.K_sigma
                 ),
                 "success": bool(sol.success),
                 "status": sol.status,
@@ -134,7 +134,7 @@ class Comparison:
                 "joint": s.joint_index,
                 "q0_rad": s.q0,
                 "qf_rad": s.qf,
-                "K_Nm_per_s": s.K,
+                "K_Nm_per_s": s.K_sigma,
                 "sigma_range_Nm_per_rad": [self.joint.sigma_min, self.joint.sigma_max],
                 "torque_max_Nm": self.joint.torque_max,
                 "link_inertia_kgm2": self.joint.link_inertia,
@@ -165,13 +165,13 @@ def sigma_rms_deviation(
 def solve_optimum(setup: OneJointSetup):
     """The safe brachistochrone of the scenario: ``(T*, t, sigma*(t), solution)``."""
     s = setup.scenario
-    sol = SafeBrachistochrone(setup.joint, LinearSafety(s.K), s.q0, s.qf, N=s.N).solve()
+    sol = SafeBrachistochrone(setup.joint, LinearSafety(s.K_sigma), s.q0, s.qf, N=s.N).solve()
     # IPOPT must have converged; the re-check between nodes may then find the
     # bound exceeded by a hair: accepted up to 0.1 % of K (reported in the JSON).
     converged = sol.success or sol.status == "Solve_Succeeded"
     if (
         not converged
-        or sol.violations.get("injury", 0.0) > 1e-3 * s.K
+        or sol.violations.get("injury", 0.0) > 1e-3 * s.K_sigma
         or sol.violations.get("dynamics", 0.0) > 1e-3
     ):
         raise SolverError(

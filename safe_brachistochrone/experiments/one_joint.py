@@ -38,7 +38,7 @@ class CompareScenario:
     Attributes:
         joint_index: which joint of the arm (0 = base yaw: no gravity).
         q0, qf: start and goal, rad.
-        K: the linear injury bound ``sigma |qdot| <= K``, N m/s. With the
+        K_sigma: the linear injury bound ``sigma |qdot| <= K_sigma``, N m/s. With the
             base yaw's 5.93 N m/rad at 100 %, 6 N m/s allows 1.0 rad/s when
             stiff and 10 rad/s at the softest (10 %).
         obstacle_lo, obstacle_hi: the person's C-obstacle interval, rad.
@@ -62,7 +62,7 @@ class CompareScenario:
     joint_index: int = 0
     q0: float = 0.0
     qf: float = 1.2
-    K: float = 6.0
+    K_sigma: float = 6.0
     obstacle_lo: float = 1.35
     obstacle_hi: float = 1.5
     K_S: float = 0.5
@@ -127,8 +127,8 @@ class OneJointSetup:
                     f"{name}={getattr(s, name)} rad is outside joint {j}'s limits [{lower}, "
                     f"{upper}]"
                 )
-        if s.K <= 0:
-            raise InvalidInputError(f"K must be positive (N m/s), got {s.K}")
+        if s.K_sigma <= 0:
+            raise InvalidInputError(f"K_sigma must be positive (N m/s), got {s.K_sigma}")
         self.actuator = act = arm.actuators[j]
         inertia = pin.crba(arm.model, arm.model.createData(), np.zeros(arm.nq))[j, j]
         self.joint = act.to_vsa_joint(link_inertia=float(inertia))
@@ -153,7 +153,7 @@ class OneJointSetup:
         """The five laws of the comparison, tuned to the scenario's bound (module docstring)."""
         s, rng = self.scenario, self.range
         kp = rng.stiffness_per_pressure[0]
-        K1 = s.K / kp  # V-VST meets sigma |qdot| = K exactly while unsaturated
+        K1 = s.K_sigma / kp  # V-VST meets sigma |qdot| = K exactly while unsaturated
         K2 = s.F_soften * rng.sigma_max[0] / kp
         gamma = s.gamma_fraction * K1 / self.F_R_max
         return {
@@ -175,12 +175,12 @@ class OneJointSetup:
         apart) up to the softest range's limit ``K / sigma_min``.
         """
         s = self.scenario
-        v_top = s.K / self.joint.sigma_min
+        v_top = s.K_sigma / self.joint.sigma_min
         speeds = np.linspace(0.0, v_top, int(v_top / 1e-3) + 1)
         out = np.empty(len(q))
         for i, qi in enumerate(q):
             F = self.F_R(qi) if vision else 0.0
-            allowed = s.K
+            allowed = s.K_sigma
             if isinstance(law, BlendedVST):  # the blended law's own, shrunken K_sigma (Sec. IV)
                 allowed = min(allowed, float(law.injury_allowance([F])[0]))
             sigma = law.stiffness(speeds[:, None], np.full((len(speeds), 1), F))[:, 0]
@@ -289,7 +289,7 @@ def _law_run(s: CompareScenario, name: str, direction: float, log: np.ndarray) -
     reached = (np.abs(q - s.qf) <= s.reach_tol) & (np.abs(qd) <= s.reach_speed)
     T = float(t[np.argmax(reached)]) if reached.any() else float("nan")
     upto = t <= (T if np.isfinite(T) else t[-1])
-    injury = sigma * np.abs(qd) / s.K
+    injury = sigma * np.abs(qd) / s.K_sigma
     near = upto & (
         direction * (s.obstacle_lo - q) * np.sign(s.obstacle_lo - s.q0) <= s.near_distance
     )

@@ -5,8 +5,8 @@ of the paper, ``f(sigma, v) <= K_sigma``) bounds the injury of an unforeseen
 impact at every instant. Three injury measures are offered:
 
 - :class:`LinearSafety`: the paper's suboptimal rule ``f(sigma, v) = sigma v``
-  on the joint, ``sigma |qdot| <= K`` (``sigma`` N m/rad, ``qdot`` rad/s,
-  ``K`` N m/s). Exact, no fit.
+  on the joint, ``sigma |qdot| <= K_sigma`` (``sigma`` N m/rad, ``qdot`` rad/s,
+  ``K_sigma`` N m/s). Exact, no fit.
 - :class:`HICSafety`: ``HIC(sigma, v) = h(sigma) v^2.5 <= HIC_max``, so
   ``v_max = (HIC_max / h(sigma))^0.4``.
 - :class:`ISO15066Safety`: the peak force ``g(sigma) v`` of the impact on an
@@ -14,7 +14,7 @@ impact at every instant. Three injury measures are offered:
   quasi-static value for a transient contact), ``v_max = F_max / g(sigma)``.
   In the rigid limit this is the ISO formula ``F_max / sqrt(mu k)``.
 
-``h`` and ``g`` are tabulated by :func:`safe_brachistochrone.injury.models.injury_table`
+``h`` and ``g`` are tabulated by :func:`safe_brachistochrone.injury.table.injury_table`
 (exact homogeneity in speed), and ``log v_max`` is a monotone piecewise cubic
 (PCHIP, C1) in ``log sigma`` through the table, written as a casadi
 expression too, shifted down to be conservative at independent check points
@@ -36,10 +36,13 @@ from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.injury.models import BodyRegion, body_region, injury_table
 from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury._checks import positive
+from safe_brachistochrone.injury.iso15066 import BodyRegion, body_region
+from safe_brachistochrone.injury.table import injury_table
 
 
 def _is_symbolic(x) -> bool:
@@ -53,7 +56,7 @@ class SpeedLimit:
     ``log v_max`` is a monotone piecewise cubic (Fritsch-Carlson PCHIP, C1) in
     ``log sigma`` through a table of exact values (``scipy.interpolate.PchipInterpolator``),
     written out as a casadi expression too. Outside the table's range it is
-    held at the end values. The linear rule is ``v_max = K / sigma`` (``linear_K``).
+    held at the end values. The linear rule is ``v_max = K_sigma / sigma`` (``K_sigma``).
 
     Attributes:
         breaks: ``log sigma`` of the table points (increasing).
@@ -62,7 +65,7 @@ class SpeedLimit:
         check_sigma, check_v_max: exact values halfway (in log) between table points.
         fit_error: largest relative deviation ``|v_fit / v_exact - 1|`` at the check points
             (0 for the linear rule).
-        linear_K: ``K`` of the linear rule ``sigma |v| <= K``, else ``None``.
+        K_sigma: the bound of the linear rule ``sigma |v| <= K_sigma``, else ``None``.
     """
 
     breaks: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -72,7 +75,7 @@ class SpeedLimit:
     check_sigma: np.ndarray = field(default_factory=lambda: np.zeros(0))
     check_v_max: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fit_error: float = 0.0
-    linear_K: float | None = None
+    K_sigma: float | None = None
 
     def log_v_max(self, sigma):
         """``log v_max(sigma)`` of the fit (float, numpy array or casadi expression)."""
@@ -99,14 +102,14 @@ class SpeedLimit:
 
     def v_max(self, sigma):
         """The fitted bound at ``sigma`` (float, numpy array or casadi expression)."""
-        if self.linear_K is not None:
-            return self.linear_K / sigma
+        if self.K_sigma is not None:
+            return self.K_sigma / sigma
         return (ca.exp if _is_symbolic(sigma) else np.exp)(self.log_v_max(sigma))
 
     def constraints(self, sigma, v) -> list:
         """Expressions that must be ``<= 0``: the bound on both signs of ``v``, smooth."""
-        if self.linear_K is not None:
-            return [sigma * v - self.linear_K, -sigma * v - self.linear_K]
+        if self.K_sigma is not None:
+            return [sigma * v - self.K_sigma, -sigma * v - self.K_sigma]
         limit = self.v_max(sigma)
         return [v - limit, -v - limit]
 
@@ -128,7 +131,7 @@ class SpeedLimit:
             table_v_max=self.table_v_max * v_factor,
             check_sigma=self.check_sigma * sigma_factor,
             check_v_max=self.check_v_max * v_factor,
-            linear_K=None if self.linear_K is None else self.linear_K * sigma_factor * v_factor,
+            K_sigma=None if self.K_sigma is None else self.K_sigma * sigma_factor * v_factor,
         )
 
 
@@ -145,8 +148,6 @@ def fit_speed_limit(
     conservative on the table and on the check points; ``fit_error`` is the
     largest relative deviation at the check points after the shift.
     """
-    from scipy.interpolate import PchipInterpolator
-
     sigma, v_max = np.asarray(sigma, float), np.asarray(v_max, float)
     check_sigma, check_v_max = np.asarray(check_sigma, float), np.asarray(check_v_max, float)
     v_mono = np.minimum.accumulate(v_max)
@@ -193,34 +194,24 @@ class Safety:
         return {"kind": self.name}
 
 
-def _positive(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise InvalidInputError(f"{name} must be a positive finite number, got {value!r}")
-    return value
-
-
 @dataclass(frozen=True)
 class LinearSafety(Safety):
-    """The paper's rule ``sigma |qdot| <= K`` (Section IV), ``K`` in N m/s (N m/rad times rad/s)."""
+    """The paper's rule ``sigma |qdot| <= K_sigma`` (Eq. 1, Sec. IV), ``K_sigma`` in N m/s."""
 
-    K: float
+    K_sigma: float
     name = "linear"
 
     def __post_init__(self) -> None:
-        _positive("K", self.K)
+        positive("K_sigma", self.K_sigma)
 
     def for_joint(self, joint: VSAJoint) -> SpeedLimit:
-        return SpeedLimit(linear_K=float(self.K))
+        return SpeedLimit(K_sigma=float(self.K_sigma))
 
     def for_point(self, rotor_mass, link_mass, k_lo, k_hi) -> SpeedLimit:
-        return SpeedLimit(linear_K=float(self.K))
+        return SpeedLimit(K_sigma=float(self.K_sigma))
 
     def describe(self) -> dict:
-        return {"kind": self.name, "K": self.K}
+        return {"kind": self.name, "K": self.K_sigma}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -229,7 +220,7 @@ class _TabulatedSafety(Safety):
     n_table: int = 25
 
     def _check(self) -> None:
-        _positive("lever", self.lever)
+        positive("lever", self.lever)
         if not (isinstance(self.n_table, int) and self.n_table >= 2):
             raise InvalidInputError(f"n_table must be an integer >= 2, got {self.n_table!r}")
 
@@ -256,7 +247,7 @@ class HICSafety(_TabulatedSafety):
     """``HIC(sigma, v) <= HIC_max``: a free head of ``body_mass`` kg, a cover of ``K_cov`` N/m.
 
     ``lever`` (m) maps joint speed to impact speed (module docstring); the
-    defaults are REFERENCE.md's head example (4 kg, 25 kN/m).
+    defaults are the HIC literature's head example (4 kg, 25 kN/m).
     """
 
     HIC_max: float
@@ -266,7 +257,7 @@ class HICSafety(_TabulatedSafety):
 
     def __post_init__(self) -> None:
         for n in ("HIC_max", "body_mass", "K_cov"):
-            _positive(n, getattr(self, n))
+            positive(n, getattr(self, n))
         self._check()
 
     def _body(self):
@@ -289,7 +280,7 @@ class HICSafety(_TabulatedSafety):
 class ISO15066Safety(_TabulatedSafety):
     """Peak impact force on an ISO/TS 15066 body region within its permissible force.
 
-    ``region`` is a name of :data:`safe_brachistochrone.injury.models.BODY_REGIONS`
+    ``region`` is a name of :data:`safe_brachistochrone.injury.iso15066.BODY_REGIONS`
     (its stiffness is the cover spring, its mass the free body); ``transient``
     allows twice the quasi-static force.
     """

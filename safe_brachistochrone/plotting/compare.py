@@ -22,7 +22,7 @@ def comparison_figure(comparison: Comparison) -> Figure:
     Time is normalised by each motion's own duration (``t / T``); the runs with the
     vision failed are dashed.
     """
-    K = comparison.scenario.K
+    K = comparison.scenario.K_sigma
     sol = comparison.optimum
     fig = Figure(figsize=(7, 8))
     axes = fig.subplots(3, 1, sharex=True)

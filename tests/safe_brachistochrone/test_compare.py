@@ -100,12 +100,12 @@ def test_speed_plan_meets_the_bound():
         plan = setup.speed_plan(law, q)
         for qi, v in zip(q, plan, strict=True):
             sigma = law.stiffness([v], [setup.F_R(qi)])[0]
-            assert sigma * v <= setup.scenario.K * (1 + 1e-9), name
+            assert sigma * v <= setup.scenario.K_sigma * (1 + 1e-9), name
             # And it is the largest such speed on the plan's 1e-3 rad/s grid.
             faster = law.stiffness([v + 1.1e-3], [setup.F_R(qi)])[0] * (v + 1.1e-3)
-            cap = setup.scenario.K / setup.joint.sigma_min
+            cap = setup.scenario.K_sigma / setup.joint.sigma_min
             assert (
-                faster > setup.scenario.K
+                faster > setup.scenario.K_sigma
                 or v + 1.1e-3 > cap
                 or (name == "blended" and faster > law.injury_allowance([setup.F_R(qi)])[0])
             ), name
