@@ -1,14 +1,89 @@
-"""The result of a safe-brachistochrone solve: trajectories, solver report, re-checked errors."""
+"""The results of a safe-brachistochrone solve: the motion, the solver's report, the re-check.
+
+:class:`Solution` is the motion with its solver report and re-checked violations;
+:class:`JointState` is a state along it (what a re-solve starts from); :class:`WarmStart`
+is the solver's primal-dual point, kept so that a re-solve can start from it. All three
+are frozen once built.
+"""
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from cforce.cli.kit import to_jsonable
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.ocp.modes import StartKind
 
-@dataclass
+_STATE_KEYS = ("q", "qdot", "theta", "theta_dot", "sigma")
+
+
+@dataclass(frozen=True)
+class JointState:
+    """The state of the joints at one instant, one value per joint (SI units).
+
+    Attributes:
+        q, qdot: link angle (rad) and speed (rad/s).
+        theta, theta_dot: rotor angle (rad) and speed (rad/s).
+        sigma: joint stiffness, N m/rad.
+        t: the time along the solution the state was taken at, s (where a re-solve
+            warm-started from that solution finds its remaining grid).
+    """
+
+    q: np.ndarray
+    qdot: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    sigma: np.ndarray
+    t: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in _STATE_KEYS:
+            object.__setattr__(self, key, np.array(getattr(self, key), dtype=float, ndmin=1))
+        object.__setattr__(self, "t", float(self.t))
+
+    @classmethod
+    def from_mapping(cls, state: Mapping) -> JointState:
+        """A state from a mapping with ``q, qdot, theta, theta_dot, sigma`` and optionally ``t``."""
+        try:
+            values = {key: state[key] for key in _STATE_KEYS}
+        except KeyError as exc:
+            raise InvalidInputError(
+                f"from_state needs q, qdot, theta, theta_dot and sigma; missing {exc}"
+            ) from None
+        return cls(**values, t=state.get("t", 0.0))
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """The solver's final point, for a re-solve started from this solution.
+
+    Attributes:
+        start: how the solved problem started.
+        z: the decision vector in physical units (layout of the transcription).
+        p: the NLP's parameter vector ``[T_ref, interval weights, safety parameters]``.
+        collapsed: leading intervals of zero length (a re-solve's collapsed head).
+        lam_x, lam_g: the multipliers of the variable bounds and of the constraints
+            (of the scaled NLP).
+    """
+
+    start: StartKind
+    z: np.ndarray = field(repr=False)
+    p: np.ndarray = field(repr=False)
+    collapsed: int
+    lam_x: np.ndarray = field(repr=False)
+    lam_g: np.ndarray = field(repr=False)
+
+    @property
+    def T_ref(self) -> float:
+        """The reference time of the regularisation, s (the first parameter)."""
+        return float(self.p[0])
+
+
+@dataclass(frozen=True)
 class Solution:
     """An optimal (or failed) safe-brachistochrone motion, SI units.
 
@@ -27,15 +102,17 @@ class Solution:
         success: the solver reported convergence and the re-check passed its tolerances.
         status: the solver's return status.
         iterations: solver iterations.
-        solve_time_s: wall time of the solver call, s.
+        solve_time_s: wall time of the solver call(s), s.
         max_violation: the largest entry of ``violations``.
         violations: re-checked after the solve: ``dynamics`` (largest state defect
-            between each node and a fine RK4 re-integration of its interval, in
-            the state's units), ``bounds`` (torque, stiffness and stiffness-rate
-            bounds, N m or N m/rad) and ``injury`` (excess of the speed over the
-            fitted injury bound at nodes and on the fine re-integration, rad/s or
-            m/s; for the linear rule in N m/s).
+            between each node and a fine RK4 re-integration of its interval, relative
+            to the state scales), ``bounds`` (torque, stiffness and stiffness-rate
+            bounds, relative) and ``injury`` (relative excess of the speed over the
+            injury bound at the nodes and on the fine re-integration).
         solver: ``"ipopt"`` or ``"sqpmethod"``.
+        warm_multipliers: a re-solve that started from multipliers of the previous
+            solution (shifted onto its grid or carried); ``False`` for a cold solve.
+        warm: the solver's final point, for warm-starting a re-solve (not serialised).
     """
 
     T: float
@@ -53,57 +130,38 @@ class Solution:
     max_violation: float
     violations: dict[str, float] = field(default_factory=dict)
     solver: str = "ipopt"
-    solver_data: dict | None = field(default=None, repr=False, compare=False)
+    warm_multipliers: bool = field(default=False, compare=False)
+    warm: WarmStart | None = field(default=None, repr=False, compare=False)
 
     @property
     def N(self) -> int:
         """Number of intervals."""
         return len(self.t) - 1
 
-    def state_at(self, k: int) -> dict:
-        """The state at node ``k`` (``t``, ``q``, ``qdot``, ``theta``, ``theta_dot``, ``sigma``),
-        as :meth:`SafeBrachistochrone.resolve` takes it."""
-        out = {"t": float(self.t[k])}
-        for key in ("q", "qdot", "theta", "theta_dot", "sigma"):
-            out[key] = np.atleast_2d(getattr(self, key))[:, k].copy()
-        return out
+    def state_at(self, k: int) -> JointState:
+        """The state at node ``k``, as :meth:`SafeBrachistochrone.resolve` takes it."""
+        values = {key: np.atleast_2d(getattr(self, key))[:, k].copy() for key in _STATE_KEYS}
+        return JointState(**values, t=float(self.t[k]))
 
     def to_dict(self) -> dict:
-        """A JSON-ready dictionary (arrays as lists; solver internals left out)."""
+        """A JSON-ready dictionary (arrays as lists; the warm start and its flag left out)."""
         out = {}
-        for key, value in asdict(self).items():
-            if key == "solver_data":
+        for f in fields(self):
+            if f.name in ("warm", "warm_multipliers"):
                 continue
-            out[key] = value.tolist() if isinstance(value, np.ndarray) else value
+            value = getattr(self, f.name)
+            if isinstance(value, dict):
+                value = dict(value)
+            out[f.name] = value.tolist() if isinstance(value, np.ndarray) else value
         return out
 
     def to_json(self, **kwargs) -> str:
         """The solution as a JSON document (non-finite numbers become ``null``)."""
-        from cforce.cli.kit import to_jsonable
-
         return json.dumps(to_jsonable(self.to_dict()), allow_nan=False, **kwargs)
 
-    def plot(self, path: str) -> None:
-        """Save speed, stiffness and torque against time to ``path`` (matplotlib, Agg)."""
-        import matplotlib
+    def plot(self, path) -> None:
+        """Save speed, stiffness and torque against time to ``path``
+        (:func:`safe_brachistochrone.plotting.solution.plot_solution`)."""
+        from safe_brachistochrone.plotting.solution import plot_solution
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        qdot, sigma, u = (np.atleast_2d(a) for a in (self.qdot, self.sigma, self.u))
-        fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-        for j in range(qdot.shape[0]):
-            label = f"joint {j}" if qdot.shape[0] > 1 else None
-            axes[0].plot(self.t, qdot[j], label=label)
-            axes[1].plot(self.t, sigma[j], label=label)
-            axes[2].step(self.t[:-1], u[j], where="post", label=label)
-        axes[0].set_ylabel("link speed (rad/s)")
-        axes[1].set_ylabel("stiffness (N m/rad)")
-        axes[2].set_ylabel("rotor torque (N m)")
-        axes[2].set_xlabel("time (s)")
-        axes[0].set_title(f"safe brachistochrone: T = {self.T:.4f} s ({self.status})")
-        if qdot.shape[0] > 1:
-            axes[0].legend()
-        fig.tight_layout()
-        fig.savefig(path)
-        plt.close(fig)
+        plot_solution(self, path)

@@ -1,0 +1,74 @@
+"""The option tables of the NLP solvers, one per :class:`~.modes.SolverProfile`.
+
+IPOPT with MUMPS for the cold solve and its warm variant; CasADi's ``sqpmethod``
+with OSQP as its QP solver for the re-solve (the reasons for the settings and
+their measured effect are in the Section IV page of the docs).
+"""
+
+from __future__ import annotations
+
+from safe_brachistochrone.ocp.modes import SolverProfile
+
+
+def ipopt_options(profile: SolverProfile, tol: float) -> dict:
+    """IPOPT's options for a cold (``IPOPT``) or warm (``IPOPT_WARM``) start, tolerance ``tol``."""
+    ipopt = {
+        "print_level": 0,
+        "sb": "yes",
+        "tol": tol,
+        "max_iter": 3000,
+        "acceptable_iter": 0,
+        "mumps_pivtol": 1e-2,
+    }
+    if profile is SolverProfile.IPOPT:
+        ipopt["mu_strategy"] = "adaptive"
+    else:  # start from the given primal-dual point, barrier already small
+        ipopt |= {
+            "warm_start_init_point": "yes",
+            "mu_init": 1e-6,
+            "warm_start_bound_push": 1e-9,
+            "warm_start_mult_bound_push": 1e-9,
+        }
+    return ipopt
+
+
+def sqp_options(profile: SolverProfile, expand: bool) -> dict:
+    """``sqpmethod``'s options with OSQP: 20 steps (``SQP``) or 4 without polishing (``SQP_FAST``).
+
+    The exact Hessian is regularised to positive definite (OSQP needs a convex QP);
+    primal tolerance 1e-5 and dual tolerance 1e-3 of the scaled problem.
+    """
+    fast = profile is SolverProfile.SQP_FAST
+    return {
+        "expand": expand,
+        "print_time": False,
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "qpsol": "osqp",
+        "convexify_strategy": "regularize",
+        "max_iter": 4 if fast else 20,
+        "tol_pr": 1e-5,
+        "tol_du": 1e-3,
+        "error_on_fail": False,
+        "qpsol_options": {
+            "error_on_fail": False,
+            "print_time": False,
+            "warm_start_primal": True,
+            "warm_start_dual": True,
+            "osqp": {
+                "verbose": False,
+                "eps_abs": 1e-5,
+                "eps_rel": 1e-5,
+                "max_iter": 4000,
+                "polish": not fast,
+            },
+        },
+    }
+
+
+def nlpsol_options(profile: SolverProfile, tol: float, expand: bool) -> dict:
+    """The options of ``casadi.nlpsol`` for ``profile``; ``expand`` turns the MX graph into SX."""
+    if profile.plugin == "ipopt":
+        return {"expand": expand, "print_time": False, "ipopt": ipopt_options(profile, tol)}
+    return sqp_options(profile, expand)
