@@ -18,16 +18,13 @@ CasADi and IPOPT solve the problem.
 
 import os
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 import pinocchio as pin
+from matplotlib.figure import Figure
 
 from safe_brachistochrone import load_arm
-from safe_brachistochrone.ocp.problem import SafeBrachistochrone
 from safe_brachistochrone.injury.safety import LinearSafety
+from safe_brachistochrone.ocp import SafeBrachistochrone
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 N = 30 if quick else 100
@@ -60,7 +57,8 @@ for K in bounds:
 # takes a soft spring: the light rotor runs ahead and winds the spring up, which
 # is faster than a stiff start. (Among profiles of equal time, the light
 # regularisation of the transcription picks the stiffest.)
-fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+fig = Figure(figsize=(12, 3.4))
+axes = fig.subplots(1, 3)
 for K, sol in solutions.items():
     s = sol.t / sol.T
     axes[0].plot(s, sol.qdot, label=f"K = {K:g} N m/s")
@@ -83,14 +81,17 @@ fig.savefig("brachistochrone_profiles.png", dpi=100)
 # below; the speed allowed at the softest stiffness, ``K / sigma_min``, gives
 # a second bound ``|qf - q0| sigma_min / K``.
 Ks = np.geomspace(1.0, 40.0, 5 if quick else 12)
-T_opt = np.array([SafeBrachistochrone(joint, LinearSafety(K), q0=q0, qf=qf, N=N).solve().T for K in Ks])
+T_opt = np.array(
+    [SafeBrachistochrone(joint, LinearSafety(K), q0=q0, qf=qf, N=N).solve().T for K in Ks]
+)
 T_rigid = 2.0 * np.sqrt(abs(qf - q0) * joint.total_inertia / joint.torque_max)
 T_speed = abs(qf - q0) * joint.sigma_min / Ks
 print("K (N m/s):", np.round(Ks, 2))
 print("T* (s):   ", np.round(T_opt, 3))
 print("T* / largest lower bound:", np.round(T_opt / np.maximum(T_rigid, T_speed), 4))
 
-fig, ax = plt.subplots(figsize=(5, 3.6))
+fig = Figure(figsize=(5, 3.6))
+ax = fig.add_subplot()
 ax.loglog(Ks, T_opt, "o-", label="safe brachistochrone T*")
 ax.axhline(T_rigid, color="k", ls="--", lw=0.8, label="rigid joint at full torque")
 ax.loglog(Ks, T_speed, "k:", lw=0.8, label=r"$|q_f - q_0|\, \sigma_{min} / K$")

@@ -3,7 +3,7 @@ Re-solving from the current state: the principle of optimality at work
 ======================================================================
 
 A controller that follows a minimum-time profile re-plans from the state it
-measures. :meth:`~safe_brachistochrone.ocp.problem.SafeBrachistochrone.resolve` does it
+measures. :meth:`~safe_brachistochrone.ocp.SafeBrachistochrone.resolve` does it
 warm-started from the previous solution, with CasADi's ``sqpmethod`` and OSQP
 as its QP solver. It keeps the nodes of the previous solution that are still
 ahead, so from a state on that solution the rest of it is already optimal
@@ -14,13 +14,12 @@ steps. IPOPT from the same states is the reference.
 """
 
 import os
+from dataclasses import replace
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
 
 from safe_brachistochrone import LinearSafety, SafeBrachistochrone, VSAJoint
+from safe_brachistochrone.ocp import Solver
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 N = 40 if quick else 100
@@ -36,25 +35,26 @@ print(f"plan: T* = {plan.T:.4f} s in {plan.iterations} IPOPT iterations")
 # state with the link and the rotor 2 % slower.
 k = N // 4
 on_plan = plan.state_at(k)
-slower = dict(on_plan, qdot=0.98 * on_plan["qdot"], theta_dot=0.98 * on_plan["theta_dot"])
+slower = replace(on_plan, qdot=0.98 * on_plan.qdot, theta_dot=0.98 * on_plan.theta_dot)
 results = {}
 for label, state in (("on the plan", on_plan), ("2 % slower", slower)):
-    by_sqp = problem.resolve(state, warm_start=plan, solver="sqpmethod")
-    by_ipopt = problem.resolve(state, warm_start=plan, solver="ipopt")
-    results[label] = (state["t"], by_sqp)
+    by_sqp = problem.resolve(state, warm_start=plan, solver=Solver.SQPMETHOD)
+    by_ipopt = problem.resolve(state, warm_start=plan, solver=Solver.IPOPT)
+    results[label] = (state.t, by_sqp)
     print(
         f"{label:12s}: T = {by_sqp.T:.5f} s ({by_sqp.iterations} SQP steps, "
         f"{1e3 * by_sqp.solve_time_s:.1f} ms), IPOPT {by_ipopt.T:.5f} s "
         f"({1e3 * by_ipopt.solve_time_s:.0f} ms), relative difference "
         f"{abs(by_sqp.T - by_ipopt.T) / by_ipopt.T:.1e}; rest of the plan "
-        f"{plan.T - state['t']:.5f} s; {by_sqp.N} intervals"
+        f"{plan.T - state.t:.5f} s; {by_sqp.N} intervals"
     )
 
 # %%
 # On the plan the re-solve is the rest of the plan. The slower start takes a
 # little longer, and the stiffness again follows ``K / |qdot|`` wherever the
 # bound is active.
-fig, (ax_v, ax_s) = plt.subplots(1, 2, figsize=(10, 3.6), sharex=True)
+fig = Figure(figsize=(10, 3.6))
+ax_v, ax_s = fig.subplots(1, 2, sharex=True)
 ax_v.plot(plan.t, plan.qdot, "k-", lw=3, alpha=0.3, label="plan")
 ax_s.plot(plan.t, plan.sigma, "k-", lw=3, alpha=0.3)
 for (label, (t0, sol)), style in zip(results.items(), ("C0--", "C3-"), strict=True):

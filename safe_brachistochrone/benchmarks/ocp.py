@@ -13,21 +13,31 @@ and the ``resolve_near_*`` ones from 0.01 % slower (within
 ``SafeBrachistochrone.ON_PATH``, so the previous multipliers are kept), each beside
 a cold IPOPT re-solve from the same state; ``arm_resolve_*`` the arm's
 warm re-solve from node 10 of its solution, beside IPOPT warm-started there.
+All times are wall-clock seconds (keys ending in ``_s``).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from cforce.benchmarks.kit import median_time
+from safe_brachistochrone.hardware.arm import load_arm
+from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury.safety import ISO15066Safety, LinearSafety
+from safe_brachistochrone.ocp import JointState, SafeBrachistochrone, Solver
+
+SQP, IPOPT = Solver.SQPMETHOD, Solver.IPOPT
 
 
-def run(quick: bool = False) -> dict:
-    from safe_brachistochrone.hardware.arm import load_arm
-    from safe_brachistochrone.ocp.problem import SafeBrachistochrone
-    from safe_brachistochrone.injury.safety import LinearSafety
-    from safe_brachistochrone.hardware.vsa import VSAJoint
+def _slower(state: JointState, eps: float) -> JointState:
+    """``state`` with link and rotor speeds ``1 - eps`` times as fast."""
+    return replace(state, qdot=(1 - eps) * state.qdot, theta_dot=(1 - eps) * state.theta_dot)
 
+
+def _joint(quick: bool) -> dict:
+    """The one joint: cold solve, plain baseline, and the warm re-solves (module docstring)."""
     out: dict = {}
     joint = VSAJoint(
         link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
@@ -36,82 +46,91 @@ def run(quick: bool = False) -> dict:
     repeat = 1 if quick else 3
     problem = SafeBrachistochrone(joint, LinearSafety(K=60.0), 0.0, 1.0, N=N)
     sol = problem.solve()  # builds the solver once
-    cold = median_time(lambda: problem.solve(), repeat=repeat)
-    plain = median_time(lambda: problem.solve(expand=False), repeat=repeat)
+    cold_s = median_time(lambda: problem.solve(), repeat=repeat)
+    plain_s = median_time(lambda: problem.solve(expand=False), repeat=repeat)
     out["joint_N"] = N
     out["joint_T_s"] = sol.T
-    out["joint_cold_s"] = cold
-    out["joint_cold_plain_no_expand_s"] = plain
-    out["joint_cold_speedup_vs_plain"] = plain / cold
+    out["joint_cold_s"] = cold_s
+    out["joint_cold_plain_no_expand_s"] = plain_s
+    out["joint_cold_speedup_vs_plain"] = plain_s / cold_s
     # The warm re-solve from node N / 10 of the cold solution (on the previous optimum,
     # where the rest of it is a KKT point of the re-solve on its own grid), and from the
     # same state with link and rotor 0.01 % slower (near it: its multipliers kept) and
     # 1 % slower (off it: the SQP must move, from zero multipliers).
     on_path = sol.state_at(N // 10)
-
-    def slower(eps):
-        return dict(
-            on_path, qdot=(1 - eps) * on_path["qdot"], theta_dot=(1 - eps) * on_path["theta_dot"]
+    states = (
+        ("", on_path),
+        ("_near", _slower(on_path, 1e-4)),
+        ("_perturbed", _slower(on_path, 1e-2)),
+    )
+    for label, state in states:
+        problem.resolve(state, warm_start=sol, solver=SQP)  # builds the solver once
+        warm_s = median_time(
+            lambda s=state: problem.resolve(s, warm_start=sol, solver=SQP), repeat=repeat
         )
-
-    for label, state in (("", on_path), ("_near", slower(1e-4)), ("_perturbed", slower(1e-2))):
-        problem.resolve(state, warm_start=sol, solver="sqpmethod")  # builds the solver once
-        warm = median_time(
-            lambda s=state: problem.resolve(s, warm_start=sol, solver="sqpmethod"), repeat=repeat
+        cold_state_s = median_time(
+            lambda s=state: problem.resolve(s, warm_start=None, solver=IPOPT), repeat=repeat
         )
-        cold_state = median_time(
-            lambda s=state: problem.resolve(s, warm_start=None, solver="ipopt"), repeat=repeat
-        )
-        by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
-        by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
-        out[f"resolve{label}_warm_sqp_s"] = warm
+        by_ipopt = problem.resolve(state, warm_start=sol, solver=IPOPT)
+        by_sqp = problem.resolve(state, warm_start=sol, solver=SQP)
+        out[f"resolve{label}_warm_sqp_s"] = warm_s
         out[f"resolve{label}_sqp_iterations"] = by_sqp.iterations
         out[f"resolve{label}_sqp_success"] = by_sqp.success
-        out[f"resolve{label}_cold_ipopt_s"] = cold_state
-        out[f"resolve{label}_speedup_vs_cold_resolve"] = cold_state / warm
-        out[f"resolve{label}_speedup_vs_cold_solve"] = cold / warm
+        out[f"resolve{label}_cold_ipopt_s"] = cold_state_s
+        out[f"resolve{label}_speedup_vs_cold_resolve"] = cold_state_s / warm_s
+        out[f"resolve{label}_speedup_vs_cold_solve"] = cold_s / warm_s
         out[f"resolve{label}_T_rel_diff_sqp_vs_ipopt"] = abs(by_sqp.T - by_ipopt.T) / by_ipopt.T
     out["resolve_cold_plain_ipopt_s"] = median_time(
-        lambda: problem.resolve(on_path, warm_start=None, solver="ipopt", expand=False),
+        lambda: problem.resolve(on_path, warm_start=None, solver=IPOPT, expand=False),
         repeat=repeat,
     )
     out["resolve_speedup_vs_cold_plain"] = (
         out["resolve_cold_plain_ipopt_s"] / out["resolve_warm_sqp_s"]
     )
     # The issue's names: cold IPOPT solve, its plain (unexpanded) baseline, warm SQP re-solve.
-    out["cold_s"] = cold
-    out["cold_plain_s"] = plain
+    out["cold_s"] = cold_s
+    out["cold_plain_s"] = plain_s
     out["warm_s"] = out["resolve_warm_sqp_s"]
-    out["warm_speedup_vs_cold"] = cold / out["warm_s"]
+    out["warm_speedup_vs_cold"] = cold_s / out["warm_s"]
     out["warm_T_rel_diff_vs_ipopt"] = out["resolve_T_rel_diff_sqp_vs_ipopt"]
-    if not quick:
-        arm = load_arm()
-        q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
-        from safe_brachistochrone.injury.safety import ISO15066Safety
+    return out
 
-        arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, ISO15066Safety("chest"), N=100)
-        arm_sol = arm_problem.solve()
-        out["arm_N"] = 100
-        out["arm_T_s"] = arm_sol.T
-        out["arm_success"] = arm_sol.success
-        out["arm_status"] = arm_sol.status
-        out["arm_iterations"] = arm_sol.iterations
-        out["arm_solve_s"] = arm_sol.solve_time_s
-        plain_arm = arm_problem.solve(expand=False)
-        out["arm_plain_no_expand_s"] = plain_arm.solve_time_s
-        out["arm_speedup_vs_plain"] = plain_arm.solve_time_s / arm_sol.solve_time_s
-        # The arm's warm re-solve from node 10 (the SQP solver built by the first call).
-        arm_state = arm_sol.state_at(10)
-        arm_problem.resolve(arm_state, warm_start=arm_sol, solver="sqpmethod")
-        arm_warm_s = median_time(
-            lambda: arm_problem.resolve(arm_state, warm_start=arm_sol, solver="sqpmethod"),
-            repeat=3,
-        )
-        arm_warm = arm_problem.resolve(arm_state, warm_start=arm_sol, solver="sqpmethod")
-        arm_ipopt = arm_problem.resolve(arm_state, warm_start=arm_sol, solver="ipopt")
-        out["arm_resolve_warm_sqp_s"] = arm_warm_s  # the whole call, as warm_s
-        out["arm_resolve_sqp_iterations"] = arm_warm.iterations
-        out["arm_resolve_warm_ipopt_s"] = arm_ipopt.solve_time_s
-        out["arm_resolve_speedup_vs_cold_solve"] = arm_sol.solve_time_s / arm_warm_s
-        out["arm_resolve_T_rel_diff_sqp_vs_ipopt"] = abs(arm_warm.T - arm_ipopt.T) / arm_ipopt.T
+
+def _arm() -> dict:
+    """The arm at N = 100: cold solve, plain baseline, warm re-solve from node 10."""
+    out: dict = {}
+    arm = load_arm()
+    q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
+    arm_problem = SafeBrachistochrone.for_arm(arm, ISO15066Safety("chest"), q0, qf, N=100)
+    arm_sol = arm_problem.solve()
+    out["arm_N"] = 100
+    out["arm_T_s"] = arm_sol.T
+    out["arm_success"] = arm_sol.success
+    out["arm_status"] = arm_sol.status
+    out["arm_iterations"] = arm_sol.iterations
+    out["arm_solve_s"] = arm_sol.solve_time_s
+    plain_arm = arm_problem.solve(expand=False)
+    out["arm_plain_no_expand_s"] = plain_arm.solve_time_s
+    out["arm_speedup_vs_plain"] = plain_arm.solve_time_s / arm_sol.solve_time_s
+    # The arm's warm re-solve from node 10 (the SQP solver built by the first call).
+    arm_state = arm_sol.state_at(10)
+    arm_problem.resolve(arm_state, warm_start=arm_sol, solver=SQP)
+    arm_warm_s = median_time(
+        lambda: arm_problem.resolve(arm_state, warm_start=arm_sol, solver=SQP), repeat=3
+    )
+    arm_warm = arm_problem.resolve(arm_state, warm_start=arm_sol, solver=SQP)
+    arm_ipopt = arm_problem.resolve(arm_state, warm_start=arm_sol, solver=IPOPT)
+    out["arm_resolve_warm_sqp_s"] = arm_warm_s  # the whole call, as warm_s
+    out["arm_resolve_sqp_iterations"] = arm_warm.iterations
+    out["arm_resolve_warm_ipopt_s"] = arm_ipopt.solve_time_s
+    out["arm_resolve_speedup_vs_cold_solve"] = arm_sol.solve_time_s / arm_warm_s
+    out["arm_resolve_T_rel_diff_sqp_vs_ipopt"] = abs(arm_warm.T - arm_ipopt.T) / arm_ipopt.T
+    return out
+
+
+def run(quick: bool = False) -> dict:
+    """The figures of the module docstring (the arm left out when ``quick``)."""
+    out = _joint(quick)
+    if not quick:
+        out |= _arm()
     return out

@@ -9,9 +9,10 @@ from pathlib import Path
 
 from cforce.cli.kit import CommandFailed, add_subcommand, print_json
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
+from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.models import BODY_REGIONS
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, Safety
-from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.ocp import SafeBrachistochrone
 
 DEFAULT_JOINT = {
     "link_inertia": 0.05,
@@ -152,8 +153,7 @@ def build(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> None:
-    from safe_brachistochrone.ocp.problem import SafeBrachistochrone
-
+    """Solve the problem of ``args`` and print the result (JSON with ``--json``)."""
     joint, safety, problem = build(args)
     try:
         sol = SafeBrachistochrone(

@@ -213,7 +213,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     arm = load_arm()
     q0 = np.zeros(arm.nq)
     qf = np.array([0.6, -0.4, 0.8])
-    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K=6.0), N=settings.arm_N)
+    arm_problem = SafeBrachistochrone.for_arm(arm, LinearSafety(K=6.0), q0, qf, N=settings.arm_N)
     arm_sol = arm_problem.solve()
     sec.results = {
         "joint": {
@@ -224,7 +224,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
             "sigma_at_speed_peak": float(sol.sigma[peak]), "qdot_peak": float(sol.qdot[peak]),
         },
         "resolve": {
-            "t0": state["t"], "T_rest_of_plan": sol.T - state["t"],
+            "t0": state.t, "T_rest_of_plan": sol.T - state.t,
             "sqp": {"T": by_sqp.T, "success": by_sqp.success, "iterations": by_sqp.iterations,
                     "solve_time_s": by_sqp.solve_time_s},
             "ipopt": {"T": by_ipopt.T, "success": by_ipopt.success,
@@ -246,11 +246,11 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
         f"{sol.sigma[0]:.1f} N m/rad at rest and {sol.sigma[peak]:.1f} N m/rad at the speed "
         f"peak ({abs(sol.qdot[peak]):.2f} rad/s).",
         "",
-        f"Re-solved from t = {state['t']:.4f} s on this optimum (warm-started from it, on its "
+        f"Re-solved from t = {state.t:.4f} s on this optimum (warm-started from it, on its "
         f"remaining grid): sqpmethod with OSQP T = {by_sqp.T:.6f} s ({by_sqp.iterations} SQP "
         f"steps, {1e3 * by_sqp.solve_time_s:.1f} ms), IPOPT T = {by_ipopt.T:.6f} s "
         f"({by_ipopt.iterations} iterations, {1e3 * by_ipopt.solve_time_s:.0f} ms); the rest "
-        f"of the optimum takes {sol.T - state['t']:.6f} s (the principle of optimality).",
+        f"of the optimum takes {sol.T - state.t:.6f} s (the principle of optimality).",
         "",
     ]
     sec.text += _table(

@@ -6,8 +6,7 @@ import pinocchio as pin
 import pytest
 
 from safe_brachistochrone import ISO15066Safety, SafeBrachistochrone, load_arm
-from safe_brachistochrone.ocp.arm_plant import DEFAULT_IMPACT_FRAMES, frame_position
-from safe_brachistochrone.ocp.problem import CHECK_TOLERANCES
+from safe_brachistochrone.ocp import CHECK_TOLERANCES, DEFAULT_IMPACT_FRAMES, frame_position
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +51,7 @@ def test_effective_mass_is_the_operational_space_inertia(arm):
 
 def test_arm_solves_at_N_100(arm):
     q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
-    problem = SafeBrachistochrone.for_arm(arm, q0, qf, ISO15066Safety("chest"), N=100)
+    problem = SafeBrachistochrone.for_arm(arm, ISO15066Safety("chest"), q0, qf, N=100)
     sol = problem.solve()
     assert sol.success, (sol.status, sol.violations)
     assert sol.q.shape == (3, 101) and sol.u.shape == (3, 100)
@@ -77,14 +76,14 @@ def test_arm_resolves_from_a_node_of_its_plan(arm):
     # their places, so the SQP accepts the rest of the plan in a step or two (measured 1-3
     # at N = 30 and 100, 0.04-0.8 s against IPOPT's 0.4-11 s from the same state).
     q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
-    problem = SafeBrachistochrone.for_arm(arm, q0, qf, ISO15066Safety("chest"), N=30)
+    problem = SafeBrachistochrone.for_arm(arm, ISO15066Safety("chest"), q0, qf, N=30)
     plan = problem.solve()
     state = plan.state_at(6)
     by_sqp = problem.resolve(state, warm_start=plan, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=plan, solver="ipopt")
     assert by_sqp.status == "Solve_Succeeded" and by_sqp.iterations <= 3
-    assert by_sqp.N == 24 and np.allclose(by_sqp.q[:, 0], state["q"])
-    assert by_sqp.T == pytest.approx(plan.T - state["t"], rel=1e-5)
+    assert by_sqp.N == 24 and np.allclose(by_sqp.q[:, 0], state.q)
+    assert by_sqp.T == pytest.approx(plan.T - state.t, rel=1e-5)
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
     again = problem.resolve(by_sqp.state_at(12), warm_start=by_sqp, solver="sqpmethod")
     assert again.status == "Solve_Succeeded" and again.N == 12

@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -9,8 +10,8 @@ from scipy.linalg import expm
 from scipy.optimize import linprog
 
 from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
-from safe_brachistochrone.ocp.problem import CHECK_TOLERANCES, SafeBrachistochrone
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
+from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
 
 DESIGN = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
@@ -174,11 +175,11 @@ def test_sqp_resolve_agrees_with_ipopt(design_solution, k):
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-6)
     # The principle of optimality: on the previous grid the rest of the motion takes the
     # rest of the time (the previous solve's tolerance and the regularisation aside).
-    assert by_ipopt.T == pytest.approx(sol.T - state["t"], rel=1e-6)
+    assert by_ipopt.T == pytest.approx(sol.T - state.t, rel=1e-6)
     # The re-solve keeps the 60 - k intervals ahead; the collapsed ones are left out.
     assert by_sqp.N == 60 - k
     np.testing.assert_allclose(by_sqp.t, sol.t[k:] - sol.t[k], rtol=1e-6, atol=1e-12)
-    assert by_sqp.q[0] == pytest.approx(state["q"][0])
+    assert by_sqp.q[0] == pytest.approx(state.q[0])
     assert by_sqp.violations["dynamics"] < CHECK_TOLERANCES["dynamics"]
 
 
@@ -214,13 +215,13 @@ def test_resolve_from_a_perturbed_state(design_solution, k):
     # its states with zero multipliers (the robust path). Measured: 1e-8 to 3e-6 against IPOPT.
     problem, sol = design_solution
     state = sol.state_at(k)
-    state["qdot"], state["theta_dot"] = 0.99 * state["qdot"], 0.99 * state["theta_dot"]
+    state = replace(state, qdot=0.99 * state.qdot, theta_dot=0.99 * state.theta_dot)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
-    assert by_sqp.success and by_ipopt.success and not by_sqp.solver_data["warm_multipliers"]
+    assert by_sqp.success and by_ipopt.success and not by_sqp.warm_multipliers
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
-    assert by_ipopt.T > sol.T - state["t"]  # slower now: the rest takes longer
-    assert by_sqp.qdot[0] == pytest.approx(state["qdot"][0])
+    assert by_ipopt.T > sol.T - state.t  # slower now: the rest takes longer
+    assert by_sqp.qdot[0] == pytest.approx(state.qdot[0])
 
 
 def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
@@ -231,9 +232,9 @@ def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
     with pytest.raises(SolverError, match="solver='ipopt'"):
         problem.resolve(state, warm_start=None, solver="sqpmethod")
     with pytest.raises(InvalidInputError, match="finite time"):
-        problem.resolve(state | {"t": float("nan")}, warm_start=sol)
+        problem.resolve(replace(state, t=float("nan")), warm_start=sol)
     with pytest.raises(InvalidInputError, match="missing 'sigma'"):
-        problem.resolve({k: v for k, v in state.items() if k != "sigma"}, warm_start=sol)
+        problem.resolve({k: v for k, v in asdict(state).items() if k != "sigma"}, warm_start=sol)
     with pytest.raises(InvalidInputError, match="solver must be"):
         problem.resolve(state, warm_start=sol, solver="snopt")
     with pytest.raises(InvalidInputError, match="warm_start must be a Solution"):
@@ -254,7 +255,7 @@ def test_warm_sqp_path_at_the_benchmark_size(benchmark_problem, k):
     problem, sol = benchmark_problem
     state = sol.state_at(k)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
-    assert by_sqp.solver_data["warm_multipliers"] and by_sqp.iterations <= 2
+    assert by_sqp.warm_multipliers and by_sqp.iterations <= 2
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_sqp.success and by_ipopt.success
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-6)
@@ -266,9 +267,9 @@ def test_resolve_near_the_previous_solution_keeps_its_multipliers(benchmark_prob
     # 0-2 SQP steps (measured), T within 3e-5 of IPOPT from the same state.
     problem, sol = benchmark_problem
     state = sol.state_at(k)
-    state["qdot"], state["theta_dot"] = (1 - 1e-4) * state["qdot"], (1 - 1e-4) * state["theta_dot"]
+    state = replace(state, qdot=(1 - 1e-4) * state.qdot, theta_dot=(1 - 1e-4) * state.theta_dot)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
-    assert by_sqp.solver_data["warm_multipliers"] and by_sqp.iterations <= 3
+    assert by_sqp.warm_multipliers and by_sqp.iterations <= 3
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_sqp.success and by_ipopt.success
     assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
@@ -277,7 +278,7 @@ def test_resolve_near_the_previous_solution_keeps_its_multipliers(benchmark_prob
 def test_resolve_at_the_benchmark_size_from_a_perturbed_state(benchmark_problem):
     problem, sol = benchmark_problem
     state = sol.state_at(20)
-    state["qdot"], state["theta_dot"] = 0.99 * state["qdot"], 0.99 * state["theta_dot"]
+    state = replace(state, qdot=0.99 * state.qdot, theta_dot=0.99 * state.theta_dot)
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     assert by_sqp.success and by_ipopt.success
@@ -293,16 +294,13 @@ def test_resolve_under_the_other_injury_bounds(bound):
     plan = problem.solve()
     for eps in (0.0, 1e-4):
         state = plan.state_at(15)
-        state["qdot"], state["theta_dot"] = (
-            (1 - eps) * state["qdot"],
-            (1 - eps) * state["theta_dot"],
-        )
+        state = replace(state, qdot=(1 - eps) * state.qdot, theta_dot=(1 - eps) * state.theta_dot)
         by_sqp = problem.resolve(state, warm_start=plan)
         by_ipopt = problem.resolve(state, warm_start=plan, solver="ipopt")
         assert by_sqp.success and by_ipopt.success
         assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
         if eps == 0.0:
-            assert by_sqp.solver_data["warm_multipliers"] and by_sqp.iterations <= 1
+            assert by_sqp.warm_multipliers and by_sqp.iterations <= 1
 
 
 def test_hic_bound_solves():
