@@ -155,12 +155,11 @@ def _state_vectors(problem: DiscreteProblem, state: JointState):
 def _torque_on(times: np.ndarray, warm: Solution, c: int) -> np.ndarray:
     """``warm``'s torque on the new intervals keeping its integral over each (a copy on the
     previous intervals), the collapsed head at the first active one's."""
-    n = np.atleast_2d(warm.u).shape[0]
     U_old = np.atleast_2d(warm.u)
+    n = U_old.shape[0]
     cum = np.concatenate([np.zeros((n, 1)), np.cumsum(U_old * np.diff(warm.t), axis=1)], axis=1)
-    U_act = np.diff(np.array([np.interp(times, warm.t, row) for row in cum]), axis=1) / np.diff(
-        times
-    )
+    cum_at = np.array([np.interp(times, warm.t, row) for row in cum])
+    U_act = np.diff(cum_at, axis=1) / np.diff(times)
     return np.concatenate([np.repeat(U_act[:, :1], c, axis=1), U_act], axis=1)
 
 
