@@ -190,7 +190,7 @@ def _joint_results(sol, rigid: float, peak: int, K: float) -> dict[str, Any]:
 def _resolve_results(sol, state, by_sqp, by_ipopt) -> dict[str, Any]:
     """The warm re-solves' figures for ``results.json``."""
     return {
-        "t0": state["t"], "T_rest_of_plan": sol.T - state["t"],
+        "t0": state.t, "T_rest_of_plan": sol.T - state.t,
         "sqp": {"T": by_sqp.T, "success": by_sqp.success, "iterations": by_sqp.iterations,
                 "solve_time_s": by_sqp.solve_time_s},
         "ipopt": {"T": by_ipopt.T, "success": by_ipopt.success,
@@ -211,11 +211,11 @@ def _brachistochrone_text(
         f"{sol.sigma[0]:.1f} N m/rad at rest and {sol.sigma[peak]:.1f} N m/rad at the speed "
         f"peak ({abs(sol.qdot[peak]):.2f} rad/s).",
         "",
-        f"Re-solved from t = {state['t']:.4f} s on this optimum (warm-started from it, on its "
+        f"Re-solved from t = {state.t:.4f} s on this optimum (warm-started from it, on its "
         f"remaining grid): sqpmethod with OSQP T = {by_sqp.T:.6f} s ({by_sqp.iterations} SQP "
         f"steps, {1e3 * by_sqp.solve_time_s:.1f} ms), IPOPT T = {by_ipopt.T:.6f} s "
         f"({by_ipopt.iterations} iterations, {1e3 * by_ipopt.solve_time_s:.0f} ms); the rest "
-        f"of the optimum takes {sol.T - state['t']:.6f} s (the principle of optimality).",
+        f"of the optimum takes {sol.T - state.t:.6f} s (the principle of optimality).",
         "",
     ]
 
@@ -225,7 +225,9 @@ def _arm_part(settings: Settings) -> tuple[dict[str, Any], str]:
     arm = load_arm()
     q0 = np.zeros(arm.nq)
     qf = np.array([0.6, -0.4, 0.8])
-    arm_problem = SafeBrachistochrone.for_arm(arm, q0, qf, LinearSafety(K_sigma=6.0), N=settings.arm_N)
+    arm_problem = SafeBrachistochrone.for_arm(
+        arm, LinearSafety(K_sigma=6.0), q0, qf, N=settings.arm_N
+    )
     arm_sol = arm_problem.solve()
     results = {
         "q0": q0, "qf": qf, "K": 6.0, "N": settings.arm_N, "T": arm_sol.T,
