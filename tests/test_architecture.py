@@ -15,8 +15,11 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("cforce", "safe_brachistochrone")
 MAX_MODULE_LINES = 450  # a module longer than this is a sign to split it
 MAX_FUNCTION_LINES = 60  # code lines of a function body, docstring, blanks and comments excluded
-# Imports that may stay inside a function: optional dependencies, installed by an extra.
+# Imports that may stay inside a function: optional dependencies, installed by an extra, and
+# the figure builders behind a result's one-line ``.plot()`` (importing a result does not load
+# matplotlib; the builders never import the results back, so no circle).
 LAZY_ALLOWED = frozenset({"distributed"})
+LAZY_ALLOWED_PACKAGES = ("cforce.plotting", "safe_brachistochrone.plotting")
 
 
 def _modules() -> dict[str, Path]:
@@ -129,7 +132,10 @@ def test_imports_at_the_top_of_modules():
                     names = [a.name for a in node.names] if isinstance(node, ast.Import) else [
                         _absolute(m, node)
                     ]
-                    if not all(n.split(".")[0] in LAZY_ALLOWED for n in names):
+                    if not all(
+                        n.split(".")[0] in LAZY_ALLOWED or n.startswith(LAZY_ALLOWED_PACKAGES)
+                        for n in names
+                    ):
                         bad.append(f"{MODULES[m].relative_to(ROOT)}:{node.lineno} {names}")
     assert bad == []
 
