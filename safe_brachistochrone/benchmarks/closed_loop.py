@@ -22,54 +22,57 @@ core with the camera at 30 Hz).
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from safe_brachistochrone.closed_loop import (
+    ClosedLoopConfig,
+    Law,
+    Method,
+    PersonMotion,
+    default_intrusion,
+    run_closed_loop,
+    shared_atlas,
+)
+from safe_brachistochrone.control.free_motion import ArimotoController
+from safe_brachistochrone.sim.simulator import ArmSimulator
 
-def _baseline(config, intrusion, duration: float) -> float:
-    from safe_brachistochrone.closed_loop.run import PersonMotion, reference
-    from safe_brachistochrone.control.free_motion import ArimotoController
-    from safe_brachistochrone.closed_loop.perception import shared_atlas
-    from safe_brachistochrone.sim.simulator import ArmSimulator
 
-    arm = shared_atlas(config.arm, config.perception)[0]
+def _baseline(config: ClosedLoopConfig, intrusion, duration: float) -> float:
+    """Real-time factor of the plain Arimoto loop with the person's contact bodies."""
+    task = config.task
+    arm = shared_atlas(task.arm, config.perception)[0]
     person = PersonMotion(intrusion.human())
     sim = ArmSimulator(
         arm,
-        joint_model=config.joint_model,
-        physics_dt=config.physics_dt,
-        control_dt=config.control_dt,
+        joint_model=task.joint_model.value,
+        physics_dt=task.physics_dt,
+        control_dt=task.control_dt,
         contacts=person.contact_bodies(),
     )
     controller = ArimotoController(
-        arm, lambda t: reference(config, t), Kp=np.asarray(config.Kp), Kd=np.asarray(config.Kd)
+        arm, task.reference, Kp=np.asarray(task.Kp), Kd=np.asarray(task.Kd)
     )
     start = time.perf_counter()
-    sim.run(np.asarray(config.q0, dtype=float), duration, controller)
+    sim.run(np.asarray(task.q0, dtype=float), duration, controller)
     return duration / (time.perf_counter() - start)
 
 
 def run(quick: bool = False) -> dict:
     """Real-time factors of the closed loop and of the loop without vision (module docstring)."""
-    from dataclasses import replace
-
-    from safe_brachistochrone.closed_loop.run import (
-        ClosedLoopConfig,
-        default_intrusion,
-        run_closed_loop,
-    )
-    from safe_brachistochrone.closed_loop.perception import shared_atlas
-
     config = ClosedLoopConfig()
     if quick:
         config = config.quick()
     # The hand stays past the end of the run, so the run is not stopped at the target.
     intrusion = replace(default_intrusion(0.2), hold=10.0)
     duration = 2.0 if quick else 6.0
-    config = replace(config, duration=duration, max_duration=duration)
-    shared_atlas(config.arm, config.perception)  # build or load the atlas outside the timing
+    config = replace(config, task=replace(config.task, duration=duration, max_duration=duration))
+    shared_atlas(config.task.arm, config.perception)  # build or load the atlas outside the timing
     repeats = 1 if quick else 2
-    results = [run_closed_loop(config, intrusion, "md", "blended", seed=k) for k in range(repeats)]
+    results = [
+        run_closed_loop(config, intrusion, Method.MD, Law.BLENDED, seed=k) for k in range(repeats)
+    ]
     best = max(results, key=lambda r: r.real_time_factor)
     baseline = max(_baseline(config, intrusion, best.sim_time) for _ in range(repeats))
     steps = best.t.size

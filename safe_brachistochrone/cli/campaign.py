@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
 import contextlib
 import sys
+from dataclasses import replace
 
 from cforce.cli.kit import add_subcommand, print_json
+from safe_brachistochrone.closed_loop.config import (
+    LAW_NAMES,
+    METHOD_NAMES,
+    ClosedLoopConfig,
+    Law,
+    Method,
+)
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.campaign import run_campaign
+from safe_brachistochrone.plotting.campaign import plot_campaign
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -86,8 +97,6 @@ def open_executor(kind: str, workers: int):
     if workers < 1:
         raise InvalidInputError(f"--workers must be >= 1, got {workers}")
     if kind == "process":
-        import concurrent.futures as cf
-
         with cf.ProcessPoolExecutor(max_workers=workers) as ex:
             yield ex
         return
@@ -106,38 +115,40 @@ def open_executor(kind: str, workers: int):
         yield client.get_executor()
 
 
-def config_for(args: argparse.Namespace):
+def config_for(args: argparse.Namespace) -> ClosedLoopConfig:
     """The closed-loop configuration of the command line (``--quick`` shrinks it)."""
-    from dataclasses import replace
-
-    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig
-
     config = ClosedLoopConfig()
     if getattr(args, "run_through", False):
-        config = replace(config, stop_on_failure=False)
+        config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
     return config.quick() if args.quick else config
 
 
-def run(args: argparse.Namespace) -> None:
-    from safe_brachistochrone.experiments.campaign import plot_campaign, run_campaign
-    from safe_brachistochrone.closed_loop.run import LAW_NAMES, METHOD_NAMES
+def methods_and_laws(methods: list[str], laws: list[str]) -> tuple[list[Method], list[Law]]:
+    """The C-force methods and stiffness laws named on the command line, as enums.
 
-    bad = [m for m in args.method if m not in METHOD_NAMES] + [
-        law for law in args.law if law not in LAW_NAMES
+    Unknown names raise :class:`InvalidInputError` naming them all.
+    """
+    bad = [m for m in methods if m not in METHOD_NAMES] + [
+        law for law in laws if law not in LAW_NAMES
     ]
     if bad:
         raise InvalidInputError(
             f"unknown method or law {bad}; methods: {', '.join(METHOD_NAMES)}; "
             f"laws: {', '.join(LAW_NAMES)}"
         )
+    return [Method(m) for m in methods], [Law(law) for law in laws]
+
+
+def run(args: argparse.Namespace) -> None:
+    methods, laws = methods_and_laws(args.method, args.law)
     if args.n < 1:
         raise InvalidInputError(f"--n must be >= 1, got {args.n}")
     with open_executor(args.executor, args.workers) as executor:
         result = run_campaign(
             args.n,
             seed=args.seed,
-            methods=args.method,
-            laws=args.law,
+            methods=methods,
+            laws=laws,
             config=config_for(args),
             executor=executor,
             speed_range=tuple(args.speed),
@@ -145,7 +156,6 @@ def run(args: argparse.Namespace) -> None:
             fallback=not args.no_fallback,
             progress=not args.json and sys.stderr.isatty(),
         )
-    result.executor = args.executor
     out = result.to_json()
     out["executor"] = args.executor
     if not args.trials:

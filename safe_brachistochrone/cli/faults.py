@@ -6,9 +6,16 @@ import argparse
 import sys
 
 from cforce.cli.kit import add_subcommand, print_json
-from safe_brachistochrone.cli.campaign import add_common_arguments, config_for, open_executor
-from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.cli.campaign import (
+    add_common_arguments,
+    config_for,
+    methods_and_laws,
+    open_executor,
+)
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.campaign import run_fault_study
+from safe_brachistochrone.plotting.campaign import plot_fault_study
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,8 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
-    from safe_brachistochrone.experiments.campaign import plot_fault_study, run_fault_study
-
+    (method,), (law,) = methods_and_laws([args.method], [args.law])
     if args.n < 1:
         raise InvalidInputError(f"--n must be >= 1, got {args.n}")
     with open_executor(args.executor, args.workers) as executor:
@@ -55,8 +61,8 @@ def run(args: argparse.Namespace) -> None:
             args.n,
             seed=args.seed,
             faults=args.fault,
-            method=args.method,
-            law=args.law,
+            method=method,
+            law=law,
             config=config_for(args),
             executor=executor,
             speed_range=tuple(args.speed),

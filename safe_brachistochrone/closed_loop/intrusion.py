@@ -12,7 +12,7 @@ simulator collides with.
 :func:`sample_intrusions` draws intrusions from a seeded distribution around
 the arm's path (the distribution is stated in its docstring).
 
-Body regions and contact stiffness: ISO/TS 15066 as quoted in REFERENCE.md
+Body regions and contact stiffness: ISO/TS 15066
 (upper arm 30 N/mm, lower arm 40 N/mm, hand 75 N/mm); contact damping gives
 the damping ratio :data:`CONTACT_DAMPING_RATIO` with the region's effective
 mass (upper arm 3 kg, lower arm 2 kg, hand 0.6 kg).
@@ -24,8 +24,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
+from cforce.scene.human import ArmDimensions, HumanArm
+from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
+from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.arm import load_arm
 
 #: ISO/TS 15066 regions of the person's three capsules: (name, stiffness N/m, effective mass kg).
 BODY_REGIONS = (("upper_arm", 30e3, 3.0), ("forearm", 40e3, 2.0), ("hand", 75e3, 0.6))
@@ -117,8 +122,6 @@ class Intrusion:
         elbow hanging down, the shoulder behind ``start``); the withdrawal
         replays it backwards in time.
         """
-        from cforce.scene.human import ArmDimensions, HumanArm
-
         dims = ArmDimensions.from_height(self.height)
         reach = HumanArm.reaching(self.start, self.target, self.speed, self.t_start, dims=dims)
         duration = self.length / self.speed
@@ -131,21 +134,16 @@ class Intrusion:
         return human
 
 
-def planned_points(config, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def planned_points(config: ClosedLoopConfig, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Shoulder, elbow and tool positions (m) of the arm at its reference at time ``t`` (s).
 
     The reference is the closed loop's minimum-jerk set point
-    (:func:`safe_brachistochrone.closed_loop.run.reference`): where the arm will
-    be if nothing pushes it away.
+    (:meth:`safe_brachistochrone.closed_loop.config.TaskConfig.reference`): where
+    the arm will be if nothing pushes it away.
     """
-    import pinocchio as pin
-
-    from safe_brachistochrone.hardware.arm import load_arm
-    from safe_brachistochrone.closed_loop.config import reference
-
-    arm = load_arm(config.arm)
+    arm = load_arm(config.task.arm)
     model, data = arm.model, arm.model.createData()
-    pin.framesForwardKinematics(model, data, reference(config, t))
+    pin.framesForwardKinematics(model, data, config.task.reference(t))
     tool = data.oMf[model.getFrameId("tool")].translation.copy()
     return data.oMi[2].translation.copy(), data.oMi[3].translation.copy(), tool
 
@@ -153,16 +151,16 @@ def planned_points(config, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def sample_intrusions(
     rng: np.random.Generator,
     n: int,
-    config=None,
+    config: ClosedLoopConfig | None = None,
     speed_range: tuple[float, float] = (0.05, 1.0),
 ) -> list[Intrusion]:
     """``n`` intrusions into the arm's task, drawn from ``rng`` (a seeded Generator).
 
     The distribution, for the task of ``config`` (a
-    :class:`~safe_brachistochrone.closed_loop.run.ClosedLoopConfig`; default its defaults):
+    :class:`~safe_brachistochrone.closed_loop.config.ClosedLoopConfig`; default its defaults):
 
     * the hand starts from rest at ``t >= 0``: the arrival time ``t_arrive``
-      is uniform in ``[0.5, move_time + 0.5]`` s (the arm on its way) or, if
+      is uniform in ``[0.5, task.move_time + 0.5]`` s (the arm on its way) or, if
       later, the reach's duration plus a uniform ``[0, 0.3]`` s (a slow hand
       arrives late, when the arm is parked at its target);
     * the fingertip's target aims at the arm: a point on the arm's axis at its
@@ -182,8 +180,6 @@ def sample_intrusions(
     Draws that the human arm model cannot reach, or whose person starts
     closer than 0.15 m to the arm, are redrawn.
     """
-    from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
-
     config = ClosedLoopConfig() if config is None else config
     lo, hi = speed_range
     if not (0 < lo <= hi and math.isfinite(hi)):
@@ -194,7 +190,7 @@ def sample_intrusions(
     while len(out) < n:
         speed = float(rng.uniform(lo, hi))
         length = float(rng.uniform(0.25, 0.42))
-        t_arrive = float(rng.uniform(0.5, config.move_time + 0.5))
+        t_arrive = float(rng.uniform(0.5, config.task.move_time + 0.5))
         t_arrive = max(t_arrive, length / speed + float(rng.uniform(0.0, 0.3)))
         shoulder, elbow, tool = planned_points(config, t_arrive)
         a, b = (elbow, tool) if rng.random() < 0.75 else (shoulder, elbow)
@@ -232,14 +228,11 @@ def sample_intrusions(
     return out
 
 
-def _initial_distance(config, human) -> float:
+def _initial_distance(config: ClosedLoopConfig, human) -> float:
     """True distance (m) between the arm at ``q0`` and the person at ``t = 0``."""
-    from safe_brachistochrone.hardware.arm import load_arm
-    from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
-
-    arm = load_arm(config.arm)
+    arm = load_arm(config.task.arm)
     return TrueDistance(arm.model, arm.collision_model)(
-        np.asarray(config.q0, dtype=float), human.primitives(0.0)
+        np.asarray(config.task.q0, dtype=float), human.primitives(0.0)
     )[0]
 
 

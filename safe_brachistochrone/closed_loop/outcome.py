@@ -10,25 +10,44 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
-from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
+from safe_brachistochrone.closed_loop.config import MonitorConfig
 
-OUTCOMES = ("reached", "collided", "stalled_balance", "target_unreachable", "timeout")
+
+class Outcome(StrEnum):
+    """How a closed-loop run ended (its ``.value`` is the name printed in JSON)."""
+
+    REACHED = "reached"
+    COLLIDED = "collided"
+    STALLED_BALANCE = "stalled_balance"
+    TARGET_UNREACHABLE = "target_unreachable"
+    TIMEOUT = "timeout"
+
+
+#: The outcomes' names.
+OUTCOMES = tuple(o.value for o in Outcome)
 
 
 @dataclass
 class OutcomeMonitor:
-    """Decides a run's outcome from the controller's view (see the module docstring)."""
+    """Decides a run's outcome from the controller's view (see the module docstring).
 
-    config: ClosedLoopConfig
+    Attributes:
+        config: the thresholds (:class:`MonitorConfig`).
+        q_target: the target configuration, rad.
+        person_t_end: when the person has withdrawn, s (``inf``: never).
+    """
+
+    config: MonitorConfig
     q_target: np.ndarray
     person_t_end: float
     reached_at: float = math.nan
     contact_at: float = math.nan
-    outcome: str | None = None
-    failure: str | None = None
+    outcome: Outcome | None = None
+    failure: Outcome | None = None
     failure_at: float = math.nan
     _slow_since: float = math.nan
     _blocked_since: float = math.nan
@@ -50,7 +69,7 @@ class OutcomeMonitor:
         target_occupied: bool,
         in_contact: bool,
         scene_static: bool = True,
-    ) -> str | None:
+    ) -> Outcome | None:
         """Feed one control step; return the settled outcome, or ``None`` while running.
 
         ``scene_static``: the perceived C-obstacle has not changed over the last
@@ -62,7 +81,7 @@ class OutcomeMonitor:
             self.contact_at = t
         if not math.isnan(self.contact_at):
             if t >= self.contact_at + c.after_contact:
-                self.outcome = "collided"
+                self.outcome = Outcome.COLLIDED
             return self.outcome
         err = float(np.linalg.norm(q - self.q_target))
         speed = float(np.linalg.norm(qdot))
@@ -76,7 +95,7 @@ class OutcomeMonitor:
                 or t >= self.reached_at + 1.0
                 and math.isinf(self.person_t_end)
             ):
-                self.outcome = "reached"
+                self.outcome = Outcome.REACHED
             return self.outcome
         if speed < c.stall_speed and err > c.stall_error:
             if math.isnan(self._slow_since):
@@ -95,9 +114,9 @@ class OutcomeMonitor:
             return None
         failure = None
         if blocked and (stalled or no_progress):
-            failure = "target_unreachable"
+            failure = Outcome.TARGET_UNREACHABLE
         elif stalled and np.linalg.norm(F_R) >= c.balance_ratio * np.linalg.norm(tau_pd):
-            failure = "stalled_balance"
+            failure = Outcome.STALLED_BALANCE
         if failure is not None and self.failure is None:
             self.failure, self.failure_at = failure, t
         if failure is not None and c.stop_on_failure:

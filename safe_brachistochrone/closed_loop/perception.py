@@ -51,16 +51,28 @@ disk (:func:`shared_atlas`), so campaign workers pay for it once.
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.ndimage import binary_dilation, generate_binary_structure, minimum_filter
 
-from safe_brachistochrone.errors import InvalidInputError
+from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.cobstacle.depth_map import c_obstacle
+from cforce.geometry.armdepth import ArmDepth
+from cforce.geometry.camera import PinholeCamera
+from cforce.geometry.render import render_depth
+from cforce.grid import CGrid
+from cforce.scene.self_filter import self_filter
+from cforce.scene.sensor import DepthSensor
 from safe_brachistochrone.closed_loop.faults import FaultInjector, Frame, valid_fraction
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.arm import load_arm
 
 
 @dataclass(frozen=True)
@@ -130,8 +142,6 @@ class PerceptionConfig:
 
     def camera(self):
         """The :class:`cforce.geometry.camera.PinholeCamera`."""
-        from cforce.geometry.camera import PinholeCamera
-
         return PinholeCamera.look_at(
             self.position,
             self.look_at,
@@ -145,16 +155,12 @@ class PerceptionConfig:
 
     def grid(self, model: pin.Model):
         """The :class:`cforce.CGrid` over ``model``'s joint limits."""
-        from cforce.grid import CGrid
-
         return CGrid(
             model.lowerPositionLimit.copy(), model.upperPositionLimit.copy(), self.grid_shape
         )
 
     def sensor(self, seed: int):
         """The :class:`cforce.scene.sensor.DepthSensor` (latency handled by the pipeline)."""
-        from cforce.scene.sensor import DepthSensor
-
         return DepthSensor(
             noise_a=self.noise_a,
             noise_b=self.noise_b,
@@ -192,9 +198,6 @@ def shared_atlas(arm_name: str, config: PerceptionConfig, progress: bool = False
     with _ATLAS_LOCK:
         hit = _ATLAS_CACHE.get(key)
         if hit is None:
-            from cforce.atlas.atlas import ManipulatorDepthAtlas
-            from safe_brachistochrone.hardware.arm import load_arm
-
             arm = load_arm(arm_name)
             cam = config.camera()
             grid = config.grid(arm.model)
@@ -217,8 +220,6 @@ def cell_footprint(arm, grid, samples: int = 64, seed: int = 0) -> float:
     the end of the last link's collision capsule: the ``tool`` frame plus the
     capsule radius along the link.
     """
-    import itertools
-
     model = arm.model
     data = model.createData()
     frame = model.getFrameId("tool") if model.existFrame("tool") else model.nframes - 1
@@ -250,8 +251,6 @@ def fill_invalid(depth: np.ndarray, window: int) -> np.ndarray:
     A pixel with no valid neighbour stays ``NaN``. Nearer depths only add
     C-obstacle cells (Eq. 2), so this is conservative.
     """
-    from scipy.ndimage import minimum_filter
-
     d = np.array(depth, dtype=float)
     bad = np.isnan(d) | (d == 0)
     if not bad.any():
@@ -269,8 +268,6 @@ def dilate(occupied: np.ndarray, cells: int) -> np.ndarray:
     """``occupied`` grown by ``cells`` cells (full 3^N connectivity per step)."""
     if cells <= 0:
         return occupied
-    from scipy.ndimage import binary_dilation, generate_binary_structure
-
     structure = generate_binary_structure(occupied.ndim, occupied.ndim)
     return binary_dilation(occupied, structure=structure, iterations=int(cells))
 
@@ -304,8 +301,6 @@ class DepthPipeline:
         self._data = arm.model.createData()
         self._gdata = pin.GeometryData(arm.collision_model)
         self._shapes = [o.geometry for o in arm.collision_model.geometryObjects]
-        from cforce.geometry.armdepth import ArmDepth
-
         # The self-filter's own caster: the atlas's one holds Pinocchio data that
         # threads sharing the atlas (Dask's threaded workers) must not share.
         self._arm_depth = ArmDepth(arm.model, arm.collision_model, cam)
@@ -329,10 +324,6 @@ class DepthPipeline:
 
     def capture(self, t: float, q: np.ndarray, person) -> None:
         """Image the scene at ``t`` (s): the person's primitives and the arm at ``q`` (rad)."""
-        import time
-
-        from cforce.geometry.render import render_depth
-
         start = time.perf_counter()
         scene = list(person.primitives(t)) + self.arm_primitives(q)
         clean = render_depth(self.cam, scene)
@@ -360,11 +351,6 @@ class DepthPipeline:
 
         ``degraded`` switches to the conservative processing of the module docstring.
         """
-        import time
-
-        from cforce.cobstacle.depth_map import c_obstacle
-        from cforce.scene.self_filter import self_filter
-
         start = time.perf_counter()
         cfg = self.config
         if degraded and valid_fraction(frame.depth) < cfg.min_usable_fraction:

@@ -1,18 +1,83 @@
-"""What a closed-loop run returns: the logs, the contact measures, the summary for a campaign."""
+"""What a closed-loop run returns: the logs, the contact measures, the summary for a campaign.
+
+:class:`ClosedLoopResult` is one run (Sec. VI-C), :class:`TrialSummary` its
+small picklable digest that a campaign
+(:mod:`safe_brachistochrone.experiments.campaign`) collects, and
+:func:`contact_metrics` the peak force, impulse and HIC of one contact.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from safe_brachistochrone.closed_loop.config import Law, Method
 from safe_brachistochrone.closed_loop.intrusion import Intrusion
+from safe_brachistochrone.closed_loop.outcome import Outcome
+from safe_brachistochrone.injury.models import hic
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, to express accelerations in g for HIC
 
 
-@dataclass
+@dataclass(frozen=True)
+class TrialSummary:
+    """What one closed-loop trial reports to the campaign (small, picklable, JSON-ready).
+
+    The enums of the run are stored by their names (``.value``), as the JSON prints them.
+
+    Attributes:
+        index: trial number within the campaign.
+        method: C-force method (``static``, ``cog``, ``md``, ``pd``).
+        law: stiffness law name.
+        fault: name of the injected fault (``none`` without one).
+        fallback: whether the degraded-perception fallback was enabled.
+        speed: the person's hand speed, m/s.
+        outcome: ``reached``, ``collided``, ``stalled_balance``,
+            ``target_unreachable`` or ``timeout`` (:class:`Outcome` values).
+        collided: the arm touched the person (Coal distance < 0 at some step).
+        min_distance: smallest true distance arm-person, m (negative: penetration).
+        peak_force: largest contact force magnitude, N (0 without contact).
+        impulse: integral of the contact force over the 3 s after first contact, N s.
+        hic: HIC of the contact (0 without contact; ``nan`` if not computed).
+        reached: the target was reached.
+        time_to_target: s, ``nan`` if not reached.
+        sim_time: simulated time, s.
+        wall_time: wall time of the trial, s.
+        detection_delay: fault start to the watchdog's first alarm, s (``nan``: none).
+        max_sigma_speed: largest ``sigma |qdot|`` over joints and time, N m/s
+            (the paper's linear injury measure, Eq. 1).
+        failure: the first failure mode declared (``stalled_balance``,
+            ``target_unreachable``), also when the run went on; ``""`` for none.
+    """
+
+    index: int
+    method: str
+    law: str
+    fault: str
+    fallback: bool
+    speed: float
+    outcome: str
+    collided: bool
+    min_distance: float
+    peak_force: float
+    impulse: float
+    hic: float
+    reached: bool
+    time_to_target: float
+    sim_time: float
+    wall_time: float
+    detection_delay: float = math.nan
+    max_sigma_speed: float = math.nan
+    failure: str = ""
+
+    def to_dict(self) -> dict:
+        """The summary as a JSON-ready dictionary (field name to value)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
 class ClosedLoopResult:
     """One closed-loop run, logged at every control step.
 
@@ -24,15 +89,16 @@ class ClosedLoopResult:
     forearm, hand, computed with the simulator's contact model). Scalars
     summarise: ``peak_force`` is the largest force on one capsule, ``impulse``
     the sum over capsules of the impulse over ``impulse_window`` after each
-    one's first contact, ``hic`` the largest over capsules.
+    one's first contact, ``hic`` the largest over capsules. The per-joint
+    arrays have one column per joint.
     """
 
-    method: str
-    law: str
+    method: Method
+    law: Law
     fault: str
     fallback_enabled: bool
     intrusion: Intrusion
-    outcome: str
+    outcome: Outcome
     t: np.ndarray
     q: np.ndarray
     qdot: np.ndarray
@@ -54,7 +120,7 @@ class ClosedLoopResult:
     wall_time: float
     frames: int
     grid: object = None
-    failure: str | None = None
+    failure: Outcome | None = None
     failure_at: float = math.nan
     occupied_snapshots: list = field(default_factory=list)
     timing: dict = field(default_factory=dict)
@@ -88,19 +154,17 @@ class ClosedLoopResult:
         """Simulated seconds per wall second."""
         return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
 
-    def summary(self, index: int = 0):
-        """The campaign's :class:`~safe_brachistochrone.experiments.campaign.TrialSummary` of this run."""
-        from safe_brachistochrone.experiments.campaign import TrialSummary
-
+    def summary(self, index: int = 0) -> TrialSummary:
+        """The campaign's :class:`TrialSummary` of this run (trial number ``index``)."""
         sigma_speed = np.abs(self.sigma * self.qdot)
         return TrialSummary(
             index=index,
-            method=self.method,
-            law=self.law,
+            method=Method(self.method).value,
+            law=Law(self.law).value,
             fault=self.fault,
             fallback=self.fallback_enabled,
             speed=self.intrusion.speed,
-            outcome=self.outcome,
+            outcome=Outcome(self.outcome).value,
             collided=self.collided,
             min_distance=self.min_distance,
             peak_force=self.peak_force,
@@ -112,7 +176,7 @@ class ClosedLoopResult:
             wall_time=self.wall_time,
             detection_delay=self.detection_delay,
             max_sigma_speed=float(sigma_speed.max()) if sigma_speed.size else math.nan,
-            failure=self.failure or "",
+            failure=Outcome(self.failure).value if self.failure else "",
         )
 
 
@@ -124,7 +188,7 @@ def contact_metrics(
     ``force`` is the magnitude of the contact force on the body, N, sampled at ``t`` (s).
     HIC (:func:`safe_brachistochrone.injury.models.hic`) uses the acceleration
     ``F / body_mass`` of a free body part of the region's effective mass
-    (ISO/TS 15066, REFERENCE.md): the person's motion is prescribed in the
+    (ISO/TS 15066): the person's motion is prescribed in the
     simulation, so this is the acceleration the contact force would give the
     struck part, an estimate.
     """
@@ -135,8 +199,6 @@ def contact_metrics(
     sel = (t >= t[first]) & (t <= t[first] + window)
     if np.count_nonzero(sel) < 2:
         return float(force.max()), 0.0, 0.0
-    from safe_brachistochrone.injury.models import hic
-
     impulse = float(np.trapezoid(force[sel], t[sel]))
     hic_value = float(hic(t[sel], force[sel] / body_mass / STANDARD_GRAVITY)[0])
     return float(force.max()), impulse, hic_value

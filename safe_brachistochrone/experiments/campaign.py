@@ -5,7 +5,7 @@ velocity is greater than a threshold related to the depth sensor bandwidth".
 The campaign measures that threshold: ``n`` intrusions, each with the
 person's speed, path and arrival time drawn from a seeded distribution
 (:func:`sample_intrusions`), are run in closed loop
-(:func:`safe_brachistochrone.closed_loop.run.run_trial`) for every pair of
+(:func:`safe_brachistochrone.closed_loop.run.run_trial_spec`) for every pair of
 C-force method and stiffness law, and summarised (:func:`summarize`) as
 
 * the collision rate against the person's speed (bins),
@@ -21,6 +21,8 @@ each worker process builds or loads the cached atlas once
 (:func:`safe_brachistochrone.closed_loop.perception.shared_atlas`). Trial ``k`` draws its
 sensor noise from ``SeedSequence(seed).spawn(n)[k]``, so the results do not
 depend on the executor, the number of workers, or the order of completion.
+
+The figures of a campaign are drawn by :mod:`safe_brachistochrone.plotting.campaign`.
 """
 
 from __future__ import annotations
@@ -29,10 +31,16 @@ import concurrent.futures as cf
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
+from tqdm import tqdm
 
+from safe_brachistochrone.closed_loop.config import ClosedLoopConfig, Law, Method
+from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
+from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
+from safe_brachistochrone.closed_loop.result import TrialSummary
+from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial_spec
 from safe_brachistochrone.errors import InvalidInputError
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
@@ -40,62 +48,22 @@ QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 SPEED_EDGES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
 
 
+#: ISO/TS 15066 transient contact limit for the hand, N (2 x 140 N).
+ISO_HAND_LIMIT_N = 2.0 * 140.0
+
+
 @dataclass(frozen=True)
-class TrialSummary:
-    """What one closed-loop trial reports to the campaign (small, picklable).
+class CampaignResult:
+    """All trials of a campaign and their summary per method and law.
 
     Attributes:
-        index: trial number within the campaign.
-        method: C-force method (``static``, ``cog``, ``md``, ``pd``).
-        law: stiffness law name.
-        fault: name of the injected fault (``none`` without one).
-        fallback: whether the degraded-perception fallback was enabled.
-        speed: the person's hand speed, m/s.
-        outcome: ``reached``, ``collided``, ``stalled_balance``,
-            ``target_unreachable`` or ``timeout``.
-        collided: the arm touched the person (Coal distance < 0 at some step).
-        min_distance: smallest true distance arm-person, m (negative: penetration).
-        peak_force: largest contact force magnitude, N (0 without contact).
-        impulse: integral of the contact force over the 3 s after first contact, N s.
-        hic: HIC of the contact (0 without contact; ``nan`` if not computed).
-        reached: the target was reached.
-        time_to_target: s, ``nan`` if not reached.
-        sim_time: simulated time, s.
-        wall_time: wall time of the trial, s.
-        detection_delay: fault start to the watchdog's first alarm, s (``nan``: none).
-        max_sigma_speed: largest ``sigma |qdot|`` over joints and time, N m/s
-            (the paper's linear injury measure, Eq. 1).
-        failure: the first failure mode declared (``stalled_balance``,
-            ``target_unreachable``), also when the run went on; ``""`` for none.
+        n: intrusions per (method, law) pair.
+        seed: the campaign's seed.
+        trials: one :class:`TrialSummary` per run.
+        wall_time_s: wall time of the campaign, s.
+        executor: the executor's short name (:func:`executor_name`).
+        summary: the :func:`summarize` figures, with ``results`` per group.
     """
-
-    index: int
-    method: str
-    law: str
-    fault: str
-    fallback: bool
-    speed: float
-    outcome: str
-    collided: bool
-    min_distance: float
-    peak_force: float
-    impulse: float
-    hic: float
-    reached: bool
-    time_to_target: float
-    sim_time: float
-    wall_time: float
-    detection_delay: float = math.nan
-    max_sigma_speed: float = math.nan
-    failure: str = ""
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass
-class CampaignResult:
-    """All trials of a campaign and their summary per method and law."""
 
     n: int
     seed: int
@@ -253,8 +221,6 @@ def map_on_executor(
         results: list = [None] * len(futures)
         bar = None
         if progress:
-            from tqdm import tqdm
-
             bar = tqdm(total=len(futures), desc=desc, unit="trial")
         for fut in cf.as_completed(futures):
             k = index[fut]
@@ -284,12 +250,21 @@ def trial_seeds(seed: int, n: int) -> list[int]:
     ]
 
 
+def _intrusions_and_seeds(n: int, seed: int, config: ClosedLoopConfig, speed_range) -> tuple:
+    """The campaign's ``n`` intrusions (drawn from ``seed``) and the trials' seeds."""
+    if n < 1:
+        raise InvalidInputError(f"n must be a positive number of intrusions, got {n}")
+    rng = np.random.default_rng(seed)
+    intrusions = sample_intrusions(rng, n, config, speed_range=speed_range)
+    return intrusions, trial_seeds(seed, n)
+
+
 def run_campaign(
     n: int,
     seed: int = 0,
-    methods: Iterable[str] = ("md",),
-    laws: Iterable[str] = ("blended",),
-    config=None,
+    methods: Iterable[Method | str] = (Method.MD,),
+    laws: Iterable[Law | str] = (Law.BLENDED,),
+    config: ClosedLoopConfig | None = None,
     executor: cf.Executor | None = None,
     max_workers: int = 2,
     speed_range: tuple[float, float] = (0.05, 2.0),
@@ -302,9 +277,11 @@ def run_campaign(
     Args:
         n: intrusions per pair (the same ``n`` intrusions for every pair).
         seed: seed of the intrusion distribution and the sensor noise.
-        methods: C-force methods (``static``, ``cog``, ``md``, ``pd``).
-        laws: stiffness laws (see :data:`safe_brachistochrone.closed_loop.run.LAW_NAMES`).
-        config: a :class:`~safe_brachistochrone.closed_loop.run.ClosedLoopConfig`
+        methods: C-force methods (:class:`~safe_brachistochrone.closed_loop.config.Method`
+            or their names ``static``, ``cog``, ``md``, ``pd``).
+        laws: stiffness laws (:class:`~safe_brachistochrone.closed_loop.config.Law`
+            or their names).
+        config: a :class:`~safe_brachistochrone.closed_loop.config.ClosedLoopConfig`
             (default: the shipped task).
         executor: any :class:`concurrent.futures.Executor`; ``None`` makes a
             process pool of ``max_workers``.
@@ -313,17 +290,10 @@ def run_campaign(
         fallback: enable the degraded-perception fallback.
         progress: show a progress bar (stderr).
     """
-    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, TrialSpec, run_trial_spec
-    from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
-
-    if n < 1:
-        raise InvalidInputError(f"n must be a positive number of intrusions, got {n}")
+    methods = tuple(Method.parse(m) for m in methods)
+    laws = tuple(Law.parse(law) for law in laws)
     config = ClosedLoopConfig() if config is None else config
-    methods = tuple(methods)
-    laws = tuple(laws)
-    rng = np.random.default_rng(seed)
-    intrusions = sample_intrusions(rng, n, config, speed_range=speed_range)
-    seeds = trial_seeds(seed, n)
+    intrusions, seeds = _intrusions_and_seeds(n, seed, config, speed_range)
     specs = [
         TrialSpec(config, intrusions[k], method, law, fault, fallback, seeds[k], index=k)
         for method in methods
@@ -334,23 +304,37 @@ def run_campaign(
     name = "process" if executor is None else executor_name(executor)
     trials = map_on_executor(run_trial_spec, specs, executor, max_workers, progress=progress)
     wall = time.perf_counter() - start
-    result = CampaignResult(n=n, seed=seed, trials=trials, wall_time_s=wall, executor=name)
-    result.summary = summarize(trials)
-    result.summary["results"] = summarize_by_group(trials)
-    result.summary["methods"] = list(methods)
-    result.summary["laws"] = list(laws)
-    result.summary["fault"] = fault
-    result.summary["fallback"] = fallback
-    return result
+    summary = summarize(trials)
+    summary["results"] = summarize_by_group(trials)
+    summary["methods"] = [m.value for m in methods]
+    summary["laws"] = [law.value for law in laws]
+    summary["fault"] = fault
+    summary["fallback"] = fallback
+    return CampaignResult(
+        n=n, seed=seed, trials=trials, wall_time_s=wall, executor=name, summary=summary
+    )
+
+
+def _fault_entry(trials: Sequence[TrialSummary], fault: str) -> dict:
+    """One fault's figures, with (``fallback``) and without (``no_fallback``) the fallback."""
+    entry = {}
+    for fallback in (True, False):
+        ts = [t for t in trials if t.fault == fault and t.fallback == fallback]
+        s = summarize(ts)
+        s["detection_delay_s"] = _quantiles([t.detection_delay for t in ts])
+        s["within_hand_limit"] = all(t.peak_force <= ISO_HAND_LIMIT_N for t in ts)
+        s["max_peak_force_N"] = max((t.peak_force for t in ts), default=0.0)
+        entry["fallback" if fallback else "no_fallback"] = s
+    return entry
 
 
 def run_fault_study(
     n: int,
     seed: int = 0,
     faults: Iterable[str] | None = None,
-    method: str = "md",
-    law: str = "blended",
-    config=None,
+    method: Method | str = Method.MD,
+    law: Law | str = Law.BLENDED,
+    config: ClosedLoopConfig | None = None,
     executor: cf.Executor | None = None,
     max_workers: int = 2,
     speed_range: tuple[float, float] = (0.05, 1.0),
@@ -364,22 +348,16 @@ def run_fault_study(
     ``"no_fallback"``, the :func:`summarize` figures (``collisions``,
     ``peak_force_N``, ...) and the watchdog's ``detection_delay_s``
     (quantiles over the runs: fault start to first alarm). ``iso_hand_limit_N``
-    is the ISO/TS 15066 transient limit for the hand (2 x 140 N, REFERENCE.md)
+    is the ISO/TS 15066 transient limit for the hand (2 x 140 N)
     and ``within_hand_limit`` says whether every contact stayed below it.
     """
-    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, TrialSpec, run_trial_spec
-    from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
-    from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
-
     faults = tuple(FAULT_NAMES if faults is None else faults)
     unknown = [f for f in faults if f not in FAULT_NAMES]
     if unknown:
         raise InvalidInputError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_NAMES)}")
-    if n < 1:
-        raise InvalidInputError(f"n must be a positive number of intrusions, got {n}")
+    method, law = Method.parse(method), Law.parse(law)
     config = ClosedLoopConfig() if config is None else config
-    intrusions = sample_intrusions(np.random.default_rng(seed), n, config, speed_range=speed_range)
-    seeds = trial_seeds(seed, n)
+    intrusions, seeds = _intrusions_and_seeds(n, seed, config, speed_range)
     specs = [
         TrialSpec(
             config,
@@ -400,122 +378,17 @@ def run_fault_study(
     trials = map_on_executor(
         run_trial_spec, specs, executor, max_workers, progress=progress, desc="fault runs"
     )
-    limit = 2.0 * 140.0
     out: dict = {
         "n": n,
         "seed": seed,
-        "method": method,
-        "law": law,
+        "method": method.value,
+        "law": law.value,
         "fault_start_s": fault_start,
         "speed_range_m_s": list(speed_range),
-        "iso_hand_limit_N": limit,
+        "iso_hand_limit_N": ISO_HAND_LIMIT_N,
         "executor": "process" if executor is None else executor_name(executor),
-        "faults": {},
+        "faults": {fault: _fault_entry(trials, fault) for fault in faults},
     }
-    for fault in faults:
-        entry = {}
-        for fallback in (True, False):
-            ts = [t for t in trials if t.fault == fault and t.fallback == fallback]
-            s = summarize(ts)
-            s["detection_delay_s"] = _quantiles([t.detection_delay for t in ts])
-            s["within_hand_limit"] = all(t.peak_force <= limit for t in ts)
-            s["max_peak_force_N"] = max((t.peak_force for t in ts), default=0.0)
-            entry["fallback" if fallback else "no_fallback"] = s
-        out["faults"][fault] = entry
     out["wall_time_s"] = time.perf_counter() - start
     out["trials"] = [t.to_dict() for t in trials]
     return out
-
-
-def plot_fault_study(study: dict, out_dir) -> list:
-    """Bar charts of collisions and peak contact force per fault, with and without fallback."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from pathlib import Path
-
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    names = list(study["faults"])
-    x = np.arange(len(names))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for k, mode in enumerate(("fallback", "no_fallback")):
-        col = [study["faults"][f][mode]["collisions"] for f in names]
-        peak = [study["faults"][f][mode]["max_peak_force_N"] for f in names]
-        axes[0].bar(x + (k - 0.5) * 0.4, col, width=0.4, label=mode.replace("_", " "))
-        axes[1].bar(x + (k - 0.5) * 0.4, peak, width=0.4, label=mode.replace("_", " "))
-    axes[1].axhline(
-        study["iso_hand_limit_N"], color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient"
-    )
-    axes[0].set_ylabel(f"collisions (of {study['n']})")
-    axes[1].set_ylabel("largest peak contact force (N)")
-    for ax in axes:
-        ax.set_xticks(x, names, rotation=30, ha="right")
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "faults.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return [path]
-
-
-def plot_campaign(result: CampaignResult, out_dir) -> list:
-    """Figures of a campaign in ``out_dir``: collision rate vs speed, min distance, peak force.
-
-    Returns the paths written (PNG).
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from pathlib import Path
-
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    groups: dict[str, list[TrialSummary]] = {}
-    for t in result.trials:
-        groups.setdefault(f"{t.method}/{t.law}", []).append(t)
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for key, ts in groups.items():
-        rows = collision_rate_by_speed(ts)
-        ax.plot([r["speed"] for r in rows], [r["rate"] for r in rows], "o-", label=key)
-    ax.set_xlabel("person's hand speed (m/s)")
-    ax.set_ylabel("collision rate")
-    ax.set_ylim(-0.05, 1.05)
-    ax.axvline(0.2, color="grey", ls=":", lw=1)
-    ax.legend(fontsize=8)
-    ax.set_title(f"collision rate, {result.n} intrusions per pair")
-    fig.tight_layout()
-    paths.append(out / "collision_rate_vs_speed.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for key, ts in groups.items():
-        speeds = [t.speed for t in ts]
-        axes[0].scatter(speeds, [1000 * t.min_distance for t in ts], s=12, label=key)
-        hits = [t for t in ts if t.collided]
-        if hits:
-            axes[1].scatter([t.speed for t in hits], [t.peak_force for t in hits], s=12, label=key)
-    axes[0].axhline(0.0, color="k", lw=0.8)
-    axes[0].set_xlabel("person's hand speed (m/s)")
-    axes[0].set_ylabel("minimum true distance (mm)")
-    axes[1].axhline(
-        280.0, color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient (2 x 140 N)"
-    )
-    axes[1].set_xlabel("person's hand speed (m/s)")
-    axes[1].set_ylabel("peak contact force (N)")
-    peaks = [t.peak_force for t in result.trials if t.collided]
-    axes[1].set_ylim(0.0, 1.1 * max([300.0, *peaks]))
-    for ax in axes:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(out / "distance_and_force_vs_speed.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
-    return paths

@@ -320,7 +320,8 @@ def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
 
 def section_closed_loop(out: Path, settings: Settings, executor, progress: bool) -> Section:
     """Figs. 11 and 12: the arm reaching its target around a person's hand; a small campaign."""
-    from safe_brachistochrone.experiments.campaign import plot_campaign, run_campaign
+    from safe_brachistochrone.experiments.campaign import run_campaign
+    from safe_brachistochrone.plotting.campaign import plot_campaign
     from safe_brachistochrone.closed_loop.run import run_closed_loop
     from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
     from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace

@@ -8,30 +8,41 @@
   the arm reaching its target around it.
 * :func:`plot_timeline`: distance, force, stiffness and perception health against time.
 
-All save a PNG with matplotlib's Agg backend and return its path.
+Each ``*_figure`` function builds a :class:`matplotlib.figure.Figure` (no
+pyplot, no global backend); each ``plot_*`` saves it as a PNG and returns its path.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+import pinocchio as pin
+from matplotlib.figure import Figure
+
+from safe_brachistochrone.hardware.arm import load_arm
+
+#: ISO/TS 15066 transient contact limit for the hand, N (2 x 140 N), drawn on the force axes.
+HAND_LIMIT_N = 280.0
+#: The shipped arm's joint names, for the legends of a three-joint run.
+JOINT_LABELS = ("yaw", "shoulder", "elbow")
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def plot_cspace(result, path, arrows: int = 25) -> Path:
-    """Fig. 11: the C-space trajectory, the C-obstacle at closest approach and the C-forces."""
-    plt = _pyplot()
+def _save(fig: Figure, path) -> Path:
     path = Path(path)
-    fig = plt.figure(figsize=(7, 6))
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def joint_labels(n: int) -> tuple[str, ...]:
+    """Legend names of ``n`` joints: the shipped arm's three, else ``q1 ... qn``."""
+    return JOINT_LABELS if n == len(JOINT_LABELS) else tuple(f"q{j + 1}" for j in range(n))
+
+
+def cspace_figure(result, arrows: int = 25) -> Figure:
+    """Fig. 11: the C-space trajectory, the C-obstacle at closest approach and the C-forces."""
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     k_close = int(np.argmin(result.distance)) if result.distance.size else 0
     t_close = float(result.t[k_close]) if result.t.size else 0.0
@@ -67,14 +78,16 @@ def plot_cspace(result, path, arrows: int = 25) -> Path:
     ax.set_title(f"{result.method} C-force, {result.law} law: {result.outcome}")
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def plot_cspace(result, path, arrows: int = 25) -> Path:
+    """Save :func:`cspace_figure` of ``result`` as a PNG at ``path``; return the path."""
+    return _save(cspace_figure(result, arrows), path)
 
 
 def _arm_points(arm, q: np.ndarray) -> np.ndarray:
-    import pinocchio as pin
-
+    """Base, shoulder, elbow and tool positions (m) of ``arm`` at ``q`` (rad)."""
     model, data = arm.model, arm.model.createData()
     pin.framesForwardKinematics(model, data, q)
     tool = data.oMf[model.getFrameId("tool")].translation
@@ -83,17 +96,14 @@ def _arm_points(arm, q: np.ndarray) -> np.ndarray:
     )
 
 
-def plot_workspace(result, path, frames: int = 8) -> Path:
+def workspace_figure(result, frames: int = 8) -> Figure:
     """Fig. 12: superimposed frames of the arm and the person, top view and side view."""
-    from safe_brachistochrone.hardware.arm import load_arm
-
-    plt = _pyplot()
-    path = Path(path)
     arm = load_arm()
     human = result.intrusion.human()
     times = np.linspace(0.0, float(result.t[-1]), frames)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
-    cmap = plt.get_cmap("viridis")
+    fig = Figure(figsize=(11, 5))
+    axes = fig.subplots(1, 2)
+    cmap = matplotlib.colormaps["viridis"]
     tool = np.array(
         [_arm_points(arm, q)[-1] for q in result.q[:: max(1, result.q.shape[0] // 400)]]
     )
@@ -123,26 +133,28 @@ def plot_workspace(result, path, frames: int = 8) -> Path:
         fontsize=9,
     )
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
 
 
-def plot_timeline(result, path) -> Path:
+def plot_workspace(result, path, frames: int = 8) -> Path:
+    """Save :func:`workspace_figure` of ``result`` as a PNG at ``path``; return the path."""
+    return _save(workspace_figure(result, frames), path)
+
+
+def timeline_figure(result) -> Figure:
     """True distance, contact force, ``|F_R|``, stiffness and the perception alarm against time."""
-    plt = _pyplot()
-    path = Path(path)
-    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
+    fig = Figure(figsize=(8, 8))
+    axes = fig.subplots(4, 1, sharex=True)
     t = result.t
     axes[0].plot(t, 1000 * result.distance, "k-")
     axes[0].axhline(0, color="r", lw=0.8)
     axes[0].set_ylabel("true distance (mm)")
     axes[1].plot(t, result.contact_force.max(axis=1), "r-")
-    axes[1].axhline(280.0, color="r", ls="--", lw=0.8)
+    axes[1].axhline(HAND_LIMIT_N, color="r", ls="--", lw=0.8)
     axes[1].set_ylabel("contact force (N)")
     axes[2].plot(t, np.linalg.norm(result.F_R, axis=1), "tab:purple")
     axes[2].set_ylabel("|F_R| (N m)")
-    for j, name in enumerate(("yaw", "shoulder", "elbow")):
+    for j, name in enumerate(joint_labels(result.sigma.shape[1])):
         axes[3].plot(t, result.sigma[:, j], label=name)
     axes[3].set_ylabel("stiffness (N m/rad)")
     axes[3].legend(fontsize=7)
@@ -158,6 +170,9 @@ def plot_timeline(result, path) -> Path:
         )
     axes[-1].set_xlabel("t (s); shaded: fallback acting")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def plot_timeline(result, path) -> Path:
+    """Save :func:`timeline_figure` of ``result`` as a PNG at ``path``; return the path."""
+    return _save(timeline_figure(result), path)

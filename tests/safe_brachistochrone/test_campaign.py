@@ -230,7 +230,8 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
     from safe_brachistochrone.experiments.campaign import run_campaign
     from safe_brachistochrone.closed_loop.run import ClosedLoopConfig
 
-    config = replace(ClosedLoopConfig(), stop_on_failure=False)
+    config = ClosedLoopConfig()
+    config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
     result = run_campaign(200, seed=2026, config=config, speed_range=(0.05, 0.2))
     assert result.summary["n_trials"] == 200
     assert result.summary["collisions"] == 0, result.summary["collision_rate_by_speed"]

@@ -6,10 +6,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from safe_brachistochrone.closed_loop.run import (
+from safe_brachistochrone.closed_loop import (
     ClosedLoopConfig,
     ClosedLoopController,
+    MonitorConfig,
     OutcomeMonitor,
+    TaskConfig,
     contact_metrics,
     default_intrusion,
     reference,
@@ -32,7 +34,7 @@ def test_the_arm_reaches_its_target_around_the_hand(run):
     assert run.outcome == "reached"
     assert not run.collided
     assert run.min_distance > 0.0
-    assert np.linalg.norm(run.q[-1] - run.q_target) < CONFIG.reach_tol
+    assert np.linalg.norm(run.q[-1] - run.q_target) < CONFIG.monitor.reach_tol
     # The person was seen and pushed the arm: F_R acted, and the blended law softened a joint.
     assert np.linalg.norm(run.F_R, axis=1).max() > 0.5
     assert (run.sigma < 0.999 * run.sigma[0]).any()
@@ -40,12 +42,12 @@ def test_the_arm_reaches_its_target_around_the_hand(run):
     assert not run.degraded.any() and not run.fallback.any()
     # The run went on until the person had withdrawn, then stopped (not to the time limit).
     assert run.sim_time >= run.intrusion.t_end - 1e-9
-    assert run.sim_time < CONFIG.max_duration
+    assert run.sim_time < CONFIG.task.max_duration
 
 
 def test_one_log_row_per_control_step_and_nothing_non_finite(run):
     dt = np.diff(run.t)
-    assert dt == pytest.approx(np.full(dt.size, CONFIG.control_dt))
+    assert dt == pytest.approx(np.full(dt.size, CONFIG.task.control_dt))
     for name in ("q", "qdot", "tau_C", "F_R", "tau", "sigma", "distance"):
         assert np.all(np.isfinite(getattr(run, name))), name
     assert run.frames == pytest.approx(run.sim_time * CONFIG.perception.frame_rate, abs=2)
@@ -86,8 +88,8 @@ def test_figures_are_written(run, tmp_path):
 
 def test_a_target_inside_the_c_obstacle_is_reported_early():
     """A hand resting on the arm's target: the paper's second failure mode, reported early."""
-    config = replace(CONFIG, max_duration=8.0)
-    _, elbow, tool = planned_points(config, config.move_time)
+    config = replace(CONFIG, task=replace(CONFIG.task, max_duration=8.0))
+    _, elbow, tool = planned_points(config, config.task.move_time)
     on_target = 0.5 * (elbow + tool)
     intrusion = Intrusion(
         start=tuple(on_target + np.array([0.3, 0.05, 0.15])),
@@ -101,12 +103,15 @@ def test_a_target_inside_the_c_obstacle_is_reported_early():
     assert not result.collided
     # settled by the detector well before the time limit: the arm ends its move at 2.5 s, the
     # target has been blocked since the hand arrived, no progress for progress_time (1.5 s)
-    assert result.sim_time < config.move_time + config.progress_time + config.stall_time + 0.5
+    assert (
+        result.sim_time
+        < config.task.move_time + config.monitor.progress_time + config.monitor.stall_time + 0.5
+    )
 
 
 def _monitor(**changes):
-    config = ClosedLoopConfig(**changes)
-    return OutcomeMonitor(config, np.asarray(config.q_target), person_t_end=math.inf)
+    config = ClosedLoopConfig(monitor=MonitorConfig(**changes))
+    return OutcomeMonitor(config.monitor, np.asarray(config.task.q_target), person_t_end=math.inf)
 
 
 def test_monitor_detects_the_repulsion_balancing_the_controller():
@@ -137,7 +142,7 @@ def test_monitor_needs_a_balance_to_call_a_stall():
 
 def test_monitor_reports_reached_and_contact():
     m = _monitor()
-    target = np.asarray(m.config.q_target)
+    target = np.asarray(m.q_target)
     assert (
         m.update(0.0, target, np.zeros(3), np.zeros(3), np.zeros(3), False, False) is None
     )  # person still there?
@@ -181,7 +186,7 @@ def test_non_finite_state_is_refused():
 
 
 def test_reference_is_minimum_jerk():
-    c = ClosedLoopConfig()
+    c = ClosedLoopConfig().task
     assert reference(c, 0.0) == pytest.approx(c.q0)
     assert reference(c, c.move_time) == pytest.approx(c.q_target)
     mid = reference(c, 0.5 * c.move_time)
@@ -204,7 +209,7 @@ def test_bad_input_is_refused():
     with pytest.raises(InvalidInputError, match="unknown stiffness law"):
         run_closed_loop(CONFIG, default_intrusion(), law="stiff")
     with pytest.raises(InvalidInputError, match="joint_model"):
-        ClosedLoopConfig(joint_model="rigid")
+        TaskConfig(joint_model="rigid")
     with pytest.raises(InvalidInputError, match="speed"):
         Intrusion(start=(1, 0, 0), target=(0.5, 0, 0), speed=0.0, t_arrive=1.0)
 

@@ -172,7 +172,10 @@ def test_blackout_is_noticed_within_the_stated_time(blackout_runs):
     config, runs = blackout_runs
     for run in runs.values():
         # the last frame before 0.3 s is at most one period old: max_age + period + one step
-        assert run.detection_delay <= config.watchdog_max_age + PERIOD + config.control_dt + 1e-9
+        assert (
+            run.detection_delay
+            <= config.watchdog.max_age + PERIOD + config.task.control_dt + 1e-9
+        )
     assert runs[True].fallback[runs[True].t > 0.3 + 0.15].all()
     assert not runs[False].fallback.any()
 
@@ -185,8 +188,8 @@ def test_fallback_lowers_stiffness_and_speed(blackout_runs):
     arm = load_arm()
     fb = runs[True]
     steps = fb.fallback
-    allowance = np.asarray(config.K_sigma) * max(
-        1.0 - config.F_blind / config.gamma_F0, 0.0
+    allowance = np.asarray(config.law.K_sigma) * max(
+        1.0 - config.fallback.F_blind / config.law.gamma_F0, 0.0
     )  # N m/s
     floor = arm.levels["cf_vst_b_floor"] * arm.sigma_max
     bound = np.maximum(
@@ -219,6 +222,6 @@ def test_other_faults_engage_the_fallback_without_nan(fault):
     run = run_closed_loop(
         config, default_intrusion(0.2), "md", "blended", fault=fault, fault_start=0.3
     )
-    assert run.detection_delay <= 3 * PERIOD + LATENCY + 0.1 + 2 * config.control_dt
+    assert run.detection_delay <= 3 * PERIOD + LATENCY + 0.1 + 2 * config.task.control_dt
     assert run.fallback[-1]
     assert np.all(np.isfinite(run.tau)) and np.all(np.isfinite(run.sigma))

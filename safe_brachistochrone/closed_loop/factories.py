@@ -1,0 +1,60 @@
+"""The stiffness law (Section IV) and the C-force (Section III) of a closed-loop run, by enum.
+
+:func:`make_law` and :func:`make_force` set up the object named by a
+:class:`~safe_brachistochrone.closed_loop.config.Law` or
+:class:`~safe_brachistochrone.closed_loop.config.Method` (or its name as text)
+from the gains of :class:`~safe_brachistochrone.closed_loop.config.LawConfig`
+and :class:`~safe_brachistochrone.closed_loop.config.ForceConfig`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cforce.forces import COGCForce, MDCForce, PDCForce, StaticCForce
+from safe_brachistochrone.closed_loop.config import ForceConfig, Law, LawConfig, Method
+from safe_brachistochrone.control.laws import (
+    BlendedVST,
+    CForceVST,
+    MaxStiffness,
+    MinStiffness,
+    VelocityVST,
+)
+
+
+def make_law(law: Law | str, arm, config: LawConfig):
+    """The stiffness law ``law`` set up for ``arm``.
+
+    ``K1 = K_sigma / spp`` (Pa rad/s: ``sigma |qdot| = spp K1 = K_sigma``) and
+    ``K2 = sigma_max / spp * cf_F0`` (Pa N m: softening from ``|F_R| = cf_F0`` on),
+    ``spp`` the actuators' stiffness per pressure.
+    """
+    law = Law.parse(law)
+    spp = np.array([a.stiffness_per_pressure for a in arm.actuators])
+    K1 = np.asarray(config.K_sigma) / spp
+    K2 = arm.sigma_max / spp * config.cf_F0
+    floor = arm.levels["cf_vst_b_floor"]
+    low = arm.levels["min"]
+    if law is Law.MAX:
+        return MaxStiffness(arm)
+    if law is Law.MIN:
+        return MinStiffness(arm, fraction=low)
+    if law is Law.V_VST:
+        return VelocityVST(K1, lo=low, hi=1.0, actuators=arm)
+    if law is Law.CF_VST_A:
+        return CForceVST(K2, lo=low, hi=1.0, actuators=arm)
+    if law is Law.CF_VST_B:
+        return CForceVST(K2, lo=floor, hi=1.0, actuators=arm)
+    return BlendedVST(K1, gamma=K1 / config.gamma_F0, lo=floor, hi=1.0, actuators=arm)
+
+
+def make_force(method: Method | str, grid, config: ForceConfig):
+    """The C-force ``method`` on ``grid`` (a :class:`cforce.CGrid`)."""
+    method = Method.parse(method)
+    if method is Method.STATIC:
+        return StaticCForce(grid, K_S=config.K_S, radius=config.radius)
+    if method is Method.COG:
+        return COGCForce(grid, K_S=config.K_S, K=config.K_velocity, radius=config.radius)
+    if method is Method.MD:
+        return MDCForce(grid, K_S=config.K_S, K=config.K_velocity, radius=config.radius)
+    return PDCForce(grid, K_S=config.K_S, K=config.K_derivative, radius=config.radius)
