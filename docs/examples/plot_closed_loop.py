@@ -20,12 +20,13 @@ The atlas of the closed loop's camera is built once and cached on disk
 
 import os
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-from safe_brachistochrone import ClosedLoopConfig, run_closed_loop
-from safe_brachistochrone.closed_loop.run import default_intrusion
+from safe_brachistochrone.closed_loop import (
+    ClosedLoopConfig,
+    Law,
+    Method,
+    default_intrusion,
+    run_closed_loop,
+)
 from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
@@ -37,7 +38,8 @@ print(intrusion)
 def line(result):
     """One line of figures of a run."""
     return (
-        f"{result.method:6s} {result.law:8s} fault={result.fault:9s} fallback={result.fallback_enabled!s:5s} "
+        f"{result.method:6s} {result.law:8s} fault={result.fault:9s} "
+        f"fallback={result.fallback_enabled!s:5s} "
         f"-> {result.outcome:17s} min distance {result.min_distance * 1e3:6.1f} mm, "
         f"peak force {result.peak_force:6.1f} N, reached at {result.reached_at:.2f} s"
     )
@@ -48,7 +50,7 @@ def line(result):
 # the C-obstacle at the closest approach (Fig. 11), superimposed frames of
 # the arm and the hand (Fig. 12), and the distance, force, ``|F_R|`` and
 # stiffness against time.
-result = run_closed_loop(config, intrusion, method="md", law="blended")
+result = run_closed_loop(config, intrusion, method=Method.MD, law=Law.BLENDED)
 print(line(result))
 print(f"{result.frames} camera frames, real-time factor {result.real_time_factor:.2f}")
 plot_cspace(result, "closed_loop_cspace.png")
@@ -61,7 +63,10 @@ plot_timeline(result, "closed_loop_timeline.png")
 # (fed with ``F_R = 0``) is left between the arm and the hand. With it, the
 # watchdog notices the blackout, the held C-obstacle is dilated as it ages,
 # and the blended law softens the arm.
-runs = [dict(method="static", law="blended")] + ([] if quick else [dict(method="pd", law="blended")])
-runs += [dict(method="md", law="blended", fault="blackout", fallback=f) for f in (False, True)]
+runs = [dict(method=Method.STATIC, law=Law.BLENDED)]
+runs += [] if quick else [dict(method=Method.PD, law=Law.BLENDED)]
+runs += [
+    dict(method=Method.MD, law=Law.BLENDED, fault="blackout", fallback=f) for f in (False, True)
+]
 for kwargs in runs:
     print(line(run_closed_loop(config, intrusion, **kwargs)))

@@ -38,12 +38,21 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 
 import numpy as np
 
 from safe_brachistochrone.errors import InvalidInputError
 
-BLACKOUT_MODES = ("stop", "invalid")
+
+class BlackoutMode(StrEnum):
+    """How a :class:`Blackout` blinds the sensor: no frames (``STOP``) or all-invalid frames."""
+
+    STOP = "stop"
+    INVALID = "invalid"
+
+
+BLACKOUT_MODES = tuple(m.value for m in BlackoutMode)
 
 
 @dataclass(frozen=True)
@@ -96,11 +105,12 @@ class _Windowed:
 class Blackout(_Windowed):
     """The sensor goes blind on ``[start, start + duration)``.
 
-    ``mode="stop"``: no frame arrives at all; ``mode="invalid"``: frames keep
-    arriving on time but every pixel is ``NaN`` (no valid return).
+    ``mode=BlackoutMode.STOP`` (or ``"stop"``): no frame arrives at all;
+    ``BlackoutMode.INVALID``: frames keep arriving on time but every pixel is
+    ``NaN`` (no valid return).
     """
 
-    mode: str = "stop"
+    mode: BlackoutMode = BlackoutMode.STOP
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -108,6 +118,7 @@ class Blackout(_Windowed):
             raise InvalidInputError(
                 f"Blackout.mode must be one of {BLACKOUT_MODES}, got {self.mode!r}"
             )
+        object.__setattr__(self, "mode", BlackoutMode(self.mode))
 
 
 @dataclass(frozen=True)
@@ -183,8 +194,8 @@ def named_fault(name: str, start: float = 0.0) -> tuple[Fault, ...]:
     """The faults called ``name`` (one of :data:`FAULT_NAMES`), active from ``start`` s on."""
     table: dict[str, tuple[Fault, ...]] = {
         "none": (),
-        "blackout": (Blackout(start=start, mode="stop"),),
-        "blackout_invalid": (Blackout(start=start, mode="invalid"),),
+        "blackout": (Blackout(start=start, mode=BlackoutMode.STOP),),
+        "blackout_invalid": (Blackout(start=start, mode=BlackoutMode.INVALID),),
         "stale": (StaleFrames(start=start),),
         "stale_restamped": (StaleFrames(start=start, restamp=True),),
         "dropout20": (PixelDropout(start=start, fraction=0.2),),
@@ -228,7 +239,7 @@ class FaultInjector:
             if not f.active(t):
                 continue
             if isinstance(f, Blackout):
-                if f.mode == "stop":
+                if f.mode is BlackoutMode.STOP:
                     return None
                 out = replace(out, depth=np.full_like(out.depth, np.nan, dtype=float))
             elif isinstance(f, PixelDropout):
