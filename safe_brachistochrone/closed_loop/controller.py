@@ -311,6 +311,11 @@ class ClosedLoopController:
         return distance
 
     def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray) -> Command:
+        """The command at ``t`` (s) for the state ``q`` (rad), ``qdot`` (rad/s).
+
+        Raises :class:`StopRun` once the outcome is settled and
+        :class:`NonFiniteStateError` before a non-finite value reaches an actuator.
+        """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):

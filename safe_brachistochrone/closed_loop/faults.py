@@ -257,7 +257,7 @@ class FaultInjector:
         return out
 
 
-@dataclass
+@dataclass(frozen=True)
 class PerceptionHealth:
     """What the watchdog says at a time ``t``.
 
