@@ -42,7 +42,7 @@ from cforce.sim2d.sweep import speed_threshold_sweep
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.run import run_closed_loop
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.experiments.campaign import plot_campaign, run_campaign
+from safe_brachistochrone.experiments.campaign import run_campaign
 from safe_brachistochrone.experiments.compare import compare_laws
 from safe_brachistochrone.experiments.report import Section, render_report
 from safe_brachistochrone.experiments.report import markdown_table as _table
@@ -53,6 +53,7 @@ from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import LinearSafety
 from safe_brachistochrone.ocp.problem import SafeBrachistochrone
 from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
+from safe_brachistochrone.plotting.campaign import plot_campaign
 from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.table1 import plot_table1
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
