@@ -10,7 +10,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("cforce", "safe_brachistochrone")
 MAX_MODULE_LINES = 450  # a module longer than this is a sign to split it

@@ -89,6 +89,12 @@ def test_drivers_and_references_live_in_their_subpackage(package):
         assert hasattr(importlib.import_module(home), name), (name, home)
 
 
+def _isort_key(name: str) -> tuple[int, str]:
+    """ruff's (isort-style) order of ``__all__``: constants, then classes, then the rest."""
+    kind = 0 if name.isupper() else 1 if name[:1].isupper() else 2
+    return kind, name
+
+
 def _subpackages(package):
     for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
         if info.ispkg:
@@ -102,6 +108,6 @@ def test_every_subpackage_has_a_sorted_face(package):
         if names is None:  # a folder of command or benchmark modules, no names of its own
             assert sub.__name__.rsplit(".", 1)[-1] in {"cli", "benchmarks"}, sub.__name__
             continue
-        assert names == sorted(names), sub.__name__
+        assert names in (sorted(names), sorted(names, key=_isort_key)), sub.__name__
         assert all(hasattr(sub, n) for n in names), sub.__name__
         assert sub.__doc__ and len(sub.__doc__.strip()) > 40, sub.__name__

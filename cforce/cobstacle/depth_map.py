@@ -42,7 +42,6 @@ from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.cellpath import layer_occupied_by_cell
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
 from cforce.errors import InvalidInputError
-from cforce.testing.cobstacle import c_obstacle_naive  # noqa: F401 - kept for cforce/__init__.py
 
 INVALID_POLICIES = ("occupied", "free")
 """Accepted values of ``invalid``: how NaN and 0 depths are treated."""

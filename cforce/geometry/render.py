@@ -160,7 +160,7 @@ def render_depth(
         cam: the camera.
         obstacles: ``(coal_shape, world_T_shape)`` pairs and/or :class:`Obstacle`
             objects (such as :class:`cforce.HumanArm`); shapes as accepted by
-            :func:`cforce.ray_intervals` (sphere, capsule, cylinder, box).
+            :func:`cforce.geometry.raycast.ray_intervals` (sphere, capsule, cylinder, box).
         t: time (s) at which moving obstacles are posed.
 
     Returns:

@@ -19,13 +19,13 @@ from cforce import (
     CGrid,
     ManipulatorDepthAtlas,
     c_obstacle,
-    compare_with_exact,
     depth_clearance,
     exact_c_obstacle,
     load_robot,
     load_scene,
     local_cells,
 )
+from cforce.cobstacle import compare_with_exact
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 model, geometry = load_robot("softarm")

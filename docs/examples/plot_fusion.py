@@ -31,12 +31,12 @@ from cforce import (
     c_obstacle,
     exact_c_obstacle,
     fused_c_obstacle,
-    grey_area_reduction,
     load_robot,
     load_scene,
     render_depth,
     self_filter,
 )
+from cforce.cobstacle import grey_area_reduction
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 model, geometry = load_robot("softarm")

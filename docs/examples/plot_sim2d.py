@@ -16,9 +16,8 @@ import os
 
 import numpy as np
 
-from cforce import speed_threshold_sweep
 from cforce.plotting.sim2d import plot_runs, plot_sweep
-from cforce.sim2d import compare
+from cforce.sim2d import compare, speed_threshold_sweep
 
 QUICK = os.environ.get("SAFE_COEXISTENCE_QUICK") == "1"
 

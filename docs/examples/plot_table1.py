@@ -17,7 +17,7 @@ The same figures come from ``safe-brachistochrone table1 --plot DIR`` and
 import os
 from pathlib import Path
 
-from safe_brachistochrone import CompareScenario, Table1Setup, compare_laws, table1
+from safe_brachistochrone.experiments import CompareScenario, Table1Setup, compare_laws, table1
 from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I
 from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.table1 import plot_table1

@@ -10,7 +10,7 @@ from pathlib import Path
 from cforce.cli.kit import CommandFailed, add_subcommand, print_json
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
-from safe_brachistochrone.injury.models import BODY_REGIONS
+from safe_brachistochrone.injury.iso15066 import BODY_REGIONS
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, Safety
 from safe_brachistochrone.ocp import SafeBrachistochrone
 

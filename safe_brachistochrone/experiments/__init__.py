@@ -11,10 +11,19 @@
 * :func:`reproduce` (:mod:`~safe_brachistochrone.experiments.reproduce`): every part of
   the paper on the shipped defaults, as one report.
 
-The randomized campaign is :mod:`~safe_brachistochrone.experiments.campaign`. The
-figures are drawn by :mod:`safe_brachistochrone.plotting`.
+* :func:`run_campaign` and :func:`run_fault_study`
+  (:mod:`~safe_brachistochrone.experiments.campaign`): randomized intrusions of a person
+  in closed loop (Sections VI-B and VI-C), and each depth-sensor fault with and without
+  the fallback.
+
+The figures are drawn by :mod:`safe_brachistochrone.plotting`.
 """
 
+from safe_brachistochrone.experiments.campaign import (
+    CampaignResult,
+    run_campaign,
+    run_fault_study,
+)
 from safe_brachistochrone.experiments.compare import Comparison, compare_laws, solve_optimum
 from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
@@ -35,19 +44,22 @@ from safe_brachistochrone.experiments.tradeoff import TradeoffPoint, tradeoff_cu
 
 __all__ = [
     "COLUMNS",
-    "PAPER_TABLE_I",
-    "SECTIONS",
+    "CampaignResult",
     "ColumnRun",
     "CompareScenario",
     "Comparison",
     "LawRun",
     "OneJointSetup",
+    "PAPER_TABLE_I",
+    "SECTIONS",
     "Settings",
     "Table1Result",
     "Table1Setup",
     "TradeoffPoint",
     "compare_laws",
     "reproduce",
+    "run_campaign",
+    "run_fault_study",
     "simulate_law",
     "solve_optimum",
     "table1",

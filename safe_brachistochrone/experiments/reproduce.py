@@ -52,8 +52,8 @@ from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import LinearSafety
 from safe_brachistochrone.ocp.problem import SafeBrachistochrone
-from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 from safe_brachistochrone.plotting.campaign import plot_campaign
+from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.table1 import plot_table1
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff

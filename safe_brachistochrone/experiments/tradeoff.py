@@ -23,7 +23,6 @@ from safe_brachistochrone.ocp.problem import SafeBrachistochrone
 
 # Kept importable from here only for ``safe_brachistochrone/__init__.py`` (which imports it
 # from this module): the figure lives in safe_brachistochrone.plotting.tradeoff.
-from safe_brachistochrone.plotting.tradeoff import plot_tradeoff  # noqa: F401
 
 
 @dataclass(frozen=True)

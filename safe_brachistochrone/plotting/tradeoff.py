@@ -13,8 +13,7 @@ from typing import Any
 from matplotlib.figure import Figure
 
 # The points are safe_brachistochrone.experiments.tradeoff.TradeoffPoint's (their ``bound``,
-# ``T`` in s and ``success``); that module re-exports plot_tradeoff for the package's
-# namespace, so this one does not import it back.
+# ``T`` in s and ``success``); the figure reads only those fields.
 Points = Sequence[Any]
 
 

@@ -7,8 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cforce import CGrid, InvalidInputError, PinholeCamera, exact_c_obstacle, ray_intervals
+from cforce import CGrid, InvalidInputError, PinholeCamera, exact_c_obstacle
 from cforce.cobstacle.exact import arm_depth_bound, covering_points, shadow_volume
+from cforce.geometry import ray_intervals
 from safe_brachistochrone.hardware.arm import load_arm
 
 CAM = PinholeCamera.look_at(

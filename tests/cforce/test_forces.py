@@ -3,16 +3,8 @@
 import numpy as np
 import pytest
 
-from cforce import (
-    CGrid,
-    COGCForce,
-    InvalidInputError,
-    InverseDistance,
-    MDCForce,
-    PDCForce,
-    StaticCForce,
-)
-from cforce.forces import inverse_distance
+from cforce import CGrid, COGCForce, InvalidInputError, MDCForce, PDCForce, StaticCForce
+from cforce.forces import InverseDistance, inverse_distance
 from cforce.forces.cog import cluster_centroids
 from cforce.testing.forces import (
     centroids_loop,

@@ -14,7 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cforce import InvalidInputError, ray_intervals
+from cforce import InvalidInputError
+from cforce.geometry import ray_intervals
 
 Z = np.array([[0.0, 0.0, 1.0]])
 

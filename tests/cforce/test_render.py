@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cforce import HumanArm, InvalidInputError, PinholeCamera, ray_intervals, render_depth
+from cforce import HumanArm, InvalidInputError, PinholeCamera, render_depth
+from cforce.geometry import ray_intervals
 from cforce.geometry.render import Obstacle, as_primitives, in_view
 
 

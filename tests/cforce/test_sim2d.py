@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from cforce import CGrid, EllipseObstacle, InvalidInputError, ModelError, load_scenario, simulate
+from cforce import CGrid, InvalidInputError, ModelError
 from cforce.cli import main
+from cforce.sim2d import EllipseObstacle, load_scenario, simulate
 from cforce.sim2d.ellipse import ellipse_signed_distance
 from cforce.sim2d.scenario import scenario_from_dict
 from cforce.sim2d.simulate import count_reversals

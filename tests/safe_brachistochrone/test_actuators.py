@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.hardware.vsa import VSAJoint
 
 EPS = np.finfo(float).eps

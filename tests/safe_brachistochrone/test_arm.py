@@ -5,7 +5,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from safe_brachistochrone import ModelError, load_arm, load_arm_from_files
+from safe_brachistochrone import ModelError, load_arm
+from safe_brachistochrone.hardware import load_arm_from_files
 from safe_brachistochrone.hardware.arm import ACTUATOR_FILE
 
 

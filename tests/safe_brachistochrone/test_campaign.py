@@ -227,8 +227,8 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
     """Target: 200 intrusions at 0.05-0.2 m/s, each seen to its end (run-through), no contact."""
     from dataclasses import replace
 
-    from safe_brachistochrone.experiments.campaign import run_campaign
     from safe_brachistochrone.closed_loop.run import ClosedLoopConfig
+    from safe_brachistochrone.experiments.campaign import run_campaign
 
     config = ClosedLoopConfig()
     config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))

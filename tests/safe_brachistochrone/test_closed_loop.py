@@ -17,9 +17,9 @@ from safe_brachistochrone.closed_loop import (
     reference,
     run_closed_loop,
 )
-from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.closed_loop.intrusion import Intrusion, planned_points, sample_intrusions
+from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 
 CONFIG = ClosedLoopConfig().quick()
 

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.closed_loop.faults import (
     FAULT_NAMES,
     Blackout,
@@ -19,6 +18,7 @@ from safe_brachistochrone.closed_loop.faults import (
     named_fault,
     valid_fraction,
 )
+from safe_brachistochrone.errors import InvalidInputError
 
 PERIOD = 1.0 / 30.0  # s, the camera's frame period
 LATENCY = 0.03  # s, the nominal sensor latency
@@ -146,8 +146,8 @@ def test_bad_parameters_are_refused():
 @pytest.fixture(scope="module")
 def blackout_runs():
     """A hand reaching onto the arm's forearm at 0.5 m/s while the camera is blind from 0.3 s on."""
-    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, run_closed_loop
     from safe_brachistochrone.closed_loop.intrusion import Intrusion, planned_points
+    from safe_brachistochrone.closed_loop.run import ClosedLoopConfig, run_closed_loop
 
     config = ClosedLoopConfig().quick()
     _, elbow, tool = planned_points(config, 1.5)

@@ -5,13 +5,9 @@ import concurrent.futures
 import numpy as np
 import pytest
 
-from safe_brachistochrone import (
-    LinearSafety,
-    SafeBrachistochrone,
-    VSAJoint,
-    tradeoff_curve,
-)
+from safe_brachistochrone import LinearSafety, SafeBrachistochrone, VSAJoint
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments import tradeoff_curve
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
 
 JOINT = VSAJoint(
