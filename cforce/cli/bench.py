@@ -24,7 +24,7 @@ def discover(package: str) -> dict[str, ModuleType]:
         for info in pkgutil.iter_modules(pkg.__path__)
         if not info.name.startswith("_")
     }
-    return {name: module for name, module in modules.items() if callable(getattr(module, "run", None))}
+    return {name: mod for name, mod in modules.items() if callable(getattr(mod, "run", None))}
 
 
 def register_bench_command(

@@ -1,1 +1,4 @@
-"""Benchmarks of ``safe-brachistochrone bench``: one module each, with ``run(quick=False) -> dict``."""
+"""Benchmarks of ``safe-brachistochrone bench``.
+
+One module each, with ``run(quick=False) -> dict``.
+"""

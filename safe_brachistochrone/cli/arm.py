@@ -18,7 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  safe-brachistochrone arm\n  safe-brachistochrone arm --name softarm --json\n",
         run,
     )
-    parser.add_argument("--name", default="softarm", help=f"arm name ({', '.join(available_arms())})")
+    parser.add_argument(
+        "--name", default="softarm", help=f"arm name ({', '.join(available_arms())})"
+    )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
 
 
@@ -52,7 +54,8 @@ def run(args: argparse.Namespace) -> None:
     for k, j in enumerate(info["joints"]):
         print(
             f"  {j:15s} [{info['lower_rad'][k]:+.2f}, {info['upper_rad'][k]:+.2f}] rad  "
-            f"sigma {info['sigma_min_Nm_per_rad'][k]:.2f}-{info['sigma_max_Nm_per_rad'][k]:.2f} N m/rad  "
+            f"sigma {info['sigma_min_Nm_per_rad'][k]:.2f}-"
+            f"{info['sigma_max_Nm_per_rad'][k]:.2f} N m/rad  "
             f"torque <= {info['torque_capacity_at_100pct_Nm'][k]:.1f} N m"
         )
     print(f"  link masses {np.round(info['link_masses_kg'], 3).tolist()} kg")

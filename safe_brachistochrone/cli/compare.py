@@ -27,7 +27,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument("--plot", metavar="DIR", help="save the stiffness/speed/injury plot in DIR")
     parser.add_argument(
-        "--K", type=float, default=CompareScenario.K_sigma, help="injury bound sigma |qdot| <= K, N m/s"
+        "--K",
+        type=float,
+        default=CompareScenario.K_sigma,
+        help="injury bound sigma |qdot| <= K, N m/s",
     )
     parser.add_argument(
         "--qf", type=float, default=CompareScenario.qf, help="goal angle of the base yaw, rad"
