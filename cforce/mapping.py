@@ -211,7 +211,7 @@ def _summary(
         "pixels_invalid": [int((np.isnan(d) | (d == 0)).sum()) for _, d, _ in views],
         "sensor": bool(sensor),
         "atlas_bytes": [a.nbytes for a, _, _ in views],
-        "atlas_build_s": [a.build_seconds for a, _, _ in views],
+        "atlas_build_s": [a.build_time_s for a, _, _ in views],
         "written": [str(p) for p in written],
     }
 

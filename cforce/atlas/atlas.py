@@ -107,7 +107,7 @@ class ManipulatorDepthAtlas:
         base: depth of level 0, m.
         unit: depth of one level, m.
         key: the cache key (hex SHA-256 of model, geometry, camera and grid).
-        build_seconds: wall time of the build, s (NaN when loaded from disk).
+        build_time_s: wall time of the build, s (NaN when loaded from disk).
     """
 
     def __init__(
@@ -118,7 +118,7 @@ class ManipulatorDepthAtlas:
         base: float,
         unit: float,
         key: str,
-        build_seconds: float = float("nan"),
+        build_time_s: float = float("nan"),
     ) -> None:
         self.grid = grid
         self.image_shape = (int(image_shape[0]), int(image_shape[1]))
@@ -126,7 +126,7 @@ class ManipulatorDepthAtlas:
         self.base = float(base)
         self.unit = float(unit)
         self.key = str(key)
-        self.build_seconds = float(build_seconds)
+        self.build_time_s = float(build_time_s)
         self.arm_depth = None  # an ArmDepth when built in this process (used by self_filter)
         check_layers(self.grid, self.image_shape, self.layers, self.base, self.unit)
         self._pack()
@@ -314,7 +314,7 @@ class ManipulatorDepthAtlas:
                     atlas.arm_depth = arm
                     return atlas
         layers, base, unit, seconds = build_layers(arm, grid, progress=progress)
-        atlas = cls(grid, (cam.height, cam.width), layers, base, unit, key, build_seconds=seconds)
+        atlas = cls(grid, (cam.height, cam.width), layers, base, unit, key, build_time_s=seconds)
         atlas.arm_depth = arm
         if path is not None:
             try:

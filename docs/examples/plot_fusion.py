@@ -51,7 +51,7 @@ views = []
 for k, cam in enumerate(scene.cameras):
     atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
     views.append((atlas, scene.render(camera=k)))
-    print(f"camera {k}: {atlas.n_entries} (cell, pixel) entries, built in {atlas.build_seconds:.1f} s")
+    print(f"camera {k}: {atlas.n_entries} (cell, pixel) entries, built in {atlas.build_time_s:.1f} s")
 
 # %%
 # Grey-area cells of each camera alone and of the fused C-obstacle.

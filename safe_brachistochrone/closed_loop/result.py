@@ -44,7 +44,7 @@ class TrialSummary:
         reached: the target was reached.
         time_to_target: s, ``nan`` if not reached.
         sim_time: simulated time, s.
-        wall_time: wall time of the trial, s.
+        wall_time_s: wall time of the trial, s.
         detection_delay: fault start to the watchdog's first alarm, s (``nan``: none).
         max_sigma_speed: largest ``sigma |qdot|`` over joints and time, N m/s
             (the paper's linear injury measure, Eq. 1).
@@ -67,7 +67,7 @@ class TrialSummary:
     reached: bool
     time_to_target: float
     sim_time: float
-    wall_time: float
+    wall_time_s: float
     detection_delay: float = math.nan
     max_sigma_speed: float = math.nan
     failure: str = ""
@@ -117,7 +117,7 @@ class ClosedLoopResult:
     impulse: float
     hic: float
     detection_delay: float
-    wall_time: float
+    wall_time_s: float
     frames: int
     grid: object = None
     failure: Outcome | None = None
@@ -152,7 +152,7 @@ class ClosedLoopResult:
     @property
     def real_time_factor(self) -> float:
         """Simulated seconds per wall second."""
-        return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
+        return self.sim_time / self.wall_time_s if self.wall_time_s > 0 else math.inf
 
     def summary(self, index: int = 0) -> TrialSummary:
         """The campaign's :class:`TrialSummary` of this run (trial number ``index``)."""
@@ -173,7 +173,7 @@ class ClosedLoopResult:
             reached=self.reached,
             time_to_target=self.reached_at,
             sim_time=self.sim_time,
-            wall_time=self.wall_time,
+            wall_time_s=self.wall_time_s,
             detection_delay=self.detection_delay,
             max_sigma_speed=float(sigma_speed.max()) if sigma_speed.size else math.nan,
             failure=Outcome(self.failure).value if self.failure else "",

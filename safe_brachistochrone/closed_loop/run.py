@@ -214,7 +214,7 @@ def _result(spec: TrialSpec, controller: ClosedLoopController, faults, wall: flo
         impulse=sum(m[1] for m in metrics),
         hic=max(m[2] for m in metrics),
         detection_delay=detection,
-        wall_time=wall,
+        wall_time_s=wall,
         frames=pipeline.captures,
         grid=pipeline.grid,
         failure=monitor.failure,

@@ -154,9 +154,9 @@ def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(
     model, geometry = robot
     first = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
     files = list(tmp_path.glob("atlas-*.npz"))
-    assert len(files) == 1 and np.isfinite(first.build_seconds)
+    assert len(files) == 1 and np.isfinite(first.build_time_s)
     second = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
-    assert np.isnan(second.build_seconds)  # read from disk, not rebuilt
+    assert np.isnan(second.build_time_s)  # read from disk, not rebuilt
     assert second.arm_depth is not None
     np.testing.assert_array_equal(second.layers[-1].far, atlas.layers[-1].far)
 
@@ -167,7 +167,7 @@ def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(
         ManipulatorDepthAtlas.load(files[0])
     with pytest.warns(UserWarning, match="rebuilding"):
         third = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
-    assert np.isfinite(third.build_seconds)
+    assert np.isfinite(third.build_time_s)
     ManipulatorDepthAtlas.load(files[0], expected_key=atlas.key)  # the rebuild replaced it
 
     # stale: a valid atlas of another key under this file name
@@ -179,7 +179,7 @@ def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(
         ManipulatorDepthAtlas.load(files[0], expected_key=atlas.key)
     with pytest.warns(UserWarning, match="stale"):
         fourth = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
-    assert fourth.key == atlas.key and np.isfinite(fourth.build_seconds)
+    assert fourth.key == atlas.key and np.isfinite(fourth.build_time_s)
 
 
 def test_bad_arrays_are_detected(atlas, tmp_path) -> None:

@@ -34,7 +34,7 @@ def _trial(k, speed, collided, reached=True, peak=0.0, dist=0.05, method="md", l
         reached=reached,
         time_to_target=2.0 if reached else math.nan,
         sim_time=3.0,
-        wall_time=1.0,
+        wall_time_s=1.0,
     )
 
 
@@ -143,7 +143,7 @@ def _comparable(trials):
     out = []
     for t in trials:
         d = t.to_dict()
-        d.pop("wall_time")
+        d.pop("wall_time_s")
         out.append(
             {k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
         )
