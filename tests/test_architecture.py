@@ -14,11 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("cforce", "safe_brachistochrone")
 MAX_MODULE_LINES = 450  # a module longer than this is a sign to split it
 MAX_FUNCTION_LINES = 60  # code lines of a function body, docstring, blanks and comments excluded
-# Imports that may stay inside a function: optional dependencies, installed by an extra, and
-# the figure builders behind a result's one-line ``.plot()`` (importing a result does not load
-# matplotlib; the builders never import the results back, so no circle).
+# Imports that may stay inside a function: optional dependencies, installed by an extra.
 LAZY_ALLOWED = frozenset({"distributed"})
-LAZY_ALLOWED_PACKAGES = ("cforce.plotting", "safe_brachistochrone.plotting")
 
 
 def _modules() -> dict[str, Path]:
@@ -61,9 +58,28 @@ def _imports(module: str) -> list[tuple[str, ast.stmt]]:
     return out
 
 
+def _with_parents(target: str, importer: str) -> set[str]:
+    """``target`` and the packages Python initialises before it: importing ``a.b.c`` runs
+    ``a/__init__`` and ``a/b/__init__`` first, unless the importer is inside them already."""
+    parts = target.split(".")
+    out = {target}
+    for i in range(1, len(parts)):
+        parent = ".".join(parts[:i])
+        if parent in MODULES and not importer.startswith(parent + "."):
+            out.add(parent)
+    return out
+
+
 def _graph() -> dict[str, set[str]]:
     return {
-        m: {t for t, _ in _imports(m) if t in MODULES and t != m} for m in MODULES
+        m: {
+            u
+            for t, _ in _imports(m)
+            if t in MODULES
+            for u in _with_parents(t, m)
+            if u != m
+        }
+        for m in MODULES
     }
 
 
@@ -131,10 +147,7 @@ def test_imports_at_the_top_of_modules():
                     names = [a.name for a in node.names] if isinstance(node, ast.Import) else [
                         _absolute(m, node)
                     ]
-                    if not all(
-                        n.split(".")[0] in LAZY_ALLOWED or n.startswith(LAZY_ALLOWED_PACKAGES)
-                        for n in names
-                    ):
+                    if not all(n.split(".")[0] in LAZY_ALLOWED for n in names):
                         bad.append(f"{MODULES[m].relative_to(ROOT)}:{node.lineno} {names}")
     assert bad == []
 

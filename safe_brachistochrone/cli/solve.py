@@ -13,6 +13,7 @@ from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.iso15066 import BODY_REGIONS
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, Safety
 from safe_brachistochrone.ocp import SafeBrachistochrone
+from safe_brachistochrone.plotting.solution import plot_solution
 
 DEFAULT_JOINT = {
     "link_inertia": 0.05,
@@ -162,7 +163,7 @@ def run(args: argparse.Namespace) -> None:
     except InfeasibleProblem as exc:
         raise CommandFailed(f"infeasible: {exc}") from None
     if args.plot:
-        sol.plot(args.plot)
+        plot_solution(sol, args.plot)
     if args.json:
         out = {
             k: getattr(sol, k)

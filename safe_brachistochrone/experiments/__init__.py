@@ -8,15 +8,15 @@
   beside the safe brachistochrone, with the vision failing.
 * :func:`tradeoff_curve` (:mod:`~safe_brachistochrone.experiments.tradeoff`): the optimal
   time against the injury bound.
-* :func:`reproduce` (:mod:`~safe_brachistochrone.experiments.reproduce`): every part of
-  the paper on the shipped defaults, as one report.
-
 * :func:`run_campaign` and :func:`run_fault_study`
   (:mod:`~safe_brachistochrone.experiments.campaign`): randomized intrusions of a person
   in closed loop (Sections VI-B and VI-C), and each depth-sensor fault with and without
   the fallback.
 
-The figures are drawn by :mod:`safe_brachistochrone.plotting`.
+The figures of these results are drawn by :mod:`safe_brachistochrone.plotting`, which
+imports the results (never the reverse). The reproduction of the whole paper as one
+report with its figures, :func:`safe_brachistochrone.experiments.reproduce.reproduce`,
+sits above both and is imported from its module.
 """
 
 from safe_brachistochrone.experiments.campaign import (
@@ -31,7 +31,6 @@ from safe_brachistochrone.experiments.one_joint import (
     OneJointSetup,
     simulate_law,
 )
-from safe_brachistochrone.experiments.reproduce import SECTIONS, Settings, reproduce
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     PAPER_TABLE_I,
@@ -51,13 +50,10 @@ __all__ = [
     "LawRun",
     "OneJointSetup",
     "PAPER_TABLE_I",
-    "SECTIONS",
-    "Settings",
     "Table1Result",
     "Table1Setup",
     "TradeoffPoint",
     "compare_laws",
-    "reproduce",
     "run_campaign",
     "run_fault_study",
     "simulate_law",

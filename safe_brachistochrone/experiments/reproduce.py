@@ -55,6 +55,7 @@ from safe_brachistochrone.ocp.problem import SafeBrachistochrone
 from safe_brachistochrone.plotting.campaign import plot_campaign
 from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 from safe_brachistochrone.plotting.compare import plot_comparison
+from safe_brachistochrone.plotting.solution import plot_solution
 from safe_brachistochrone.plotting.table1 import plot_table1
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
 
@@ -257,7 +258,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     by_sqp = problem.resolve(state, warm_start=sol, solver="sqpmethod")
     by_ipopt = problem.resolve(state, warm_start=sol, solver="ipopt")
     path = out / "brachistochrone_profile.png"
-    sol.plot(str(path))
+    plot_solution(sol, path)
     sec.figures.append(path)
     rigid = 2.0 * np.sqrt(1.0 * joint.total_inertia / joint.torque_max)
     peak = int(np.argmax(np.abs(sol.qdot)))

@@ -158,10 +158,3 @@ class Solution:
     def to_json(self, **kwargs) -> str:
         """The solution as a JSON document (non-finite numbers become ``null``)."""
         return json.dumps(to_jsonable(self.to_dict()), allow_nan=False, **kwargs)
-
-    def plot(self, path) -> None:
-        """Save speed, stiffness and torque against time to ``path``
-        (:func:`safe_brachistochrone.plotting.solution.plot_solution`)."""
-        from safe_brachistochrone.plotting.solution import plot_solution
-
-        plot_solution(self, path)

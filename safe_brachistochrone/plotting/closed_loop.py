@@ -36,7 +36,7 @@ def _save(fig: Figure, path) -> Path:
 
 
 def joint_labels(n: int) -> tuple[str, ...]:
-    """Legend names of ``n`` joints: the shipped arm's three, else ``q1 ... qn``."""
+    """Legend names of ``n`` joints: the shipped arm's three, else ``q1`` to ``qn``."""
     return JOINT_LABELS if n == len(JOINT_LABELS) else tuple(f"q{j + 1}" for j in range(n))
 
 

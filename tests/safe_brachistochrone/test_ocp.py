@@ -12,6 +12,7 @@ from scipy.optimize import linprog
 from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
 from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
+from safe_brachistochrone.plotting.solution import plot_solution
 
 DESIGN = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.0, sigma_max=200.0
@@ -347,5 +348,5 @@ def test_json_and_plot(design_solution, tmp_path):
     ):
         assert key in data
     assert len(data["t"]) == 61 and "solver_data" not in data
-    sol.plot(tmp_path / "p.png")
+    plot_solution(sol, tmp_path / "p.png")
     assert (tmp_path / "p.png").stat().st_size > 1000
