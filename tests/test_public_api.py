@@ -111,3 +111,12 @@ def test_every_subpackage_has_a_sorted_face(package):
         assert names in (sorted(names), sorted(names, key=_isort_key)), sub.__name__
         assert all(hasattr(sub, n) for n in names), sub.__name__
         assert sub.__doc__ and len(sub.__doc__.strip()) > 40, sub.__name__
+
+
+@pytest.mark.parametrize("package", [cforce, safe_brachistochrone], ids=lambda m: m.__name__)
+def test_no_exported_name_hides_a_submodule(package):
+    """``from pkg import name`` of a function named like its module would shadow the module
+    (``pkg.name`` is then the function): every module stays reachable by its dotted path."""
+    for sub in [package, *_subpackages(package)]:
+        modules = {m.name for m in pkgutil.iter_modules(sub.__path__)}
+        assert modules.isdisjoint(getattr(sub, "__all__", [])), sub.__name__

@@ -10,7 +10,7 @@ from cforce.errors import InvalidInputError
 from cforce.plotting.sim2d import plot_runs, plot_sweep
 from cforce.sim2d.method import Method
 from cforce.sim2d.scenario import Scenario, load_scenario
-from cforce.sim2d.simulate import compare
+from cforce.sim2d.simulation import compare
 from cforce.sim2d.sweep import speed_threshold_sweep
 
 

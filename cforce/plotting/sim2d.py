@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from cforce.sim2d.simulate import SimResult
+from cforce.sim2d.simulation import SimResult
 from cforce.sim2d.sweep import SweepResult
 
 _STYLES = {"static": "-", "cog": (0, (5, 1, 1, 1)), "md": "-.", "pd": "--"}

@@ -5,12 +5,12 @@ A scene file holds cameras, obstacles, a person's arm and a grid
 capsules (:mod:`~cforce.scene.human`); a depth sensor model adds noise,
 dropouts and latency to the clean depth image (:mod:`~cforce.scene.sensor`);
 the self-filter removes the arm's own surface from ``O_dm`` when the camera
-sees the arm (:mod:`~cforce.scene.self_filter`; not in the paper).
+sees the arm (:mod:`~cforce.scene.self_filtering`; not in the paper).
 """
 
 from cforce.scene.human import POSE_NAMES, WINTER_FRACTIONS, ArmDimensions, HumanArm, pose_points
 from cforce.scene.scene_file import Scene, load_scene
-from cforce.scene.self_filter import explained_pixels, self_filter
+from cforce.scene.self_filtering import explained_pixels, self_filter
 from cforce.scene.sensor import DepthSensor
 
 __all__ = [

@@ -33,7 +33,7 @@ from tqdm import tqdm
 from cforce.errors import InvalidInputError
 from cforce.sim2d.method import Method
 from cforce.sim2d.scenario import Scenario, load_scenario
-from cforce.sim2d.simulate import simulate
+from cforce.sim2d.simulation import simulate
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ dropouts), passed through the injected faults
 arrival time (capture time plus latency). On arrival the frame goes to the
 :class:`~safe_brachistochrone.closed_loop.faults.PerceptionWatchdog`, the pixels explained
 by the arm at its configuration at capture time are removed (the self-filter
-of :mod:`cforce.scene.self_filter`) and Eq. 2 gives the C-obstacle over the atlas's
+of :mod:`cforce.scene.self_filtering`) and Eq. 2 gives the C-obstacle over the atlas's
 grid (:func:`cforce.c_obstacle`), which is handed to the C-force.
 
 Invalid pixels. After the self-filter, a sensor's isolated dropouts (``NaN``)
@@ -68,7 +68,7 @@ from cforce.geometry.armdepth import ArmDepth
 from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import render_depth
 from cforce.grid import CGrid
-from cforce.scene.self_filter import self_filter
+from cforce.scene.self_filtering import self_filter
 from cforce.scene.sensor import DepthSensor
 from safe_brachistochrone.closed_loop.faults import FaultInjector, Frame, valid_fraction
 from safe_brachistochrone.errors import InvalidInputError

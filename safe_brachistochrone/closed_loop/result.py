@@ -16,7 +16,7 @@ import numpy as np
 from safe_brachistochrone.closed_loop.config import Law, Method
 from safe_brachistochrone.closed_loop.intrusion import Intrusion
 from safe_brachistochrone.closed_loop.outcome import Outcome
-from safe_brachistochrone.injury.hic import hic
+from safe_brachistochrone.injury.head_injury import hic
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, to express accelerations in g for HIC
 
@@ -186,7 +186,7 @@ def contact_metrics(
     """Peak force (N), impulse over ``window`` s after first contact (N s), HIC of one contact.
 
     ``force`` is the magnitude of the contact force on the body, N, sampled at ``t`` (s).
-    HIC (:func:`safe_brachistochrone.injury.hic.hic`) uses the acceleration
+    HIC (:func:`safe_brachistochrone.injury.head_injury.hic`) uses the acceleration
     ``F / body_mass`` of a free body part of the region's effective mass
     (ISO/TS 15066): the person's motion is prescribed in the
     simulation, so this is the acceleration the contact force would give the

@@ -37,7 +37,7 @@ from cforce.cli.kit import to_jsonable
 from cforce.mapping import map_scene
 from cforce.plotting.sim2d import plot_runs, plot_sweep
 from cforce.scene.scene_file import load_scene
-from cforce.sim2d.simulate import compare
+from cforce.sim2d.simulation import compare
 from cforce.sim2d.sweep import speed_threshold_sweep
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.run import run_closed_loop

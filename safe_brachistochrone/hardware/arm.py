@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-import cforce.errors
 from cforce.resources import models_dir
 from cforce.robot import available_robots, check_geometry, make_capsules, read_urdf
 from safe_brachistochrone.errors import ModelError
@@ -100,14 +99,11 @@ def load_arm_from_files(urdf_path: Path | str, actuator_path: Path | str, name: 
     """Load an arm from a URDF and an actuator TOML (same format as ``models/softarm``)."""
     urdf_path = Path(urdf_path)
     actuator_path = Path(actuator_path)
-    try:
-        model, collision_model = read_urdf(urdf_path)
-        table = _read_toml(actuator_path)
-        actuators, levels, capsule_links = _parse_actuators(table, model, actuator_path)
-        make_capsules(model, collision_model, capsule_links, actuator_path)
-        check_geometry(model, collision_model, urdf_path)
-    except cforce.errors.ModelError as exc:
-        raise ModelError(str(exc)) from exc
+    model, collision_model = read_urdf(urdf_path)
+    table = _read_toml(actuator_path)
+    actuators, levels, capsule_links = _parse_actuators(table, model, actuator_path)
+    make_capsules(model, collision_model, capsule_links, actuator_path)
+    check_geometry(model, collision_model, urdf_path)
     return Arm(
         name=name or urdf_path.stem,
         model=model,

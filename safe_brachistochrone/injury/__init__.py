@@ -1,7 +1,7 @@
 """Injury models and injury bounds: what an unforeseen impact of the elastic arm does to a person.
 
 The Head Injury Criterion literature's impact of a robot on a free body part
-(:mod:`~safe_brachistochrone.injury.impact`, :mod:`~safe_brachistochrone.injury.hic`),
+(:mod:`~safe_brachistochrone.injury.impact_model`, :mod:`~safe_brachistochrone.injury.head_injury`),
 the ISO/TS 15066 body regions and permissible forces
 (:mod:`~safe_brachistochrone.injury.iso15066`), their tabulation over the
 transmission stiffness (:mod:`~safe_brachistochrone.injury.table`), and the
@@ -10,7 +10,7 @@ safe brachistochrone of Tonietti, Schiavi and Bicchi) written as speed limits
 (:mod:`~safe_brachistochrone.injury.safety`).
 """
 
-from safe_brachistochrone.injury.hic import (
+from safe_brachistochrone.injury.head_injury import (
     HALF_SINE_BEST_HALF_WIDTH,
     HALF_SINE_BEST_WINDOW_FACTOR,
     HIC_WINDOW,
@@ -19,7 +19,7 @@ from safe_brachistochrone.injury.hic import (
     hic_brute_force,
     hic_rigid,
 )
-from safe_brachistochrone.injury.impact import ImpactResult, impact, peak_force_rigid
+from safe_brachistochrone.injury.impact_model import ImpactResult, impact, peak_force_rigid
 from safe_brachistochrone.injury.iso15066 import (
     BODY_REGIONS,
     BodyRegion,

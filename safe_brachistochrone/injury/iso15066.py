@@ -3,7 +3,7 @@
 Each body region has an effective stiffness, an effective mass and a
 permissible quasi-static force (twice that for a transient contact); the
 largest relative speed of a rigid robot mass is ``F_max / sqrt(mu k)``, the
-rigid limit of :func:`~safe_brachistochrone.injury.impact.impact`'s peak force.
+rigid limit of :func:`~safe_brachistochrone.injury.impact_model.impact`'s peak force.
 """
 
 from __future__ import annotations

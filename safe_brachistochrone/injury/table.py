@@ -1,7 +1,7 @@
 """The injury table: HIC and peak force of the impact at 1 m/s, tabulated over stiffness.
 
 By the positive homogeneity of the impact in its speed (module docstring of
-:mod:`safe_brachistochrone.injury.impact`), ``HIC(sigma, v) = h(sigma) v^2.5``
+:mod:`safe_brachistochrone.injury.impact_model`), ``HIC(sigma, v) = h(sigma) v^2.5``
 and ``F(sigma, v) = g(sigma) v`` exactly, so one simulation at ``v = 1 m/s``
 per stiffness gives the whole table.
 """
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.injury.impact import impact
+from safe_brachistochrone.injury.impact_model import impact
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@
 (rad, rad/s), rotor torques ``u`` (N m) and stiffnesses ``sigma`` (N m/rad), and the
 injury bound as relative constraints. :func:`joint_plant` builds the one-joint VSA
 plant of the paper's Eq. (1) (:class:`~safe_brachistochrone.hardware.vsa.VSAJoint`);
-the arm's plant is :func:`safe_brachistochrone.ocp.arm_plant.arm_plant`.
+the arm's plant is :func:`safe_brachistochrone.ocp.arm.arm_plant`.
 """
 
 from __future__ import annotations

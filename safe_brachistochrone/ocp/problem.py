@@ -10,7 +10,7 @@ minimise ``T`` subject to the joint model (:mod:`safe_brachistochrone.hardware.v
 rest to rest from ``q0`` to ``qf`` and the injury bound ``f(sigma, qdot) <= K_sigma``
 (a :mod:`safe_brachistochrone.injury.safety` speed limit) at every instant of the
 discretisation. :class:`SafeBrachistochrone` is the problem: its plant
-(:mod:`~safe_brachistochrone.ocp.plant`, :mod:`~safe_brachistochrone.ocp.arm_plant`),
+(:mod:`~safe_brachistochrone.ocp.plant`, :mod:`~safe_brachistochrone.ocp.arm`),
 transcription (:mod:`~safe_brachistochrone.ocp.transcription`), cold solve
 (:mod:`~safe_brachistochrone.ocp.solve`), re-solve (:mod:`~safe_brachistochrone.ocp.resolve`)
 and re-check (:mod:`~safe_brachistochrone.ocp.recheck`).
@@ -32,7 +32,7 @@ import numpy as np
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import Safety
-from safe_brachistochrone.ocp.arm_plant import DEFAULT_IMPACT_FRAMES, arm_plant
+from safe_brachistochrone.ocp.arm import DEFAULT_IMPACT_FRAMES, arm_plant
 from safe_brachistochrone.ocp.discrete import DiscreteProblem, check_settings
 from safe_brachistochrone.ocp.modes import Solver
 from safe_brachistochrone.ocp.plant import Plant, joint_plant
@@ -116,7 +116,7 @@ class SafeBrachistochrone(DiscreteProblem):
         tol: float = 1e-8,
     ) -> SafeBrachistochrone:
         """The elastic joints of an :class:`~safe_brachistochrone.hardware.arm.Arm`
-        (:mod:`~safe_brachistochrone.ocp.arm_plant`), transcribed by Hermite-Simpson collocation.
+        (:mod:`~safe_brachistochrone.ocp.arm`), transcribed by Hermite-Simpson collocation.
 
         Args:
             arm: the arm (:func:`~safe_brachistochrone.hardware.arm.load_arm`).

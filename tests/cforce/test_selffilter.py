@@ -15,7 +15,7 @@ from cforce.geometry.render import render_depth
 from cforce.grid import CGrid
 from cforce.robot import load_robot
 from cforce.scene.scene_file import load_scene
-from cforce.scene.self_filter import explained_pixels, self_filter
+from cforce.scene.self_filtering import explained_pixels, self_filter
 
 
 @pytest.fixture(scope="module")

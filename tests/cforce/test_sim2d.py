@@ -10,7 +10,7 @@ from cforce.cli import main
 from cforce.sim2d import EllipseObstacle, load_scenario, simulate
 from cforce.sim2d.ellipse import ellipse_signed_distance
 from cforce.sim2d.scenario import scenario_from_dict
-from cforce.sim2d.simulate import count_reversals
+from cforce.sim2d.simulation import count_reversals
 from cforce.sim2d.sweep import speed_threshold_sweep
 
 

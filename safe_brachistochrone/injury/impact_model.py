@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.injury._checks import positive
-from safe_brachistochrone.injury.hic import STANDARD_GRAVITY, hic
+from safe_brachistochrone.injury.head_injury import STANDARD_GRAVITY, hic
 
 _BLOCK = 256
 """Samples per block of the precomputed powers of a mode's one-step flow."""
