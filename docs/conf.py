@@ -72,9 +72,11 @@ sphinx_gallery_conf = {
 exclude_patterns = ["_build", "examples/*", "gen_modules/*.__main__.rst", "auto_examples/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]
 html_theme = "alabaster"
 
-# cforce and safe_brachistochrone each have an InvalidInputError and a
-# ModelError; a docstring's bare "Raises: ModelError" names the one of its own
-# package, which Sphinx's resolver cannot tell. Silence only that ambiguity.
+# A few short names stand in more than one room (``Method`` of the 2-D
+# simulator and of the closed loop, the errors that safe_brachistochrone.errors
+# re-exports from cforce.errors); a docstring's bare "Raises: ModelError" or a
+# field typed ``Method`` is then ambiguous to Sphinx's resolver, which picks one
+# and warns. Silence only that ambiguity.
 suppress_warnings = ["ref.python"]
 
 

@@ -7,8 +7,8 @@ import sys
 
 from cforce.cli.kit import add_subcommand, print_json
 from cforce.errors import InvalidInputError
+from cforce.forces.method import Method
 from cforce.plotting.sim2d import plot_runs, plot_sweep
-from cforce.sim2d.method import Method
 from cforce.sim2d.scenario import Scenario, load_scenario
 from cforce.sim2d.simulation import compare
 from cforce.sim2d.sweep import speed_threshold_sweep

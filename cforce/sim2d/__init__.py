@@ -3,13 +3,13 @@
 A point runs a point-to-point task while an elliptic C-obstacle, static or
 moving (:mod:`~cforce.sim2d.ellipse`), is told to a repulsive C-force only every
 ``Delta t`` seconds: the task and its TOML file (:mod:`~cforce.sim2d.scenario`),
-the method chosen by name (:mod:`~cforce.sim2d.method`), the run and its metrics
+the method chosen by name (:mod:`~cforce.forces.method`), the run and its metrics
 (:mod:`~cforce.sim2d.simulation`), and the obstacle-speed threshold against
 ``Delta t`` (:mod:`~cforce.sim2d.sweep`, Section V-2).
 """
 
+from cforce.forces.method import METHODS, Method
 from cforce.sim2d.ellipse import EllipseObstacle, ellipse_signed_distance
-from cforce.sim2d.method import METHODS, Method
 from cforce.sim2d.scenario import Scenario, load_scenario, scenario_from_dict, scenario_path
 from cforce.sim2d.simulation import SimResult, add_noise, compare, count_reversals, simulate
 from cforce.sim2d.sweep import SweepResult, fit_threshold, speed_threshold_sweep

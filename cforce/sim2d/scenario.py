@@ -20,10 +20,10 @@ from numpy.typing import NDArray
 
 from cforce.errors import InvalidInputError, ModelError
 from cforce.forces import CForce
+from cforce.forces.method import METHODS, Method
 from cforce.grid import CGrid
 from cforce.resources import models_dir
 from cforce.sim2d.ellipse import EllipseObstacle
-from cforce.sim2d.method import METHODS, Method
 
 _TABLES = {
     "name",

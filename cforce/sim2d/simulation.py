@@ -57,7 +57,7 @@ from scipy import ndimage
 
 from cforce.errors import InvalidInputError
 from cforce.forces import CForce
-from cforce.sim2d.method import METHODS, Method
+from cforce.forces.method import METHODS, Method
 from cforce.sim2d.scenario import Scenario, load_scenario, scenario_from_dict, scenario_path
 
 __all__ = [
@@ -229,7 +229,7 @@ def simulate(
     Frame ``k`` is observed at the first control instant at or after
     ``k delta_t`` (exactly at it when ``delta_t`` is a multiple of ``dt``);
     between frames the last one holds. A ``method`` name that is not one of
-    :class:`~cforce.sim2d.method.Method` raises InvalidInputError.
+    :class:`~cforce.forces.method.Method` raises InvalidInputError.
     """
     sc = _as_scenario(scenario)
     method = Method.parse(method)

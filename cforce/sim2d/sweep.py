@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
 from cforce.errors import InvalidInputError
-from cforce.sim2d.method import Method
+from cforce.forces.method import Method
 from cforce.sim2d.scenario import Scenario, load_scenario
 from cforce.sim2d.simulation import simulate
 

@@ -27,8 +27,10 @@ from enum import StrEnum
 
 import numpy as np
 
+from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.perception import PerceptionConfig
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.sim.elastic_joints import JointModel
 
 
 class _Named(StrEnum):
@@ -43,15 +45,6 @@ class _Named(StrEnum):
             known = ", ".join(m.value for m in cls)
             what = _WHAT.get(cls.__name__, cls.__name__)
             raise InvalidInputError(f"unknown {what} {value!r}; known: {known}") from None
-
-
-class Method(_Named):
-    """The C-force of Section III (``cforce.forces``)."""
-
-    STATIC = "static"
-    COG = "cog"
-    MD = "md"
-    PD = "pd"
 
 
 class Law(_Named):
@@ -77,18 +70,9 @@ class ForceMetric(_Named):
     IDENTITY = "identity"
 
 
-class JointModel(_Named):
-    """The simulator's joint model (:class:`safe_brachistochrone.sim.simulator.ArmSimulator`)."""
-
-    MCKIBBEN = "mckibben"
-    VSA = "vsa"
-
-
 _WHAT = {
-    "Method": "C-force method",
     "Law": "stiffness law",
     "ForceMetric": "force metric",
-    "JointModel": "joint_model",
 }
 
 #: The names of the laws and C-forces, as the command line spells them.

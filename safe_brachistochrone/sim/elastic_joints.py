@@ -59,6 +59,19 @@ class JointModel(StrEnum):
     VSA = "vsa"
     """Rotor-spring-link joints with a low-level rotor loop: :class:`VSAJoints`."""
 
+    @classmethod
+    def parse(cls, value: JointModel | str) -> JointModel:
+        """``value`` as a :class:`JointModel` (a member or its name); another name raises."""
+        try:
+            return cls(value)
+        except ValueError:
+            known = tuple(m.value for m in cls)
+            raise InvalidInputError(
+                f"joint_model must be one of {known}, got {value!r}",
+                name="joint_model",
+                value=value,
+            ) from None
+
 
 class McKibbenJoints:
     """Antagonistic McKibben pairs with first-order pressure dynamics (module docstring).

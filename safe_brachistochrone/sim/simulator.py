@@ -72,7 +72,6 @@ class Command(NamedTuple):
 Controller = Callable[[float, np.ndarray, np.ndarray], Command]
 
 
-_JOINT_MODELS = tuple(m.value for m in JointModel)
 
 
 def _reference_forward_dynamics(
@@ -124,12 +123,7 @@ class ArmSimulator:
         sigma_rate_max: float | None = None,
         reference: bool = False,
     ) -> None:
-        try:
-            joint_model = JointModel(joint_model)
-        except ValueError:
-            raise InvalidInputError(
-                f"joint_model must be one of {_JOINT_MODELS}, got {joint_model!r}"
-            ) from None
+        joint_model = JointModel.parse(joint_model)
         for label, value in (("physics_dt", physics_dt), ("control_dt", control_dt)):
             if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
                 raise InvalidInputError(f"{label} must be a positive time in s, got {value!r}")

@@ -220,16 +220,16 @@ def test_bad_scenarios():
         scenario_from_dict({**base, "sensing": {"delta_t": -0.1}})
     with pytest.raises(InvalidInputError, match="start"):
         scenario_from_dict({**base, "task": {"start": [0, np.nan], "target": [1, 1]}})
-    with pytest.raises(InvalidInputError, match="unknown method"):
+    with pytest.raises(InvalidInputError, match="unknown C-force method"):
         simulate(scenario_from_dict(base), "xyz")
 
 
 def test_method_names_map_to_the_enum():
-    from cforce.sim2d import Method, compare
+    from cforce.sim2d import Method, compare  # the method enum of cforce.forces, re-exported
 
     assert Method.parse("md") is Method.MD
     assert Method.parse_many("all") == tuple(Method)
-    with pytest.raises(InvalidInputError, match="unknown method 'MD'"):
+    with pytest.raises(InvalidInputError, match="unknown C-force method 'MD'"):
         Method.parse("MD")
-    with pytest.raises(InvalidInputError, match="unknown method"):
+    with pytest.raises(InvalidInputError, match="unknown C-force method"):
         compare("static", ["static", "pdd"])

@@ -1,19 +1,25 @@
-"""The C-forces the 2-D simulator can run (paper, Sections III and V), chosen by name.
+"""The four C-forces of Section III, chosen by name: static, cluster-COG, MD, PD.
 
-The command line and the scenario files name a method by a string; :meth:`Method.parse`
-turns it into a :class:`Method` at that boundary, and a misspelt name raises
-:class:`~cforce.errors.InvalidInputError` listing the valid ones.
+The command lines, the scenario files and the closed loop name a method by a
+string; :meth:`Method.parse` turns it into a :class:`Method` at that boundary,
+and a misspelt name raises :class:`~cforce.errors.InvalidInputError` listing the
+valid ones. A :class:`Method` is a ``str`` (its value), so it prints and
+compares as the name.
 """
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 from cforce.errors import InvalidInputError
-from cforce.forces import CForce, COGCForce, MDCForce, PDCForce, StaticCForce
+from cforce.forces.base import CForce
+from cforce.forces.cog import COGCForce
+from cforce.forces.md import MDCForce
+from cforce.forces.pd import PDCForce
+from cforce.forces.static import StaticCForce
 
 
-class Method(Enum):
+class Method(StrEnum):
     """A repulsive C-force of :mod:`cforce.forces`, by its short name."""
 
     STATIC = "static"
@@ -35,7 +41,9 @@ class Method(Enum):
             return cls(value)
         except ValueError:
             names = ", ".join(m.value for m in cls)
-            raise InvalidInputError(f"unknown method {value!r}; methods: {names}") from None
+            raise InvalidInputError(
+                f"unknown C-force method {value!r}; known: {names}", name="method", value=value
+            ) from None
 
     @classmethod
     def parse_many(cls, value: Method | str) -> tuple[Method, ...]:
