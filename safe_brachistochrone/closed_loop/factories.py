@@ -2,7 +2,7 @@
 
 :func:`make_law` and :func:`make_force` set up the object named by a
 :class:`~safe_brachistochrone.closed_loop.config.Law` or
-:class:`~safe_brachistochrone.closed_loop.config.Method` (or its name as text)
+:class:`~cforce.forces.method.Method` (or its name as text)
 from the gains of :class:`~safe_brachistochrone.closed_loop.config.LawConfig`
 and :class:`~safe_brachistochrone.closed_loop.config.ForceConfig`.
 """

@@ -277,7 +277,7 @@ def run_campaign(
     Args:
         n: intrusions per pair (the same ``n`` intrusions for every pair).
         seed: seed of the intrusion distribution and the sensor noise.
-        methods: C-force methods (:class:`~safe_brachistochrone.closed_loop.config.Method`
+        methods: C-force methods (:class:`~cforce.forces.method.Method`
             or their names ``static``, ``cog``, ``md``, ``pd``).
         laws: stiffness laws (:class:`~safe_brachistochrone.closed_loop.config.Law`
             or their names).
