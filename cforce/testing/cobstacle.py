@@ -3,7 +3,8 @@
 For every cell it builds the arm's full far-depth map ``M_dm(q)``
 (:meth:`cforce.atlas.atlas.ManipulatorDepthAtlas.far_map`) and compares it with
 the observed depth ``O_dm`` pixel by pixel. It shares no code with
-:mod:`cforce.cobstacle.depth_map` beyond the atlas's stored depths, so that the
+:mod:`cforce.cobstacle.depth_map` beyond the atlas's stored depths and the check of
+its arguments, so that the
 prefix search and the per-cell path are tested against an independent
 computation (they agree exactly: both compare the same stored far depths with
 the same ``O - eps`` in float64).
@@ -11,31 +12,14 @@ the same ``O - eps`` in float64).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.cobstacle.depth_map import INVALID_POLICIES, check_eps
 from cforce.errors import InvalidInputError
-
-_INVALID_POLICIES = ("occupied", "free")  # as cforce.cobstacle.depth_map.INVALID_POLICIES
-
-
-def _check_eps(eps: float) -> float:
-    """``eps`` (m) as a float; finite and >= 0."""
-    try:
-        value = float(eps)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"eps must be a number (m), got {eps!r}", name="eps", value=eps
-        ) from exc
-    if not math.isfinite(value) or value < 0:
-        raise InvalidInputError(
-            f"eps must be finite and >= 0 (m), got {eps!r}", name="eps", value=eps
-        )
-    return value
 
 
 def c_obstacle_naive(
@@ -53,9 +37,9 @@ def c_obstacle_naive(
     :func:`cforce.cobstacle.depth_map.c_obstacle`. With ``cells`` (flat
     indices) only those are checked and a 1-D array is returned.
     """
-    eps = _check_eps(eps)
-    if invalid not in _INVALID_POLICIES:
-        raise InvalidInputError(f"invalid must be one of {_INVALID_POLICIES}, got {invalid!r}")
+    eps = check_eps(eps)
+    if invalid not in INVALID_POLICIES:
+        raise InvalidInputError(f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}")
     obs = np.array(depth, dtype=np.float64)
     if obs.shape != atlas.image_shape:
         raise InvalidInputError(
