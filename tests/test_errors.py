@@ -93,6 +93,7 @@ def _tool(monkeypatch, exc: BaseException) -> list[str]:
         se.InfeasibleProblem("too slow"),
         se.NonFiniteStateError("nan"),
         argparse.ArgumentTypeError("not a number"),
+        FileNotFoundError("no such folder: out/"),  # a path given on the command line
     ],
 )
 def test_the_cli_maps_the_tree_to_exit_2(monkeypatch, capsys, exc):
@@ -101,7 +102,7 @@ def test_the_cli_maps_the_tree_to_exit_2(monkeypatch, capsys, exc):
 
 
 @pytest.mark.parametrize(
-    "exc", [RuntimeError("a bug"), ValueError("a bug"), FileNotFoundError("f")]
+    "exc", [RuntimeError("a bug"), ValueError("a bug"), KeyError("a bug")]
 )
 def test_any_other_exception_is_a_traceback(monkeypatch, exc):
     with pytest.raises(type(exc)):

@@ -2,7 +2,7 @@
 
 For each grid cell centre ``q`` the atlas holds, on every pixel the arm covers,
 the arm's *far-side* depth (``M_dm(q)(x, y)``, the farthest depth of the arm
-along the pixel's ray, DESIGN.md) and its *near-side* depth, computed exactly
+along the pixel's ray) and its *near-side* depth, computed exactly
 from the collision shapes by ray casting (:mod:`cforce.geometry.armdepth`). The paper
 notes that "the M_dm data set can be computed off-line whenever the relative
 position between manipulator and camera is fixed": the atlas is built once and

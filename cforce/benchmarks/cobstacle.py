@@ -59,7 +59,7 @@ GOALS = {
     "local_query_ms": 0.2,
     "atlas_build_s": 60.0,
 }
-"""The issue's goals: at most these (ms, s), and at least 20 for the speedup."""
+"""The real-time goals: at most these (ms, s), and at least 20 for the speedup."""
 
 
 def back_projected_points(cam, depth: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ Figures per method (``static``, ``cog``, ``md``, ``pd``):
 * ``<m>_agrees``: the fast and loop forces agree to 1e-12 (relative to the
   force's size) at the benchmark's ``q``.
 
-``goals_met``: every ``force_us <= 100`` and ``observe_ms <= 5`` (issue 4).
+``goals_met``: every ``force_us <= 100`` and ``observe_ms <= 5`` (the real-time goals).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from cforce.testing.forces import (
 )
 
 GOALS = {"force_us": 100.0, "observe_ms": 5.0}
-"""At most these, per method (issue 4)."""
+"""The real-time goals, per method: at most these."""
 
 
 def blob(grid: CGrid, shift: float) -> np.ndarray:

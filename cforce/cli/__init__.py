@@ -11,31 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from cforce.cli.kit import (
-    EXIT_FAILED,
-    EXIT_OK,
-    EXIT_USAGE,
-    USAGE_ERRORS,
-    CommandFailed,
-    add_subcommand,
-    print_json,
-    run_cli,
-    to_jsonable,
-)
+from cforce.cli.kit import run_cli
 
-__all__ = [
-    "COMMANDS",
-    "EXIT_FAILED",
-    "EXIT_OK",
-    "EXIT_USAGE",
-    "USAGE_ERRORS",
-    "CommandFailed",
-    "add_subcommand",
-    "main",
-    "print_json",
-    "run_cli",
-    "to_jsonable",
-]
+__all__ = ["COMMANDS", "main"]
 
 COMMANDS: list[str] = [
     "cforce.cli.bench",

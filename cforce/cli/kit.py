@@ -29,8 +29,13 @@ USAGE_ERRORS: tuple[type[Exception], ...] = (
     CForceError,
     argparse.ArgumentError,
     argparse.ArgumentTypeError,
+    OSError,
 )
-"""The exceptions a command turns into exit code 2: bad input, never a bug."""
+"""The exceptions a command turns into exit code 2: bad input, never a bug.
+
+The error tree of both packages (:class:`~cforce.errors.CForceError`), argparse's
+own errors, and :class:`OSError`: a file or folder named on the command line
+that cannot be read or written (``--plot`` into a missing folder, say)."""
 
 
 class CommandFailed(Exception):

@@ -9,7 +9,7 @@ and ``O_dm`` the observed depth image; the paper's estimate of the distance
 between arm and obstacles is ``min over pixels of O_dm - M_dm(q)``
 (:func:`depth_clearance`).
 
-Observed depth conventions (DESIGN.md): camera-frame z in metres; ``inf`` means
+Observed depth conventions: camera-frame z in metres; ``inf`` means
 nothing was seen on that pixel (free); ``NaN`` and ``0`` mean *no valid return*.
 With ``invalid="occupied"`` (the default, the safe choice) such a pixel is
 treated as an obstacle surface at the camera itself, ``O = 0``: everything

@@ -9,9 +9,7 @@ compares as the name.
 
 from __future__ import annotations
 
-from enum import StrEnum
-
-from cforce.errors import InvalidInputError
+from cforce.choices import Choice
 from cforce.forces.base import CForce
 from cforce.forces.cog import COGCForce
 from cforce.forces.md import MDCForce
@@ -19,7 +17,7 @@ from cforce.forces.pd import PDCForce
 from cforce.forces.static import StaticCForce
 
 
-class Method(StrEnum):
+class Method(Choice):
     """A repulsive C-force of :mod:`cforce.forces`, by its short name."""
 
     STATIC = "static"
@@ -33,17 +31,9 @@ class Method(StrEnum):
         return METHODS[self.value]
 
     @classmethod
-    def parse(cls, value: Method | str) -> Method:
-        """``value`` as a :class:`Method`; a name that is not one raises InvalidInputError."""
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(value)
-        except ValueError:
-            names = ", ".join(m.value for m in cls)
-            raise InvalidInputError(
-                f"unknown C-force method {value!r}; known: {names}", name="method", value=value
-            ) from None
+    def what(cls) -> str:
+        """``"C-force method"``."""
+        return "C-force method"
 
     @classmethod
     def parse_many(cls, value: Method | str) -> tuple[Method, ...]:

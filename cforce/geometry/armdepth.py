@@ -5,7 +5,7 @@ For a configuration ``q`` Pinocchio places every collision object
 cast exactly (:func:`cforce.geometry.raycast.ray_intervals`) along the rays of the
 pixels inside the image box of its projected bounding box. Per pixel the arm's
 near depth is the smallest entry depth over its shapes and its far depth the
-largest exit depth (the paper's ``M_dm(q)``, DESIGN.md). Depths are the
+largest exit depth (the paper's ``M_dm(q)``). Depths are the
 camera-frame z, metres.
 
 The bounding box is exact, not a heuristic: a shape lies inside the convex hull

@@ -1,6 +1,6 @@
 """The pinhole depth camera that sees the workspace (paper, Section II-A).
 
-Conventions (DESIGN.md): OpenCV camera axes, x right, y down, z forward;
+Conventions: OpenCV camera axes, x right, y down, z forward;
 ``pose`` is ``world_T_camera`` (the camera frame expressed in the world
 frame, a :class:`pinocchio.SE3`); depth is the camera-frame z coordinate in
 metres, not the range along the ray. Pixel ``(u, v)`` is (column, row) and

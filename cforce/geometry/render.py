@@ -5,7 +5,7 @@ cameras ... the object depth map (O_dm) can be obtained in real time"). Here
 it is rendered exactly: on every pixel, the nearest entry depth over all
 primitives of :func:`cforce.geometry.raycast.ray_intervals`.
 
-Conventions (DESIGN.md): the value is the camera-frame z in metres; ``np.inf``
+Conventions: the value is the camera-frame z in metres; ``np.inf``
 means nothing is seen on the pixel (free). A pixel whose ray starts inside an
 obstacle (the camera centre is inside it) gets depth ``0``, which the
 C-obstacle reads as "no valid return" (unknown), like ``NaN`` from a sensor.

@@ -57,22 +57,10 @@ from scipy import ndimage
 
 from cforce.errors import InvalidInputError
 from cforce.forces import CForce
-from cforce.forces.method import METHODS, Method
-from cforce.sim2d.scenario import Scenario, load_scenario, scenario_from_dict, scenario_path
+from cforce.forces.method import Method
+from cforce.sim2d.scenario import Scenario, load_scenario
 
-__all__ = [
-    "METHODS",
-    "Method",
-    "Scenario",
-    "SimResult",
-    "add_noise",
-    "compare",
-    "count_reversals",
-    "load_scenario",
-    "scenario_from_dict",
-    "scenario_path",
-    "simulate",
-]
+__all__ = ["SimResult", "add_noise", "compare", "count_reversals", "simulate"]
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,10 @@ Each function does the plainest thing the paper describes: Eq. 2 of Section
 II-A by comparing every cell's full depth map with the image
 (:mod:`~cforce.testing.cobstacle`), and the C-forces of Section III by Python
 loops over the occupied cells and a breadth-first flood fill
-(:mod:`~cforce.testing.forces`). They share no code with the fast paths of
-:mod:`cforce.cobstacle` and :mod:`cforce.forces`; the tests check that both
-agree and the benchmarks report speeds as ratios to these.
+(:mod:`~cforce.testing.forces`). They share no computation with the fast paths of
+:mod:`cforce.cobstacle` and :mod:`cforce.forces`, only the checks of their
+arguments; the tests check that both agree and the benchmarks report speeds as
+ratios to these.
 """
 
 from cforce.testing.cobstacle import c_obstacle_naive

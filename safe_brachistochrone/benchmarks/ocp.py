@@ -2,10 +2,10 @@
 
 Each figure is printed beside a plain formulation measured in the same run
 (no expansion of the MX graph to SX, and a cold IPOPT start instead of the
-warm SQP), and their ratio. Goals (issue 5): cold one-joint solve <= 0.3 s,
+warm SQP), and their ratio. Goals: cold one-joint solve <= 0.3 s,
 warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 ``cold_s``, ``cold_plain_s``, ``warm_s``, ``warm_speedup_vs_cold`` and
-``warm_T_rel_diff_vs_ipopt`` repeat the one-joint figures under the issue's names
+``warm_T_rel_diff_vs_ipopt`` repeat the one-joint figures under short names
 (the warm re-solve from node N / 10 of the cold solution; its T against IPOPT's
 from the same state). The ``resolve_perturbed_*`` figures repeat the re-solve from
 that state with link and rotor 1 % slower than planned, off the previous optimum,
@@ -87,7 +87,7 @@ def _joint(quick: bool) -> dict:
     out["resolve_speedup_vs_cold_plain"] = (
         out["resolve_cold_plain_ipopt_s"] / out["resolve_warm_sqp_s"]
     )
-    # The issue's names: cold IPOPT solve, its plain (unexpanded) baseline, warm SQP re-solve.
+    # Short names: cold IPOPT solve, its plain (unexpanded) baseline, warm SQP re-solve.
     out["cold_s"] = cold_s
     out["cold_plain_s"] = plain_s
     out["warm_s"] = out["resolve_warm_sqp_s"]

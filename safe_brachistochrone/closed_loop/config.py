@@ -23,31 +23,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from enum import StrEnum
 
 import numpy as np
 
+from cforce.choices import Choice
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.perception import PerceptionConfig
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.sim.elastic_joints import JointModel
 
 
-class _Named(StrEnum):
-    """A string enum whose :meth:`parse` refuses an unknown name by name."""
-
-    @classmethod
-    def parse(cls, value: str | _Named) -> _Named:
-        """``value`` as a member (a member, or its name as text); unknown names raise."""
-        try:
-            return cls(value)
-        except ValueError:
-            known = ", ".join(m.value for m in cls)
-            what = _WHAT.get(cls.__name__, cls.__name__)
-            raise InvalidInputError(f"unknown {what} {value!r}; known: {known}") from None
-
-
-class Law(_Named):
+class Law(Choice):
     """The stiffness law of Section IV (``safe_brachistochrone.control.laws``)."""
 
     MAX = "MAX"
@@ -57,8 +43,12 @@ class Law(_Named):
     CF_VST_B = "CF-VSTb"
     BLENDED = "blended"
 
+    @classmethod
+    def what(cls) -> str:
+        return "stiffness law"
 
-class ForceMetric(_Named):
+
+class ForceMetric(Choice):
     """How the C-force ``F_R`` (per radian of each joint) becomes a joint torque.
 
     ``INERTIA``: ``tau_R = M(q) F_R / m_ref`` (the kinetic-energy metric,
@@ -69,11 +59,11 @@ class ForceMetric(_Named):
     INERTIA = "inertia"
     IDENTITY = "identity"
 
+    @classmethod
+    def what(cls) -> str:
+        return "force metric"
 
-_WHAT = {
-    "Law": "stiffness law",
-    "ForceMetric": "force metric",
-}
+
 
 #: The names of the laws and C-forces, as the command line spells them.
 LAW_NAMES = tuple(m.value for m in Law)

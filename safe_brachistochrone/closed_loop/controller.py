@@ -20,7 +20,7 @@ import pinocchio as pin
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig, ForceMetric
 from safe_brachistochrone.closed_loop.faults import PerceptionWatchdog
 from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
-from safe_brachistochrone.closed_loop.intrusion import BODY_REGIONS, contact_parameters
+from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, contact_parameters
 from safe_brachistochrone.closed_loop.outcome import OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline
 from safe_brachistochrone.errors import NonFiniteStateError
@@ -190,10 +190,10 @@ class ClosedLoopController:
         self._data = arm.model.createData()
         self.target_cell = tuple(int(i) for i in self.pipeline.grid.index_of(self.q_target))
         n_joints = self.q0.size
-        self.log = ControlLog(parts.n_steps + 2, n_joints, len(BODY_REGIONS))
+        self.log = ControlLog(parts.n_steps + 2, n_joints, len(PERSON_CONTACT_PARTS))
         self.contacts = None  # the simulator's ContactSet, set by run_closed_loop
         self._tau_tmp = np.zeros(n_joints)
-        self._force_tmp = np.zeros((len(BODY_REGIONS), 3))
+        self._force_tmp = np.zeros((len(PERSON_CONTACT_PARTS), 3))
         self._history: deque = deque()
         self._scene_static = False
         self._degraded = False

@@ -29,7 +29,7 @@ Detection time (what the watchdog guarantees; ``test_faults.py`` checks it):
 The watchdog stays degraded for ``recovery_time`` after the last bad sign, so a
 flickering fault does not make the controller switch back and forth.
 
-Depth convention (DESIGN.md): metres, camera-frame z; ``inf`` = nothing seen
+Depth convention (as in cforce): metres, camera-frame z; ``inf`` = nothing seen
 (a valid, free return); ``NaN`` or ``0`` = no valid return.
 """
 
@@ -177,7 +177,7 @@ class ExtraLatency(_Windowed):
 
 Fault = Blackout | StaleFrames | PixelDropout | HeavyNoise | ExtraLatency
 
-#: The faults of issue 7's campaign by name; each starts at ``start`` seconds.
+#: The faults of the fault study by name; each starts at ``start`` seconds.
 FAULT_NAMES = (
     "none",
     "blackout",

@@ -33,7 +33,7 @@ from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import load_arm
 
 #: ISO/TS 15066 regions of the person's three capsules: (name, stiffness N/m, effective mass kg).
-BODY_REGIONS = (("upper_arm", 30e3, 3.0), ("forearm", 40e3, 2.0), ("hand", 75e3, 0.6))
+PERSON_CONTACT_PARTS = (("upper_arm", 30e3, 3.0), ("forearm", 40e3, 2.0), ("hand", 75e3, 0.6))
 CONTACT_DAMPING_RATIO = 0.1
 #: Smallest horizontal distance (m) of a sampled hand target from the base axis.
 MIN_RADIUS = 0.2
@@ -239,5 +239,6 @@ def _initial_distance(config: ClosedLoopConfig, human) -> float:
 def contact_parameters() -> list[tuple[str, float, float]]:
     """``(name, stiffness N/m, damping N s/m)`` of the person's three capsules (ISO/TS 15066)."""
     return [
-        (name, k, 2.0 * CONTACT_DAMPING_RATIO * math.sqrt(k * m)) for name, k, m in BODY_REGIONS
+        (name, k, 2.0 * CONTACT_DAMPING_RATIO * math.sqrt(k * m))
+        for name, k, m in PERSON_CONTACT_PARTS
     ]

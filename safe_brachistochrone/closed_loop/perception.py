@@ -16,7 +16,7 @@ are filled with the nearest (smallest) valid depth among their 3 x 3
 neighbours (the arm's own pixels are free by then): a nearer depth
 can only add C-obstacle cells, so the fill is conservative; the pixels left
 invalid after the fill (holes wider than the window) count as occupied from
-the camera on (``invalid="occupied"``, DESIGN.md).
+the camera on (``invalid="occupied"``).
 
 Conservative fallback (when the watchdog declares perception degraded and
 the fallback is enabled):
@@ -212,7 +212,7 @@ def shared_atlas(arm_name: str, config: PerceptionConfig, progress: bool = False
 def cell_footprint(arm, grid, samples: int = 64, seed: int = 0) -> float:
     """How far the arm's far tip moves within half a grid cell, m (largest over sampled cells).
 
-    A cell stands for its centre (DESIGN.md), so a configuration inside a free
+    A cell stands for its centre (:class:`cforce.grid.CGrid`), so a configuration inside a free
     cell can put the arm up to this distance closer to an obstacle than the
     centre is. Eq. 2 with ``eps`` plus this footprint makes the C-obstacle
     cover every configuration whose arm comes within ``eps`` of what is seen

@@ -66,7 +66,7 @@ from safe_brachistochrone.closed_loop.controller import (
 )
 from safe_brachistochrone.closed_loop.factories import make_force, make_law
 from safe_brachistochrone.closed_loop.faults import first_fault_start, named_fault
-from safe_brachistochrone.closed_loop.intrusion import BODY_REGIONS, Intrusion
+from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, Intrusion
 from safe_brachistochrone.closed_loop.outcome import Outcome, OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline, shared_atlas
 from safe_brachistochrone.closed_loop.result import ClosedLoopResult, TrialSummary, contact_metrics
@@ -190,7 +190,7 @@ def _result(spec: TrialSpec, controller: ClosedLoopController, faults, wall: flo
     window = config.monitor.impulse_window
     metrics = [
         contact_metrics(log["t"], log["contact_force"][:, b], window, mass)
-        for b, (_, _, mass) in enumerate(BODY_REGIONS)
+        for b, (_, _, mass) in enumerate(PERSON_CONTACT_PARTS)
     ]
     peak = max(m[0] for m in metrics)
     start_fault = first_fault_start(faults)

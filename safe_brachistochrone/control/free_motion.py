@@ -46,6 +46,7 @@ class ArimotoController:
         self,
         arm: Arm,
         q_ref: ArrayOrSchedule,
+        *,
         Kp: float | np.ndarray,
         Kd: float | np.ndarray,
         sigma: ArrayOrSchedule | None = None,
@@ -138,4 +139,4 @@ def point_to_point(
     q0 = np.zeros(arm.nq) if q0 is None else np.asarray(q0, dtype=float)
     kp, kd = default_gains(arm)
     sim = ArmSimulator(arm, joint_model, **simulator_options)
-    return sim.run(q0, duration, ArimotoController(arm, target, kp, kd, sigma)), target
+    return sim.run(q0, duration, ArimotoController(arm, target, Kp=kp, Kd=kd, sigma=sigma)), target

@@ -73,7 +73,7 @@ class CampaignResult:
     summary: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        """The campaign as a JSON-ready dictionary (issue 7's keys)."""
+        """The campaign as a JSON-ready dictionary (the keys of ``campaign --json``)."""
         out = dict(self.summary)
         out["n"] = self.n
         out["seed"] = self.seed
@@ -130,7 +130,7 @@ def collision_rate_by_speed(
 
 
 def summarize(trials: Sequence[TrialSummary]) -> dict:
-    """Campaign figures over ``trials`` (issue 7's JSON keys).
+    """Campaign figures over ``trials`` (the keys of ``campaign --json``).
 
     ``n_trials``, ``collisions``, ``collision_rate_by_speed``, ``min_distance_m`` (quantiles),
     ``peak_force_N`` (quantiles over the trials with contact), ``completed``

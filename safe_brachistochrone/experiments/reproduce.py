@@ -168,7 +168,7 @@ def section_sim2d(out: Path, settings: Settings, progress: bool) -> Section:
 
 
 def _one_joint() -> VSAJoint:
-    """The joint of DESIGN.md's example: light link and rotor, a wide stiffness range."""
+    """The README's library joint (light link and rotor, wide stiffness range), rate-bounded."""
     # With a bound on the stiffness rate: without one the exact optimum "catapults" (winds the
     # spring up soft, then stiffens it at once, which adds energy in this model) and starts
     # soft; with it the profile is the paper's "stiff and slow, fast and soft".

@@ -261,7 +261,7 @@ class LawController:
 
     def __init__(self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None) -> None:
         self.arimoto = ArimotoController(
-            arm, np.array(setup.q_ref), np.array(setup.Kp), np.array(setup.Kd)
+            arm, np.array(setup.q_ref), Kp=np.array(setup.Kp), Kd=np.array(setup.Kd)
         )
         self.law = law
         self.cforce = cforce

@@ -1,17 +1,15 @@
 """The named choices of the safe-brachistochrone OCP: start kind, transcription scheme, solver.
 
-Each is an :class:`~enum.Enum`, so that a misspelt mode raises instead of silently
-selecting another one.
+Each is a :class:`~cforce.choices.Choice` (a string enum), so that a misspelt mode
+raises instead of silently selecting another one.
 """
 
 from __future__ import annotations
 
-from enum import Enum
-
-from safe_brachistochrone.errors import InvalidInputError
+from cforce.choices import Choice
 
 
-class StartKind(Enum):
+class StartKind(Choice):
     """How the motion starts: the initial conditions of the transcribed problem."""
 
     REST = "rest"
@@ -20,7 +18,7 @@ class StartKind(Enum):
     """From a given state, fixed by the bounds of the first node, as a re-solve."""
 
 
-class Scheme(Enum):
+class Scheme(Choice):
     """The transcription of the dynamics (:mod:`safe_brachistochrone.ocp.transcription`)."""
 
     MULTIPLE_SHOOTING = "multiple_shooting"
@@ -30,7 +28,7 @@ class Scheme(Enum):
     plant's inverse-dynamics residual (no mass-matrix inverse in the graph)."""
 
 
-class Solver(Enum):
+class Solver(Choice):
     """The NLP solver a caller picks for :meth:`SafeBrachistochrone.solve` and ``resolve``."""
 
     IPOPT = "ipopt"
@@ -39,19 +37,12 @@ class Solver(Enum):
     """CasADi's ``sqpmethod`` with OSQP as its QP solver."""
 
     @classmethod
-    def of(cls, value: Solver | str) -> Solver:
-        """``value`` as a :class:`Solver`; its name as a string is accepted (``"ipopt"``)."""
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(value)
-        except ValueError:
-            raise InvalidInputError(
-                f"solver must be 'ipopt' or 'sqpmethod', got {value!r}"
-            ) from None
+    def unknown(cls, value: object) -> str:
+        """The message for a name that is not a solver."""
+        return f"solver must be 'ipopt' or 'sqpmethod', got {value!r}"
 
 
-class SolverProfile(Enum):
+class SolverProfile(Choice):
     """A solver with one set of options (:mod:`safe_brachistochrone.ocp.solver_options`)."""
 
     IPOPT = "ipopt"

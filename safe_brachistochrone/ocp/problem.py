@@ -166,7 +166,7 @@ class SafeBrachistochrone(DiscreteProblem):
                 bound) or reported by the solver.
             InvalidInputError: an unknown solver.
         """
-        return solve_cold(self, Solver.of(solver), expand, guess)
+        return solve_cold(self, Solver.parse(solver), expand, guess)
 
     def resolve(
         self,

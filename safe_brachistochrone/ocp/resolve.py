@@ -227,7 +227,7 @@ def _warm_guess(problem, x_init, sigma_init, warm: Solution, t0: float, solver: 
 
 def _checked_inputs(problem, from_state, warm_start, solver):
     """``(solver, state, x_init, sigma_init)``, or :class:`InvalidInputError` naming the fault."""
-    solver = Solver.of(solver)
+    solver = Solver.parse(solver)
     if warm_start is not None and not isinstance(warm_start, Solution):
         raise InvalidInputError(
             f"warm_start must be a Solution of this problem or None, got "

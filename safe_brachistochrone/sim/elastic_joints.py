@@ -41,17 +41,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from enum import StrEnum
 
 import numpy as np
 import pinocchio as pin
 
+from cforce.choices import Choice
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.mckibben import McKibbenBank, McKibbenPair
 from safe_brachistochrone.sim.pair_scalars import PairScalars
 
 
-class JointModel(StrEnum):
+class JointModel(Choice):
     """The elastic joint model of the arm simulator (a ``str``: ``"mckibben"`` or ``"vsa"``)."""
 
     MCKIBBEN = "mckibben"
@@ -60,17 +60,9 @@ class JointModel(StrEnum):
     """Rotor-spring-link joints with a low-level rotor loop: :class:`VSAJoints`."""
 
     @classmethod
-    def parse(cls, value: JointModel | str) -> JointModel:
-        """``value`` as a :class:`JointModel` (a member or its name); another name raises."""
-        try:
-            return cls(value)
-        except ValueError:
-            known = tuple(m.value for m in cls)
-            raise InvalidInputError(
-                f"joint_model must be one of {known}, got {value!r}",
-                name="joint_model",
-                value=value,
-            ) from None
+    def what(cls) -> str:
+        """``"joint_model"``, the argument's name."""
+        return "joint_model"
 
 
 class McKibbenJoints:

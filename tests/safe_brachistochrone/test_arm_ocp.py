@@ -28,7 +28,7 @@ def test_frame_positions_and_jacobians_match_pinocchio(arm):
 
 def test_effective_mass_is_the_operational_space_inertia(arm):
     # (u^T J M^-1 J^T u)^-1 along u, with Pinocchio's M and J, is bounded by the eigenvalues of
-    # Lambda = (J M^-1 J^T)^-1 -- the quantity arm_ocp uses for the link side.
+    # Lambda = (J M^-1 J^T)^-1 -- the quantity ocp.arm uses for the link side.
     model, data = arm.model, arm.model.createData()
     qv = np.array([0.3, -0.2, 0.9])
     fid = model.getFrameId("tool")

@@ -87,7 +87,7 @@ def test_link_pressed_on_the_sensor_settles_at_the_static_torque_balance(arm, jo
     q_touch, sensor = _contact_setup(arm)
     sim = ArmSimulator(arm, joint_model, contacts=[sensor])
     q_ref = q_touch + np.array([0.0, 0.25, 0.0])
-    traj = sim.run(np.array([0.0, 0.0, 0.6]), 4.0, ArimotoController(arm, q_ref, KP, KD))
+    traj = sim.run(np.array([0.0, 0.0, 0.6]), 4.0, ArimotoController(arm, q_ref, Kp=KP, Kd=KD))
     q = traj.q[-1]
     assert np.max(np.abs(traj.qdot[-1])) < 1e-6
     model, data = arm.model, arm.model.createData()
@@ -127,7 +127,7 @@ def test_link_pressed_on_the_sensor_settles_at_the_static_torque_balance(arm, jo
 def test_arimoto_reaches_its_reference(arm, joint_model):
     q_ref = np.array([0.5, -0.4, 0.8])
     sim = ArmSimulator(arm, joint_model)
-    traj = sim.run(np.zeros(3), 3.0, ArimotoController(arm, q_ref, KP, KD))
+    traj = sim.run(np.zeros(3), 3.0, ArimotoController(arm, q_ref, Kp=KP, Kd=KD))
     assert np.all(traj.final_error(q_ref) < 2e-3)
     assert not traj.saturated.any()
     assert traj.q.shape == (3001, 3) and traj.t[-1] == pytest.approx(3.0)
@@ -145,7 +145,7 @@ def test_arimoto_reaches_its_reference(arm, joint_model):
 def test_soft_and_weak_saturates_and_logs_it(arm):
     """At 30 % stiffness the shoulder cannot give the torque a stiff PD asks for."""
     sim = ArmSimulator(arm, "mckibben")
-    ctrl = ArimotoController(arm, np.array([0.0, -1.0, 0.0]), 40.0, 4.0, sigma=0.3 * arm.sigma_max)
+    ctrl = ArimotoController(arm, np.array([0.0, -1.0, 0.0]), Kp=40.0, Kd=4.0, sigma=0.3 * arm.sigma_max)
     traj = sim.run(np.zeros(3), 0.2, ctrl)
     assert traj.saturated[:, 1].any()
     capacity = arm.actuators[1].torque_capacity(0.3 * arm.sigma_max[1], traj.q[:, 1])
@@ -165,7 +165,7 @@ def test_moving_body_and_time_varying_reference(arm):
         return pin.SE3(np.eye(3), tip + np.array([0.0, 0.0, -0.2 + 0.1 * t]))
 
     hand = ContactBody(coal.Sphere(0.05), placement, stiffness=2e4, damping=20.0, name="hand")
-    ctrl = ArimotoController(arm, lambda t: q0, KP, KD, sigma=lambda t: arm.sigma_max * 0.8)
+    ctrl = ArimotoController(arm, lambda t: q0, Kp=KP, Kd=KD, sigma=lambda t: arm.sigma_max * 0.8)
     traj = ArmSimulator(arm, "mckibben", contacts=[hand]).run(q0, 1.5, ctrl)
     assert traj.contact_names == ("hand",)
     assert traj.contact_force[:, 0].max() > 1.0
@@ -175,7 +175,7 @@ def test_moving_body_and_time_varying_reference(arm):
 
 def test_non_finite_inputs_raise(arm):
     sim = ArmSimulator(arm, "mckibben")
-    ctrl = ArimotoController(arm, np.zeros(3), KP, KD)
+    ctrl = ArimotoController(arm, np.zeros(3), Kp=KP, Kd=KD)
     with pytest.raises(NonFiniteStateError, match=r"t = 0.0000 s: q0"):
         sim.run(np.array([0.0, np.nan, 0.0]), 0.1, ctrl)
     with pytest.raises(NonFiniteStateError, match="qdot0"):
@@ -205,7 +205,7 @@ def test_diverging_state_raises_before_nan_spreads(arm):
     )  # the tip starts inside
     sim = ArmSimulator(arm, "vsa", physics_dt=1e-3, contacts=[brick])
     with pytest.raises(NonFiniteStateError, match=r"t = \d+\.\d+ s: the state is not finite"):
-        sim.run(q_touch, 1.0, ArimotoController(arm, q_touch, KP, KD))
+        sim.run(q_touch, 1.0, ArimotoController(arm, q_touch, Kp=KP, Kd=KD))
 
 
 def test_bad_arguments(arm):
@@ -281,7 +281,7 @@ def test_fast_simulator_matches_the_reference_path(arm, joint_model):
     an impact on the sensor: measured about 1e-14 rad, held to 1e-9.
     """
     q_touch, sensor = _contact_setup(arm)
-    ctrl = ArimotoController(arm, q_touch + np.array([0.0, 0.25, 0.0]), KP, KD)
+    ctrl = ArimotoController(arm, q_touch + np.array([0.0, 0.25, 0.0]), Kp=KP, Kd=KD)
     runs = [
         ArmSimulator(arm, joint_model, contacts=[sensor], reference=ref).run(
             np.array([0.0, 0.1, 0.6]), 0.6, ctrl
