@@ -20,13 +20,9 @@ The atlas of the closed loop's camera is built once and cached on disk
 
 import os
 
-from safe_brachistochrone.closed_loop import (
-    ClosedLoopConfig,
-    Law,
-    Method,
-    default_intrusion,
-    run_closed_loop,
-)
+from cforce.forces import Method
+from safe_brachistochrone.closed_loop import ClosedLoopConfig, default_intrusion, run_closed_loop
+from safe_brachistochrone.control import Law
 from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 
 quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))

@@ -26,16 +26,16 @@ from dataclasses import replace
 
 import numpy as np
 
+from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop import (
     ClosedLoopConfig,
-    Law,
-    Method,
     PersonMotion,
     default_intrusion,
     run_closed_loop,
     shared_atlas,
 )
 from safe_brachistochrone.control.free_motion import ArimotoController
+from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.sim.simulator import ArmSimulator
 
 

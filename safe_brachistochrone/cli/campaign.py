@@ -9,13 +9,9 @@ import sys
 from dataclasses import replace
 
 from cforce.cli.kit import add_subcommand, print_json
-from safe_brachistochrone.closed_loop.config import (
-    LAW_NAMES,
-    METHOD_NAMES,
-    ClosedLoopConfig,
-    Law,
-    Method,
-)
+from cforce.forces.method import Method
+from safe_brachistochrone.closed_loop.config import LAW_NAMES, METHOD_NAMES, ClosedLoopConfig
+from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import run_campaign
 from safe_brachistochrone.plotting.campaign import plot_campaign

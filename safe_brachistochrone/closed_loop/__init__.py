@@ -15,10 +15,7 @@ from .config import (
     FallbackConfig,
     ForceConfig,
     ForceMetric,
-    JointModel,
-    Law,
     LawConfig,
-    Method,
     MonitorConfig,
     TaskConfig,
     WatchdogConfig,
@@ -36,7 +33,7 @@ from .factories import make_force, make_law
 from .faults import FAULT_NAMES, FaultInjector, Frame, PerceptionWatchdog, named_fault
 from .ground_truth import TrueDistance
 from .intrusion import Intrusion, contact_parameters, planned_points, sample_intrusions
-from .outcome import OUTCOMES, Outcome, OutcomeMonitor
+from .outcome import Outcome, OutcomeMonitor
 from .perception import DepthPipeline, PerceptionConfig, shared_atlas
 from .result import ClosedLoopResult, TrialSummary, contact_metrics
 from .run import TrialSpec, default_intrusion, run_closed_loop, run_trial, run_trial_spec
@@ -45,7 +42,6 @@ __all__ = [
     "FAULT_NAMES",
     "LAW_NAMES",
     "METHOD_NAMES",
-    "OUTCOMES",
     "ClosedLoopConfig",
     "ClosedLoopController",
     "ClosedLoopResult",
@@ -58,10 +54,7 @@ __all__ = [
     "ForceMetric",
     "Frame",
     "Intrusion",
-    "JointModel",
-    "Law",
     "LawConfig",
-    "Method",
     "MonitorConfig",
     "Outcome",
     "OutcomeMonitor",

@@ -29,23 +29,9 @@ import numpy as np
 from cforce.choices import Choice
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.perception import PerceptionConfig
+from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.sim.elastic_joints import JointModel
-
-
-class Law(Choice):
-    """The stiffness law of Section IV (``safe_brachistochrone.control.laws``)."""
-
-    MAX = "MAX"
-    MIN = "MIN"
-    V_VST = "V-VST"
-    CF_VST_A = "CF-VSTa"
-    CF_VST_B = "CF-VSTb"
-    BLENDED = "blended"
-
-    @classmethod
-    def what(cls) -> str:
-        return "stiffness law"
 
 
 class ForceMetric(Choice):
@@ -213,11 +199,11 @@ class WatchdogConfig:
 
     Attributes:
         max_age: largest accepted age of the newest frame's capture, s.
-        min_valid: smallest accepted fraction of valid pixels.
+        min_valid_fraction: smallest accepted fraction of valid pixels.
     """
 
     max_age: float = 0.1
-    min_valid: float = 0.9
+    min_valid_fraction: float = 0.9
 
 
 @dataclass(frozen=True)

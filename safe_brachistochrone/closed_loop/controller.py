@@ -176,7 +176,7 @@ class ClosedLoopController:
         self.person = parts.person
         self.monitor = parts.monitor
         self.watchdog = PerceptionWatchdog(
-            max_age=config.watchdog.max_age, min_valid_fraction=config.watchdog.min_valid
+            max_age=config.watchdog.max_age, min_valid_fraction=config.watchdog.min_valid_fraction
         )
         arm = parts.arm
         self.truth = TrueDistance(arm.model, arm.collision_model)

@@ -1,7 +1,7 @@
 """The stiffness law (Section IV) and the C-force (Section III) of a closed-loop run, by enum.
 
 :func:`make_law` and :func:`make_force` set up the object named by a
-:class:`~safe_brachistochrone.closed_loop.config.Law` or
+:class:`~safe_brachistochrone.control.laws.Law` or
 :class:`~cforce.forces.method.Method` (or its name as text)
 from the gains of :class:`~safe_brachistochrone.closed_loop.config.LawConfig`
 and :class:`~safe_brachistochrone.closed_loop.config.ForceConfig`.
@@ -12,10 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from cforce.forces import COGCForce, MDCForce, PDCForce, StaticCForce
-from safe_brachistochrone.closed_loop.config import ForceConfig, Law, LawConfig, Method
+from cforce.forces.method import Method
+from safe_brachistochrone.closed_loop.config import ForceConfig, LawConfig
 from safe_brachistochrone.control.laws import (
     BlendedVST,
     CForceVST,
+    Law,
     MaxStiffness,
     MinStiffness,
     VelocityVST,

@@ -27,10 +27,6 @@ class Outcome(StrEnum):
     TIMEOUT = "timeout"
 
 
-#: The outcomes' names.
-OUTCOMES = tuple(o.value for o in Outcome)
-
-
 @dataclass
 class OutcomeMonitor:
     """Decides a run's outcome from the controller's view (see the module docstring).

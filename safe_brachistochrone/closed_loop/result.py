@@ -13,9 +13,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from safe_brachistochrone.closed_loop.config import Law, Method
+from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.intrusion import Intrusion
 from safe_brachistochrone.closed_loop.outcome import Outcome
+from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.injury.head_injury import hic
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, to express accelerations in g for HIC

@@ -57,7 +57,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safe_brachistochrone.closed_loop.config import ClosedLoopConfig, Law, Method
+from cforce.forces.method import Method
+from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.controller import (
     ClosedLoopController,
     ControllerParts,
@@ -70,6 +71,7 @@ from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, Int
 from safe_brachistochrone.closed_loop.outcome import Outcome, OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline, shared_atlas
 from safe_brachistochrone.closed_loop.result import ClosedLoopResult, TrialSummary, contact_metrics
+from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.sim.simulator import ArmSimulator
 
 #: The person's withdrawal plus this margin sets a run's duration, s.

@@ -40,11 +40,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cforce.choices import Choice
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.mckibben import McKibbenPair
 
 ArrayLike = float | Sequence[float] | np.ndarray
+
+
+class Law(Choice):
+    """A stiffness law of this module by its name in Table I (the laws' ``name``)."""
+
+    MAX = "MAX"
+    MIN = "MIN"
+    V_VST = "V-VST"
+    CF_VST_A = "CF-VSTa"
+    CF_VST_B = "CF-VSTb"
+    BLENDED = "blended"
+
+    @classmethod
+    def what(cls) -> str:
+        """``"stiffness law"``."""
+        return "stiffness law"
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,11 +36,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from safe_brachistochrone.closed_loop.config import ClosedLoopConfig, Law, Method
+from cforce.forces.method import Method
+from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
 from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
 from safe_brachistochrone.closed_loop.result import TrialSummary
 from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial_spec
+from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
@@ -279,7 +281,7 @@ def run_campaign(
         seed: seed of the intrusion distribution and the sensor noise.
         methods: C-force methods (:class:`~cforce.forces.method.Method`
             or their names ``static``, ``cog``, ``md``, ``pd``).
-        laws: stiffness laws (:class:`~safe_brachistochrone.closed_loop.config.Law`
+        laws: stiffness laws (:class:`~safe_brachistochrone.control.laws.Law`
             or their names).
         config: a :class:`~safe_brachistochrone.closed_loop.config.ClosedLoopConfig`
             (default: the shipped task).

@@ -35,7 +35,7 @@ from safe_brachistochrone.plotting.closed_loop import (
     workspace_figure,
 )
 from safe_brachistochrone.plotting.compare import comparison_figure, plot_comparison
-from safe_brachistochrone.plotting.solution import plot_solution
+from safe_brachistochrone.plotting.solution import plot_solution, solution_figure
 from safe_brachistochrone.plotting.table1 import (
     clamped_collision_figure,
     free_motion_figure,
@@ -62,6 +62,7 @@ __all__ = [
     "plot_tradeoff",
     "plot_trajectory",
     "plot_workspace",
+    "solution_figure",
     "timeline_figure",
     "tradeoff_figure",
     "trajectory_figure",

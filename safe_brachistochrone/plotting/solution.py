@@ -1,8 +1,8 @@
 """The figure of a safe-brachistochrone solution: link speed, stiffness and torque against time.
 
-:func:`plot_solution` takes a :class:`safe_brachistochrone.ocp.Solution` (any object with
-its ``t``, ``qdot``, ``sigma``, ``u``, ``T`` and ``status``) and builds a
-:class:`matplotlib.figure.Figure`, saved when a path is given.
+:func:`solution_figure` takes a :class:`safe_brachistochrone.ocp.Solution` (any object
+with its ``t``, ``qdot``, ``sigma``, ``u``, ``T`` and ``status``) and builds a
+:class:`matplotlib.figure.Figure`; :func:`plot_solution` saves it to a file.
 """
 
 from __future__ import annotations
@@ -23,11 +23,11 @@ class _Motion(Protocol):
     status: str
 
 
-def plot_solution(sol: _Motion, path: str | Path | None = None) -> Figure:
+def solution_figure(sol: _Motion) -> Figure:
     """Speed (rad/s), stiffness (N m/rad) and torque (N m) of ``sol`` against time (s).
 
     One line per joint (labelled for several joints); the torque is drawn piecewise
-    constant. Saved to ``path`` when given. Returns the figure.
+    constant.
     """
     qdot, sigma, u = (np.atleast_2d(a) for a in (sol.qdot, sol.sigma, sol.u))
     fig = Figure(figsize=(7, 7))
@@ -45,6 +45,10 @@ def plot_solution(sol: _Motion, path: str | Path | None = None) -> Figure:
     if qdot.shape[0] > 1:
         axes[0].legend()
     fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
     return fig
+
+
+def plot_solution(sol: _Motion, path: str | Path) -> Path:
+    """Save :func:`solution_figure` of ``sol`` to ``path``; return the path."""
+    solution_figure(sol).savefig(path)
+    return Path(path)

@@ -35,6 +35,7 @@ def tradeoff_figure(points: Points, xlabel: str = "injury bound") -> Figure:
     return fig
 
 
-def plot_tradeoff(points: Points, path: str | Path, xlabel: str = "injury bound") -> None:
-    """Save :func:`tradeoff_figure` of ``points`` to ``path``."""
+def plot_tradeoff(points: Points, path: str | Path, xlabel: str = "injury bound") -> Path:
+    """Save :func:`tradeoff_figure` of ``points`` to ``path``; return the path."""
     tradeoff_figure(points, xlabel).savefig(path)
+    return Path(path)

@@ -38,6 +38,7 @@ def trajectory_figure(traj: Trajectory, target: np.ndarray, joint_names: Sequenc
 
 def plot_trajectory(
     traj: Trajectory, target: np.ndarray, joint_names: Sequence[str], path: str | Path
-) -> None:
-    """Save :func:`trajectory_figure` to ``path``."""
+) -> Path:
+    """Save :func:`trajectory_figure` to ``path``; return the path."""
     trajectory_figure(traj, target, joint_names).savefig(path, dpi=120)
+    return Path(path)
