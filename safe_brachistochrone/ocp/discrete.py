@@ -23,7 +23,7 @@ from safe_brachistochrone.ocp.transcription import (
     BUILD_LOCK,
     NLP,
     Layout,
-    rk4_function,
+    step_function,
     transcribe,
 )
 
@@ -181,7 +181,7 @@ class DiscreteProblem:
         """The transcription's RK4 accumulated over the ``N`` intervals (built once)."""
         if self._guess_step is None:
             with BUILD_LOCK:
-                step = rk4_function(self.plant.ode, self.plant.n, self.substeps, "guess")
+                step = step_function(self.plant, self.substeps, "guess")
                 self._guess_step = step.mapaccum("guess_run", self.N)
         return self._guess_step
 

@@ -50,7 +50,10 @@ class Plant:
         link_residual: casadi Function ``(x[4n], qdd[n], sigma[n]) -> r[n]`` (N m), the
             link dynamics in inverse form (``rnea(q, qd, qdd) + D qd - sigma (theta - q)``),
             which :attr:`Scheme.HERMITE_SIMPSON` needs; or ``None``.
-        omega_max: fastest natural frequency, rad/s (picks the RK4 substeps).
+        omega_max: fastest natural frequency, rad/s (picks the substeps).
+        flow: casadi Function ``(x[4n], u[n], sigma[n], h) -> x(h)``, the exact motion
+            over ``h`` seconds under constant ``u`` and ``sigma``, or ``None`` (then the
+            transcription integrates ``ode`` by RK4).
         safety_lower: lower bound of the injury ratios (see ``safety``).
         scheme: the transcription of the dynamics.
     """
@@ -77,6 +80,7 @@ class Plant:
     omega_max: float = 0.0
     safety_lower: float = -np.inf
     scheme: Scheme = Scheme.MULTIPLE_SHOOTING
+    flow: ca.Function | None = None
 
     @property
     def torque_scale(self) -> np.ndarray:
@@ -90,6 +94,41 @@ def _stiffest_safe(grid: np.ndarray, v_grid: np.ndarray, qdot: np.ndarray) -> np
     ok = v_grid[None, :] >= np.abs(qdot).reshape(-1, 1) / 0.95
     last = np.where(ok.any(axis=1), ok.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1), 0)
     return grid[last].reshape(qdot.shape)
+
+
+def joint_flow(joint: VSAJoint) -> ca.Function:
+    """The motion of the joint over ``h`` s under constant ``u`` and ``sigma``.
+
+    Without damping the joint splits, in the centre-of-inertia angle
+    ``c = (J_l q + J_r theta) / M`` (``M = J_l + J_r``) and the spring deflection
+    ``d = theta - q``, into a double integrator, ``M c'' = u``, and a harmonic oscillator,
+    ``d'' = u / J_r - omega^2 d`` with ``omega^2 = sigma (1/J_l + 1/J_r)``: both have
+    closed-form solutions, so the flow is exact however many oscillation periods ``h``
+    spans (RK4 needs ``omega h`` small). The link's viscous damping ``D`` is added by
+    Strang splitting (half a step of ``J_l qdd = -D qd``, exact, on either side of the
+    undamped flow): second order in ``D h / J_l``, which the re-check measures.
+    """
+    J_l, J_r = joint.link_inertia, joint.rotor_inertia
+    M = J_l + J_r
+    x = ca.SX.sym("x", 4)
+    u, s, h = ca.SX.sym("u"), ca.SX.sym("s"), ca.SX.sym("h")
+    half_decay = ca.exp(-0.5 * joint.damping * h / J_l)
+    q, qd, th, thd = x[0], x[1] * half_decay, x[2], x[3]
+    c, cd = (J_l * q + J_r * th) / M, (J_l * qd + J_r * thd) / M
+    d, dd = th - q, thd - qd
+    w = ca.sqrt(s * (1.0 / J_l + 1.0 / J_r))
+    d_eq = u / (J_r * w**2)
+    cos_wh, sin_wh = ca.cos(w * h), ca.sin(w * h)
+    c1, cd1 = c + cd * h + 0.5 * u * h**2 / M, cd + u * h / M
+    d1 = d_eq + (d - d_eq) * cos_wh + dd * sin_wh / w
+    dd1 = -(d - d_eq) * w * sin_wh + dd * cos_wh
+    x1 = ca.vertcat(
+        c1 - J_r / M * d1,
+        (cd1 - J_r / M * dd1) * half_decay,
+        c1 + J_l / M * d1,
+        cd1 + J_l / M * dd1,
+    )
+    return ca.Function("flow", [x, u, s, h], [x1])
 
 
 def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
@@ -133,4 +172,5 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         ),
         omega_max=joint.natural_frequency(joint.sigma_max),
         scheme=Scheme.MULTIPLE_SHOOTING,
+        flow=joint_flow(joint),
     )

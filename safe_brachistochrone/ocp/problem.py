@@ -34,7 +34,7 @@ from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import Safety
 from safe_brachistochrone.ocp.arm import DEFAULT_IMPACT_FRAMES, arm_plant
 from safe_brachistochrone.ocp.discrete import DiscreteProblem, check_settings
-from safe_brachistochrone.ocp.modes import Solver
+from safe_brachistochrone.ocp.modes import Scheme, Solver
 from safe_brachistochrone.ocp.plant import Plant, joint_plant
 from safe_brachistochrone.ocp.recheck import simulate
 from safe_brachistochrone.ocp.resolve import resolve as resolve_from_state
@@ -154,18 +154,23 @@ class SafeBrachistochrone(DiscreteProblem):
     def solve(
         self,
         solver: Solver | str = Solver.IPOPT,
-        expand: bool = True,
+        expand: bool | None = None,
         guess: np.ndarray | None = None,
     ) -> Solution:
         """Solve from rest at ``q0`` to rest at ``qf`` (cold start from :meth:`initial_guess`,
-        or from ``guess``, a physical decision vector). ``expand`` builds the solver on the
-        SX graph (faster evaluations).
+        or from ``guess``, a physical decision vector), guarded against local minima
+        (:func:`~safe_brachistochrone.ocp.solve.solve_cold`). ``expand`` builds the solver
+        on the SX graph (faster evaluations, slower to build); ``None`` expands the
+        collocation of the arm and keeps the one joint's mapped intervals (built in
+        milliseconds, their derivatives once for one interval).
 
         Raises:
             InfeasibleProblem: known before solving (the message names the binding
                 bound) or reported by the solver.
             InvalidInputError: an unknown solver.
         """
+        if expand is None:
+            expand = self.plant.scheme is Scheme.HERMITE_SIMPSON
         return solve_cold(self, Solver.parse(solver), expand, guess)
 
     def resolve(

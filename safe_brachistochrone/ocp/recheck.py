@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from safe_brachistochrone.errors import SolverError
 from safe_brachistochrone.ocp.plant import Plant
 from safe_brachistochrone.ocp.solution import Solution
-from safe_brachistochrone.ocp.transcription import Layout, collapsed_count, rk4_function
+from safe_brachistochrone.ocp.transcription import Layout, collapsed_count
 
 CHECK_TOLERANCES = {"dynamics": 1e-3, "bounds": 1e-6, "injury": 1e-2}
 """Largest relative re-checked violations for which a converged solve counts as a success.
@@ -29,26 +29,65 @@ where it is enforced (the RK4 substeps or collocation midpoints), an O(dt^2) eff
 """
 
 
+def _rk4_substep(plant: Plant) -> ca.Function:
+    """One RK4 step over the fraction ``[a, b]`` of an interval of ``dt`` s, ``sigma`` linear
+    from ``s0`` to ``s1`` over the interval: ``(x, u, s0, s1, dt, a, b) -> x_next``."""
+    n = plant.n
+    x, u = ca.SX.sym("x", 4 * n), ca.SX.sym("u", n)
+    s0, s1 = ca.SX.sym("s0", n), ca.SX.sym("s1", n)
+    dt, a, b = ca.SX.sym("dt"), ca.SX.sym("a"), ca.SX.sym("b")
+    h = dt * (b - a)
+    sa, sm, sb = s0 + a * (s1 - s0), s0 + 0.5 * (a + b) * (s1 - s0), s0 + b * (s1 - s0)
+    k1 = plant.ode(x, u, sa)
+    k2 = plant.ode(x + 0.5 * h * k1, u, sm)
+    k3 = plant.ode(x + 0.5 * h * k2, u, sm)
+    k4 = plant.ode(x + h * k3, u, sb)
+    return ca.Function(
+        "rk4_sub", [x, u, s0, s1, dt, a, b], [x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)]
+    )
+
+
 def fine_check_function(plant: Plant, N: int, substeps: int, x_scale: np.ndarray) -> ca.Function:
     """``(X, U, S, dt (1, N), P) -> (dynamics, injury excess, excess below the lower bound)``.
 
-    The node states against a 16 times finer RK4 re-integration of each interval
-    (largest error relative to the state scales ``x_scale``), and the injury ratios at
-    every fine substep and node (largest ``r - 1`` and ``safety_lower - r``). Built once
-    per problem, evaluated in one call (only three numbers leave CasADi).
+    The node states against a 16 times finer RK4 re-integration of the plant's ODE on
+    each interval (largest error relative to the state scales ``x_scale``; independent
+    of the transcription's own integrator, which may be an exact flow), and the injury
+    ratios at every fine substep and node (largest ``r - 1`` and ``safety_lower - r``).
+    The fine steps are a loop (``mapaccum``), not an unrolled graph, so the check builds
+    in milliseconds; it is evaluated in one call (only three numbers leave CasADi).
     """
     n = plant.n
     m = 16 * substeps
     n_p = plant.safety.size1_in(2)
+    fracs = np.arange(m + 1) / m
+    acc = _rk4_substep(plant).mapaccum("fine_acc", m)
+    x0, u = ca.MX.sym("x0", 4 * n), ca.MX.sym("u", n)
+    s0, s1, h = ca.MX.sym("s0", n), ca.MX.sym("s1", n), ca.MX.sym("h")
+    interval = ca.Function(
+        "fine_interval",
+        [x0, u, s0, s1, h],
+        [
+            acc(
+                x0,
+                ca.repmat(u, 1, m),
+                ca.repmat(s0, 1, m),
+                ca.repmat(s1, 1, m),
+                ca.repmat(h, 1, m),
+                ca.DM(fracs[:-1]).T,
+                ca.DM(fracs[1:]).T,
+            )
+        ],
+    )
     X = ca.MX.sym("X", 4 * n, N + 1)
     U = ca.MX.sym("U", n, N)
     S = ca.MX.sym("S", n, N + 1)
     dt = ca.MX.sym("dt", 1, N)
     P = ca.MX.sym("P", n_p, N + 1)
-    fine = rk4_function(plant.ode, n, m, "fine").map(N, "serial")
-    X_end, samples = fine(X[:, :-1], U, S[:, :-1], S[:, 1:], dt)
+    samples = interval.map(N, "serial")(X[:, :-1], U, S[:, :-1], S[:, 1:], dt)
+    X_end = samples[:, m - 1 :: m]
     dyn = ca.mmax(ca.fabs(X_end - X[:, 1:]) / ca.repmat(ca.DM(x_scale), 1, N))
-    frac = ca.DM(np.tile(np.arange(1, m + 1) / m, N)).T
+    frac = ca.DM(np.tile(fracs[1:], N)).T
     k_of = np.repeat(np.arange(N), m)
     S_fine = S[:, k_of] + ca.repmat(frac, n, 1) * (S[:, k_of + 1] - S[:, k_of])
     r = plant.safety.map(N + 1 + N * m, "serial")(
@@ -58,20 +97,56 @@ def fine_check_function(plant: Plant, N: int, substeps: int, x_scale: np.ndarray
     return ca.Function("fine_check", [X, U, S, dt, P], [dyn, ca.mmax(r) - 1.0, lower - ca.mmin(r)])
 
 
-def _bound_violation(plant: Plant, S: np.ndarray, U: np.ndarray, dt: np.ndarray) -> float:
+def _bound_violations(plant: Plant, S: np.ndarray, U: np.ndarray, dt: np.ndarray) -> dict:
     """The largest relative excess over the stiffness, torque and stiffness-rate bounds (>= 0)."""
-    bounds = [
+    stiffness = max(
         np.max((plant.sigma_min[:, None] - S) / plant.sigma_min[:, None]),
         np.max((S - plant.sigma_max[:, None]) / plant.sigma_max[:, None]),
-    ]
+    )
+    torque = 0.0
     if plant.torque_max is not None:
-        bounds.append(np.max(np.abs(U) / plant.torque_max[:, None] - 1))
-    else:
+        torque = np.max(np.abs(U) / plant.torque_max[:, None] - 1)
+    if plant.capacity is not None:
         lim = plant.capacity[:, None] * np.minimum(S[:, :-1], S[:, 1:])
-        bounds.append(np.max(np.abs(U) / lim - 1))
+        torque = max(torque, np.max(np.abs(U) / lim - 1))
+    rate = 0.0
     if plant.sigma_rate_max is not None:
-        bounds.append(np.max(np.abs(np.diff(S, axis=1)) / (plant.sigma_rate_max[:, None] * dt) - 1))
-    return max(float(max(bounds)), 0.0)
+        active = dt > 0
+        excess = np.abs(np.diff(S, axis=1))[:, active] / (
+            plant.sigma_rate_max[:, None] * dt[active]
+        )
+        rate = np.max(excess - 1, initial=0.0)
+    return {
+        "stiffness": max(float(stiffness), 0.0),
+        "torque": max(float(torque), 0.0),
+        "stiffness_rate": max(float(rate), 0.0),
+    }
+
+
+_CHECK_NAMES = {
+    "dynamics": "dynamics (node states against a finer re-integration)",
+    "bounds": "bounds",
+    "injury": "injury bound",
+}
+
+
+def describe_failure(violations: dict, status: str, converged: bool) -> str:
+    """Why a solve is not a success: the solver's status, and each check over its tolerance
+    with its size (``"injury bound: 3.8 % over the bound (tolerance 1 %)"``)."""
+    parts = [] if converged else [f"the solver did not converge (status {status!r})"]
+    for key, tol in CHECK_TOLERANCES.items():
+        value = violations.get(key, 0.0)
+        if value > tol:
+            detail = ""
+            if key == "bounds":
+                worst = max(
+                    ("stiffness", "torque", "stiffness_rate"), key=lambda k: violations.get(k, 0)
+                )
+                detail = f" ({worst.replace('_', ' ')})"
+            parts.append(
+                f"{_CHECK_NAMES[key]}{detail}: {100 * value:.3g} % over (tolerance {100 * tol:g} %)"
+            )
+    return "; ".join(parts)
 
 
 def extract_solution(
@@ -103,11 +178,8 @@ def extract_solution(
     t[-1] = float(T)
     X, S, U = X[:, c:], S[:, c:], U[:, c:]
     injury = max(over, under, 0.0)
-    violations = {
-        "dynamics": dyn,
-        "bounds": _bound_violation(plant, S, U, np.diff(t)),
-        "injury": injury,
-    }
+    bounds = _bound_violations(plant, S, U, np.diff(t))
+    violations = {"dynamics": dyn, "bounds": max(bounds.values()), "injury": injury, **bounds}
     squeeze = (lambda a: a[0]) if n == 1 else (lambda a: a)
     return Solution(
         T=float(T),
@@ -122,7 +194,7 @@ def extract_solution(
         status="",
         iterations=0,
         solve_time_s=0.0,
-        max_violation=max(violations.values()),
+        max_violation=max(dyn, violations["bounds"], injury),
         violations=violations,
     )
 

@@ -110,6 +110,13 @@ class Solution:
             bounds, relative) and ``injury`` (relative excess of the speed over the
             injury bound at the nodes and on the fine re-integration).
         solver: ``"ipopt"`` or ``"sqpmethod"``.
+        failure: why the solve is not a success, with the size of each failed check
+            against its tolerance (empty for a success).
+        guard: how the cold solve guarded against a local minimum (the certificate or
+            the starts compared; empty for a re-solve).
+        T_error_s: estimated distance of ``T`` from the optimum of the continuous
+            problem, s: ``|T(N) - T(N/2)|`` (first-order convergence in ``N``), or
+            ``None`` when not estimated (:meth:`SafeBrachistochrone.refine`).
         warm_multipliers: a re-solve that started from multipliers of the previous
             solution (shifted onto its grid or carried); ``False`` for a cold solve.
         warm: the solver's final point, for warm-starting a re-solve (not serialised).
@@ -130,8 +137,25 @@ class Solution:
     max_violation: float
     violations: dict[str, float] = field(default_factory=dict)
     solver: str = "ipopt"
+    failure: str = ""
+    guard: str = ""
+    T_error_s: float | None = None
     warm_multipliers: bool = field(default=False, compare=False)
     warm: WarmStart | None = field(default=None, repr=False, compare=False)
+
+    def __repr__(self) -> str:
+        head = (
+            f"Solution(T={self.T:.6g} s, N={self.N}, success={self.success}, "
+            f"status={self.status!r}, iterations={self.iterations}, "
+            f"solve_time_s={self.solve_time_s:.3g}"
+        )
+        if self.T_error_s is not None:
+            head += f", T_error_s={self.T_error_s:.3g}"
+        if self.guard:
+            head += f", guard={self.guard!r}"
+        if self.failure:
+            head += f", failure={self.failure!r}"
+        return head + ")"
 
     @property
     def N(self) -> int:

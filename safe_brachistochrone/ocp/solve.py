@@ -13,11 +13,13 @@ import time
 from dataclasses import replace
 
 import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
 
 from safe_brachistochrone.errors import InfeasibleProblem, SolverError
 from safe_brachistochrone.ocp.discrete import DiscreteProblem
 from safe_brachistochrone.ocp.modes import Solver, SolverProfile, StartKind
-from safe_brachistochrone.ocp.recheck import CHECK_TOLERANCES, extract_solution
+from safe_brachistochrone.ocp.recheck import CHECK_TOLERANCES, describe_failure, extract_solution
 from safe_brachistochrone.ocp.solution import Solution, WarmStart
 from safe_brachistochrone.ocp.transcription import NLP, collapsed_count
 
@@ -86,9 +88,8 @@ def run_solver(
     if status in ("Infeasible_Problem_Detected", "infeasible") or "nfeasib" in status:
         raise _infeasible(problem, profile, status, nlp, out, z)
     sol = extract_solution(problem.plant, nlp.layout, problem.fine_check(), z * nlp.scale, p)
-    success = bool(stats.get("success", False)) and all(
-        sol.violations[k] <= tol for k, tol in CHECK_TOLERANCES.items()
-    )
+    converged = bool(stats.get("success", False))
+    success = converged and all(sol.violations[k] <= tol for k, tol in CHECK_TOLERANCES.items())
     warm = WarmStart(
         start=start,
         z=z * nlp.scale,
@@ -104,8 +105,117 @@ def run_solver(
         iterations=int(stats.get("iter_count", -1)),
         solve_time_s=elapsed_s,
         solver=profile.plugin,
+        failure="" if success else describe_failure(sol.violations, status, converged),
         warm=warm,
     )
+
+
+CERTIFICATE_MARGIN = 0.005
+"""The relative margin of the fixed-stiffness certificate: the solve is accepted as the
+global optimum of its discretisation when no motion of ``(1 - margin) T`` exists."""
+
+
+def _fixed(problem: DiscreteProblem, bounds, sigma=None, T=None):
+    """``bounds`` (scaled ``(lbx, ubx)``) with the stiffness held at ``sigma`` (N m/rad, per
+    joint) and/or the final time at ``T`` (s)."""
+    nlp = problem.nlp(StartKind.REST)
+    lbx, ubx = bounds[0].copy(), bounds[1].copy()
+    _, _, i_s, _ = nlp.layout.split(np.arange(nlp.layout.size))
+    if sigma is not None:
+        value = np.repeat(np.asarray(sigma, float)[:, None], i_s.shape[1], axis=1)
+        lbx[i_s] = ubx[i_s] = value / nlp.scale[i_s]
+    if T is not None:
+        lbx[0] = ubx[0] = T / nlp.scale[0]
+    return lbx, ubx
+
+
+def _timescaled(problem: DiscreteProblem, z: np.ndarray, T: float) -> np.ndarray:
+    """The physical decision vector ``z`` with its final time set to ``T`` (s)."""
+    z = z.copy()
+    z[0] = T
+    return z
+
+
+def lp_motion(problem, profile, expand, z, T, bounds, params):
+    """A motion of final time ``T`` (s) at the stiffness held by ``bounds``, or ``None`` when
+    none exists: the scaled decision vector.
+
+    At fixed stiffness and fixed ``T`` every constraint of the transcription is linear in
+    the states and torques (the flow, the rest conditions, ``qdot / v_max(sigma)``,
+    ``u - c sigma``), so ``g(z) = g(z_0) + J (z - z_0)`` exactly with the solver's own
+    constraint Jacobian ``J``, and the question is a linear program, which HiGHS decides
+    globally. ``z`` is a physical decision vector to linearise at.
+    """
+    nlp = problem.nlp(StartKind.REST)
+    lbx, ubx = _fixed(problem, bounds, T=T)
+    z0 = np.clip(_timescaled(problem, z, T) / nlp.scale, lbx, ubx)
+    jac = problem.solver_function(StartKind.REST, profile, expand).get_function("nlp_jac_g")
+    out = jac(x=z0, p=params)
+    g0 = np.asarray(out["g"]).ravel()
+    J = out["jac_g_x"].sparse().tocsr()
+    lo, hi = nlp.lbg - g0 + J @ z0, nlp.ubg - g0 + J @ z0
+    eq = nlp.lbg == nlp.ubg
+    up, down = ~eq & np.isfinite(hi), ~eq & np.isfinite(lo)
+    A_ub = sparse.vstack([J[up], -J[down]]).tocsc()
+    res = linprog(
+        np.zeros(z0.size),
+        A_ub=A_ub if A_ub.shape[0] else None,
+        b_ub=np.concatenate([hi[up], -lo[down]]) if A_ub.shape[0] else None,
+        A_eq=J[eq],
+        b_eq=lo[eq],
+        bounds=np.column_stack([lbx, ubx]),
+        method="highs",
+    )
+    return res.x if res.status == 0 else None
+
+
+def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=None):
+    """Minimum time at one stiffness, certified global for its discretisation.
+
+    After the NLP solve, the linear program :func:`lp_motion` asks for a motion of
+    ``(1 - CERTIFICATE_MARGIN) T``; if one exists, bisection with the same linear program
+    between the lower bound ``T_lower`` and the NLP's ``T`` finds the fastest feasible time
+    to that margin, and the NLP is re-solved from there. Returns ``(solution, guard)``.
+    """
+    nlp = problem.nlp(StartKind.REST)
+    if sigma is not None:
+        bounds = _fixed(problem, bounds, sigma=sigma)
+        z0 = np.clip(z0, bounds[0], bounds[1])
+    sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    if not sol.success:
+        return sol, "no certificate: the solve failed"
+    margin = CERTIFICATE_MARGIN
+    if (
+        lp_motion(problem, profile, expand, sol.warm.z, (1 - margin) * sol.T, bounds, params)
+        is None
+    ):
+        return sol, f"certified: no motion at this stiffness is {100 * margin:g} % faster (LP)"
+    lo, hi = problem.T_lower, (1 - margin) * sol.T
+    z_hi = sol.warm.z
+    while hi - lo > 0.25 * margin * hi:
+        mid = 0.5 * (lo + hi)
+        z_mid = lp_motion(problem, profile, expand, z_hi, mid, bounds, params)
+        if z_mid is None:
+            lo = mid
+        else:
+            hi, z_hi = mid, z_mid * nlp.scale
+    better = run_solver(problem, StartKind.REST, profile, expand, z_hi / nlp.scale, bounds, params)
+    if better.success and better.T <= hi * (1 + 1e-6):
+        return better, f"certified by LP bisection (a local solve had {sol.T:.6g} s)"
+    return replace(
+        better,
+        success=False,
+        failure=(
+            f"a local minimum at {sol.T:.6g} s; the LP finds motions of {hi:.6g} s, which the "
+            f"re-solve did not keep ({better.T:.6g} s)"
+        ),
+    ), "failed"
+
+
+def _best(candidates):
+    """The fastest successful solution of ``candidates``, else the first."""
+    ok = [c for c in candidates if c.success]
+    return min(ok, key=lambda c: c.T) if ok else candidates[0]
 
 
 def solve_cold(
@@ -115,7 +225,18 @@ def solve_cold(
     guess: np.ndarray | None = None,
 ) -> Solution:
     """Solve from rest at ``q0`` to rest at ``qf``, from ``guess`` (physical decision
-    vector) or the straight-line guess (:meth:`DiscreteProblem.initial_guess`).
+    vector) or the straight-line guess (:meth:`DiscreteProblem.initial_guess`), guarded
+    against local minima of the one joint's problem:
+
+    - at fixed stiffness (``sigma_min == sigma_max``) the transcription is linear in the
+      states and torques once ``T`` is fixed, so the solve is certified global (up to
+      :data:`CERTIFICATE_MARGIN`) by proving ``(1 - margin) T`` infeasible, and re-solved
+      from the faster motion when it is not;
+    - with variable stiffness, the solve from the guess is compared with one started
+      from the certified optimum at ``sigma_min`` (a variable-stiffness motion can be
+      no slower than a fixed-stiffness one), and the faster success is returned.
+
+    Plants with gravity (the arm) are solved once from the guess.
 
     Raises:
         InfeasibleProblem: known before solving (the message names the binding
@@ -125,7 +246,36 @@ def solve_cold(
     profile = SolverProfile.IPOPT if solver is Solver.IPOPT else SolverProfile.SQP
     nlp = problem.nlp(StartKind.REST)
     z0 = (problem.initial_guess() if guess is None else guess) / nlp.scale
-    x_bounds = problem.bounds(StartKind.REST)
+    bounds = problem.bounds(StartKind.REST)
     T_ref = problem.guess_profile(problem.q0, problem.qf)[0]
     params = problem.params(T_ref, problem.q0)
-    return run_solver(problem, StartKind.REST, profile, expand, z0, x_bounds, params)
+    plant = problem.plant
+    t_start = time.perf_counter()
+    if plant.gravity is not None or plant.n != 1 or profile is not SolverProfile.IPOPT:
+        return run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    if np.all(plant.sigma_min == plant.sigma_max):
+        sol, guard = _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params)
+    else:
+        free = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+        soft, soft_guard = _solve_fixed_stiffness(
+            problem, profile, expand, z0, bounds, params, sigma=plant.sigma_min
+        )
+        candidates = [free]
+        if soft.success:
+            candidates.append(
+                run_solver(
+                    problem,
+                    StartKind.REST,
+                    profile,
+                    expand,
+                    soft.warm.z / nlp.scale,
+                    bounds,
+                    params,
+                )
+            )
+        sol = _best(candidates)
+        guard = (
+            f"best of {len(candidates)} starts (the guess; the optimum at sigma_min, "
+            f"{soft.T:.6g} s, {soft_guard})"
+        )
+    return replace(sol, guard=guard, solve_time_s=time.perf_counter() - t_start)

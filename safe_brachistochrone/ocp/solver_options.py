@@ -18,7 +18,6 @@ def ipopt_options(profile: SolverProfile, tol: float) -> dict:
         "tol": tol,
         "max_iter": 3000,
         "acceptable_iter": 0,
-        "mumps_pivtol": 1e-2,
     }
     if profile is SolverProfile.IPOPT:
         ipopt["mu_strategy"] = "adaptive"

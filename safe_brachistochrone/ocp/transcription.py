@@ -12,8 +12,9 @@ and the injury bound as relative constraints ``c(x, sigma, p) <= 0``. The transc
   linear in between (the state ``sigma`` under a piecewise-constant rate),
   with ``|sigma_{k+1} - sigma_k| <= sigma_rate_max dt`` when a rate bound is set;
 - the dynamics by one of two named schemes (:class:`~safe_brachistochrone.ocp.modes.Scheme`):
-  :attr:`~Scheme.MULTIPLE_SHOOTING`, each interval integrated by ``substeps`` RK4
-  steps, the injury bound at every node and every RK4 substep state; or
+  :attr:`~Scheme.MULTIPLE_SHOOTING`, each interval integrated in ``substeps`` steps
+  (the plant's exact flow under the substep's stiffness where it has one, as the
+  one joint does, else RK4), the injury bound at every node and every substep state; or
   :attr:`~Scheme.HERMITE_SIMPSON` collocation for plants with an inverse-dynamics
   residual (the arm), the link accelerations as variables and the bound at nodes
   and midpoints;
@@ -73,6 +74,30 @@ def rk4_function(ode: ca.Function, n: int, substeps: int, name: str) -> ca.Funct
         xk = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         samples.append(xk)
     return ca.Function(name, [x, u, s0, s1, dt], [xk, ca.horzcat(*samples)])
+
+
+def flow_function(flow: ca.Function, n: int, substeps: int, name: str) -> ca.Function:
+    """As :func:`rk4_function`, with each substep the exact ``flow`` under the substep's
+    midpoint stiffness (exact for constant ``sigma``; second order in its change)."""
+    x = ca.SX.sym("x", 4 * n)
+    u = ca.SX.sym("u", n)
+    s0 = ca.SX.sym("s0", n)
+    s1 = ca.SX.sym("s1", n)
+    dt = ca.SX.sym("dt")
+    samples = []
+    xk = x
+    for i in range(substeps):
+        xk = flow(xk, u, s0 + (i + 0.5) / substeps * (s1 - s0), dt / substeps)
+        samples.append(xk)
+    return ca.Function(name, [x, u, s0, s1, dt], [xk, ca.horzcat(*samples)])
+
+
+def step_function(plant: Plant, substeps: int, name: str) -> ca.Function:
+    """``(x, u, sigma0, sigma1, dt) -> (x_end, X_samples)`` of one interval: the plant's
+    exact flow where it has one, else RK4 of its ODE."""
+    if plant.flow is not None:
+        return flow_function(plant.flow, plant.n, substeps, name)
+    return rk4_function(plant.ode, plant.n, substeps, name)
 
 
 @dataclass(frozen=True)
@@ -205,20 +230,30 @@ def _hermite_simpson(g: _Constraints, plant: Plant, lay: Layout, extras, X, S, U
     g.add("injury", plant.safety.map(N, "serial")(XM, S_mid, P[:, :-1]), lo_r, 1.0)
 
 
+def interval_function(plant: Plant, substeps: int) -> ca.Function:
+    """One interval of the multiple-shooting transcription as one SX Function:
+    ``(x, u, sigma0, sigma1, dt, p) -> (x_end, r (n_c, substeps))``, the end state and the
+    injury ratios at every substep state (``sigma`` linear over the interval). Mapped over
+    the intervals, its derivatives are built once for one interval."""
+    n = plant.n
+    step = step_function(plant, substeps, "step")
+    x, u = ca.SX.sym("x", 4 * n), ca.SX.sym("u", n)
+    s0, s1, dt = ca.SX.sym("s0", n), ca.SX.sym("s1", n), ca.SX.sym("dt")
+    p = ca.SX.sym("p", plant.safety.size1_in(2))
+    x_end, samples = step(x, u, s0, s1, dt)
+    frac = np.arange(1, substeps + 1) / substeps
+    ratios = [plant.safety(samples[:, i], s0 + frac[i] * (s1 - s0), p) for i in range(substeps)]
+    return ca.Function("interval", [x, u, s0, s1, dt, p], [x_end, ca.horzcat(*ratios)])
+
+
 def _multiple_shooting(g: _Constraints, plant: Plant, N: int, substeps: int, X, S, U, dt, P, xs):
-    """RK4 continuity of each interval and the injury bound at node 0 and every substep state."""
-    n, lo_r = plant.n, plant.safety_lower
-    step = rk4_function(plant.ode, n, substeps, "step").map(N, "serial")
-    X_end, X_samples = step(X[:, :-1], U, S[:, :-1], S[:, 1:], dt)
+    """Continuity of each interval and the injury bound at node 0 and every substep state."""
+    lo_r = plant.safety_lower
+    interval = interval_function(plant, substeps).map(N, "serial")
+    X_end, R = interval(X[:, :-1], U, S[:, :-1], S[:, 1:], dt, P[:, :-1])
     g.add("dynamics", (X_end - X[:, 1:]) / xs, 0.0, 0.0)
-    # The last substep of each interval is the next node; sigma interpolated linearly.
-    frac = np.tile(np.arange(1, substeps + 1) / substeps, N)
-    k_of = np.repeat(np.arange(N), substeps)
-    S_sub = S[:, k_of] + ca.repmat(ca.DM(frac).T, n, 1) * (S[:, k_of + 1] - S[:, k_of])
     g.add("injury", plant.safety(X[:, 0], S[:, 0], P[:, 0]), lo_r, 1.0)
-    g.add(
-        "injury", plant.safety.map(N * substeps, "serial")(X_samples, S_sub, P[:, k_of]), lo_r, 1.0
-    )
+    g.add("injury", R, lo_r, 1.0)
 
 
 def _path_bounds(g: _Constraints, plant: Plant, N: int, S, U, dt) -> None:

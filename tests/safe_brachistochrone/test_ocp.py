@@ -9,7 +9,7 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import linprog
 
-from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
+from safe_brachistochrone import InfeasibleProblem, InvalidInputError, VSAJoint
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
 from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
 from safe_brachistochrone.plotting.solution import plot_solution
@@ -156,10 +156,12 @@ def test_time_converges_as_N_doubles():
 def test_resimulation_reaches_the_target_within_the_bound(design_solution):
     problem, sol = design_solution
     t, x, sigma = problem.simulate(sol)
-    # DOP853 at rtol 1e-10 against the transcription's RK4: the end state agrees to 1e-6.
-    assert x[0, -1] == pytest.approx(1.0, abs=1e-6)
-    assert np.abs(x[1, -1]) < 1e-5 and np.abs(x[3, -1]) < 1e-5
-    assert x[2, -1] == pytest.approx(1.0, abs=1e-6)
+    # DOP853 at rtol 1e-10 against the transcription's flow, which holds each substep's
+    # stiffness at its midpoint value (exact at constant stiffness, second order in the
+    # stiffness change of a substep): measured 7.4e-6 rad at the end; 2e-5 allowed.
+    assert x[0, -1] == pytest.approx(1.0, abs=2e-5)
+    assert np.abs(x[1, -1]) < 1e-4 and np.abs(x[3, -1]) < 1e-4
+    assert x[2, -1] == pytest.approx(1.0, abs=2e-5)
     # Between the constraint points the bound holds to the stated discretisation tolerance.
     assert np.max(sigma[0] * np.abs(x[1]) / 60.0 - 1) < CHECK_TOLERANCES["injury"]
 
@@ -228,10 +230,10 @@ def test_resolve_from_a_perturbed_state(design_solution, k):
 def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
     problem, sol = design_solution
     state = sol.state_at(6)
-    # From the straight-line guess with zero multipliers the SQP diverges (OSQP then
-    # refuses its QP): a SolverError naming the way out, not CasADi's RuntimeError.
-    with pytest.raises(SolverError, match="solver='ipopt'"):
-        problem.resolve(state, warm_start=None, solver="sqpmethod")
+    # From the straight-line guess with zero multipliers the SQP diverges: a failure that
+    # says so, not a success and not CasADi's RuntimeError.
+    cold = problem.resolve(state, warm_start=None, solver="sqpmethod")
+    assert not cold.success and "did not converge" in cold.failure and "dynamics" in cold.failure
     with pytest.raises(InvalidInputError, match="finite time"):
         problem.resolve(replace(state, t=float("nan")), warm_start=sol)
     with pytest.raises(InvalidInputError, match="missing 'sigma'"):
@@ -301,7 +303,10 @@ def test_resolve_under_the_other_injury_bounds(bound):
         assert by_sqp.success and by_ipopt.success
         assert by_sqp.T == pytest.approx(by_ipopt.T, rel=1e-4)
         if eps == 0.0:
-            assert by_sqp.warm_multipliers and by_sqp.iterations <= 1
+            # On the plan: at most two SQP steps with the plan's multipliers (measured: 0
+            # under the ISO bound, 2 under the HIC table, whose interpolation the QP
+            # linearises).
+            assert by_sqp.warm_multipliers and by_sqp.iterations <= 2
 
 
 def test_hic_bound_solves():
