@@ -185,13 +185,17 @@ def run(args: argparse.Namespace) -> None:
         out["safety"] = safety.describe()
         print_json(out)
     else:
-        print(f"T = {sol.T:.6f} s  ({sol.status}, {sol.iterations} iterations, "
-              f"{sol.solve_time_s:.3f} s)")
+        print(
+            f"T = {sol.T:.6f} s  ({sol.status}, {sol.iterations} iterations, "
+            f"{sol.solve_time_s:.3f} s)"
+        )
         print(
             "  re-checked violations: "
             + ", ".join(f"{k} {v:.2e}" for k, v in sol.violations.items())
         )
-        print(f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, "
-              f"peak speed {max(abs(sol.qdot)):.4g} rad/s")
+        print(
+            f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, "
+            f"peak speed {max(abs(sol.qdot)):.4g} rad/s"
+        )
     if not sol.success:
         raise CommandFailed(f"the solve did not succeed: {sol.status}, violations {sol.violations}")

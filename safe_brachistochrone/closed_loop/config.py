@@ -50,7 +50,6 @@ class ForceMetric(Choice):
         return "force metric"
 
 
-
 #: The names of the laws and C-forces, as the command line spells them.
 LAW_NAMES = tuple(m.value for m in Law)
 METHOD_NAMES = tuple(m.value for m in Method)

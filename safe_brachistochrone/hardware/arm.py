@@ -11,8 +11,9 @@ import pinocchio as pin
 
 from cforce.resources import models_dir
 from cforce.robot import available_robots, check_geometry, make_capsules, read_urdf
-from safe_brachistochrone.errors import ModelError
+from safe_brachistochrone.errors import InvalidInputError, ModelError
 from safe_brachistochrone.hardware.mckibben import McKibbenPair
+from safe_brachistochrone.hardware.vsa import VSAJoint
 
 ACTUATOR_FILE = "actuators.toml"
 ACTUATOR_FORMAT = 1
@@ -73,6 +74,29 @@ class Arm:
     def damping(self) -> np.ndarray:
         """Viscous damping of each joint, N m s/rad."""
         return np.array([a.damping for a in self.actuators])
+
+    def vsa_joint(self, j: int, q=None, *, ideal: bool = False) -> VSAJoint:
+        """Joint ``j`` of the arm as a one-joint :class:`VSAJoint`, the others held at ``q``.
+
+        The link inertia is ``M(q)[j, j]`` (Pinocchio's CRBA; ``q`` defaults to zeros),
+        the rotor inertia, stiffness range and damping those of the joint's McKibben
+        pair, the stiffness rate bounded by ``(sigma_max - sigma_min) / tau_p`` with the
+        muscles' pressure time constant ``tau_p``, and the torque bounded by the pair's
+        capacity ``c sigma`` (``ideal=True``: by ``c sigma_max`` at any stiffness, the
+        ideal actuator).
+
+        Raises:
+            InvalidInputError: ``j`` is not a joint index, or ``q`` is not ``nq`` finite angles.
+        """
+        if isinstance(j, bool) or not isinstance(j, int | np.integer) or not 0 <= j < self.nq:
+            raise InvalidInputError(f"joint index must be in [0, {self.nq}), got {j!r}")
+        q = np.zeros(self.nq) if q is None else np.asarray(q, dtype=float)
+        if q.shape != (self.nq,) or not np.all(np.isfinite(q)):
+            raise InvalidInputError(f"q must be {self.nq} finite angles (rad), got {q!r}")
+        inertia = float(pin.crba(self.model, self.model.createData(), q)[j, j])
+        act = self.actuators[int(j)]
+        rate = (act.sigma_max - act.sigma_min) / act.pressure_time_constant
+        return act.to_vsa_joint(inertia, sigma_rate_max=rate, coupled=not ideal)
 
 
 def available_arms() -> list[str]:

@@ -347,7 +347,13 @@ class McKibbenPair(_PairPhysics, _PairInverse):
         """Stiffness at ``fraction`` of the largest total pressure (1.0 = 100 %), N m/rad."""
         return self.sigma_max * fraction
 
-    def to_vsa_joint(self, link_inertia: float, sigma_rate_max: float | None = None) -> VSAJoint:
+    def to_vsa_joint(
+        self,
+        link_inertia: float,
+        sigma_rate_max: float | None = None,
+        *,
+        coupled: bool = False,
+    ) -> VSAJoint:
         """The simplified rotor-spring-link joint of the optimiser (module docstring).
 
         Stiffness ``sigma_s = stiffness_per_pressure * P_t`` in
@@ -358,6 +364,8 @@ class McKibbenPair(_PairPhysics, _PairInverse):
         Args:
             link_inertia: ``J_l``, the link inertia about the joint axis, kg m^2.
             sigma_rate_max: bound on ``|d sigma / dt|``, N m/(rad s), or None.
+            coupled: keep the pair's coupling ``|u| <= c sigma``; ``False`` gives the
+                ideal actuator (the torque bound of 100 % at any stiffness).
         """
         return VSAJoint(
             link_inertia=float(link_inertia),
@@ -367,6 +375,7 @@ class McKibbenPair(_PairPhysics, _PairInverse):
             sigma_max=self.sigma_max,
             sigma_rate_max=sigma_rate_max,
             damping=self.damping,
+            torque_per_stiffness=self.torque_per_stiffness if coupled else None,
         )
 
 

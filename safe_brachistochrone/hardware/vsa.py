@@ -10,6 +10,13 @@ with the rotor torque ``|u| <= torque_max``, the stiffness
 ``sigma_min <= sigma <= sigma_max`` (N m/rad) and, optionally,
 ``|d sigma / dt| <= sigma_rate_max``. The elastic torque ``sigma (theta - q)``
 is what the joint transmits to the link.
+
+An antagonistic McKibben pair couples torque and stiffness: both grow with the
+muscles' pressures, so the torque it can give is at most ``c sigma``
+(``torque_per_stiffness``, rad; :mod:`~safe_brachistochrone.hardware.mckibben`).
+A joint with ``torque_per_stiffness=None`` is the *ideal* actuator, whose torque
+bound does not depend on its stiffness. The joints of the shipped arm, with their
+coupling, come from :meth:`safe_brachistochrone.hardware.arm.Arm.vsa_joint`.
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ class VSAJoint:
         sigma_max: stiffest stiffness, N m/rad.
         sigma_rate_max: bound on ``|d sigma/dt|``, N m/(rad s); ``None`` for none.
         damping: viscous damping on the link, N m s/rad (0 in the optimiser's model).
+        torque_per_stiffness: ``c`` of the McKibben coupling ``|u| <= c sigma``, rad, or
+            ``None`` for the ideal actuator (no coupling).
     """
 
     link_inertia: float
@@ -41,6 +50,7 @@ class VSAJoint:
     sigma_max: float
     sigma_rate_max: float | None = None
     damping: float = 0.0
+    torque_per_stiffness: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("link_inertia", "rotor_inertia", "torque_max", "sigma_min", "sigma_max"):
@@ -59,8 +69,26 @@ class VSAJoint:
                 "VSAJoint.sigma_rate_max must be positive and finite or None, got "
                 f"{self.sigma_rate_max!r}"
             )
+        c = self.torque_per_stiffness
+        if c is not None and (
+            isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c) or c <= 0
+        ):
+            raise ModelError(
+                f"VSAJoint.torque_per_stiffness must be positive and finite or None, got {c!r}"
+            )
         if not math.isfinite(self.damping) or self.damping < 0:
             raise ModelError(f"VSAJoint.damping must be non-negative, got {self.damping!r}")
+
+    @property
+    def ideal(self) -> bool:
+        """Whether the torque bound is independent of the stiffness (no McKibben coupling)."""
+        return self.torque_per_stiffness is None
+
+    def torque_limit(self, sigma: float) -> float:
+        """The largest rotor torque at stiffness ``sigma``, N m: ``min(torque_max, c sigma)``."""
+        if self.torque_per_stiffness is None:
+            return self.torque_max
+        return min(self.torque_max, self.torque_per_stiffness * sigma)
 
     @property
     def total_inertia(self) -> float:

@@ -33,8 +33,9 @@ class Plant:
         safety_params: ``(q0, qf, N) -> (n_p, N + 1)`` node parameters of ``safety``.
         sigma_min, sigma_max: stiffness bounds, N m/rad.
         sigma_rate_max: stiffness-rate bounds, N m/(rad s), or ``None``.
-        torque_max: ``|u| <= torque_max`` (N m), or ``None`` when ``capacity`` is used.
-        capacity: ``|u| <= capacity * sigma`` (rad), or ``None``.
+        torque_max: ``|u| <= torque_max`` (N m), or ``None``.
+        capacity: ``|u| <= capacity * sigma`` (rad), or ``None``; at least one of the two
+            is set.
         gravity: casadi Function ``q -> g(q)`` (N m) or ``None`` (no gravity).
         inertia: ``q -> (n, n)`` numpy link inertia matrix (kg m^2), for the initial guess.
         rotor_inertia: kg m^2 per joint.
@@ -135,7 +136,7 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
     """The one-joint plant: link and rotor on a spring, the injury bound on ``qdot``.
 
     ``J_l qdd = sigma (theta - q) - D qd`` and ``J_r thetadd = u - sigma (theta - q)``
-    with ``|u| <= torque_max``; the bound is ``|qdot| / v_max(sigma) <= 1`` for the
+    with ``|u| <= torque_max`` and, for a McKibben joint, ``|u| <= c sigma``; the bound is ``|qdot| / v_max(sigma) <= 1`` for the
     speed limit ``limit`` of the joint's injury bound. Transcribed by multiple shooting.
     """
     x = ca.SX.sym("x", 4)
@@ -161,7 +162,7 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         sigma_max=np.array([joint.sigma_max]),
         sigma_rate_max=None if joint.sigma_rate_max is None else np.array([joint.sigma_rate_max]),
         torque_max=np.array([joint.torque_max]),
-        capacity=None,
+        capacity=None if joint.ideal else np.array([joint.torque_per_stiffness]),
         gravity=None,
         inertia=lambda q: np.array([[joint.link_inertia]]),
         rotor_inertia=np.array([joint.rotor_inertia]),

@@ -212,6 +212,36 @@ def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=N
     ), "failed"
 
 
+def at_rest(problem: DiscreteProblem) -> Solution:
+    """The solution of a motion that is no motion (``q0 == qf``): ``T = 0`` exactly, one
+    interval of zero length, at rest at ``sigma_max`` with the spring holding gravity."""
+    p = problem.plant
+    q = problem.q0
+    hold = np.zeros(p.n) if p.gravity is None else np.asarray(p.gravity(q), float).ravel()
+    theta = q + hold / p.sigma_max
+    two = lambda v: np.repeat(np.asarray(v, float)[:, None], 2, axis=1)  # noqa: E731
+    squeeze = (lambda a: a[0]) if p.n == 1 else (lambda a: a)
+    zero = np.zeros((p.n, 2))
+    return Solution(
+        T=0.0,
+        t=np.zeros(2),
+        q=squeeze(two(q)),
+        qdot=squeeze(zero),
+        theta=squeeze(two(theta)),
+        theta_dot=squeeze(zero),
+        sigma=squeeze(two(p.sigma_max)),
+        u=squeeze(hold[:, None]),
+        success=True,
+        status="at_target",
+        iterations=0,
+        solve_time_s=0.0,
+        max_violation=0.0,
+        violations={"dynamics": 0.0, "bounds": 0.0, "injury": 0.0},
+        solver="none",
+        guard="q0 == qf: no motion, T = 0",
+    )
+
+
 def _best(candidates):
     """The fastest successful solution of ``candidates``, else the first."""
     ok = [c for c in candidates if c.success]
@@ -236,13 +266,16 @@ def solve_cold(
       from the certified optimum at ``sigma_min`` (a variable-stiffness motion can be
       no slower than a fixed-stiffness one), and the faster success is returned.
 
-    Plants with gravity (the arm) are solved once from the guess.
+    Plants with gravity (the arm) are solved once from the guess. ``q0 == qf`` returns
+    :func:`at_rest` (``T = 0``).
 
     Raises:
         InfeasibleProblem: known before solving (the message names the binding
             bound) or reported by the solver.
     """
     problem.check_feasible()
+    if np.array_equal(problem.q0, problem.qf):
+        return at_rest(problem)
     profile = SolverProfile.IPOPT if solver is Solver.IPOPT else SolverProfile.SQP
     nlp = problem.nlp(StartKind.REST)
     z0 = (problem.initial_guess() if guess is None else guess) / nlp.scale

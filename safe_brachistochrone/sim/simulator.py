@@ -72,8 +72,6 @@ class Command(NamedTuple):
 Controller = Callable[[float, np.ndarray, np.ndarray], Command]
 
 
-
-
 def _reference_forward_dynamics(
     model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray
 ) -> np.ndarray:
