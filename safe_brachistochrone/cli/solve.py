@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import math
 import tomllib
+from dataclasses import asdict
 from pathlib import Path
 
 from cforce.cli.kit import CommandFailed, add_subcommand, print_json
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
+from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.iso15066 import BODY_REGIONS
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety, Safety
@@ -30,6 +32,7 @@ JOINT_KEYS = (
     "sigma_max",
     "sigma_rate_max",
     "damping",
+    "torque_per_stiffness",
 )
 
 
@@ -41,7 +44,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  safe-brachistochrone solve --safety linear:K=60 --json\n"
         "  safe-brachistochrone solve --safety hic:0.05,lever=0.1 --joint rotor_inertia=0.1\n"
         "  safe-brachistochrone solve --safety iso15066:chest --N 200 --plot sb.png\n"
-        "  safe-brachistochrone solve --config problem.toml --json\n",
+        "  safe-brachistochrone solve --config problem.toml --json\n"
+        "  safe-brachistochrone solve --arm-joint 1 --safety linear:K=6 --qf 1.2 --rtol 0.01\n",
         run,
     )
     parser.add_argument(
@@ -53,6 +57,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--joint",
         help=f"joint parameters key=value,... ({', '.join(JOINT_KEYS)}); "
         "defaults: " + ", ".join(f"{k}={v}" for k, v in DEFAULT_JOINT.items()),
+    )
+    parser.add_argument(
+        "--arm-joint",
+        type=int,
+        metavar="J",
+        help="solve for joint J of the shipped arm (its McKibben pair, torque |u| <= c sigma "
+        "and stiffness-rate bound; the other joints at zero) instead of --joint",
+    )
+    parser.add_argument(
+        "--ideal",
+        action="store_true",
+        help="with --arm-joint: the ideal actuator (torque bound independent of stiffness)",
+    )
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        help="refine N (doubling) until the estimated discretisation error of T is below "
+        "RTOL of T (default: solve on N only)",
     )
     parser.add_argument(
         "--config", help="TOML file with [joint], [problem] (q0, qf, N) and safety = '...'"
@@ -150,16 +172,27 @@ def build(args: argparse.Namespace):
         if getattr(args, key) is not None:
             problem[key] = getattr(args, key)
     spec = args.safety or config.get("safety") or "linear:K=60"
-    return VSAJoint(**joint_kw), parse_safety(str(spec)), problem
+    if args.arm_joint is not None:
+        if args.joint or config.get("joint"):
+            raise InvalidInputError(
+                "--arm-joint replaces the joint: give it without --joint/[joint]"
+            )
+        joint = load_arm().vsa_joint(args.arm_joint, ideal=args.ideal)
+    else:
+        if args.ideal:
+            raise InvalidInputError("--ideal needs --arm-joint")
+        joint = VSAJoint(**joint_kw)
+    return joint, parse_safety(str(spec)), problem
 
 
 def run(args: argparse.Namespace) -> None:
     """Solve the problem of ``args`` and print the result (JSON with ``--json``)."""
     joint, safety, problem = build(args)
     try:
-        sol = SafeBrachistochrone(
+        ocp = SafeBrachistochrone(
             joint, safety, float(problem["q0"]), float(problem["qf"]), int(problem["N"])
-        ).solve()
+        )
+        sol = ocp.solve() if args.rtol is None else ocp.refine(rtol=args.rtol)
     except InfeasibleProblem as exc:
         raise CommandFailed(f"infeasible: {exc}") from None
     if args.plot:
@@ -175,6 +208,10 @@ def run(args: argparse.Namespace) -> None:
                 "solve_time_s",
                 "max_violation",
                 "violations",
+                "failure",
+                "guard",
+                "T_error_s",
+                "N",
                 "t",
                 "sigma",
                 "qdot",
@@ -183,6 +220,7 @@ def run(args: argparse.Namespace) -> None:
             )
         }
         out["safety"] = safety.describe()
+        out["joint"] = asdict(joint)
         print_json(out)
     else:
         print(
@@ -197,5 +235,9 @@ def run(args: argparse.Namespace) -> None:
             f"  stiffness {min(sol.sigma):.3g}-{max(sol.sigma):.3g} N m/rad, "
             f"peak speed {max(abs(sol.qdot)):.4g} rad/s"
         )
+        if sol.T_error_s is not None:
+            print(f"  discretisation error of T: about {sol.T_error_s:.3g} s (N = {sol.N})")
+        if sol.guard:
+            print(f"  local-minimum guard: {sol.guard}")
     if not sol.success:
-        raise CommandFailed(f"the solve did not succeed: {sol.status}, violations {sol.violations}")
+        raise CommandFailed(f"the solve did not succeed: {sol.failure}")

@@ -136,8 +136,10 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
     """The one-joint plant: link and rotor on a spring, the injury bound on ``qdot``.
 
     ``J_l qdd = sigma (theta - q) - D qd`` and ``J_r thetadd = u - sigma (theta - q)``
-    with ``|u| <= torque_max`` and, for a McKibben joint, ``|u| <= c sigma``; the bound is ``|qdot| / v_max(sigma) <= 1`` for the
-    speed limit ``limit`` of the joint's injury bound. Transcribed by multiple shooting.
+    with ``|u| <= torque_max`` and, for a McKibben joint, ``|u| <= c sigma``; the bound is
+    ``|qdot| / v_max(sigma) <= 1`` for the speed limit ``limit`` of the joint's injury
+    bound. Transcribed by multiple shooting: at fixed stiffness by the exact flow
+    (:func:`joint_flow`), else by RK4.
     """
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u")
@@ -173,5 +175,6 @@ def joint_plant(joint: VSAJoint, limit: SpeedLimit) -> Plant:
         ),
         omega_max=joint.natural_frequency(joint.sigma_max),
         scheme=Scheme.MULTIPLE_SHOOTING,
-        flow=joint_flow(joint),
+        # The flow is exact at constant stiffness; RK4 follows a changing one to 4th order.
+        flow=joint_flow(joint) if joint.sigma_min == joint.sigma_max else None,
     )

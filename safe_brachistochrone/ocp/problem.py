@@ -25,11 +25,13 @@ lower bound exceeds ``T_max`` raises :class:`InfeasibleProblem` naming it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import replace
 
 import numpy as np
 
-from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.errors import InvalidInputError, SolverError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import Safety
 from safe_brachistochrone.ocp.arm import DEFAULT_IMPACT_FRAMES, arm_plant
@@ -172,6 +174,46 @@ class SafeBrachistochrone(DiscreteProblem):
         if expand is None:
             expand = self.plant.scheme is Scheme.HERMITE_SIMPSON
         return solve_cold(self, Solver.parse(solver), expand, guess)
+
+    def with_intervals(self, N: int) -> SafeBrachistochrone:
+        """The same problem on ``N`` intervals (substeps picked anew)."""
+        return SafeBrachistochrone(
+            self.joint, self.safety, self.q0, self.qf, N, None, self.rho, self.T_max, self.tol,
+            _plant=self.plant, _arm=self.arm,
+        )  # fmt: skip
+
+    def refine(self, rtol: float = 0.01, N_max: int = 800, solver: Solver | str = Solver.IPOPT):
+        """Solve on ``N``, ``2N``, ``4N``... intervals until the discretisation error is below
+        ``rtol`` of ``T``, and return the last solution with its ``T_error_s``.
+
+        The error of ``T(N)`` is estimated as ``|T(N) - T(N/2)|``: the optimum converges in
+        ``N`` at first order (piecewise-constant torques), so the error of ``T(N)`` is about
+        the last change. The first estimate compares ``N`` with ``N/2`` (at least 4). An
+        estimate counts only on a grid of at least two intervals per period of the fastest
+        oscillation (``omega_max T / N <= pi``): on coarser grids ``T`` can stall before
+        it converges (measured: 3.797 s at ``N = 25``, 3.763 at 50, 3.426 at 100, 3.358 at
+        400 for a joint of period 0.07 s).
+
+        Raises:
+            InvalidInputError: ``rtol`` not in (0, 1) or ``N_max`` below ``N``.
+            SolverError: a solve on the way failed (the message names its ``N`` and why).
+        """
+        if not 0 < rtol < 1:
+            raise InvalidInputError(f"rtol must be in (0, 1), got {rtol!r}")
+        if not isinstance(N_max, int) or N_max < self.N:
+            raise InvalidInputError(f"N_max must be an integer >= N = {self.N}, got {N_max!r}")
+        coarse = self.with_intervals(max(4, self.N // 2)).solve(solver)
+        problem, fine = self, self.solve(solver)
+        while True:
+            for sol, N in ((coarse, max(4, problem.N // 2)), (fine, problem.N)):
+                if not sol.success:
+                    raise SolverError(f"refine: the solve on N = {N} failed: {sol.failure}")
+            error = abs(coarse.T - fine.T)
+            resolved = self.plant.omega_max * fine.T / problem.N <= math.pi
+            if (resolved and error <= rtol * fine.T) or 2 * problem.N > N_max:
+                return replace(fine, T_error_s=error)
+            problem, coarse = problem.with_intervals(2 * problem.N), fine
+            fine = problem.solve(solver)
 
     def resolve(
         self,

@@ -156,12 +156,10 @@ def test_time_converges_as_N_doubles():
 def test_resimulation_reaches_the_target_within_the_bound(design_solution):
     problem, sol = design_solution
     t, x, sigma = problem.simulate(sol)
-    # DOP853 at rtol 1e-10 against the transcription's flow, which holds each substep's
-    # stiffness at its midpoint value (exact at constant stiffness, second order in the
-    # stiffness change of a substep): measured 7.4e-6 rad at the end; 2e-5 allowed.
-    assert x[0, -1] == pytest.approx(1.0, abs=2e-5)
-    assert np.abs(x[1, -1]) < 1e-4 and np.abs(x[3, -1]) < 1e-4
-    assert x[2, -1] == pytest.approx(1.0, abs=2e-5)
+    # DOP853 at rtol 1e-10 against the transcription's RK4: the end state agrees to 1e-6.
+    assert x[0, -1] == pytest.approx(1.0, abs=1e-6)
+    assert np.abs(x[1, -1]) < 1e-5 and np.abs(x[3, -1]) < 1e-5
+    assert x[2, -1] == pytest.approx(1.0, abs=1e-6)
     # Between the constraint points the bound holds to the stated discretisation tolerance.
     assert np.max(sigma[0] * np.abs(x[1]) / 60.0 - 1) < CHECK_TOLERANCES["injury"]
 
