@@ -13,11 +13,18 @@ and the ``resolve_near_*`` ones from 0.01 % slower (within
 ``SafeBrachistochrone.ON_PATH``, so the previous multipliers are kept), each beside
 a cold IPOPT re-solve from the same state; ``arm_resolve_*`` the arm's
 warm re-solve from node 10 of its solution, beside IPOPT warm-started there.
+``family_*``: a family of seeded one-joint problems nobody tuned (:func:`family_problems`:
+fixed and variable stiffness, ideal and McKibben-coupled, long motions over many
+oscillation periods, N from 25 to 400), each solved from nothing (the build included)
+with the guarded solve and with the plain one (one IPOPT run from the guess): median and
+worst time, successes, and how often the plain solve stopped more than 1 % above the
+guarded one (a local minimum).
 All times are wall-clock seconds (keys ending in ``_s``).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -128,9 +135,64 @@ def _arm() -> dict:
     return out
 
 
+def family_problems(seed: int, count: int) -> list[tuple[VSAJoint, float, float, int]]:
+    """``count`` seeded one-joint problems ``(joint, K_sigma (N m/s), dq (rad), N)``.
+
+    Link and rotor inertia 0.01-0.2 kg m^2, torque 2-20 N m, ``sigma_max`` 20-2000 N m/rad,
+    half of them at fixed stiffness and the rest over a range down to 10 % of it, a third
+    McKibben-coupled (``c`` from ``torque_max / sigma_max``), motions 0.2-2 rad, ``K`` such
+    that the speed limit at ``sigma_max`` is 0.3-3 rad/s, and ``N`` 25-400.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(count):
+        sigma_max = float(10 ** rng.uniform(np.log10(20), np.log10(2000)))
+        torque = float(rng.uniform(2, 20))
+        fixed = i % 2 == 0
+        joint = VSAJoint(
+            link_inertia=float(rng.uniform(0.01, 0.2)),
+            rotor_inertia=float(rng.uniform(0.01, 0.2)),
+            torque_max=torque,
+            sigma_min=sigma_max if fixed else float(rng.uniform(0.1, 1.0)) * sigma_max,
+            sigma_max=sigma_max,
+            torque_per_stiffness=torque / sigma_max if i % 3 == 1 else None,
+        )
+        K = float(rng.uniform(0.3, 3.0)) * sigma_max
+        out.append((joint, K, float(rng.uniform(0.2, 2.0)), int(rng.integers(25, 401))))
+    return out
+
+
+def _family(quick: bool) -> dict:
+    """The guarded and the plain solve over :func:`family_problems` (module docstring)."""
+    guarded_s, plain_s, successes, local = [], [], 0, 0
+    problems = family_problems(2026, 4 if quick else 12)
+    for joint, K, dq, N in problems:
+        times = {}
+        for guard in (True, False):
+            start = time.perf_counter()
+            sol = SafeBrachistochrone(joint, LinearSafety(K_sigma=K), 0.0, dq, N=N).solve(
+                guard=guard
+            )
+            times[guard] = (time.perf_counter() - start, sol)
+        guarded_s.append(times[True][0])
+        plain_s.append(times[False][0])
+        successes += times[True][1].success
+        if times[True][1].success and times[False][1].T > 1.01 * times[True][1].T:
+            local += 1
+    return {
+        "family_problems": len(problems),
+        "family_successes": successes,
+        "family_median_s": float(np.median(guarded_s)),
+        "family_worst_s": float(np.max(guarded_s)),
+        "family_plain_median_s": float(np.median(plain_s)),
+        "family_plain_worst_s": float(np.max(plain_s)),
+        "family_plain_local_minima": local,
+    }
+
+
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring (the arm left out when ``quick``)."""
-    out = _joint(quick)
+    out = _joint(quick) | _family(quick)
     if not quick:
         out |= _arm()
     return out

@@ -4,11 +4,12 @@ The scenario (all SI units;
 :class:`~safe_brachistochrone.experiments.one_joint.CompareScenario` holds every
 number):
 
-* The joint is the shipped arm's base yaw: its McKibben pair as the
+* The joint is one joint of the shipped arm: its McKibben pair as the
   optimiser's rotor-spring-link :class:`~safe_brachistochrone.hardware.vsa.VSAJoint`
-  (``McKibbenPair.to_vsa_joint``), with the link inertia of the arm about the
-  yaw axis at ``q = 0`` (Pinocchio's CRBA). It moves rest to rest from
-  ``q0`` to ``qf``.
+  (:meth:`~safe_brachistochrone.hardware.arm.Arm.vsa_joint`), with the link inertia
+  of the arm about its axis at ``q = 0`` (Pinocchio's CRBA), the pair's torque
+  capacity ``|u| <= c sigma`` and its stiffness-rate bound, as the laws have them. It
+  moves rest to rest from ``q0`` to ``qf``.
 * The injury bound is the paper's linear rule ``sigma |qdot| <= K`` (Eq. 1,
   :class:`~safe_brachistochrone.injury.safety.LinearSafety`), at every instant: an
   unforeseen impact may come at any time. The *injury ratio* is

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from cforce.forces import StaticCForce
 from cforce.grid import CGrid
@@ -130,8 +129,7 @@ class OneJointSetup:
         if s.K_sigma <= 0:
             raise InvalidInputError(f"K_sigma must be positive (N m/s), got {s.K_sigma}")
         self.actuator = act = arm.actuators[j]
-        inertia = pin.crba(arm.model, arm.model.createData(), np.zeros(arm.nq))[j, j]
-        self.joint = act.to_vsa_joint(link_inertia=float(inertia))
+        self.joint = arm.vsa_joint(j)
         self.capacity_per_sigma = act.torque_per_stiffness
         self.range = StiffnessRange.from_actuators([act])
         grid = CGrid([lower], [upper], [s.cells])

@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
-from safe_brachistochrone.ocp.modes import SolverProfile, StartKind
+from safe_brachistochrone.ocp.modes import Scheme, SolverProfile, StartKind
 from safe_brachistochrone.ocp.plant import Plant
 from safe_brachistochrone.ocp.recheck import fine_check_function
 from safe_brachistochrone.ocp.solver_options import nlpsol_options
@@ -163,7 +163,11 @@ class DiscreteProblem:
         key = (start, profile, expand)
         if key not in self._solvers:
             nlp = self.nlp(start)
-            opts = nlpsol_options(profile, self.tol, expand)
+            # MUMPS's pivot tolerance: 1e-2 for the arm's collocation (at the default
+            # 1e-6 IPOPT crawled for thousands of iterations); the default for the one
+            # joint (1e-2 made each of its iterations 10 times slower).
+            collocation = self.plant.scheme is Scheme.HERMITE_SIMPSON
+            opts = nlpsol_options(profile, self.tol, expand, 1e-2 if collocation else None)
             name = f"sb_{start.value}_{profile.value.replace('-', '_')}"
             with BUILD_LOCK:
                 self._solvers[key] = ca.nlpsol(name, profile.plugin, nlp.nlp, opts)

@@ -158,13 +158,15 @@ class SafeBrachistochrone(DiscreteProblem):
         solver: Solver | str = Solver.IPOPT,
         expand: bool | None = None,
         guess: np.ndarray | None = None,
+        guard: bool = True,
     ) -> Solution:
         """Solve from rest at ``q0`` to rest at ``qf`` (cold start from :meth:`initial_guess`,
         or from ``guess``, a physical decision vector), guarded against local minima
         (:func:`~safe_brachistochrone.ocp.solve.solve_cold`). ``expand`` builds the solver
         on the SX graph (faster evaluations, slower to build); ``None`` expands the
         collocation of the arm and keeps the one joint's mapped intervals (built in
-        milliseconds, their derivatives once for one interval).
+        milliseconds, their derivatives once for one interval). ``guard=False`` runs one
+        solve from the guess, without the certificate or the second start.
 
         Raises:
             InfeasibleProblem: known before solving (the message names the binding
@@ -173,7 +175,7 @@ class SafeBrachistochrone(DiscreteProblem):
         """
         if expand is None:
             expand = self.plant.scheme is Scheme.HERMITE_SIMPSON
-        return solve_cold(self, Solver.parse(solver), expand, guess)
+        return solve_cold(self, Solver.parse(solver), expand, guess, guard)
 
     def with_intervals(self, N: int) -> SafeBrachistochrone:
         """The same problem on ``N`` intervals (substeps picked anew)."""

@@ -169,47 +169,56 @@ def lp_motion(problem, profile, expand, z, T, bounds, params):
     return res.x if res.status == 0 else None
 
 
-def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=None):
-    """Minimum time at one stiffness, certified global for its discretisation.
-
-    After the NLP solve, the linear program :func:`lp_motion` asks for a motion of
-    ``(1 - CERTIFICATE_MARGIN) T``; if one exists, bisection with the same linear program
-    between the lower bound ``T_lower`` and the NLP's ``T`` finds the fastest feasible time
-    to that margin, and the NLP is re-solved from there. Returns ``(solution, guard)``.
-    """
+def _bisect(problem, profile, expand, sol, bounds, params):
+    """The fastest feasible time between ``T_lower`` and ``sol.T`` to 2 %, by bisection with
+    :func:`lp_motion`: ``(T (s), physical decision vector)``."""
     nlp = problem.nlp(StartKind.REST)
-    if sigma is not None:
-        bounds = _fixed(problem, bounds, sigma=sigma)
-        z0 = np.clip(z0, bounds[0], bounds[1])
-    sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
-    if not sol.success:
-        return sol, "no certificate: the solve failed"
-    margin = CERTIFICATE_MARGIN
-    if (
-        lp_motion(problem, profile, expand, sol.warm.z, (1 - margin) * sol.T, bounds, params)
-        is None
-    ):
-        return sol, f"certified: no motion at this stiffness is {100 * margin:g} % faster (LP)"
-    lo, hi = problem.T_lower, (1 - margin) * sol.T
-    z_hi = sol.warm.z
-    while hi - lo > 0.25 * margin * hi:
+    lo, hi, z_hi = problem.T_lower, sol.T, sol.warm.z
+    while hi - lo > 0.02 * hi:
         mid = 0.5 * (lo + hi)
         z_mid = lp_motion(problem, profile, expand, z_hi, mid, bounds, params)
         if z_mid is None:
             lo = mid
         else:
             hi, z_hi = mid, z_mid * nlp.scale
-    better = run_solver(problem, StartKind.REST, profile, expand, z_hi / nlp.scale, bounds, params)
-    if better.success and better.T <= hi * (1 + 1e-6):
-        return better, f"certified by LP bisection (a local solve had {sol.T:.6g} s)"
-    return replace(
-        better,
-        success=False,
-        failure=(
-            f"a local minimum at {sol.T:.6g} s; the LP finds motions of {hi:.6g} s, which the "
-            f"re-solve did not keep ({better.T:.6g} s)"
-        ),
-    ), "failed"
+    return hi, z_hi
+
+
+def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=None):
+    """Minimum time at one stiffness, certified global for its discretisation.
+
+    After the NLP solve, the linear program :func:`lp_motion` asks for a motion of
+    ``(1 - CERTIFICATE_MARGIN) T``. If none exists the solve is certified. Otherwise it
+    was a local minimum: bisection with the same linear program (:func:`_bisect`) finds
+    the fastest feasible time to 2 %, the NLP is re-solved from that motion, and the
+    certificate is asked again (up to three rounds). Returns ``(solution, guard)``.
+    """
+    nlp = problem.nlp(StartKind.REST)
+    if sigma is not None:
+        bounds = _fixed(problem, bounds, sigma=sigma)
+        z0 = np.clip(z0, bounds[0], bounds[1])
+    sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    margin, local = CERTIFICATE_MARGIN, []
+    for _ in range(3):
+        if not sol.success:
+            return sol, "no certificate: the solve failed"
+        faster = (1 - margin) * sol.T
+        if lp_motion(problem, profile, expand, sol.warm.z, faster, bounds, params) is None:
+            how = (
+                f" after local minima at {', '.join(f'{t:.6g}' for t in local)} s" if local else ""
+            )
+            return (
+                sol,
+                f"certified: no motion at this stiffness is {100 * margin:g} % faster (LP){how}",
+            )
+        local.append(sol.T)
+        _, z_hi = _bisect(problem, profile, expand, sol, bounds, params)
+        sol = run_solver(problem, StartKind.REST, profile, expand, z_hi / nlp.scale, bounds, params)
+    failure = (
+        f"local minima at {', '.join(f'{t:.6g}' for t in local)} s: the linear program finds "
+        "faster motions, which three re-solves did not certify"
+    )
+    return replace(sol, success=False, failure=failure), "not certified"
 
 
 def at_rest(problem: DiscreteProblem) -> Solution:
@@ -253,10 +262,12 @@ def solve_cold(
     solver: Solver = Solver.IPOPT,
     expand: bool = True,
     guess: np.ndarray | None = None,
+    guard: bool = True,
 ) -> Solution:
     """Solve from rest at ``q0`` to rest at ``qf``, from ``guess`` (physical decision
     vector) or the straight-line guess (:meth:`DiscreteProblem.initial_guess`), guarded
-    against local minima of the one joint's problem:
+    (unless ``guard`` is false: one solve from the guess) against local minima of the one
+    joint's problem:
 
     - at fixed stiffness (``sigma_min == sigma_max``) the transcription is linear in the
       states and torques once ``T`` is fixed, so the solve is certified global (up to
@@ -284,7 +295,7 @@ def solve_cold(
     params = problem.params(T_ref, problem.q0)
     plant = problem.plant
     t_start = time.perf_counter()
-    if plant.gravity is not None or plant.n != 1 or profile is not SolverProfile.IPOPT:
+    if not guard or plant.gravity is not None or plant.n != 1 or profile is not SolverProfile.IPOPT:
         return run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
     if np.all(plant.sigma_min == plant.sigma_max):
         sol, guard = _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params)

@@ -10,8 +10,9 @@ from __future__ import annotations
 from safe_brachistochrone.ocp.modes import SolverProfile
 
 
-def ipopt_options(profile: SolverProfile, tol: float) -> dict:
-    """IPOPT's options for a cold (``IPOPT``) or warm (``IPOPT_WARM``) start, tolerance ``tol``."""
+def ipopt_options(profile: SolverProfile, tol: float, pivtol: float | None = None) -> dict:
+    """IPOPT's options for a cold (``IPOPT``) or warm (``IPOPT_WARM``) start, tolerance ``tol``,
+    MUMPS's pivot tolerance ``pivtol`` (``None``: MUMPS's default, 1e-6)."""
     ipopt = {
         "print_level": 0,
         "sb": "yes",
@@ -19,6 +20,8 @@ def ipopt_options(profile: SolverProfile, tol: float) -> dict:
         "max_iter": 3000,
         "acceptable_iter": 0,
     }
+    if pivtol is not None:
+        ipopt["mumps_pivtol"] = pivtol
     if profile is SolverProfile.IPOPT:
         ipopt["mu_strategy"] = "adaptive"
     else:  # start from the given primal-dual point, barrier already small
@@ -66,8 +69,15 @@ def sqp_options(profile: SolverProfile, expand: bool) -> dict:
     }
 
 
-def nlpsol_options(profile: SolverProfile, tol: float, expand: bool) -> dict:
-    """The options of ``casadi.nlpsol`` for ``profile``; ``expand`` turns the MX graph into SX."""
+def nlpsol_options(
+    profile: SolverProfile, tol: float, expand: bool, pivtol: float | None = None
+) -> dict:
+    """The options of ``casadi.nlpsol`` for ``profile``; ``expand`` turns the MX graph into SX;
+    ``pivtol`` is MUMPS's pivot tolerance for IPOPT."""
     if profile.plugin == "ipopt":
-        return {"expand": expand, "print_time": False, "ipopt": ipopt_options(profile, tol)}
+        return {
+            "expand": expand,
+            "print_time": False,
+            "ipopt": ipopt_options(profile, tol, pivtol),
+        }
     return sqp_options(profile, expand)
