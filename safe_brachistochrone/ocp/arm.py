@@ -284,9 +284,11 @@ def arm_plant(
     sigma_min, sigma_max = _stiffness_range(arm, sigma_floor)
     c = np.asarray(arm.torque_per_stiffness, float)
     # The muscles' pressure follows its command with a first-order lag: the stiffness
-    # (proportional to the total pressure) cannot sweep its range faster than range / tau.
+    # (proportional to the total pressure) cannot sweep its range faster than range / tau,
+    # the actuator's whole range whatever sigma_floor (the muscles do not change with it).
     tau_p = np.array([a.pressure_time_constant for a in arm.actuators], dtype=float)
-    rate = (sigma_max - sigma_min) / tau_p
+    rate = (arm.sigma_max - arm.sigma_min) / tau_p
+    sigma_rate = sigma_rate and bool(np.any(sigma_max > sigma_min))
     ode, residual = _link_dynamics(dyn, n, J_r, D)
     data = model.createData()
 

@@ -251,10 +251,27 @@ def at_rest(problem: DiscreteProblem) -> Solution:
     )
 
 
-def _best(candidates):
-    """The fastest successful solution of ``candidates``, else the first."""
+def _solve_variable_stiffness(problem, profile, expand, z0, bounds, params):
+    """The faster success of the solve from ``z0``, the certified optimum at ``sigma_min``
+    (a motion of the variable-stiffness problem too) and the solve started from it.
+    Returns ``(solution, guard)``."""
+    nlp = problem.nlp(StartKind.REST)
+    free = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    soft, soft_how = _solve_fixed_stiffness(
+        problem, profile, expand, z0, bounds, params, sigma=problem.plant.sigma_min
+    )
+    candidates = [free]
+    if soft.success:
+        z_soft = soft.warm.z / nlp.scale
+        candidates += [run_solver(problem, StartKind.REST, profile, expand, z_soft, bounds, params)]
+        candidates += [soft]
     ok = [c for c in candidates if c.success]
-    return min(ok, key=lambda c: c.T) if ok else candidates[0]
+    best = min(ok, key=lambda c: c.T) if ok else free
+    how = (
+        f"best of the solve from the guess ({free.T:.6g} s) and from the optimum at "
+        f"sigma_min ({soft.T:.6g} s, {soft_how})"
+    )
+    return best, how
 
 
 def solve_cold(
@@ -298,28 +315,7 @@ def solve_cold(
     if not guard or plant.gravity is not None or plant.n != 1 or profile is not SolverProfile.IPOPT:
         return run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
     if np.all(plant.sigma_min == plant.sigma_max):
-        sol, guard = _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params)
+        sol, how = _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params)
     else:
-        free = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
-        soft, soft_guard = _solve_fixed_stiffness(
-            problem, profile, expand, z0, bounds, params, sigma=plant.sigma_min
-        )
-        candidates = [free]
-        if soft.success:
-            candidates.append(
-                run_solver(
-                    problem,
-                    StartKind.REST,
-                    profile,
-                    expand,
-                    soft.warm.z / nlp.scale,
-                    bounds,
-                    params,
-                )
-            )
-        sol = _best(candidates)
-        guard = (
-            f"best of {len(candidates)} starts (the guess; the optimum at sigma_min, "
-            f"{soft.T:.6g} s, {soft_guard})"
-        )
-    return replace(sol, guard=guard, solve_time_s=time.perf_counter() - t_start)
+        sol, how = _solve_variable_stiffness(problem, profile, expand, z0, bounds, params)
+    return replace(sol, guard=how, solve_time_s=time.perf_counter() - t_start)
