@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.cellpath import layer_occupied_by_cell
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
+from cforce.checks import as_depth_metres
 from cforce.errors import InvalidInputError
 
 INVALID_POLICIES = ("occupied", "free")
@@ -65,38 +66,39 @@ def check_eps(eps: float) -> float:
 
 
 def observed_depth(
-    atlas: ManipulatorDepthAtlas, depth: ArrayLike, invalid: str = "occupied"
+    atlas: ManipulatorDepthAtlas,
+    depth: ArrayLike,
+    invalid: str = "occupied",
+    depth_scale: float | None = None,
 ) -> NDArray[np.float64]:
     """The observed depth as a flat float64 array, invalid pixels resolved.
 
     Returns ``O`` of shape ``(H * W,)``: NaN and 0 become ``0.0`` (obstacle at
     the camera) with ``invalid="occupied"`` and ``inf`` with ``invalid="free"``.
+    ``depth_scale`` (m per unit) is required for integer images, see
+    :func:`cforce.checks.as_depth_metres`.
 
     Raises:
         InvalidInputError: shape differs from the atlas camera's (both named),
-            a depth is negative, or ``invalid`` is not one of :data:`INVALID_POLICIES`.
+            a depth is negative, an integer image comes without ``depth_scale``,
+            or ``invalid`` is not one of :data:`INVALID_POLICIES`.
     """
-    if invalid not in INVALID_POLICIES:
-        raise InvalidInputError(f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}")
-    arr = np.asarray(depth)
-    if arr.shape != atlas.image_shape:
-        raise InvalidInputError(
-            f"depth image has shape {arr.shape}, the atlas camera's image is "
-            f"{atlas.image_shape} (H, W)"
-        )
-    if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise InvalidInputError(f"depth image must hold real numbers (m), got dtype {arr.dtype}")
-    obs = np.array(arr, dtype=np.float64).reshape(-1)
-    bad = obs < 0  # NaN compares False
-    if bad.any():
-        k = int(np.argmax(bad))
-        raise InvalidInputError(
-            f"depth must be >= 0 (m) or NaN/inf; pixel (row {k // atlas.image_shape[1]}, "
-            f"col {k % atlas.image_shape[1]}) holds {obs[k]} ({int(bad.sum())} negative pixels)"
-        )
+    check_invalid(invalid)
+    obs = as_depth_metres(depth, atlas.image_shape, depth_scale)
     unknown = np.isnan(obs) | (obs == 0.0)
     obs[unknown] = 0.0 if invalid == "occupied" else np.inf
     return obs
+
+
+def check_invalid(invalid: str) -> str:
+    """``invalid`` unless it is not one of :data:`INVALID_POLICIES`."""
+    if invalid not in INVALID_POLICIES:
+        raise InvalidInputError(
+            f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}",
+            name="invalid",
+            value=invalid,
+        )
+    return invalid
 
 
 def threshold_levels(
@@ -161,7 +163,11 @@ _HEAVY_MARKS_PER_CELL = 32  # above this many (cell, pixel) pairs per cell, try 
 
 
 def c_obstacle(
-    atlas: ManipulatorDepthAtlas, depth: ArrayLike, eps: float = 0.0, invalid: str = "occupied"
+    atlas: ManipulatorDepthAtlas,
+    depth: ArrayLike,
+    eps: float = 0.0,
+    invalid: str = "occupied",
+    depth_scale: float | None = None,
 ) -> NDArray[np.bool_]:
     """Eq. 2 over the whole grid: which cells can collide with what the camera sees.
 
@@ -172,6 +178,8 @@ def c_obstacle(
         eps: safety margin of Eq. 2, m (finite, >= 0).
         invalid: ``"occupied"`` (invalid pixels hide an obstacle at the camera)
             or ``"free"`` (invalid pixels are ignored).
+        depth_scale: metres per unit of ``depth``; required for an integer
+            image (``0.001`` for uint16 millimetres, 0 then means no return).
 
     Returns:
         bool array of shape ``atlas.grid.shape``, True for C-obstacle cells.
@@ -182,7 +190,7 @@ def c_obstacle(
     :meth:`ManipulatorDepthAtlas.prepare` does that ahead of a control loop.
     """
     eps = check_eps(eps)
-    obs = observed_depth(atlas, depth, invalid)
+    obs = observed_depth(atlas, depth, invalid, depth_scale)
     levels = threshold_levels(atlas, obs - eps)
     out = np.zeros(atlas.grid.shape, dtype=bool)
     for layer in atlas.layers:
@@ -193,7 +201,10 @@ def c_obstacle(
 
 
 def depth_clearance(
-    atlas: ManipulatorDepthAtlas, depth: ArrayLike, invalid: str = "occupied"
+    atlas: ManipulatorDepthAtlas,
+    depth: ArrayLike,
+    invalid: str = "occupied",
+    depth_scale: float | None = None,
 ) -> NDArray[np.float64]:
     """The paper's minimum-distance estimate ``min over pixels of O_dm - M_dm(q)``, m, per cell.
 
@@ -202,9 +213,10 @@ def depth_clearance(
     clearance is ``<= eps`` (up to one rounding of the subtraction). With
     ``invalid="occupied"`` an invalid pixel counts as ``O = 0``, so the clearance
     is minus the arm's far depth there. Runs over the pixel-major layout: only
-    the entries of pixels that see something are read.
+    the entries of pixels that see something are read. ``depth_scale`` as in
+    :func:`c_obstacle`.
     """
-    obs = observed_depth(atlas, depth, invalid)
+    obs = observed_depth(atlas, depth, invalid, depth_scale)
     out = np.full(atlas.grid.shape, np.inf)
     for layer in atlas.layers:
         pix = layer.covered_pixels

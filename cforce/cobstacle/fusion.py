@@ -31,6 +31,7 @@ def fused_c_obstacle(
     views: Sequence[tuple[ManipulatorDepthAtlas, ArrayLike]],
     eps: float = 0.0,
     invalid: str = "occupied",
+    depth_scale: float | None = None,
 ) -> NDArray[np.bool_]:
     """The C-obstacle seen by several cameras: a cell is free when any camera proves it free.
 
@@ -38,6 +39,7 @@ def fused_c_obstacle(
         views: ``(atlas, depth)`` pairs, one per camera; all atlases over the same grid.
         eps: safety margin of Eq. 2, m.
         invalid: policy for NaN/0 pixels, as in :func:`cforce.cobstacle.depth_map.c_obstacle`.
+        depth_scale: metres per unit of the images (required for integer images).
 
     Returns:
         bool array of the grid's shape: the AND of the cameras' C-obstacles.
@@ -54,7 +56,7 @@ def fused_c_obstacle(
             )
         if atlas.grid != grid:
             raise InvalidInputError(f"views[{k}] has grid {atlas.grid!r}, views[0] has {grid!r}")
-        np.logical_and(out, c_obstacle(atlas, depth, eps, invalid), out=out)
+        np.logical_and(out, c_obstacle(atlas, depth, eps, invalid, depth_scale), out=out)
     return out
 
 
@@ -72,12 +74,14 @@ def grey_area_reduction(
     touching: ArrayLike,
     eps: float = 0.0,
     invalid: str = "occupied",
+    depth_scale: float | None = None,
 ) -> dict[str, object]:
     """Grey-area cells of each camera alone and of the fused C-obstacle.
 
     Args:
         views: ``(atlas, depth)`` pairs, one per camera.
         touching: the exact C-obstacle of the obstacles themselves (no shadow).
+        eps, invalid, depth_scale: as in :func:`fused_c_obstacle`.
 
     Returns:
         ``per_camera_grey`` (list of counts), ``fused_grey``, ``best_single_grey``
@@ -90,8 +94,8 @@ def grey_area_reduction(
     """
     views = list(views)
     touch = np.asarray(touching, dtype=bool)
-    per = [c_obstacle(atlas, depth, eps, invalid) for atlas, depth in views]
-    fused = fused_c_obstacle(views, eps, invalid)
+    per = [c_obstacle(atlas, depth, eps, invalid, depth_scale) for atlas, depth in views]
+    fused = fused_c_obstacle(views, eps, invalid, depth_scale)
     grey = [int(grey_area_cells(o, touch).sum()) for o in per]
     fused_grey = int(grey_area_cells(fused, touch).sum())
     best = min(grey)

@@ -19,8 +19,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
-from cforce.cobstacle.depth_map import INVALID_POLICIES, check_eps
+from cforce.checks import as_depth_metres
+from cforce.cobstacle.depth_map import check_eps, check_invalid
 from cforce.errors import InvalidInputError
+
+_NO_PIXEL = np.zeros(0, dtype=np.int64)  # checks an image's shape and dtype, converts nothing
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,7 @@ def local_cells(
     radius: float,
     eps: float = 0.0,
     invalid: str = "occupied",
+    depth_scale: float | None = None,
 ) -> LocalCells:
     """Eq. 2 on the cells whose centres lie within ``radius`` (rad, Euclidean) of ``q`` only.
 
@@ -145,10 +149,10 @@ def local_cells(
     pixels of ``depth`` are read (and checked for negative values). The part
     that does not depend on the image (which cells, pairs and pixels) is cached
     per grid cell of ``q`` and radius, so a control loop pays it once per cell.
+    ``depth_scale`` (m per unit) as in :func:`~cforce.cobstacle.depth_map.c_obstacle`.
     """
     eps = check_eps(eps)
-    if invalid not in INVALID_POLICIES:
-        raise InvalidInputError(f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}")
+    check_invalid(invalid)
     try:
         radius = float(radius)
     except (TypeError, ValueError) as exc:
@@ -159,12 +163,7 @@ def local_cells(
         raise InvalidInputError(
             f"radius must be positive and finite (rad), got {radius}", name="radius", value=radius
         )
-    arr = np.asarray(depth)
-    if arr.shape != atlas.image_shape:
-        raise InvalidInputError(
-            f"depth image has shape {arr.shape}, the atlas camera's image is "
-            f"{atlas.image_shape} (H, W)"
-        )
+    as_depth_metres(depth, atlas.image_shape, depth_scale, pixels=_NO_PIXEL)  # shape, dtype
     grid = atlas.grid
     qq = np.asarray(q, dtype=float).reshape(-1)
     if qq.size != grid.ndim or not np.isfinite(qq).all():
@@ -179,13 +178,7 @@ def local_cells(
     diff = plan.centers - qq
     dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
     near = np.flatnonzero(dist <= radius)
-    obs = np.asarray(arr.reshape(-1)[plan.pixels], dtype=np.float64)
-    if np.any(obs < 0):
-        k = int(plan.pixels[np.argmax(obs < 0)])
-        raise InvalidInputError(
-            f"depth must be >= 0 (m) or NaN/inf; pixel (row {k // atlas.image_shape[1]}, "
-            f"col {k % atlas.image_shape[1]}) holds {arr.reshape(-1)[k]}"
-        )
+    obs = as_depth_metres(depth, atlas.image_shape, depth_scale, pixels=plan.pixels)
     unknown = np.isnan(obs) | (obs == 0.0)
     if unknown.any():
         obs[unknown] = 0.0 if invalid == "occupied" else np.inf

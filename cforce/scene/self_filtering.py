@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from cforce.checks import as_depth_metres
 from cforce.errors import InvalidInputError
 from cforce.geometry.armdepth import ArmDepth
 
@@ -47,7 +48,12 @@ def _arm_depth(arm):
 
 
 def explained_pixels(
-    arm, depth: ArrayLike, q_measured: ArrayLike, margin: float = 0.01, dilate: int = 0
+    arm,
+    depth: ArrayLike,
+    q_measured: ArrayLike,
+    margin: float = 0.01,
+    dilate: int = 0,
+    depth_scale: float | None = None,
 ) -> NDArray[np.bool_]:
     """Mask ``(H, W)`` of the pixels whose observed depth the arm at ``q_measured`` explains.
 
@@ -58,6 +64,8 @@ def explained_pixels(
         q_measured: the arm's measured configuration (rad).
         margin: depth tolerance, m (finite, >= 0).
         dilate: grow the arm's silhouette by this many pixels (integer >= 0).
+        depth_scale: metres per unit of ``depth``; required for an integer image
+            (:func:`cforce.checks.as_depth_metres`).
     """
     caster = _arm_depth(arm)
     try:
@@ -76,12 +84,8 @@ def explained_pixels(
             name="dilate",
             value=dilate,
         )
-    obs = np.asarray(depth, dtype=np.float64)
     shape = (caster.height, caster.width)
-    if obs.shape != shape:
-        raise InvalidInputError(
-            f"depth image has shape {obs.shape}, the camera's image is {shape} (H, W)"
-        )
+    obs = as_depth_metres(depth, shape, depth_scale).reshape(shape)
     near, far = caster.intervals(q_measured)
     if dilate:
         size = 2 * int(dilate) + 1
@@ -92,14 +96,19 @@ def explained_pixels(
 
 
 def self_filter(
-    arm, depth: ArrayLike, q_measured: ArrayLike, margin: float = 0.01, dilate: int = 0
+    arm,
+    depth: ArrayLike,
+    q_measured: ArrayLike,
+    margin: float = 0.01,
+    dilate: int = 0,
+    depth_scale: float | None = None,
 ) -> NDArray[np.float64]:
-    """The observed depth with the arm's own pixels set to ``inf`` (free), float64 ``(H, W)``.
+    """The observed depth with the arm's own pixels set to ``inf`` (free), float64 ``(H, W)``, m.
 
     See :func:`explained_pixels` for the arguments and the module docstring for
-    what is removed.
+    what is removed; an integer image (with ``depth_scale``) comes back in metres.
     """
-    mask = explained_pixels(arm, depth, q_measured, margin, dilate)
-    out = np.array(depth, dtype=np.float64)
+    mask = explained_pixels(arm, depth, q_measured, margin, dilate, depth_scale)
+    out = as_depth_metres(depth, mask.shape, depth_scale).reshape(mask.shape)
     out[mask] = np.inf
     return out

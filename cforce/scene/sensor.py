@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import as_depth_metres
 from cforce.errors import InvalidInputError
 
 
@@ -81,16 +82,13 @@ class DepthSensor:
         return self.noise_a + self.noise_b * z * z
 
     def measure(self, depth: ArrayLike) -> NDArray[np.float64]:
-        """One noisy frame from a clean depth image ``(H, W)`` (m); no latency.
+        """One noisy frame from a clean depth image ``(H, W)`` (m, float); no latency.
 
         ``inf`` pixels stay ``inf`` (except dropouts), ``NaN`` pixels stay
-        ``NaN``; negative clean depths are refused.
+        ``NaN``; negative clean depths and integer images are refused
+        (:func:`cforce.checks.as_depth_metres`).
         """
-        z = np.array(depth, dtype=float)
-        if z.ndim != 2:
-            raise InvalidInputError(f"depth image must be 2-D (H, W), got shape {z.shape}")
-        if np.any(z < 0):
-            raise InvalidInputError(f"depth image has negative depths (min {np.nanmin(z)} m)")
+        z = as_depth_metres(depth).reshape(np.shape(depth))
         seen = np.isfinite(z)
         if self.noise_a > 0 or self.noise_b > 0:
             noise = self.rng.standard_normal(z.shape)

@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
-from cforce.cobstacle.depth_map import INVALID_POLICIES, check_eps
-from cforce.errors import InvalidInputError
+from cforce.checks import as_depth_metres
+from cforce.cobstacle.depth_map import check_eps, check_invalid
 
 
 def c_obstacle_naive(
@@ -28,6 +28,7 @@ def c_obstacle_naive(
     eps: float = 0.0,
     invalid: str = "occupied",
     cells: Sequence[int] | NDArray[np.integer] | None = None,
+    depth_scale: float | None = None,
 ) -> NDArray[np.bool_]:
     """The obvious Eq. 2: for each cell build the full ``M_dm(q)`` and compare it with ``O_dm``.
 
@@ -35,18 +36,12 @@ def c_obstacle_naive(
     how NaN and 0 pixels count (``"occupied"``: an obstacle at the camera;
     ``"free"``). Slow (one full-image comparison per cell); the reference for
     :func:`cforce.cobstacle.depth_map.c_obstacle`. With ``cells`` (flat
-    indices) only those are checked and a 1-D array is returned.
+    indices) only those are checked and a 1-D array is returned. ``depth_scale``
+    (m per unit, required for integer images) as in the fast path.
     """
     eps = check_eps(eps)
-    if invalid not in INVALID_POLICIES:
-        raise InvalidInputError(f"invalid must be one of {INVALID_POLICIES}, got {invalid!r}")
-    obs = np.array(depth, dtype=np.float64)
-    if obs.shape != atlas.image_shape:
-        raise InvalidInputError(
-            f"depth image has shape {obs.shape}, the atlas camera's is {atlas.image_shape}"
-        )
-    if np.any(obs < 0):
-        raise InvalidInputError("depth must be >= 0 (m) or NaN/inf")
+    check_invalid(invalid)
+    obs = as_depth_metres(depth, atlas.image_shape, depth_scale).reshape(atlas.image_shape)
     unknown = np.isnan(obs) | (obs == 0)
     obs[unknown] = 0.0 if invalid == "occupied" else np.inf
     chosen = range(atlas.grid.n_cells) if cells is None else [int(c) for c in cells]
