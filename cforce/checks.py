@@ -39,10 +39,17 @@ MAX_ELEMENTS = 10**8
 10^8 float64 values are 0.8 GB, more than any real scene, grid or simulation needs."""
 
 
+def _is_real(value: object) -> bool:
+    """A real number that is not a bool: Python and NumPy scalars, 0-d real arrays."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return value.dtype.kind in "iuf"
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
 def finite_number(name: str, value: object, unit: str = "") -> float:
     """``value`` as a float; refused unless a real, finite number (not a bool, not NaN/inf)."""
     suffix = f" ({unit})" if unit else ""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+    if not _is_real(value):
         raise InvalidInputError(
             f"{name} must be a number{suffix}, got {value!r}", name=name, value=value
         )
@@ -56,9 +63,8 @@ def finite_number(name: str, value: object, unit: str = "") -> float:
 
 def positive(name: str, value: object, unit: str = "", allow_inf: bool = False) -> float:
     """``value`` as a float; refused unless ``> 0`` and finite (or ``inf`` with ``allow_inf``)."""
-    if allow_inf and isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
-        if float(value) == math.inf:
-            return math.inf
+    if allow_inf and _is_real(value) and float(value) == math.inf:
+        return math.inf
     number = finite_number(name, value, unit)
     if not number > 0:
         extra = " or inf" if allow_inf else ""

@@ -15,8 +15,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from cforce.checks import positive
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.injury._checks import positive
 
 STANDARD_GRAVITY = 9.80665
 """m/s^2, the g that HIC accelerations are measured in."""
@@ -39,6 +39,32 @@ with ``tan x* = (5/3) x*`` (``x* = 1.05279``), and its HIC is 1.28226 times the
 HIC of the whole pulse (derived here; the HIC literature quotes 1.2823)."""
 
 
+def _checked_signal(t, acceleration_g) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) and acceleration magnitudes (g) as float arrays, finite and increasing."""
+    t = np.asarray(t, dtype=float)
+    a = np.abs(np.asarray(acceleration_g, dtype=float))
+    if t.ndim != 1 or t.shape != a.shape or t.size < 2:
+        raise InvalidInputError(
+            f"t and acceleration must be 1-D of equal length >= 2, got {t.shape}, {a.shape}"
+        )
+    for name, x in (("t", t), ("acceleration_g", a)):
+        bad = ~np.isfinite(x)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise InvalidInputError(
+                f"{name}[{k}] is {x[k]}: HIC needs finite samples ({int(bad.sum())} are not)",
+                name=name,
+                value=float(x[k]),
+            )
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise InvalidInputError(
+            f"t must be strictly increasing, t[{k}] = {t[k]} >= t[{k + 1}] = {t[k + 1]}",
+            name="t",
+        )
+    return t, a
+
+
 def hic(
     t: np.ndarray, acceleration_g: np.ndarray, window: float = HIC_WINDOW, refine: bool = True
 ) -> tuple[float, tuple[float, float]]:
@@ -57,15 +83,14 @@ def hic(
 
     Returns:
         ``(HIC, (t1, t2))``.
+
+    Raises:
+        InvalidInputError: a NaN or infinite time or acceleration (the first
+            named: a gap in a signal is not "no injury"), times not increasing,
+            or ``window`` not positive and finite.
     """
-    t = np.asarray(t, dtype=float)
-    a = np.abs(np.asarray(acceleration_g, dtype=float))
-    if t.ndim != 1 or t.shape != a.shape or t.size < 2:
-        raise InvalidInputError(
-            f"t and acceleration must be 1-D of equal length >= 2, got {t.shape}, {a.shape}"
-        )
-    if np.any(np.diff(t) <= 0):
-        raise InvalidInputError("t must be strictly increasing")
+    t, a = _checked_signal(t, acceleration_g)
+    window = positive("window", window, "s")
     integral = np.concatenate(([0.0], np.cumsum(0.5 * (a[1:] + a[:-1]) * np.diff(t))))
     best, best_window = 0.0, (float(t[0]), float(t[0]))
     limit = window * (1.0 + 1e-12)
@@ -107,8 +132,9 @@ def hic(
 
 def hic_brute_force(t: np.ndarray, acceleration_g: np.ndarray, window: float = HIC_WINDOW) -> float:
     """The obvious double loop over sample pairs that :func:`hic` is tested against."""
-    t = list(map(float, t))
-    a = [abs(float(x)) for x in acceleration_g]
+    t_arr, a_arr = _checked_signal(t, acceleration_g)
+    window = positive("window", window, "s")
+    t, a = t_arr.tolist(), a_arr.tolist()
     best = 0.0
     for i in range(len(t)):
         area = 0.0
@@ -132,8 +158,9 @@ def hic_rigid(
     ``HIC = 2 A^2.5 / omega sin(x)^2.5 / x^1.5 / g^2.5``, largest at
     ``tan x = 5 x / 3`` (1.28226 times the whole-pulse value
     ``2 (2/pi)^1.5 (K_cov/M_h)^(3/4) (M_r/(M_r+M_h))^(7/4) v^2.5 / g^2.5``);
-    if that window is longer than ``window`` (s), the longest allowed window wins
-    (``window=None``: no limit). Masses in kg, ``K_cov`` in N/m, ``v`` in m/s.
+    if that window is longer than ``window`` (s, positive), the longest allowed window
+    wins (``window=None``: no limit). Masses in kg, ``K_cov`` in N/m, ``v`` in m/s
+    (all positive and finite).
 
     The head example of the HIC literature (head 4 kg, ``M_r`` 4 kg,
     ``K_cov`` 25 kN/m, 1 m/s, "HIC about 0.90") is the unlimited value 0.904:
@@ -141,6 +168,7 @@ def hic_rigid(
     """
     m_r, m_h = positive("robot_mass", robot_mass), positive("body_mass", body_mass)
     k, v = positive("K_cov", K_cov), positive("v", v)
+    window = None if window is None else positive("window", window, "s")
     mu = m_r * m_h / (m_r + m_h)
     omega = math.sqrt(k / mu)
     amplitude = v * math.sqrt(k / m_h) * math.sqrt(m_r / (m_r + m_h)) / STANDARD_GRAVITY

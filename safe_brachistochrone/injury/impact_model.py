@@ -29,9 +29,12 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
+from cforce.checks import positive, positive_int
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.injury._checks import positive
 from safe_brachistochrone.injury.head_injury import STANDARD_GRAVITY, hic
+
+MAX_SAMPLES_PER_PERIOD = 100_000
+"""Limit of ``samples_per_period``: 100 times the finest resolution HIC converges at."""
 
 _BLOCK = 256
 """Samples per block of the precomputed powers of a mode's one-step flow."""
@@ -111,7 +114,8 @@ def impact(
         rotor_mass, link_mass: effective masses at the impact point, kg.
         body_mass: mass of the free body part, kg.
         K_cov: stiffness of the cover (and of the body surface), N/m.
-        samples_per_period: samples per period of the fastest contact mode.
+        samples_per_period: samples per period of the fastest contact mode, an
+            integer in ``[8, MAX_SAMPLES_PER_PERIOD]``.
         t_max: simulated time limit, s (the simulation ends earlier once the
             body part moves away faster than the link can ever move).
     """
@@ -119,10 +123,16 @@ def impact(
     v = positive("v", v)
     m_r, m_l = positive("rotor_mass", rotor_mass), positive("link_mass", link_mass)
     m_b, k_cov = positive("body_mass", body_mass), positive("K_cov", K_cov)
-    if int(samples_per_period) < 8:
-        raise InvalidInputError(f"samples_per_period must be >= 8, got {samples_per_period!r}")
+    n = positive_int("samples_per_period", samples_per_period, limit=MAX_SAMPLES_PER_PERIOD)
+    if n < 8:
+        raise InvalidInputError(
+            f"samples_per_period must be >= 8, got {samples_per_period!r}",
+            name="samples_per_period",
+            value=samples_per_period,
+        )
+    t_max = positive("t_max", t_max, "s")
     a_contact, a_free, pen, x0, masses = _chain_matrices(sigma, m_r, m_l, m_b, k_cov)
-    steps = _mode_steps(a_contact, a_free, samples_per_period, t_max)
+    steps = _mode_steps(a_contact, a_free, n, t_max)
     cannot_catch_up = functools.partial(
         _robot_cannot_catch_up, n=len(masses), sigma=sigma, m_r=m_r, m_l=m_l
     )

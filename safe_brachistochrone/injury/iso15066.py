@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from cforce.checks import nonnegative, positive
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.injury._checks import positive
 
 
 @dataclass(frozen=True)
@@ -61,8 +61,11 @@ def body_region(name: str) -> BodyRegion:
 
 
 def iso15066_effective_mass(moving_mass: float, payload: float = 0.0) -> float:
-    """ISO/TS 15066 effective robot mass ``M/2 + m_payload``, kg (as quoted in public notes)."""
-    return 0.5 * positive("moving_mass", moving_mass) + float(payload)
+    """ISO/TS 15066 effective robot mass ``M/2 + m_payload``, kg (as quoted in public notes).
+
+    ``moving_mass`` must be positive and ``payload`` finite and ``>= 0`` (kg).
+    """
+    return 0.5 * positive("moving_mass", moving_mass, "kg") + nonnegative("payload", payload, "kg")
 
 
 def iso15066_max_speed(
@@ -74,6 +77,10 @@ def iso15066_max_speed(
     This is the rigid limit of :func:`impact`'s peak force (``g(inf) = sqrt(mu k)``).
     """
     r = region if isinstance(region, BodyRegion) else body_region(region)
+    if not isinstance(transient, bool):
+        raise InvalidInputError(
+            f"transient must be True or False, got {transient!r}", name="transient", value=transient
+        )
     m_r = positive("robot_mass", robot_mass)
     mu = 1.0 / (1.0 / r.mass + 1.0 / m_r)
     return r.max_force(transient) / math.sqrt(mu * r.stiffness)

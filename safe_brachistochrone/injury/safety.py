@@ -38,9 +38,9 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from cforce.checks import positive, positive_int
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
-from safe_brachistochrone.injury._checks import positive
 from safe_brachistochrone.injury.iso15066 import BodyRegion, body_region
 from safe_brachistochrone.injury.table import injury_table
 
@@ -214,15 +214,23 @@ class LinearSafety(Safety):
         return {"kind": self.name, "K": self.K_sigma}
 
 
+MAX_TABLE = 10_000
+"""Limit of ``n_table``: each entry is one impact simulation (a few ms)."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class _TabulatedSafety(Safety):
     lever: float = 0.5
     n_table: int = 25
 
     def _check(self) -> None:
-        positive("lever", self.lever)
-        if not (isinstance(self.n_table, int) and self.n_table >= 2):
-            raise InvalidInputError(f"n_table must be an integer >= 2, got {self.n_table!r}")
+        positive("lever", self.lever, "m")
+        if positive_int("n_table", self.n_table, limit=MAX_TABLE) < 2:
+            raise InvalidInputError(
+                f"n_table must be an integer >= 2, got {self.n_table!r}",
+                name="n_table",
+                value=self.n_table,
+            )
 
     def _body(self) -> tuple[float, float]:
         raise NotImplementedError
@@ -291,6 +299,12 @@ class ISO15066Safety(_TabulatedSafety):
 
     def __post_init__(self) -> None:
         body_region(self.region)
+        if not isinstance(self.transient, bool):
+            raise InvalidInputError(
+                f"transient must be True or False, got {self.transient!r}",
+                name="transient",
+                value=self.transient,
+            )
         self._check()
 
     @property

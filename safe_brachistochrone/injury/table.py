@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cforce.checks import nonnegative, positive
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.injury.impact_model import impact
 
@@ -38,7 +39,12 @@ class InjuryTable:
     K_cov: float
 
     def hic(self, sigma: float, v: float) -> float:
-        """HIC at stiffness ``sigma`` (N/m) and speed ``v`` (m/s), interpolated in log-log."""
+        """HIC at stiffness ``sigma`` (N/m, positive) and speed ``v`` (m/s, ``>= 0``).
+
+        Interpolated in log-log over the table (held constant beyond its ends).
+        """
+        sigma = positive("sigma", sigma, "N/m")
+        v = nonnegative("v", v, "m/s")
         return (
             float(np.exp(np.interp(math.log(sigma), np.log(self.sigma), np.log(self.h)))) * v**2.5
         )
@@ -56,6 +62,10 @@ def injury_table(
     sigmas = np.asarray(sigmas, dtype=float)
     if sigmas.ndim != 1 or sigmas.size == 0 or np.any(np.diff(sigmas) <= 0):
         raise InvalidInputError("sigmas must be a non-empty increasing 1-D array (N/m)")
+    if not np.all(np.isfinite(sigmas)) or sigmas[0] <= 0:
+        raise InvalidInputError(
+            f"sigmas must be positive and finite (N/m), got {sigmas}", name="sigmas"
+        )
     results = [
         impact(s, 1.0, rotor_mass, link_mass, body_mass, K_cov, samples_per_period) for s in sigmas
     ]
