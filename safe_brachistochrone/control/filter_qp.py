@@ -155,3 +155,38 @@ def tabulated_sigma_bound(arm, safety, lo: float, hi: float, samples: int) -> Si
         return out
 
     return sigma_bound
+
+
+TARGET_RANGE = 1e6
+"""Torque targets beyond this many times a joint's largest torque ``c sigma_hi``, and
+stiffness targets beyond this many times ``sigma_hi``, are clipped there by
+:func:`clip_targets`."""
+
+
+def target_caps(capacity, sigma_lo, sigma_hi, K_sigma) -> tuple[list, list, list | None]:
+    """Per joint, the torque (N m), stiffness (N m/rad) and speed (rad/s) caps of
+    :func:`clip_targets`; no speed cap (``None``) for an injury model other than linear."""
+    speed = None if K_sigma is None else (2.0 * K_sigma / sigma_lo).tolist()
+    return (TARGET_RANGE * capacity * sigma_hi).tolist(), (TARGET_RANGE * sigma_hi).tolist(), speed
+
+
+def clip_targets(tc, fr, sd, qd, caps) -> tuple[list[float], list[float], list[float]]:
+    """The targets ``tau_C + F_R`` and ``sigma_law``, and the speeds ``|qdot|``, clipped to
+    where they change the answer (lists of floats per joint; ``caps`` from :func:`target_caps`).
+
+    A torque target beyond :data:`TARGET_RANGE` times the largest torque ``c
+    sigma_hi`` (a stiffness target beyond ``TARGET_RANGE sigma_hi``) asks for the
+    most the joint has: it is clipped there, so the QP's data stay far from
+    overflow (a target of 1e160 N m squared is inf). Under the linear rule a speed
+    above ``K / sigma_lo`` already forces the softest stiffness; it is clipped to
+    twice that, which leaves the answer unchanged.
+    """
+    t_cap, s_cap, v_cap = caps
+    tau_d = [
+        min(max(a + b, -t_cap[j]), t_cap[j]) for j, (a, b) in enumerate(zip(tc, fr, strict=True))
+    ]
+    sigma_d = [min(max(v, -s_cap[j]), s_cap[j]) for j, v in enumerate(sd)]
+    speed = [abs(v) for v in qd]
+    if v_cap is not None:
+        speed = [min(v, v_cap[j]) for j, v in enumerate(speed)]
+    return tau_d, sigma_d, speed

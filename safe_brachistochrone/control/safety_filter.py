@@ -48,12 +48,14 @@ import scipy.sparse as sp
 
 from safe_brachistochrone.control.filter_qp import (
     SigmaBound,
+    clip_targets,
     closed_form_solution,
     compiled_core,
     constraint_matrix,
     initial_bounds,
     positive_per_joint,
     tabulated_sigma_bound,
+    target_caps,
 )
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.injury.safety import LinearSafety, Safety
@@ -244,6 +246,7 @@ class SafetyFilter:
         self._q_sigma_list = self._q_sigma.tolist()
         self._tau_scale_list = self._tau_scale.tolist()
         self._injury_idx_list = self._injury_idx.tolist()
+        self._caps = target_caps(self.capacity, self.sigma_lo, self.sigma_hi, self.K_sigma)
 
     def _rows(
         self, speed: np.ndarray, limit: np.ndarray, met: np.ndarray
@@ -289,22 +292,22 @@ class SafetyFilter:
             F_R: the repulsive C-force, N m, per joint (zeros when nothing is seen).
             sigma_law: the stiffness law's reference, N m/rad, per joint.
             qdot: the measured joint speed, rad/s, per joint.
+
+        Non-finite inputs are refused; any finite one gives an answer within the bounds
+        (:func:`~safe_brachistochrone.control.filter_qp.clip_targets`). Python floats: faster.
         """
         start = time.perf_counter()
         n = self.n
-        # The hot path works on Python floats: for a few joints that is several
-        # times faster than numpy on tiny arrays (each numpy call costs about a
-        # microsecond). `reference` and `fresh_solve` compute the same QP with numpy.
+        # `reference` and `fresh_solve` compute the same QP with numpy.
         tc, fr, sd, qd = self._step_lists(tau_C, F_R, sigma_law, qdot)
         lo, hi = self._lo_list, self._hi_list
         linear = self.K_sigma is not None
-        speed = [abs(v) for v in qd]
+        tau_d, sd, speed = clip_targets(tc, fr, sd, qd, self._caps)
         if linear:
             K = self._K_list
             limit = [K[j] / sp_ if sp_ > 0.0 else math.inf for j, sp_ in enumerate(speed)]
         else:
             limit = self._raw_limit(np.array(speed)).tolist()
-        tau_d = [a + b for a, b in zip(tc, fr, strict=True)]
         met = [limit[j] >= lo[j] for j in range(n)]
         upper = [min(max(limit[j], lo[j]), hi[j]) for j in range(n)]
         self._update(tau_d, sd, speed, limit, met, linear)
