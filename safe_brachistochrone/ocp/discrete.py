@@ -14,6 +14,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from cforce.checks import at_most
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.ocp.modes import SolverProfile, StartKind
 from safe_brachistochrone.ocp.plant import Plant
@@ -27,13 +28,29 @@ from safe_brachistochrone.ocp.transcription import (
     transcribe,
 )
 
+MAX_N = 5000
+"""Most intervals of a transcription: 25 times the benchmark's 200 (each interval adds a
+few hundred graph nodes; 10^6 would build for hours)."""
+
+MAX_SUBSTEPS = 256
+"""Most RK4 steps per interval (the automatic choice stays below 20 for the shipped arm)."""
+
 
 def check_settings(N, substeps, regularization: float, T_max: float) -> None:
-    """Raise :class:`InvalidInputError` for a bad grid, substeps, ``rho`` or ``T_max`` (s)."""
-    if not isinstance(N, int) or N < 4:
-        raise InvalidInputError(f"N must be an integer >= 4, got {N!r}")
-    if substeps is not None and (not isinstance(substeps, int) or substeps < 2 or substeps % 2):
+    """Raise :class:`InvalidInputError` for a bad grid, substeps, ``rho`` or ``T_max`` (s).
+
+    ``N`` is an integer in ``[4, MAX_N]``, ``substeps`` an even integer in
+    ``[2, MAX_SUBSTEPS]`` or ``None``.
+    """
+    if isinstance(N, bool) or not isinstance(N, int) or N < 4:
+        raise InvalidInputError(f"N must be an integer >= 4, got {N!r}", name="N", value=N)
+    at_most("N", N, MAX_N, "intervals of the transcription")
+    if substeps is not None and (
+        isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 2 or substeps % 2
+    ):
         raise InvalidInputError(f"substeps must be an even integer >= 2 or None, got {substeps!r}")
+    if substeps is not None:
+        at_most("substeps", substeps, MAX_SUBSTEPS, "RK4 steps per interval")
     if not (regularization >= 0 and math.isfinite(regularization)):
         raise InvalidInputError(f"regularization must be >= 0, got {regularization!r}")
     if not (T_max > 0 and math.isfinite(T_max)):

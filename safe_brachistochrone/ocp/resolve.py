@@ -143,13 +143,47 @@ def inert_head(problem: DiscreteProblem, c: int, z0, lbx, ubx):
     return lbx, ubx, lbg, ubg
 
 
+IN_RANGE = 1e-9
+"""Relative slack of the range checks of a re-solve's state: a stiffness or angle this
+close outside its bound (a simulation's rounding) is moved onto the bound."""
+
+
+def _within(name: str, value: np.ndarray, lower, upper, unit: str) -> np.ndarray:
+    """``value`` clipped onto ``[lower, upper]``, refused (named) if further than :data:`IN_RANGE`
+    outside."""
+    lower, upper = np.broadcast_to(lower, value.shape), np.broadcast_to(upper, value.shape)
+    slack = IN_RANGE * np.maximum(np.abs(lower), np.abs(upper))
+    bad = (value < lower - slack) | (value > upper + slack)
+    if bad.any():
+        j = int(np.argmax(bad))
+        raise InvalidInputError(
+            f"from_state.{name}[{j}] = {value[j]:g} {unit} is outside the problem's range "
+            f"[{lower[j]:g}, {upper[j]:g}] {unit}",
+            name=name,
+            value=float(value[j]),
+        )
+    return np.clip(value, lower, upper)
+
+
 def _state_vectors(problem: DiscreteProblem, state: JointState):
-    """``(x_init (4n), sigma_init (n))`` of ``state``, checked against the problem's joints."""
-    n = problem.plant.n
-    x_init = np.concatenate(
-        [as_angles(k, getattr(state, k), n) for k in ("q", "qdot", "theta", "theta_dot")]
+    """``(x_init (4n), sigma_init (n))`` of ``state``, checked against the problem's joints:
+    finite, the stiffness within ``[sigma_min, sigma_max]`` and the angles within the
+    joint limits (when the plant has them)."""
+    p, n = problem.plant, problem.plant.n
+    q, qdot, theta, theta_dot = (
+        as_angles(k, getattr(state, k), n) for k in ("q", "qdot", "theta", "theta_dot")
     )
-    return x_init, as_angles("sigma", state.sigma, n)
+    if p.q_lower is not None:
+        q = _within("q", q, p.q_lower, p.q_upper, "rad")
+    sigma = np.atleast_1d(np.asarray(state.sigma, dtype=float))
+    if sigma.shape != (n,) or not np.all(np.isfinite(sigma)):
+        raise InvalidInputError(
+            f"sigma must be {n} finite stiffness(es) in N m/rad, got {state.sigma!r}",
+            name="sigma",
+            value=state.sigma,
+        )
+    sigma = _within("sigma", sigma, p.sigma_min, p.sigma_max, "N m/rad")
+    return np.concatenate([q, qdot, theta, theta_dot]), sigma
 
 
 def _torque_on(times: np.ndarray, warm: Solution, c: int) -> np.ndarray:
