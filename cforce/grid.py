@@ -14,6 +14,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import MAX_ELEMENTS, at_most
 from cforce.errors import InvalidInputError
 
 
@@ -66,6 +67,12 @@ class CGrid:
             raise InvalidInputError(
                 f"shape must hold positive integers, got {tuple(shape)}", name="shape", value=shape
             )
+        at_most(
+            "grid cells",
+            float(np.prod(np.array(shp, dtype=float))),
+            MAX_ELEMENTS,
+            f"shape {shp}; see cforce.checks.MAX_ELEMENTS",
+        )
         lo.setflags(write=False)
         hi.setflags(write=False)
         object.__setattr__(self, "lower", lo)
@@ -150,12 +157,27 @@ class CGrid:
                 f"radius must be positive and finite, got {radius}", name="radius", value=radius
             )
         reach = radius + float(np.linalg.norm(self.cell_size))
-        half = np.ceil(reach / self.cell_size).astype(int)
+        half = self.offset_half_widths(radius, reach)
         ranges = [np.arange(-h, h + 1) for h in half]
         mesh = np.meshgrid(*ranges, indexing="ij")
         offs = np.stack([m.reshape(-1) for m in mesh], axis=1)
         keep = np.linalg.norm(offs * self.cell_size, axis=1) <= reach
         return offs[keep]
+
+    def offset_half_widths(self, radius: float, reach: float) -> NDArray[np.int64]:
+        """Cells per axis on each side within ``reach`` (rad); refused when the box of
+        offsets of ``radius`` would hold more than :data:`cforce.checks.MAX_ELEMENTS` cells."""
+        half = np.ceil(reach / self.cell_size)
+        count = float(np.prod(2.0 * half + 1.0))
+        if not count <= MAX_ELEMENTS:
+            raise InvalidInputError(
+                f"radius = {radius:g} rad reaches {count:.3g} neighbour cells of this grid, "
+                f"more than the limit {MAX_ELEMENTS:g}: a radius beyond the grid's diagonal "
+                f"({float(np.linalg.norm(self.upper - self.lower)):.3g} rad) adds nothing",
+                name="radius",
+                value=radius,
+            )
+        return half.astype(np.int64)
 
     def _check_q(self, q: ArrayLike) -> NDArray[np.float64]:
         qq = np.asarray(q, dtype=float).reshape(-1)

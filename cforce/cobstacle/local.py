@@ -74,7 +74,7 @@ def _grid_last(grid) -> NDArray[np.int64]:
 def _offsets(grid, radius: float) -> NDArray[np.int64]:
     """Integer cell offsets whose centres lie within ``radius`` + half a cell diagonal."""
     reach = radius + 0.5 * float(np.linalg.norm(grid.cell_size)) + 1e-12
-    half = np.ceil(reach / grid.cell_size).astype(int)
+    half = grid.offset_half_widths(radius, reach)
     mesh = np.meshgrid(*[np.arange(-h, h + 1) for h in half], indexing="ij")
     offs = np.stack([m.reshape(-1) for m in mesh], axis=1)
     return offs[np.linalg.norm(offs * grid.cell_size, axis=1) <= reach]

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import nonnegative
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
 
@@ -93,18 +94,9 @@ class Neighbours:
 
 
 def check_gain(name: str, value: float) -> float:
-    """``value`` as a float, or :class:`InvalidInputError` unless finite and ``>= 0``."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"{name} must be a number, got {value!r}", name=name, value=value
-        ) from exc
-    if not np.isfinite(v) or v < 0:
-        raise InvalidInputError(
-            f"{name} must be finite and non-negative, got {value!r}", name=name, value=value
-        )
-    return v
+    """``value`` as a float, or :class:`InvalidInputError` unless a finite number ``>= 0``
+    (not a bool)."""
+    return nonnegative(name, value)
 
 
 class CForce(ABC):

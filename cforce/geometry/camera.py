@@ -27,7 +27,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import at_most
 from cforce.errors import InvalidInputError, ModelError
+
+MAX_PIXELS = 4096 * 4096
+"""Most pixels of a camera image: 16.8 megapixels, many times any depth camera's (about
+one megapixel); a larger image is refused before a ray or a depth map is allocated."""
 
 _INTRINSIC_KEYS = ("width", "height", "fx", "fy", "cx", "cy")
 _POSE_KEYS = ("position", "look_at", "up", "rotation")
@@ -39,7 +44,8 @@ class PinholeCamera:
 
     Args:
         width: image width in pixels (columns, ``u``), positive.
-        height: image height in pixels (rows, ``v``), positive.
+        height: image height in pixels (rows, ``v``), positive; ``width * height``
+            at most :data:`MAX_PIXELS`.
         fx, fy: focal lengths in pixels, positive and finite.
         cx, cy: principal point in pixels (finite; any value, usually near
             the image centre ``(width - 1) / 2``, ``(height - 1) / 2``).
@@ -67,6 +73,12 @@ class PinholeCamera:
                     value=value,
                 )
             object.__setattr__(self, name, int(value))
+        at_most(
+            "camera width * height",
+            self.width * self.height,
+            MAX_PIXELS,
+            f"{self.width} x {self.height} pixels; see cforce.geometry.camera.MAX_PIXELS",
+        )
         for name in ("fx", "fy", "cx", "cy"):
             value = getattr(self, name)
             try:

@@ -102,11 +102,13 @@ def pd_force_loop(
     radius: float,
     magnitude: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     min_distance: float,
+    min_interval: float = 0.0,
 ) -> NDArray[np.float64]:
-    """PD C-force ``F_RS(t) + K (F_RS(t) - F_RS(t - dt)) / dt`` by two plain loops."""
+    """PD C-force ``F_RS(t) + K (F_RS(t) - F_RS(t - dt)) / max(dt, min_interval)`` by two
+    plain loops (``dt``, ``min_interval`` in s)."""
     now = static_force_loop(centres_now, q, K_S, radius, magnitude, min_distance)
     before = static_force_loop(centres_prev, q, K_S, radius, magnitude, min_distance)
-    return now + K * (now - before) / dt
+    return now + K * (now - before) / max(dt, min_interval)
 
 
 def md_force_loop(

@@ -19,7 +19,9 @@ from cforce.cobstacle.depth_map import c_obstacle, depth_clearance
 from cforce.cobstacle.fusion import fused_c_obstacle
 from cforce.cobstacle.local import local_cells
 from cforce.errors import InvalidInputError
+from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import render_depth
+from cforce.grid import CGrid
 from cforce.scene.self_filtering import self_filter
 from cforce.scene.sensor import DepthSensor
 from cforce.testing.cobstacle import c_obstacle_naive
@@ -152,3 +154,14 @@ def test_self_filter_scales_integer_images(small_atlas, images):
     np.testing.assert_array_equal(
         self_filter(small_atlas, mm, q, depth_scale=0.001), self_filter(small_atlas, metres, q)
     )
+
+
+def test_size_limits_refuse_before_allocating():
+    """A 100000 x 100000 camera, a grid of 1e12 cells: refused at once, value and limit named."""
+    with pytest.raises(InvalidInputError, match=r"width \* height = 1e\+10 exceeds the limit"):
+        PinholeCamera(width=100_000, height=100_000, fx=500.0, fy=500.0, cx=0.0, cy=0.0)
+    with pytest.raises(InvalidInputError, match=r"grid cells = 1e\+12 exceeds the limit 1e\+08"):
+        CGrid([0.0] * 3, [1.0] * 3, (10_000,) * 3)
+    grid = CGrid([0.0] * 3, [1.0] * 3, (8, 8, 8))
+    with pytest.raises(InvalidInputError, match=r"radius = 1e\+09 rad"):
+        grid.neighborhood_offsets(1e9)

@@ -6,6 +6,7 @@ import pytest
 from cforce import CGrid, COGCForce, InvalidInputError, MDCForce, PDCForce, StaticCForce
 from cforce.forces import InverseDistance, inverse_distance
 from cforce.forces.cog import cluster_centroids
+from cforce.forces.pd import MIN_FRAME_INTERVAL
 from cforce.testing.forces import (
     centroids_loop,
     cog_force_loop,
@@ -358,3 +359,47 @@ def test_bad_inputs(grid2):
         COGCForce(grid2, K_S=1, K=1, radius=0.5, consistent_frames=0)
     with pytest.raises(InvalidInputError, match="CGrid"):
         StaticCForce("grid", K_S=1, radius=0.5)
+
+
+@pytest.mark.parametrize("dt", [1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.05, 0.2])
+def test_pd_force_is_bounded_for_any_frame_interval(grid2, dt):
+    """Frames 1 us to 0.2 s apart: the derivative divides by max(dt, min_interval), so the
+    force never exceeds ``(1 + K / min_interval) |F_RS(t)| + (K / min_interval) |F_RS(t - dt)|``
+    and, at or above ``min_interval``, is the paper's law exactly (the loop reference)."""
+    a = ellipsoid(grid2, [0.1, 0.0], [0.5, 0.3])
+    b = ellipsoid(grid2, [0.0, -0.05], [0.5, 0.3])
+    K, min_interval = 0.4, MIN_FRAME_INTERVAL
+    pd = PDCForce(grid2, K_S=0.02, K=K, radius=0.5)
+    assert pd.min_interval == min_interval
+    st_a, st_b = (
+        StaticCForce(grid2, K_S=0.02, radius=0.5),
+        StaticCForce(grid2, K_S=0.02, radius=0.5),
+    )
+    pd.observe(a, 1.0)
+    pd.observe(b, 1.0 + dt)
+    st_a.observe(a, 0.0)
+    st_b.observe(b, 0.0)
+    ca, cb = occupied_centres(a, grid2), occupied_centres(b, grid2)
+    c = K / min_interval
+    for q in np.random.default_rng(3).uniform(-1, 1, (30, 2)):
+        F = pd.force(q)
+        now, before = np.linalg.norm(st_b.force(q)), np.linalg.norm(st_a.force(q))
+        # one rounding per term of the weighted sum: 1e-12 relative
+        assert np.linalg.norm(F) <= ((1 + c) * now + c * before) * (1 + 1e-12) + 1e-15
+        ref = pd_force_loop(
+            ca, cb, dt, q, 0.02, K, 0.5, pd.magnitude, pd.min_distance, min_interval
+        )
+        np.testing.assert_allclose(F, ref, rtol=0, atol=1e-12 * max(1, np.abs(ref).max()))
+
+
+def test_pd_min_interval_is_checked(grid2):
+    for bad in (0.0, -0.01, np.nan, True):
+        with pytest.raises(InvalidInputError, match="min_interval"):
+            PDCForce(grid2, K_S=0.02, K=0.4, radius=0.5, min_interval=bad)
+
+
+def test_gains_refuse_booleans_and_radii_past_the_size_limit(grid2):
+    with pytest.raises(InvalidInputError, match="K_S"):
+        StaticCForce(grid2, K_S=True, radius=0.5)
+    with pytest.raises(InvalidInputError, match=r"radius = 1e\+09 rad reaches .* the limit 1e\+08"):
+        StaticCForce(grid2, K_S=0.02, radius=1e9)
