@@ -11,8 +11,10 @@ capsule, REFERENCE.md "Tools and their quirks").
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
+from xml.etree import ElementTree
 
 import coal
 import pinocchio as pin
@@ -58,11 +60,13 @@ def read_urdf(path: Path) -> tuple[pin.Model, pin.GeometryModel]:
     """The kinematic model and the collision geometry of a URDF file.
 
     Raises:
-        ModelError: the file is missing, cannot be parsed, or has no moving joint.
+        ModelError: the file is missing, cannot be parsed, has no moving joint, or
+            holds a value out of its physical range (:func:`check_urdf_values`).
     """
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"{path}: URDF file not found", path=path)
+    check_urdf_values(path)
     try:
         model = pin.buildModelFromUrdf(str(path))
         geometry = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION)
@@ -71,6 +75,95 @@ def read_urdf(path: Path) -> tuple[pin.Model, pin.GeometryModel]:
     if model.nq == 0:
         raise ModelError(f"{path}: the URDF has no moving joint", path=path)
     return model, geometry
+
+
+# (element, attribute, lower bound, bound inclusive, unit): the URDF values with a physical range
+_URDF_RANGES = (
+    ("mass", "value", 0.0, True, "kg"),
+    ("cylinder", "radius", 0.0, False, "m"),
+    ("cylinder", "length", 0.0, False, "m"),
+    ("capsule", "radius", 0.0, False, "m"),
+    ("capsule", "length", 0.0, False, "m"),
+    ("sphere", "radius", 0.0, False, "m"),
+    ("box", "size", 0.0, False, "m"),
+    ("inertia", "ixx", 0.0, True, "kg m^2"),
+    ("inertia", "iyy", 0.0, True, "kg m^2"),
+    ("inertia", "izz", 0.0, True, "kg m^2"),
+)
+
+
+def _numbers(text: str, where: str, path: Path) -> list[float]:
+    try:
+        return [float(x) for x in text.split()]
+    except ValueError:
+        raise ModelError(f"{path}: {where} = {text!r} is not a number", path=path) from None
+
+
+def check_urdf_values(path: Path) -> None:
+    """Refuse a URDF whose numbers are out of their physical range, naming the element.
+
+    URDF parsers take a negative mass or radius, a joint's ``lower > upper`` and
+    a zero axis without complaint, and a NaN mass makes the link vanish (its
+    geometry with it), so these are checked on the XML first: masses and the
+    inertia's diagonal finite and ``>= 0``, inertia entries finite, shape sizes
+    finite and ``> 0``, joint limits finite-or-infinite with ``lower <= upper``,
+    joint axes finite and non-zero.
+    """
+    try:
+        root = ElementTree.parse(path).getroot()
+    except ElementTree.ParseError as exc:
+        raise ModelError(f"{path}: cannot parse URDF: {exc}", path=path) from exc
+    for owner in [*root.iter("link"), *root.iter("joint")]:
+        label = f"{owner.tag} {owner.get('name')!r}"
+        for tag, attr, low, inclusive, unit in _URDF_RANGES:
+            for el in owner.iter(tag):
+                if el.get(attr) is None:
+                    continue
+                for x in _numbers(el.get(attr), f"{label} <{tag} {attr}>", path):
+                    if not math.isfinite(x) or x < low or (x == low and not inclusive):
+                        sign = ">= 0" if inclusive else "> 0"
+                        raise ModelError(
+                            f"{path}: {label} <{tag} {attr}> = {el.get(attr)} must be finite "
+                            f"and {sign} ({unit})",
+                            name=str(owner.get("name")),
+                            path=path,
+                        )
+        for el in owner.iter("inertia"):
+            for attr in ("ixy", "ixz", "iyz"):
+                values = _numbers(el.get(attr, "0"), f"{label} <inertia {attr}>", path)
+                if not all(math.isfinite(v) for v in values):
+                    raise ModelError(
+                        f"{path}: {label} <inertia {attr}> must be finite",
+                        path=path,
+                        name=str(owner.get("name")),
+                    )
+    for joint in root.iter("joint"):
+        _check_joint(joint, path)
+
+
+def _check_joint(joint, path: Path) -> None:
+    """A joint's limits ``lower <= upper`` (no NaN) and a finite, non-zero axis."""
+    label = f"joint {joint.get('name')!r}"
+    limit = joint.find("limit")
+    if limit is not None and joint.get("type") in ("revolute", "prismatic"):
+        lower = _numbers(limit.get("lower", "0"), f"{label} <limit lower>", path)[0]
+        upper = _numbers(limit.get("upper", "0"), f"{label} <limit upper>", path)[0]
+        if not lower <= upper:  # also NaN
+            raise ModelError(
+                f"{path}: {label} has <limit lower={lower:g} upper={upper:g}>: need lower <= upper",
+                name=joint.get("name"),
+                path=path,
+            )
+    axis = joint.find("axis")
+    if axis is not None and joint.get("type") not in ("fixed", "floating"):
+        xyz = _numbers(axis.get("xyz", "1 0 0"), f"{label} <axis xyz>", path)
+        if len(xyz) != 3 or not all(math.isfinite(v) for v in xyz) or not any(xyz):
+            raise ModelError(
+                f"{path}: {label} <axis xyz={axis.get('xyz')!r}> must be 3 finite numbers, "
+                "not all zero",
+                name=joint.get("name"),
+                path=path,
+            )
 
 
 def make_capsules(

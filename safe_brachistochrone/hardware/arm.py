@@ -147,8 +147,21 @@ def _parse_actuators(
     )
     levels = dict(table.get("levels", {"max": 1.0, "min": 0.68, "cf_vst_b_floor": 0.30}))
     for key, value in levels.items():
-        if not isinstance(value, int | float) or not 0 < value <= 1:
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value <= 1:
             raise ModelError(f"{path} [levels] {key} must be a fraction in (0, 1], got {value!r}")
+    order = ["cf_vst_b_floor", "min", "max"]
+    if sorted(levels) != sorted(order):
+        raise ModelError(
+            f"{path} [levels] must hold exactly {order}, got {sorted(levels)}", path=path
+        )
+    for lower, upper in zip(order, order[1:], strict=False):
+        if levels[lower] > levels[upper]:
+            raise ModelError(
+                f"{path} [levels] need {' <= '.join(order)}, got {lower} = {levels[lower]} > "
+                f"{upper} = {levels[upper]}",
+                name=f"levels.{lower}",
+                path=path,
+            )
     for a, n in zip(actuators, names, strict=True):
         floor = a.total_pressure_min / a.total_pressure_max
         low = min(levels.values())

@@ -223,8 +223,12 @@ class McKibbenPair(_PairPhysics, _PairInverse):
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ModelError(f"{f.name} must be a finite number, got {value!r}")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not math.isfinite(value)
+            ):
+                raise ModelError(f"{f.name} must be a finite number, got {value!r}", name=f.name)
         positive = (
             "pulley_radius",
             "muscle_rest_length",
@@ -262,6 +266,15 @@ class McKibbenPair(_PairPhysics, _PairInverse):
                 f"{self.total_pressure_min}, {self.total_pressure_max}, "
                 f"{self.muscle_pressure_max} Pa"
             )
+        for derived, unit in (("sigma_min", "N m/rad"), ("torque_per_stiffness", "rad")):
+            value = getattr(self, derived)
+            if not (math.isfinite(value) and value > 0):
+                raise ModelError(
+                    f"the parameters give {derived} = {value!r} {unit}, not a positive finite "
+                    f"number (pulley_radius = {self.pulley_radius!r} m, muscle_radius = "
+                    f"{self.muscle_radius!r} m: check the units)",
+                    name=derived,
+                )
 
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any], where: str = "") -> McKibbenPair:

@@ -43,9 +43,24 @@ class VSAJoint:
     damping: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("link_inertia", "rotor_inertia", "torque_max", "sigma_min", "sigma_max"):
+        for name in (
+            "link_inertia",
+            "rotor_inertia",
+            "torque_max",
+            "sigma_min",
+            "sigma_max",
+            "sigma_rate_max",
+            "damping",
+        ):
             value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+            optional = name == "sigma_rate_max" and value is None
+            if not optional and (isinstance(value, bool) or not isinstance(value, int | float)):
+                raise ModelError(
+                    f"VSAJoint.{name} must be a number, got {value!r}", name=f"VSAJoint.{name}"
+                )
+            if name in ("sigma_rate_max", "damping"):
+                continue
+            if not math.isfinite(value) or value <= 0:
                 raise ModelError(f"VSAJoint.{name} must be a positive finite number, got {value!r}")
         if self.sigma_min > self.sigma_max:
             raise ModelError(
