@@ -18,12 +18,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from cforce import checks
 from cforce.errors import InvalidInputError, ModelError
 from cforce.forces import CForce
 from cforce.forces.method import METHODS, Method
 from cforce.grid import CGrid
 from cforce.resources import models_dir
 from cforce.sim2d.ellipse import EllipseObstacle
+
+MAX_STEPS = 10**7
+"""Most control steps of one run (``time_limit / dt``): a few hours of simulation; the
+shipped scenarios take 4000."""
 
 _TABLES = {
     "name",
@@ -50,7 +55,7 @@ class Scenario:
         start, target: configurations (rad).
         tolerance: reach tolerance (rad).
         time_limit: longest simulated time (s).
-        dt: control period (s).
+        dt: control period (s); ``time_limit / dt`` at most :data:`MAX_STEPS`.
         max_speed: the point's speed limit (rad/s).
         max_acceleration: the point's acceleration limit (rad/s^2).
         kp: attractor gain (1/s): ``v_ref = sat(kp (target - q), max_speed)``.
@@ -65,7 +70,8 @@ class Scenario:
         seed: seed of the noise.
         K_S: gain of the static term (rad/s^2 per unit of ``1/d``).
         radius: cut-off radius of the C-forces (rad).
-        K: gain of each method's velocity term, by method name.
+        K: gain of each method's velocity term, by method name; a method without
+            one cannot be run (:meth:`make_force`).
         options: further keyword arguments of each method's constructor.
         reversal_speed: hysteresis of ``direction_changes`` (rad/s); default
             5 % of ``max_speed``.
@@ -118,21 +124,28 @@ class Scenario:
             "radius",
         )
         for name in positive:
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v <= 0:
-                raise InvalidInputError(
-                    f"{name} must be positive and finite, got {getattr(self, name)!r}"
-                )
-            set_(self, name, v)
-        for name in ("inflate", "K_S"):
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v < 0:
-                raise InvalidInputError(f"{name} must be non-negative and finite, got {v}")
-            set_(self, name, v)
-        if not 0 <= self.flip_probability <= 1:
+            set_(self, name, checks.positive(name, getattr(self, name)))
+        for name in ("inflate", "K_S", "flip_probability"):
+            set_(self, name, checks.nonnegative(name, getattr(self, name)))
+        if self.flip_probability > 1:
             raise InvalidInputError(
-                f"flip_probability must lie in [0, 1], got {self.flip_probability}"
+                f"flip_probability must lie in [0, 1], got {self.flip_probability}",
+                name="flip_probability",
+                value=self.flip_probability,
             )
+        if self.reversal_speed is not None:
+            set_(self, "reversal_speed", checks.nonnegative("reversal_speed", self.reversal_speed))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
+            raise InvalidInputError(
+                f"seed must be an integer, got {self.seed!r}", name="seed", value=self.seed
+            )
+        checks.at_most(
+            "time_limit / dt",
+            self.time_limit / self.dt,
+            MAX_STEPS,
+            f"control steps: time_limit = {self.time_limit} s, dt = {self.dt} s; "
+            "see cforce.sim2d.scenario.MAX_STEPS",
+        )
         if self.delta_t < self.dt:
             raise InvalidInputError(
                 f"delta_t ({self.delta_t} s) must be at least the control period dt ({self.dt} s)"
@@ -142,6 +155,7 @@ class Scenario:
             raise InvalidInputError(
                 f"K names unknown methods {sorted(unknown)}; methods: {', '.join(METHODS)}"
             )
+        set_(self, "K", {m: checks.nonnegative(f"[cforce.{m}] K", k) for m, k in self.K.items()})
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed."""
@@ -160,11 +174,24 @@ class Scenario:
         return self.replace(obstacle=dataclasses.replace(ob, velocity=vel, speed=wp_speed))
 
     def make_force(self, method: Method | str) -> CForce:
-        """The C-force ``method`` (static, cog, md or pd) with this scenario's gains."""
+        """The C-force ``method`` (static, cog, md or pd) with this scenario's gains.
+
+        Raises:
+            InvalidInputError: the method needs a gain ``K`` the scenario does not
+                give (its ``[cforce.<method>]`` table has no ``K``): a missing gain is
+                not a gain of zero.
+        """
         method = Method.parse(method)
         kwargs: dict[str, Any] = {"K_S": self.K_S, "radius": self.radius}
         if method is not Method.STATIC:
-            kwargs["K"] = self.K.get(method.value, 0.0)
+            if method.value not in self.K:
+                raise InvalidInputError(
+                    f"scenario {self.name!r} gives no gain for method {method.value!r}: add "
+                    f"[cforce.{method.value}] with K = ... (K = 0 for none); gains given for "
+                    f"{sorted(self.K) or 'no method'}",
+                    name=f"cforce.{method.value}",
+                )
+            kwargs["K"] = self.K[method.value]
         kwargs.update(self.options.get(method.value, {}))
         return method.force_class(self.grid, **kwargs)
 
@@ -226,7 +253,7 @@ def _cforce_table(
             raise ModelError(f"[cforce.{method}] must be a table, got {sub!r}")
         sub = dict(sub)
         if "K" in sub:
-            K[method] = float(sub.pop("K"))
+            K[method] = sub.pop("K")
         options[method] = sub
     bad = set(cf) - {"K_S", "radius"}
     if bad:

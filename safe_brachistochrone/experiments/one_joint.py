@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from cforce import checks
 from cforce.forces import StaticCForce
 from cforce.grid import CGrid
 from safe_brachistochrone.control.laws import (
@@ -28,6 +29,10 @@ from safe_brachistochrone.control.laws import (
 from safe_brachistochrone.errors import InvalidInputError, SolverError
 from safe_brachistochrone.hardware.arm import Arm, load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
+
+MAX_STEPS = 10**8
+"""Most integration steps of one law's run (``duration / physics_dt``): the default
+run takes 16000; 10^8 is hours of simulation."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +62,10 @@ class CompareScenario:
         reach_tol, reach_speed: the goal is reached within this distance (rad)
             at a speed below this (rad/s).
         N: the optimiser's number of intervals.
+
+    Raises:
+        InvalidInputError: a field out of its range (named), or ``duration /
+            physics_dt`` above :data:`MAX_STEPS`.
     """
 
     joint_index: int = 0
@@ -81,6 +90,43 @@ class CompareScenario:
     speed_gain: float = 25.0
     rotor_bandwidth: float = 150.0
     approach_gain: float = 6.0
+
+    def __post_init__(self) -> None:
+        """Every field in its range, named when not; the run's length checked before it starts."""
+        for name in (
+            "K_sigma", "K_S", "radius", "F_soften", "near_distance", "control_dt", "physics_dt",
+            "duration", "reach_tol", "reach_speed", "speed_gain", "rotor_bandwidth",
+            "approach_gain",
+        ):  # fmt: skip
+            checks.positive(name, getattr(self, name))
+        for name in ("q0", "qf", "obstacle_lo", "obstacle_hi"):
+            checks.finite_number(name, getattr(self, name), "rad")
+        for name, low, high in (("gamma_fraction", 0.0, 1.0), ("cf_lo", 0.0, 1.0)):
+            value = getattr(self, name)
+            if not low <= value <= high:
+                raise InvalidInputError(
+                    f"{name} must lie in [{low}, {high}], got {value!r}", name=name, value=value
+                )
+        checks.positive_int("cells", self.cells, limit=checks.MAX_ELEMENTS)
+        checks.positive_int("N", self.N)
+        if isinstance(self.joint_index, bool) or not isinstance(self.joint_index, int):
+            raise InvalidInputError(f"joint_index must be an integer, got {self.joint_index!r}")
+        if not self.obstacle_lo < self.obstacle_hi:
+            raise InvalidInputError(
+                f"need obstacle_lo < obstacle_hi, got {self.obstacle_lo} and {self.obstacle_hi} rad"
+            )
+        if self.physics_dt > self.control_dt or self.duration < self.control_dt:
+            raise InvalidInputError(
+                f"need physics_dt <= control_dt <= duration, got {self.physics_dt}, "
+                f"{self.control_dt} and {self.duration} s",
+                name="physics_dt" if self.physics_dt > self.control_dt else "duration",
+            )
+        checks.at_most(
+            "duration / physics_dt",
+            self.duration / self.physics_dt,
+            MAX_STEPS,
+            f"integration steps: duration = {self.duration} s, physics_dt = {self.physics_dt} s",
+        )
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from cforce import checks
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody, ContactSet
@@ -55,6 +56,11 @@ from safe_brachistochrone.sim.elastic_joints import JointModel, McKibbenJoints, 
 from safe_brachistochrone.sim.trajectory import Trajectory
 
 __all__ = ["ArmSimulator", "Command", "Controller", "Trajectory"]
+
+
+MAX_STEPS = 10**7
+"""Most integration steps of one run (``duration / physics_dt``): 83 simulated minutes
+at the default 0.5 ms step; a longer run is refused before its log is allocated."""
 
 
 class Command(NamedTuple):
@@ -70,8 +76,6 @@ class Command(NamedTuple):
 
 
 Controller = Callable[[float, np.ndarray, np.ndarray], Command]
-
-
 
 
 def _reference_forward_dynamics(
@@ -205,12 +209,19 @@ class ArmSimulator:
         Raises:
             NonFiniteStateError: a state or command became NaN or infinite
                 (the message gives the time and the quantity).
-            InvalidInputError: wrong shapes or a non-positive duration.
+            InvalidInputError: wrong shapes, a non-positive duration, or more than
+                :data:`MAX_STEPS` integration steps (refused before the log is allocated).
         """
         q = self._vector(q0, "q0", 0.0).copy()
         v = np.zeros(self.nq) if qdot0 is None else self._vector(qdot0, "qdot0", 0.0).copy()
-        if not isinstance(duration, int | float) or not math.isfinite(duration) or duration <= 0:
-            raise InvalidInputError(f"duration must be a positive time in s, got {duration!r}")
+        duration = checks.positive("duration", duration, "s")
+        checks.at_most(
+            "duration / physics_dt",
+            duration / self.physics_dt,
+            MAX_STEPS,
+            f"integration steps: duration = {duration:g} s, physics_dt = {self.physics_dt:g} s; "
+            "see safe_brachistochrone.sim.simulator.MAX_STEPS",
+        )
         steps = int(round(duration / self.control_dt))
         joints = self.joints
         passive = controller is None
