@@ -6,11 +6,19 @@ therefore cached under its key (:func:`cforce.atlas.key.atlas_key`). A file
 holds the format version, the key, the grid, the image shape, the depth
 quantisation and, per layer ``i``, the arrays ``l{i}_axes``, ``l{i}_geometry``,
 ``l{i}_indptr``, ``l{i}_pixel``, ``l{i}_far`` and ``l{i}_near``
-(:class:`cforce.atlas.layer.AtlasLayer`). Files are written atomically.
+(:class:`cforce.atlas.layer.AtlasLayer`), and ``checksum``, the SHA-256 of all the
+others (:func:`content_checksum`). Files are written atomically.
+
+A cache must not lie: on load the checksum is recomputed and compared, so a file
+rewritten under the right key with other depths, a truncated file or another
+program's ``.npy`` under the atlas's name is reported (:class:`~cforce.errors.CacheError`,
+naming the file and why) and, by :meth:`ManipulatorDepthAtlas.build`, rebuilt with a
+warning; it is never used.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 import zipfile
@@ -96,6 +104,7 @@ def write_atlas(
         arrays[f"l{i}_pixel"] = layer.pixel
         arrays[f"l{i}_far"] = layer.far
         arrays[f"l{i}_near"] = layer.near
+    arrays["checksum"] = np.array(content_checksum(arrays))
     fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -107,13 +116,33 @@ def write_atlas(
     return path
 
 
+def content_checksum(arrays: dict[str, NDArray]) -> str:
+    """Hex SHA-256 of every array but ``checksum``: names, dtypes, shapes and bytes, by name."""
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        if name == "checksum":
+            continue
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
 def read_arrays(path: Path) -> dict[str, NDArray]:
     """The arrays of the ``.npz`` file at ``path``.
 
-    Raises :class:`CacheError` when the file is missing, truncated or not a zip of arrays.
+    Raises :class:`CacheError` when the file is missing, truncated, not a zip of
+    arrays (a single ``.npy`` array, say), or holds pickled objects.
     """
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):
+            raise CacheError(
+                f"{path}: not an atlas file (a single {type(loaded).__name__}, not an .npz "
+                "archive of arrays)",
+                path=path,
+            )
+        with loaded as npz:
             return {name: npz[name] for name in npz.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise CacheError(
@@ -124,7 +153,8 @@ def read_arrays(path: Path) -> dict[str, NDArray]:
 def decode_arrays(data: dict[str, NDArray], expected_key: str | None, path: Path) -> StoredAtlas:
     """The :class:`StoredAtlas` held by the arrays ``data`` of the file ``path``.
 
-    Raises :class:`CacheError` for another format version or a key other than
+    Raises :class:`CacheError` for another format version, a content checksum
+    that is missing or does not match the arrays, or a key other than
     ``expected_key``; a missing or malformed array raises ``KeyError``,
     ``ValueError``, ``TypeError`` or ``IndexError`` (the caller reports the file
     as corrupt).
@@ -133,6 +163,12 @@ def decode_arrays(data: dict[str, NDArray], expected_key: str | None, path: Path
     if version != ATLAS_FORMAT:
         raise CacheError(
             f"{path}: atlas format {version}, this version reads {ATLAS_FORMAT}", path=path
+        )
+    stored = str(data["checksum"]) if "checksum" in data else None
+    if stored != content_checksum(data):
+        why = "no content checksum" if stored is None else "content checksum mismatch"
+        raise CacheError(
+            f"{path}: {why}: the arrays are not the ones written with this file", path=path
         )
     key = str(data["key"])
     if expected_key is not None and key != expected_key:

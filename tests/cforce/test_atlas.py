@@ -8,6 +8,7 @@ import pinocchio as pin
 import pytest
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
+from cforce.atlas.cache import content_checksum
 from cforce.atlas.key import ATLAS_FORMAT, atlas_key
 from cforce.errors import CacheError, InvalidInputError, ModelError
 from cforce.geometry.armdepth import ArmDepth, geometry_axes
@@ -183,6 +184,8 @@ def test_cache_is_used_then_stale_and_corrupt_files_are_rebuilt(
 
 
 def test_bad_arrays_are_detected(atlas, tmp_path) -> None:
+    """Arrays inconsistent with each other are refused even under a matching checksum
+    (recomputed here, as a buggy writer would), so the structural checks stay tested."""
     path = atlas.save(tmp_path / "a.npz")
     with np.load(path) as npz:
         arrays = {k: npz[k] for k in npz.files}
@@ -196,12 +199,14 @@ def test_bad_arrays_are_detected(atlas, tmp_path) -> None:
     for message, (name, change) in cases.items():
         broken = dict(arrays)
         broken[name] = change(arrays[name])
+        broken["checksum"] = np.array(content_checksum(broken))
         bad = tmp_path / f"bad-{name}.npz"
         np.savez(bad, **broken)
         with pytest.raises(CacheError, match=message):
             ManipulatorDepthAtlas.load(bad)
     missing = dict(arrays)
     del missing["l0_far"]
+    missing["checksum"] = np.array(content_checksum(missing))
     np.savez(tmp_path / "missing.npz", **missing)
     with pytest.raises(CacheError, match="l0_far"):
         ManipulatorDepthAtlas.load(tmp_path / "missing.npz")
