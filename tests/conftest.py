@@ -5,6 +5,9 @@ Coal geometry (:func:`cforce.robot.load_robot`), the default scene and a small
 manipulator depth atlas are loaded once per run (session scope). Tests read
 them and never change them: a test that needs a modified model builds its own.
 
+Property tests run under a derandomised hypothesis profile (the same examples on
+every run); ``HYPOTHESIS_PROFILE=explore`` draws fresh ones.
+
 Markers (declared in ``pyproject.toml``):
 
 * ``slow``: long-running; deselected by default, run with ``pytest -m slow``.
@@ -17,8 +20,11 @@ Markers (declared in ``pyproject.toml``):
 
 from __future__ import annotations
 
+import os
+
 import pinocchio as pin
 import pytest
+from hypothesis import settings
 
 from cforce import CGrid, ManipulatorDepthAtlas, PinholeCamera, load_robot, load_scene
 from safe_brachistochrone import load_arm
@@ -44,6 +50,13 @@ INTEGRATION_MODULES = frozenset(
         "test_wheel",
     }
 )
+
+
+# Property tests (hypothesis) draw their examples from a fixed seed, so every run, CI's
+# included, sees the same ones; HYPOTHESIS_PROFILE=explore draws new ones each run.
+settings.register_profile("derandomized", derandomize=True, deadline=None)
+settings.register_profile("explore", deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "derandomized"))
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

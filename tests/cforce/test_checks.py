@@ -165,3 +165,44 @@ def test_size_limits_refuse_before_allocating():
     grid = CGrid([0.0] * 3, [1.0] * 3, (8, 8, 8))
     with pytest.raises(InvalidInputError, match=r"radius = 1e\+09 rad"):
         grid.neighborhood_offsets(1e9)
+
+
+def _random_image(rng, shape, scale_mm: bool):
+    """Depths 0.2 to 4 m with a share of no-return (0 or NaN) and nothing-seen (inf) pixels."""
+    depth = rng.uniform(0.2, 4.0, shape)
+    depth[rng.random(shape) < 0.1] = np.inf
+    if scale_mm:
+        mm = np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype(np.uint16)
+        mm[rng.random(shape) < 0.05] = 0
+        return mm, 0.001
+    depth[rng.random(shape) < 0.05] = np.nan
+    depth[rng.random(shape) < 0.05] = 0.0
+    return depth, None
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**31),
+    eps=st.floats(0.0, 0.2),
+    invalid=st.sampled_from(["occupied", "free"]),
+    scale_mm=st.booleans(),
+)
+def test_property_the_c_obstacle_never_misses_a_naive_cell(
+    small_atlas, seed, eps, invalid, scale_mm
+):
+    """The shipped arm's atlas, random images (metres or uint16 millimetres): every cell the
+    naive per-cell loop marks is marked by c_obstacle (they are equal), and by local_cells
+    within its radius."""
+    rng = np.random.default_rng(seed)
+    depth, scale = _random_image(rng, small_atlas.image_shape, scale_mm)
+    naive = c_obstacle_naive(small_atlas, depth, eps, invalid, depth_scale=scale)
+    fast = c_obstacle(small_atlas, depth, eps, invalid, depth_scale=scale)
+    assert not np.any(naive & ~fast)  # never a missed cell
+    np.testing.assert_array_equal(fast, naive)
+    grid = small_atlas.grid
+    q = rng.uniform(grid.lower, grid.upper)
+    local = local_cells(small_atlas, depth, q, 0.8, eps, invalid, depth_scale=scale)
+    centres = grid.centers.reshape(-1, grid.ndim)
+    near = np.linalg.norm(centres - q, axis=1) <= 0.8
+    want = {tuple(np.unravel_index(i, grid.shape)) for i in np.flatnonzero(near & naive.ravel())}
+    assert {tuple(i) for i in local.indices} == want
