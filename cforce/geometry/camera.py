@@ -82,6 +82,8 @@ class PinholeCamera:
         for name in ("fx", "fy", "cx", "cy"):
             value = getattr(self, name)
             try:
+                if isinstance(value, bool):
+                    raise TypeError("a bool is not a number")
                 f = float(value)
             except (TypeError, ValueError) as exc:
                 raise InvalidInputError(

@@ -58,12 +58,14 @@ class DepthSensor:
     def __post_init__(self) -> None:
         for name in ("noise_a", "noise_b", "quantisation", "latency"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            if isinstance(v, bool) or not (
+                isinstance(v, int | float) and math.isfinite(v) and v >= 0
+            ):
                 raise InvalidInputError(
                     f"sensor {name} must be a finite number >= 0, got {v!r}", name=name, value=v
                 )
         r = self.dropout_rate
-        if not (isinstance(r, int | float) and 0.0 <= r <= 1.0):
+        if isinstance(r, bool) or not (isinstance(r, int | float) and 0.0 <= r <= 1.0):
             raise InvalidInputError(
                 f"sensor dropout_rate must lie in [0, 1], got {r!r}", name="dropout_rate", value=r
             )

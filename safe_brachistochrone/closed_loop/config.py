@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from cforce import checks
 from cforce.choices import Choice
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.perception import PerceptionConfig
@@ -58,13 +59,14 @@ METHOD_NAMES = tuple(m.value for m in Method)
 
 def _positive_time(owner: object, *names: str) -> None:
     for name in names:
-        v = getattr(owner, name)
-        if not (v > 0 and math.isfinite(v)):
-            raise InvalidInputError(f"{name} must be a positive time (s), got {v!r}")
+        checks.positive(name, getattr(owner, name), "s")
 
 
 def _joint_vector(name: str, v, n: int | None = None) -> None:
-    ok = len(v) >= 1 and all(math.isfinite(float(x)) for x in v)
+    try:
+        ok = len(v) >= 1 and all(math.isfinite(checks.finite_number(name, x)) for x in v)
+    except (TypeError, InvalidInputError):
+        ok = False
     if not ok or (n is not None and len(v) != n):
         count = (
             "one finite number per joint" if n is None else f"{n} finite numbers (one per joint)"

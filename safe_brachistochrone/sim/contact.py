@@ -63,7 +63,9 @@ class ContactBody:
             )
         for name in ("stiffness", "damping"):
             value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise InvalidInputError(f"ContactBody.{name} must be a number, got {value!r}")
+            if not math.isfinite(value) or value < 0:
                 raise InvalidInputError(
                     f"ContactBody.{name} must be finite and >= 0, got {value!r}"
                 )

@@ -129,8 +129,7 @@ class ArmSimulator:
     ) -> None:
         joint_model = JointModel.parse(joint_model)
         for label, value in (("physics_dt", physics_dt), ("control_dt", control_dt)):
-            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
-                raise InvalidInputError(f"{label} must be a positive time in s, got {value!r}")
+            checks.positive(label, value, "s")
         ratio = control_dt / physics_dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise InvalidInputError(

@@ -7,10 +7,16 @@ import math
 import time
 from dataclasses import replace
 
+import coal
+import pinocchio as pin
 import pytest
 
+from cforce.geometry.camera import PinholeCamera
+from cforce.scene.sensor import DepthSensor
 from safe_brachistochrone import InvalidInputError
+from safe_brachistochrone.closed_loop.config import TaskConfig
 from safe_brachistochrone.experiments.one_joint import CompareScenario
+from safe_brachistochrone.sim.contact import ContactBody
 from safe_brachistochrone.sim.simulator import ArmSimulator
 
 
@@ -51,3 +57,18 @@ def test_simulator_refuses_a_run_before_allocating(arm, duration, match):
     with pytest.raises(InvalidInputError, match=match):
         sim.run([0.0, 0.0, 0.0], duration, None)
     assert time.perf_counter() - start < 1.0  # s: refused before the log is allocated
+
+
+def test_booleans_are_not_numbers_anywhere():
+    """``True`` is an int to Python, never a time, a gain or a focal length here."""
+    cases = [
+        (lambda: TaskConfig(physics_dt=True), "physics_dt must be a number"),
+        (lambda: TaskConfig(q0=(True, 0.0, 0.0)), "q0 must hold"),
+        (lambda: DepthSensor(latency=True), "latency"),
+        (lambda: DepthSensor(dropout_rate=True), "dropout_rate"),
+        (lambda: PinholeCamera(64, 48, True, 60.0, 31.5, 23.5), "fx must be a number"),
+        (lambda: ContactBody(coal.Sphere(0.1), pin.SE3.Identity(), stiffness=True), "stiffness"),
+    ]
+    for make, match in cases:
+        with pytest.raises(InvalidInputError, match=match):
+            make()
