@@ -39,6 +39,7 @@ Every error names the file and the bad key.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -50,6 +51,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from cforce.checks import MAX_ELEMENTS
 from cforce.errors import CForceError, InvalidInputError, ModelError
 from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import ObstacleLike, Primitive, as_primitives, render_depth
@@ -157,8 +159,17 @@ def _scene_from_data(data: Mapping[str, Any], path: Path) -> Scene:
     if "shape" not in grid:
         raise ModelError(f"{src}: [grid] needs 'shape'")
     shape = grid["shape"]
-    if not (isinstance(shape, list) and shape and all(isinstance(s, int) and s > 0 for s in shape)):
+    if not (
+        isinstance(shape, list)
+        and shape
+        and all(isinstance(s, int) and not isinstance(s, bool) and s > 0 for s in shape)
+    ):
         raise ModelError(f"{src}: [grid] shape must be a list of positive integers, got {shape!r}")
+    if math.prod(shape) > MAX_ELEMENTS:
+        raise ModelError(
+            f"{src}: [grid] shape {shape} has {math.prod(shape):.3g} cells, more than the limit "
+            f"{MAX_ELEMENTS:g} (cforce.checks.MAX_ELEMENTS)"
+        )
     if ("lower" in grid) != ("upper" in grid):
         raise ModelError(f"{src}: [grid] needs both 'lower' and 'upper', or neither")
     lower = upper = None

@@ -18,10 +18,12 @@ from cforce.checks import as_depth_metres, at_most, finite_number, nonnegative, 
 from cforce.cobstacle.depth_map import c_obstacle, depth_clearance
 from cforce.cobstacle.fusion import fused_c_obstacle
 from cforce.cobstacle.local import local_cells
-from cforce.errors import InvalidInputError
+from cforce.errors import InvalidInputError, ModelError
 from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import render_depth
 from cforce.grid import CGrid
+from cforce.resources import models_dir
+from cforce.scene.scene_file import load_scene
 from cforce.scene.self_filtering import self_filter
 from cforce.scene.sensor import DepthSensor
 from cforce.testing.cobstacle import c_obstacle_naive
@@ -206,3 +208,24 @@ def test_property_the_c_obstacle_never_misses_a_naive_cell(
     near = np.linalg.norm(centres - q, axis=1) <= 0.8
     want = {tuple(np.unravel_index(i, grid.shape)) for i in np.flatnonzero(near & naive.ravel())}
     assert {tuple(i) for i in local.indices} == want
+
+
+@pytest.mark.parametrize(
+    "old, new, match",
+    [
+        (
+            "width = 160\nheight = 120",
+            "width = 100000\nheight = 100000",
+            r"height = 1e\+10 exceeds",
+        ),
+        ("shape = [32, 32, 32] ", "shape = [10000, 10000, 10000] ", r"1e\+12 cells, more than"),
+        ("shape = [32, 32, 32] ", "shape = [true, 32, 32] ", "positive integers"),
+    ],
+)
+def test_scene_files_past_the_size_limits_are_refused(tmp_path, old, new, match):
+    text = (models_dir() / "scenes" / "default.toml").read_text()
+    assert old in text
+    path = tmp_path / "scene.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(ModelError, match=match):
+        load_scene(path)
