@@ -57,6 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cforce import checks
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.controller import (
@@ -66,12 +67,13 @@ from safe_brachistochrone.closed_loop.controller import (
     StopRun,
 )
 from safe_brachistochrone.closed_loop.factories import make_force, make_law
-from safe_brachistochrone.closed_loop.faults import first_fault_start, named_fault
+from safe_brachistochrone.closed_loop.faults import FAULT_NAMES, first_fault_start, named_fault
 from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, Intrusion
 from safe_brachistochrone.closed_loop.outcome import Outcome, OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline, shared_atlas
 from safe_brachistochrone.closed_loop.result import ClosedLoopResult, TrialSummary, contact_metrics
 from safe_brachistochrone.control.laws import Law
+from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.sim.simulator import ArmSimulator
 
 #: The person's withdrawal plus this margin sets a run's duration, s.
@@ -119,8 +121,28 @@ class TrialSpec:
     fault_start: float = 0.3
 
     def __post_init__(self) -> None:
+        """Checked where it is made, before a worker runs it: each bad field named."""
         object.__setattr__(self, "method", Method.parse(self.method))
         object.__setattr__(self, "law", Law.parse(self.law))
+        if self.fault not in FAULT_NAMES:
+            raise InvalidInputError(
+                f"unknown fault {self.fault!r}; faults: {', '.join(FAULT_NAMES)}",
+                name="fault",
+                value=self.fault,
+            )
+        object.__setattr__(
+            self, "fault_start", checks.nonnegative("fault_start", self.fault_start, "s")
+        )
+        for name in ("seed", "index"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise InvalidInputError(
+                    f"{name} must be an integer, got {value!r}", name=name, value=value
+                )
+        if not isinstance(self.fallback, bool | np.bool_):
+            raise InvalidInputError(
+                f"fallback must be True or False, got {self.fallback!r}", name="fallback"
+            )
 
 
 def _simulate(sim: ArmSimulator, q0, duration: float, controller) -> str | None:

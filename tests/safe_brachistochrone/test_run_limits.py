@@ -15,6 +15,7 @@ from cforce.geometry.camera import PinholeCamera
 from cforce.scene.sensor import DepthSensor
 from safe_brachistochrone import InvalidInputError
 from safe_brachistochrone.closed_loop.config import TaskConfig
+from safe_brachistochrone.experiments.campaign import run_fault_study
 from safe_brachistochrone.experiments.one_joint import CompareScenario
 from safe_brachistochrone.sim.contact import ContactBody
 from safe_brachistochrone.sim.simulator import ArmSimulator
@@ -72,3 +73,12 @@ def test_booleans_are_not_numbers_anywhere():
     for make, match in cases:
         with pytest.raises(InvalidInputError, match=match):
             make()
+
+
+@pytest.mark.parametrize("start", [math.nan, -1.0, math.inf])
+def test_a_fault_study_refuses_a_bad_start_before_any_trial(start):
+    """The trial specs are checked where they are made, not inside the workers."""
+    t0 = time.perf_counter()
+    with pytest.raises(InvalidInputError, match="fault_start"):
+        run_fault_study(2, faults=["blackout"], fault_start=start, progress=False)
+    assert time.perf_counter() - t0 < 5.0  # s: no closed-loop run started (each takes ~10 s)
