@@ -139,6 +139,22 @@ def load_scene(path_or_name: str | Path) -> Scene:
         raise ModelError(f"{p}: {exc}", path=p) from exc
 
 
+def _grid_shape(shape: Any, src: str) -> list[int]:
+    """The ``[grid] shape`` of a scene file: positive integers, at most ``MAX_ELEMENTS`` cells."""
+    if not (
+        isinstance(shape, list)
+        and shape
+        and all(isinstance(s, int) and not isinstance(s, bool) and s > 0 for s in shape)
+    ):
+        raise ModelError(f"{src}: [grid] shape must be a list of positive integers, got {shape!r}")
+    if math.prod(shape) > MAX_ELEMENTS:
+        raise ModelError(
+            f"{src}: [grid] shape {shape} has {math.prod(shape):.3g} cells, more than the limit "
+            f"{MAX_ELEMENTS:g} (cforce.checks.MAX_ELEMENTS)"
+        )
+    return shape
+
+
 def _scene_from_data(data: Mapping[str, Any], path: Path) -> Scene:
     src = str(path)
     unknown = sorted(set(data) - _TOP_KEYS)
@@ -158,18 +174,7 @@ def _scene_from_data(data: Mapping[str, Any], path: Path) -> Scene:
         raise ModelError(f"{src}: unknown [grid] key(s) {bad}; accepted: shape, lower, upper")
     if "shape" not in grid:
         raise ModelError(f"{src}: [grid] needs 'shape'")
-    shape = grid["shape"]
-    if not (
-        isinstance(shape, list)
-        and shape
-        and all(isinstance(s, int) and not isinstance(s, bool) and s > 0 for s in shape)
-    ):
-        raise ModelError(f"{src}: [grid] shape must be a list of positive integers, got {shape!r}")
-    if math.prod(shape) > MAX_ELEMENTS:
-        raise ModelError(
-            f"{src}: [grid] shape {shape} has {math.prod(shape):.3g} cells, more than the limit "
-            f"{MAX_ELEMENTS:g} (cforce.checks.MAX_ELEMENTS)"
-        )
+    shape = _grid_shape(grid["shape"], src)
     if ("lower" in grid) != ("upper" in grid):
         raise ModelError(f"{src}: [grid] needs both 'lower' and 'upper', or neither")
     lower = upper = None
