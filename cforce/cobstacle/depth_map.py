@@ -33,15 +33,13 @@ The C-obstacle near one configuration only, for the control loop, is
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.atlas.atlas import ManipulatorDepthAtlas
 from cforce.atlas.cellpath import layer_occupied_by_cell
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
-from cforce.checks import as_depth_metres
+from cforce.checks import as_depth_metres, nonnegative
 from cforce.errors import InvalidInputError
 
 INVALID_POLICIES = ("occupied", "free")
@@ -51,18 +49,8 @@ _NO_LEVEL = MAX_LEVEL + 1  # a threshold level no entry reaches
 
 
 def check_eps(eps: float) -> float:
-    """The safety margin ``eps`` of Eq. 2 as a float (m); must be finite and >= 0."""
-    try:
-        value = float(eps)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"eps must be a number (m), got {eps!r}", name="eps", value=eps
-        ) from exc
-    if not math.isfinite(value) or value < 0:
-        raise InvalidInputError(
-            f"eps must be finite and >= 0 (m), got {eps!r}", name="eps", value=eps
-        )
-    return value
+    """The safety margin ``eps`` of Eq. 2 as a float (m); must be a finite number >= 0."""
+    return nonnegative("eps", eps, "m")
 
 
 def observed_depth(

@@ -23,13 +23,11 @@ occupies the ray up to its far depth.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from cforce.checks import as_depth_metres
+from cforce.checks import as_depth_metres, nonnegative
 from cforce.errors import InvalidInputError
 from cforce.geometry.armdepth import ArmDepth
 
@@ -68,17 +66,8 @@ def explained_pixels(
             (:func:`cforce.checks.as_depth_metres`).
     """
     caster = _arm_depth(arm)
-    try:
-        margin = float(margin)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"margin must be a number (m), got {margin!r}", name="margin", value=margin
-        ) from exc
-    if not math.isfinite(margin) or margin < 0:
-        raise InvalidInputError(
-            f"margin must be finite and >= 0 (m), got {margin}", name="margin", value=margin
-        )
-    if int(dilate) != dilate or dilate < 0:
+    margin = nonnegative("margin", margin, "m")
+    if isinstance(dilate, bool) or not isinstance(dilate, int | np.integer) or dilate < 0:
         raise InvalidInputError(
             f"dilate must be a non-negative integer (pixels), got {dilate!r}",
             name="dilate",
