@@ -229,3 +229,9 @@ def test_scene_files_past_the_size_limits_are_refused(tmp_path, old, new, match)
     path.write_text(text.replace(old, new, 1))
     with pytest.raises(ModelError, match=match):
         load_scene(path)
+
+
+def test_a_local_query_of_huge_radius_is_refused(small_atlas, images):
+    q = small_atlas.grid.center((0, 0, 0))
+    with pytest.raises(InvalidInputError, match=r"radius = 1e\+09 rad reaches"):
+        local_cells(small_atlas, images, q, radius=1e9, depth_scale=0.001)
