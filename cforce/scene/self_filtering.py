@@ -23,12 +23,11 @@ occupies the ray up to its far depth.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from cforce.checks import as_depth_metres, nonnegative
 from cforce.errors import InvalidInputError
 from cforce.geometry.armdepth import ArmDepth
 
@@ -47,7 +46,12 @@ def _arm_depth(arm):
 
 
 def explained_pixels(
-    arm, depth: ArrayLike, q_measured: ArrayLike, margin: float = 0.01, dilate: int = 0
+    arm,
+    depth: ArrayLike,
+    q_measured: ArrayLike,
+    margin: float = 0.01,
+    dilate: int = 0,
+    depth_scale: float | None = None,
 ) -> NDArray[np.bool_]:
     """Mask ``(H, W)`` of the pixels whose observed depth the arm at ``q_measured`` explains.
 
@@ -58,30 +62,19 @@ def explained_pixels(
         q_measured: the arm's measured configuration (rad).
         margin: depth tolerance, m (finite, >= 0).
         dilate: grow the arm's silhouette by this many pixels (integer >= 0).
+        depth_scale: metres per unit of ``depth``; required for an integer image
+            (:func:`cforce.checks.as_depth_metres`).
     """
     caster = _arm_depth(arm)
-    try:
-        margin = float(margin)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"margin must be a number (m), got {margin!r}", name="margin", value=margin
-        ) from exc
-    if not math.isfinite(margin) or margin < 0:
-        raise InvalidInputError(
-            f"margin must be finite and >= 0 (m), got {margin}", name="margin", value=margin
-        )
-    if int(dilate) != dilate or dilate < 0:
+    margin = nonnegative("margin", margin, "m")
+    if isinstance(dilate, bool) or not isinstance(dilate, int | np.integer) or dilate < 0:
         raise InvalidInputError(
             f"dilate must be a non-negative integer (pixels), got {dilate!r}",
             name="dilate",
             value=dilate,
         )
-    obs = np.asarray(depth, dtype=np.float64)
     shape = (caster.height, caster.width)
-    if obs.shape != shape:
-        raise InvalidInputError(
-            f"depth image has shape {obs.shape}, the camera's image is {shape} (H, W)"
-        )
+    obs = as_depth_metres(depth, shape, depth_scale).reshape(shape)
     near, far = caster.intervals(q_measured)
     if dilate:
         size = 2 * int(dilate) + 1
@@ -92,14 +85,19 @@ def explained_pixels(
 
 
 def self_filter(
-    arm, depth: ArrayLike, q_measured: ArrayLike, margin: float = 0.01, dilate: int = 0
+    arm,
+    depth: ArrayLike,
+    q_measured: ArrayLike,
+    margin: float = 0.01,
+    dilate: int = 0,
+    depth_scale: float | None = None,
 ) -> NDArray[np.float64]:
-    """The observed depth with the arm's own pixels set to ``inf`` (free), float64 ``(H, W)``.
+    """The observed depth with the arm's own pixels set to ``inf`` (free), float64 ``(H, W)``, m.
 
     See :func:`explained_pixels` for the arguments and the module docstring for
-    what is removed.
+    what is removed; an integer image (with ``depth_scale``) comes back in metres.
     """
-    mask = explained_pixels(arm, depth, q_measured, margin, dilate)
-    out = np.array(depth, dtype=np.float64)
+    mask = explained_pixels(arm, depth, q_measured, margin, dilate, depth_scale)
+    out = as_depth_metres(depth, mask.shape, depth_scale).reshape(mask.shape)
     out[mask] = np.inf
     return out

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import as_depth_metres
 from cforce.errors import InvalidInputError
 
 
@@ -57,12 +58,14 @@ class DepthSensor:
     def __post_init__(self) -> None:
         for name in ("noise_a", "noise_b", "quantisation", "latency"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            if isinstance(v, bool) or not (
+                isinstance(v, int | float) and math.isfinite(v) and v >= 0
+            ):
                 raise InvalidInputError(
                     f"sensor {name} must be a finite number >= 0, got {v!r}", name=name, value=v
                 )
         r = self.dropout_rate
-        if not (isinstance(r, int | float) and 0.0 <= r <= 1.0):
+        if isinstance(r, bool) or not (isinstance(r, int | float) and 0.0 <= r <= 1.0):
             raise InvalidInputError(
                 f"sensor dropout_rate must lie in [0, 1], got {r!r}", name="dropout_rate", value=r
             )
@@ -81,16 +84,13 @@ class DepthSensor:
         return self.noise_a + self.noise_b * z * z
 
     def measure(self, depth: ArrayLike) -> NDArray[np.float64]:
-        """One noisy frame from a clean depth image ``(H, W)`` (m); no latency.
+        """One noisy frame from a clean depth image ``(H, W)`` (m, float); no latency.
 
         ``inf`` pixels stay ``inf`` (except dropouts), ``NaN`` pixels stay
-        ``NaN``; negative clean depths are refused.
+        ``NaN``; negative clean depths and integer images are refused
+        (:func:`cforce.checks.as_depth_metres`).
         """
-        z = np.array(depth, dtype=float)
-        if z.ndim != 2:
-            raise InvalidInputError(f"depth image must be 2-D (H, W), got shape {z.shape}")
-        if np.any(z < 0):
-            raise InvalidInputError(f"depth image has negative depths (min {np.nanmin(z)} m)")
+        z = as_depth_metres(depth).reshape(np.shape(depth))
         seen = np.isfinite(z)
         if self.noise_a > 0 or self.noise_b > 0:
             noise = self.rng.standard_normal(z.shape)
