@@ -15,7 +15,7 @@ PACKAGES = ("cforce", "safe_brachistochrone")
 MAX_MODULE_LINES = 450  # a module longer than this is a sign to split it
 MAX_FUNCTION_LINES = 60  # code lines of a function body, docstring, blanks and comments excluded
 # Imports that may stay inside a function: optional dependencies, installed by an extra.
-LAZY_ALLOWED = frozenset({"distributed"})
+LAZY_ALLOWED = frozenset({"distributed", "meshcat", "umsgpack"})
 
 
 def _modules() -> dict[str, Path]:

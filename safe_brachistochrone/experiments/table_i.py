@@ -217,7 +217,7 @@ def sensor_body(setup: Table1Setup):
 
 
 @functools.lru_cache(maxsize=8)
-def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, CGrid]:
+def sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, CGrid]:
     """The sensor's exact C-obstacle seen by the default scene's camera, and its grid."""
     arm = load_arm(arm_name)
     grid = CGrid(arm.model.lowerPositionLimit, arm.model.upperPositionLimit, setup.grid_shape)
@@ -232,7 +232,7 @@ def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, C
 
 def sensor_c_force(arm: Arm, setup: Table1Setup):
     """The static C-force of the sensor's C-obstacle seen by the default camera (cached)."""
-    occupied, grid = _sensor_c_obstacle(arm.name, setup)
+    occupied, grid = sensor_c_obstacle(arm.name, setup)
     if not occupied.any():
         raise InvalidInputError(
             "the force sensor's C-obstacle is empty: it is out of the arm's reach"
