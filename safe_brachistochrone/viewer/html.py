@@ -91,12 +91,14 @@ def _add_arm(vis, anim, replay: Replay) -> None:
     """The arm's collision geometry, posed at every frame and coloured by stiffness."""
     arm = load_arm(replay.arm_name)
     geometry = arm.collision_model.copy()
-    joints = [max(int(g.parentJoint) - 1, 0) for g in geometry.geometryObjects]
+    # The joint that moves each body (-1: fixed to the world, drawn grey, not coloured).
+    joints = [int(g.parentJoint) - 1 for g in geometry.geometryObjects]
     colours = None
     if replay.sigma.shape[0]:
         colours = stiffness_colour(replay.sigma, replay.sigma_range[0], replay.sigma_range[1])
-        for g, j in zip(geometry.geometryObjects, joints, strict=True):
-            g.meshColor = np.array([*colours[0, j], 1.0])
+    for g, j in zip(geometry.geometryObjects, joints, strict=True):
+        g.meshColor = np.array([*colours[0, j], 1.0] if colours is not None and j >= 0
+                               else [0.55, 0.55, 0.55, 1.0])  # fmt: skip
     viz = MeshcatVisualizer(arm.model, geometry, geometry)
     viz.initViewer(viewer=vis)
     viz.loadViewerModel(rootNodeName="arm")
@@ -107,7 +109,7 @@ def _add_arm(vis, anim, replay: Replay) -> None:
         viz.viewer = frame
         viz.display(replay.q[k])
         if colours is not None:
-            for name, j in zip(names, joints, strict=True):
+            for name, j in ((n, j) for n, j in zip(names, joints, strict=True) if j >= 0):
                 frame[name]["<object>"].set_property(
                     "material.color", "color", [float(c) for c in colours[k, j]]
                 )

@@ -80,14 +80,21 @@ class SceneRecorder:
             self.tree = _Node()
 
     def commands(self) -> list[bytes]:
-        """The recorded scene as Meshcat command messages (msgpack), in replay order."""
+        """The recorded scene as Meshcat command messages (msgpack), in replay order.
+
+        Objects, properties and transforms path by path, as the server's
+        export, but the animations last: the viewer binds an animated
+        property to the object found at load time, and an object set after
+        the animation would replace the one it is bound to.
+        """
         out: list[bytes] = []
+        animations: list[bytes] = []
         for node in self.tree.walk():
             out += [node.object] if node.object is not None else []
             out += node.properties
             out += [node.transform] if node.transform is not None else []
-            out += [node.animation] if node.animation is not None else []
-        return out
+            animations += [node.animation] if node.animation is not None else []
+        return out + animations
 
     def close(self) -> None:
         """Nothing to close: no server was started."""

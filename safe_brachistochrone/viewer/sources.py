@@ -178,7 +178,7 @@ def table1_replay(column: ColumnRun, setup: Table1Setup | None = None,
     )  # fmt: skip
 
 
-def solution_replay(solution, arm: Arm | None = None, fps: float = DEFAULT_FPS) -> Replay:
+def solution_replay(solution, arm: Arm | None = None, fps: float = 4 * DEFAULT_FPS) -> Replay:
     """The replay of a safe-brachistochrone :class:`~safe_brachistochrone.ocp.solution.Solution`
     of the whole arm (:meth:`SafeBrachistochrone.for_arm`): its motion and its stiffness."""
     arm = load_arm() if arm is None else arm
