@@ -37,6 +37,7 @@ INTEGRATION_MODULES = frozenset(
         "test_faults",
         "test_map_command",
         "test_readme",
+        "test_replay_browser",
         "test_reproduce",
         "test_simulate_command",
         "test_solve_command",

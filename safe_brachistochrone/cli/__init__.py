@@ -16,6 +16,7 @@ COMMANDS: list[str] = [
     "safe_brachistochrone.cli.campaign",
     "safe_brachistochrone.cli.compare",
     "safe_brachistochrone.cli.faults",
+    "safe_brachistochrone.cli.replay",
     "safe_brachistochrone.cli.reproduce",
     "safe_brachistochrone.cli.simulate",
     "safe_brachistochrone.cli.solve",

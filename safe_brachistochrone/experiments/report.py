@@ -37,6 +37,20 @@ def markdown_table(header: list[str], rows: list[list[Any]]) -> list[str]:
     return lines
 
 
+def replay_lines(files: dict[str, Any]) -> list[str]:
+    """The report's lines on a 3-D replay, from what
+    :func:`safe_brachistochrone.viewer.html.write_replay_files` wrote."""
+    if not files["written"]:
+        return [f"(No 3-D replay page: {files['reason']}.)", ""]
+    page = files["html"]
+    return [
+        f"3-D replay of this run: [{page}]({page}) (opens offline in a browser; `{page}#t=1.5` "
+        f"at 1.5 s; `safe-brachistochrone replay {files['npz']} --html FILE` writes it again), "
+        f"{files['bytes'] / 1e6:.1f} MB written in {files['seconds']:.1f} s.",
+        "",
+    ]
+
+
 def render_report(sections: list[Section], quick: bool) -> str:
     """The Markdown text of ``report.md``: every section's text, figures and time."""
     lines = [

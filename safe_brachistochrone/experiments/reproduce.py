@@ -44,7 +44,7 @@ from safe_brachistochrone.closed_loop.run import run_closed_loop
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import run_campaign
 from safe_brachistochrone.experiments.compare import compare_laws
-from safe_brachistochrone.experiments.report import Section, render_report
+from safe_brachistochrone.experiments.report import Section, render_report, replay_lines
 from safe_brachistochrone.experiments.report import markdown_table as _table
 from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, table1
 from safe_brachistochrone.experiments.tradeoff import tradeoff_curve
@@ -58,6 +58,8 @@ from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.solution import plot_solution
 from safe_brachistochrone.plotting.table1 import plot_table1
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
+from safe_brachistochrone.viewer.html import write_replay_files
+from safe_brachistochrone.viewer.sources import closed_loop_replay
 
 
 @dataclass(frozen=True)
@@ -342,6 +344,7 @@ def section_closed_loop(out: Path, settings: Settings, executor, progress: bool)
         Path(plot_workspace(run, out / "closed_loop_workspace.png")),
         Path(plot_timeline(run, out / "closed_loop_timeline.png")),
     ]
+    replay = write_replay_files(closed_loop_replay(run, config), out / "closed_loop_replay")
     campaign = run_campaign(
         settings.campaign_n, seed=0, methods=("static", "md"), laws=("blended", "MAX"),
         config=config, executor=executor, progress=progress,
@@ -351,13 +354,14 @@ def section_closed_loop(out: Path, settings: Settings, executor, progress: bool)
     summary.pop("trials")
     trial = run.summary()
     sec.results = {"run": trial.to_dict(), "real_time_factor": run.real_time_factor,
-                   "campaign": summary}  # fmt: skip
+                   "campaign": summary, "replay": replay}  # fmt: skip
     sec.text += [
         f"MD C-force with the blended stiffness law, a hand reaching into the arm's path at "
         f"{run.intrusion.speed:g} m/s: outcome {run.outcome}, smallest true distance "
         f"{run.min_distance * 1000:.1f} mm (Coal), peak contact force {run.peak_force:.1f} N, "
         f"{run.real_time_factor:.1f} times real time with the camera at 30 Hz.",
         "",
+        *replay_lines(replay),
         f"Campaign: {campaign.n} randomized intrusions per C-force and law "
         f"({summary['collisions']} collisions in all; hand speed uniform in 0.05-2 m/s, "
         f"executor {campaign.executor}):",

@@ -19,7 +19,9 @@ What the page shows, all animated on one time line (a Meshcat animation):
 
 Below the scene a slider and a clock: drag to any time. The page's address
 may carry the time to show, ``page.html#t=1.5`` (s), which pauses the
-animation there (as the browser test does). Meshcat's own panel (top right,
+animation there, and parts to hide, ``#t=1.5&hide=person,cspace`` (the
+groups ``arm``, ``person``, ``obstacles``, ``depth``, ``cspace``), as the
+browser test does. Meshcat's own panel (top right,
 "Open Controls") has play, pause and its own time scrubber.
 """
 
@@ -28,6 +30,7 @@ from __future__ import annotations
 import html
 import math
 import os
+import time
 from pathlib import Path
 
 import matplotlib
@@ -267,7 +270,15 @@ function tick() {
   }
   requestAnimationFrame(tick);
 }
-var asked = /[#&?]t=([0-9.eE+-]+)/.exec(location.hash + "&" + location.search);
+var address = location.hash + "&" + location.search;
+var hidden = /[#&?]hide=([A-Za-z_,]+)/.exec(address);
+if (hidden) {
+  for (const name of hidden[1].split(",")) {
+    viewer.scene_tree.find(["meshcat", name]).object.visible = false;
+  }
+  viewer.set_dirty();
+}
+var asked = /[#&?]t=([0-9.eE+-]+)/.exec(address);
 if (asked) { replaySeek(parseFloat(asked[1])); } else { tick(); }
 """
 
@@ -298,3 +309,21 @@ def write_replay(replay: Replay, path: str | os.PathLike) -> Path:
     path = Path(path)
     path.write_text(replay_html(replay), encoding="utf-8")
     return path
+
+
+def write_replay_files(replay: Replay, stem: str | os.PathLike) -> dict:
+    """Save ``replay`` as ``stem.npz`` and, when Meshcat is installed, its page ``stem.html``.
+
+    Returns ``{"written", "npz", "html", "bytes", "seconds"}`` (file names, the
+    page's size, the time to write both, s), or ``{"written": False, "npz", "reason"}``
+    without Meshcat.
+    """
+    start = time.perf_counter()
+    stem = Path(stem)
+    npz = replay.save(stem.with_suffix(".npz"))
+    try:
+        page = write_replay(replay, stem.with_suffix(".html"))
+    except ImportError as exc:
+        return {"written": False, "npz": npz.name, "reason": str(exc)}
+    return {"written": True, "npz": npz.name, "html": page.name,
+            "bytes": page.stat().st_size, "seconds": time.perf_counter() - start}  # fmt: skip
