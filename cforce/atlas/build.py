@@ -9,17 +9,16 @@ down, so the stored arm is never thinner than the exact one.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
 from numpy.typing import NDArray
-from tqdm import tqdm
 
 from cforce.atlas.key import DEPTH_UNIT
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
 from cforce.geometry.armdepth import ArmDepth, arm_depth_bound, merge_hits
 from cforce.grid import CGrid
+from cforce.progress import Progress
 
 
 def group_layers(arm: ArmDepth) -> dict[tuple[int, ...], list[int]]:
@@ -69,14 +68,7 @@ def build_layers(
     total = sum(int(np.prod(s, dtype=np.int64)) for s in subshapes.values())
     pdtype = np.uint16 if arm.n_pixels <= MAX_LEVEL + 1 else np.uint32
     layers = []
-    with tqdm(
-        total=total,
-        desc="manipulator depth atlas",
-        unit="cfg",
-        disable=not progress,
-        file=sys.stderr,
-        leave=False,
-    ) as bar:
+    with Progress(total, "manipulator depth atlas", "configuration", enabled=progress) as bar:
         for axes, objects in groups.items():
             shape = subshapes[axes]
             n_sub = int(np.prod(shape, dtype=np.int64))

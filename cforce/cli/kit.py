@@ -107,6 +107,18 @@ def run_cli(
     return EXIT_OK if code is None else int(code)
 
 
+def add_quiet(parser: argparse.ArgumentParser) -> None:
+    """Add ``--quiet``: no progress on standard error (see :mod:`cforce.progress`).
+
+    Without it a long command reports its progress on standard error: a bar on
+    a terminal, plain lines with the elapsed and the remaining time otherwise;
+    standard output carries only the command's result (its JSON with ``--json``).
+    """
+    parser.add_argument(
+        "--quiet", action="store_true", help="print no progress on standard error"
+    )
+
+
 def add_subcommand(
     subparsers: argparse._SubParsersAction,
     name: str,

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, print_json
 from cforce.mapping import map_scene
 from cforce.robot import load_robot
 from cforce.scene.scene_file import load_scene
@@ -84,6 +83,7 @@ def _add_sensing_arguments(parser: argparse.ArgumentParser) -> None:
         help="atlas cache folder (default: $CFORCE_CACHE_DIR or ~/.cache/safe-coexistence)",
     )
     parser.add_argument("--json", action="store_true", help="print a machine-readable JSON summary")
+    add_quiet(parser)
 
 
 def run(args: argparse.Namespace) -> None:
@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> None:
         seed=args.seed,
         agreement=args.agreement,
         cache_dir=args.cache_dir,
-        progress=not args.json and sys.stderr.isatty(),
+        progress=not args.quiet,
     )
     summary = {"scene": summary["scene"], "robot": args.robot, **summary}
     eps, cams, n_cells = summary["eps_m"], summary["cameras"], summary["n_cells"]

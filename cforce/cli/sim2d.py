@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, print_json
 from cforce.errors import InvalidInputError
 from cforce.forces.method import Method
 from cforce.plotting.sim2d import plot_runs, plot_sweep
@@ -47,6 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="C-force: static, cog, md, pd, or all (default: md; static for --sweep)",
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_quiet(parser)
     parser.add_argument("--plot", metavar="FILE", help="save a figure (PNG, PDF, SVG) to FILE")
     parser.add_argument(
         "--sweep",
@@ -98,7 +98,7 @@ def _run_sweep(args: argparse.Namespace, scenario: Scenario) -> None:
         speeds=args.speeds,
         delta_ts=args.delta_ts,
         method=Method.parse(method),
-        progress=not args.json and sys.stderr.isatty(),
+        progress=not args.quiet,
     )
     if args.plot:
         plot_sweep(sweep, args.plot)

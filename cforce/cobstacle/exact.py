@@ -45,13 +45,13 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
-from tqdm import tqdm
 
 from cforce.errors import InvalidInputError
 from cforce.geometry.armdepth import arm_depth_bound
 from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import ObstacleLike, as_primitives
 from cforce.grid import CGrid
+from cforce.progress import track
 
 _SPHERE_SIZES = tuple(64 * 2**k for k in range(9))  # 64 ... 16384 lattice points
 
@@ -205,7 +205,7 @@ def exact_c_obstacle(
         return_distance: also return the signed distances (m), shape ``grid.shape``.
         far: depth (m) to which shadows reach; default :func:`arm_depth_bound`.
         tolerance: largest excess (m) of the polytope over a round primitive.
-        progress: show a tqdm progress bar.
+        progress: report progress on standard error (:mod:`cforce.progress`).
 
     Returns:
         ``occupied`` (bool, ``grid.shape``), or ``(occupied, distance)``. With no
@@ -252,7 +252,7 @@ def exact_c_obstacle(
     centers = grid.centers
     iterator = range(grid.n_cells)
     if progress:
-        iterator = tqdm(iterator, desc="exact C-obstacle", unit="cell")
+        iterator = track(iterator, "exact C-obstacle", "cell")
     if volumes:
         for k in iterator:
             pin.updateGeometryPlacements(model, data, collision_model, gdata, centers[k])

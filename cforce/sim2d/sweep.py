@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from tqdm import tqdm
 
 from cforce.errors import InvalidInputError
 from cforce.forces.method import Method
+from cforce.progress import track
 from cforce.sim2d.scenario import Scenario, load_scenario
 from cforce.sim2d.simulation import simulate
 
@@ -112,7 +112,7 @@ def speed_threshold_sweep(
     clearance = np.zeros(shape)
     pairs = [(i, j) for i in range(dts.size) for j in range(v.size)]
     if progress:
-        pairs = tqdm(pairs, desc=f"sweep {method.value}", unit="run")
+        pairs = track(pairs, f"sweep {method.value}", "run")
     for i, j in pairs:
         run = simulate(sc.with_obstacle_speed(v[j]).replace(delta_t=float(dts[i])), method)
         collided[i, j], reached[i, j], clearance[i, j] = (

@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import contextlib
-import sys
 from dataclasses import replace
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, print_json
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import LAW_NAMES, METHOD_NAMES, ClosedLoopConfig
 from safe_brachistochrone.control.laws import Law
@@ -84,6 +83,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         "--quick", action="store_true", help="a 12^3 grid and shorter runs (for smoke tests)"
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_quiet(parser)
     parser.add_argument("--plot", metavar="DIR", help="write figures (PNG) into DIR")
 
 
@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> None:
             speed_range=tuple(args.speed),
             fault=args.fault,
             fallback=not args.no_fallback,
-            progress=not args.json and sys.stderr.isatty(),
+            progress=not args.quiet,
         )
     out = result.to_json()
     out["executor"] = args.executor

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, print_json
 from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws
 from safe_brachistochrone.plotting.compare import plot_comparison
 
@@ -25,6 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         run,
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_quiet(parser)
     parser.add_argument("--plot", metavar="DIR", help="save the stiffness/speed/injury plot in DIR")
     parser.add_argument(
         "--K",
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> None:
         physics_dt=args.physics_dt,
     )
     comparison = compare_laws(
-        scenario, gamma_sweep=not args.no_sweep, progress=not args.json and sys.stderr.isatty()
+        scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet
     )
     out = comparison.to_json()
     if args.plot:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from cforce.cli.kit import add_subcommand, print_json
 from safe_brachistochrone.cli.campaign import (
@@ -67,7 +66,7 @@ def run(args: argparse.Namespace) -> None:
             executor=executor,
             speed_range=tuple(args.speed),
             fault_start=args.start,
-            progress=not args.json and sys.stderr.isatty(),
+            progress=not args.quiet,
         )
     study["executor"] = args.executor
     if not args.trials:

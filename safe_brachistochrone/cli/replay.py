@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from cforce.cli.kit import CommandFailed, add_subcommand, print_json
+from cforce.cli.kit import CommandFailed, add_quiet, add_subcommand, print_json
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import COLUMNS
 from safe_brachistochrone.viewer.html import write_replay
@@ -43,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--html", type=Path, required=True, help="the page to write")
     parser.add_argument("--save", type=Path, default=None, help="also save the replay (.npz)")
     parser.add_argument("--json", action="store_true", help="print what was written as JSON")
+    add_quiet(parser)
 
 
 def run(args: argparse.Namespace) -> None:
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> None:
         )  # fmt: skip
     start = time.perf_counter()
     replay = Replay.load(args.result) if args.result is not None else run_replay(
-        args.experiment, quick=args.quick, column=args.column
+        args.experiment, quick=args.quick, column=args.column, progress=not args.quiet
     )  # fmt: skip
     built = time.perf_counter()
     try:

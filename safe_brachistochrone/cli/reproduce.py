@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, print_json
 from safe_brachistochrone.experiments.reproduce import SECTIONS, reproduce
 
 
@@ -33,6 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="atlas cache folder (default: $CFORCE_CACHE_DIR or ~/.cache/safe-coexistence)",
     )
     parser.add_argument("--json", action="store_true", help="print results.json's content")
+    add_quiet(parser)
 
 
 def run(args: argparse.Namespace) -> None:
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> None:
     results = reproduce(
         args.out,
         quick=args.quick,
-        progress=not args.json and sys.stderr.isatty(),
+        progress=not args.quiet,
         cache_dir=args.cache_dir,
         only=args.only,
     )

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, print_json
 from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, table1
 from safe_brachistochrone.plotting.table1 import plot_table1
 
@@ -23,6 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         run,
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_quiet(parser)
     parser.add_argument("--plot", metavar="DIR", help="save the Fig. 9 and Fig. 10 plots in DIR")
     parser.add_argument(
         "--free-duration",
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> None:
         clamp_window=args.clamp_window,
         physics_dt=args.physics_dt,
     )
-    result = table1(setup, progress=not args.json and sys.stderr.isatty())
+    result = table1(setup, progress=not args.quiet)
     out = result.to_json(with_paper=not args.no_paper)
     if args.plot:
         out["plots"] = [str(p) for p in plot_table1(result, args.plot)]

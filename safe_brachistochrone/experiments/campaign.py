@@ -34,9 +34,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from tqdm import tqdm
 
 from cforce.forces.method import Method
+from cforce.progress import progress_bar
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
 from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
@@ -221,9 +221,7 @@ def map_on_executor(
         futures = [executor.submit(fn, item) for item in items]
         index = {f: k for k, f in enumerate(futures)}
         results: list = [None] * len(futures)
-        bar = None
-        if progress:
-            bar = tqdm(total=len(futures), desc=desc, unit="trial")
+        bar = progress_bar(len(futures), desc, "trial", enabled=progress)
         for fut in cf.as_completed(futures):
             k = index[fut]
             try:
@@ -232,10 +230,8 @@ def map_on_executor(
                 for other in futures:
                     other.cancel()
                 raise RuntimeError(f"work item {k} ({items[k]!r:.200}) failed: {exc}") from exc
-            if bar is not None:
-                bar.update()
-        if bar is not None:
-            bar.close()
+            bar.update()
+        bar.close()
         return results
     finally:
         if own:

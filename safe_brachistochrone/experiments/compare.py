@@ -65,8 +65,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from tqdm import tqdm
 
+from cforce.progress import track
 from safe_brachistochrone.control.laws import BlendedVST, StiffnessLaw
 from safe_brachistochrone.errors import SolverError
 from safe_brachistochrone.experiments.one_joint import (
@@ -221,7 +221,7 @@ def compare_laws(
 ) -> Comparison:
     """Solve the optimum and drive every law (module docstring); laws named as the JSON's keys.
 
-    ``progress`` shows a tqdm bar over the runs (on stderr).
+    ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
     """
     scenario = CompareScenario() if scenario is None else scenario
     setup = OneJointSetup(scenario, arm)
@@ -233,7 +233,7 @@ def compare_laws(
         ("blended vision failed", laws["blended"], False),
     ]
     if progress:
-        jobs = tqdm(jobs, desc="laws", unit="run")
+        jobs = track(jobs, "laws", "run")
     runs = {name: simulate_law(setup, law, name, vision=vision) for name, law, vision in jobs}
     runs = {
         name: replace(

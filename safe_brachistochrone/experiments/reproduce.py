@@ -31,11 +31,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from cforce.cli.kit import to_jsonable
 from cforce.mapping import map_scene
 from cforce.plotting.sim2d import plot_runs, plot_sweep
+from cforce.progress import Progress
 from cforce.scene.scene_file import load_scene
 from cforce.sim2d.simulation import compare
 from cforce.sim2d.sweep import speed_threshold_sweep
@@ -247,7 +247,7 @@ def _arm_part(settings: Settings) -> tuple[dict[str, Any], str]:
     return results, text
 
 
-def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
+def section_brachistochrone(out: Path, settings: Settings, executor, progress: bool) -> Section:
     """The safe brachistochrone of one joint, its trade-off curve, and the whole arm."""
     sec = Section("brachistochrone", "The safe brachistochrone: stiff and slow, fast and soft")
     joint = _one_joint()
@@ -266,7 +266,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     peak = int(np.argmax(np.abs(sol.qdot)))
     points = tradeoff_curve(
         joint, lambda k: LinearSafety(K_sigma=k), settings.tradeoff_bounds, executor=executor,
-        N=settings.ocp_N,
+        N=settings.ocp_N, progress=progress,
     )  # fmt: skip
     path = out / "brachistochrone_tradeoff.png"
     plot_tradeoff(points, str(path), xlabel="K of the linear rule sigma |qdot| <= K (N m/s)")
@@ -393,7 +393,8 @@ def reproduce(
     Args:
         out: folder for the report, its figures and the JSON (created if missing).
         quick: small sizes (about a minute or two) instead of the full run.
-        progress: show progress bars on standard error.
+        progress: report progress on standard error (:mod:`cforce.progress`): each
+            part's time as it ends, and the bars or lines of the long parts.
         cache_dir: atlas cache folder (default: ``$CFORCE_CACHE_DIR`` or
             ``~/.cache/safe-coexistence``); cached atlases are reused.
         only: run only these sections (keys of :data:`SECTIONS`).
@@ -405,7 +406,7 @@ def reproduce(
     runners: dict[str, Callable[[], Section]] = {
         "cobstacle": lambda: section_cobstacle(out, settings, cache_dir, progress),
         "sim2d": lambda: section_sim2d(out, settings, progress),
-        "brachistochrone": lambda: section_brachistochrone(out, settings, executor),
+        "brachistochrone": lambda: section_brachistochrone(out, settings, executor, progress),
         "table1": lambda: section_table1(out, settings, progress),
         "compare": lambda: section_compare(out, settings, progress),
         "closed_loop": lambda: section_closed_loop(out, settings, executor, progress),
@@ -416,18 +417,13 @@ def reproduce(
         raise InvalidInputError(f"unknown sections {unknown}; available: {', '.join(runners)}")
     out.mkdir(parents=True, exist_ok=True)
     sections = []
-    bar = None
-    if progress:
-        bar = tqdm(total=len(keys), desc="reproduce", unit="part")
-    for key in keys:
-        start = time.perf_counter()
-        sec = runners[key]()
-        sec.seconds = time.perf_counter() - start
-        sections.append(sec)
-        if bar is not None:
-            bar.update()
-    if bar is not None:
-        bar.close()
+    with Progress(len(keys), "reproduce", "part", enabled=progress) as bar:
+        for key in keys:
+            start = time.perf_counter()
+            sec = runners[key]()
+            sec.seconds = time.perf_counter() - start
+            sections.append(sec)
+            bar.update(what=f"{key} done in {sec.seconds:.1f} s")
     results = {
         "quick": quick,
         "sections": {

@@ -73,11 +73,11 @@ from dataclasses import dataclass, field
 import coal
 import numpy as np
 import pinocchio as pin
-from tqdm import tqdm
 
 from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.forces import StaticCForce
 from cforce.grid import CGrid
+from cforce.progress import track
 from cforce.scene.scene_file import load_scene
 from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.control.laws import (
@@ -332,7 +332,7 @@ def table1(
 ) -> Table1Result:
     """Simulate Table I (module docstring): every column's free and clamped runs.
 
-    ``progress`` shows a tqdm bar over the columns (on stderr).
+    ``progress`` reports the columns on standard error (:mod:`cforce.progress`).
     """
     setup = Table1Setup() if setup is None else setup
     arm = load_arm() if arm is None else arm
@@ -344,7 +344,7 @@ def table1(
     result = Table1Result(setup=setup)
     iterator = columns
     if progress:
-        iterator = tqdm(columns, desc="Table I", unit="column")
+        iterator = track(columns, "Table I", "column")
     for name in iterator:
         needs_vision = name.startswith("CF-VST")
         result.columns[name] = run_column(

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cforce.progress import track
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import Safety
@@ -77,13 +78,15 @@ def tradeoff_curve(
     q0: float = 0.0,
     qf: float = 1.0,
     N: int = 60,
+    progress: bool = False,
 ) -> list[TradeoffPoint]:
     """``T*`` for each injury bound value (e.g. ``K`` of the linear rule, ``HIC_max``), in order.
 
     ``safety_factory(bound)`` builds the :class:`Safety`; it is called here, so it
     may be a lambda: only its results (dataclasses) travel to the workers. With
     ``executor=None`` a :class:`~concurrent.futures.ProcessPoolExecutor` is
-    created and shut down; a given executor is left running.
+    created and shut down; a given executor is left running. ``progress``
+    reports the solved bounds on standard error (:mod:`cforce.progress`).
     """
     values = [float(b) for b in bounds]
     if not values or not all(math.isfinite(b) and b > 0 for b in values):
@@ -93,5 +96,11 @@ def tradeoff_curve(
     tasks = [_Task(joint, safety_factory(b), b, float(q0), float(qf), int(N)) for b in values]
     if executor is None:
         with concurrent.futures.ProcessPoolExecutor() as pool:
-            return list(pool.map(_solve_point, tasks))
-    return list(executor.map(_solve_point, tasks))
+            return _collect(pool, tasks, progress)
+    return _collect(executor, tasks, progress)
+
+
+def _collect(executor: concurrent.futures.Executor, tasks: list, progress: bool) -> list:
+    """The solved points of ``tasks``, in order, reported as they come in."""
+    return list(track(executor.map(_solve_point, tasks), "trade-off", "bound",
+                      enabled=progress, total=len(tasks)))  # fmt: skip

@@ -73,7 +73,7 @@ def _meshcat():
 
 
 def stiffness_colour(sigma: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """RGB in [0, 1] of each stiffness (N m/rad) on the ``coolwarm`` scale from ``low`` to ``high``."""
+    """RGB in [0, 1] of each stiffness (N m/rad), ``coolwarm`` from ``low`` (blue) to ``high``."""
     span = np.where(np.asarray(high) > np.asarray(low), np.asarray(high) - low, 1.0)
     s = np.clip((np.asarray(sigma, dtype=float) - low) / span, 0.0, 1.0)
     return matplotlib.colormaps["coolwarm"](s)[..., :3]
@@ -172,7 +172,7 @@ def _add_flipbook(mc, vis, anim, replay: Replay, group: str, clouds, times, colo
             keys[last - SWITCH_FRAMES], keys[float(last)] = True, False
         vis[path].set_transform(_translation(HERE if first == 0 else AWAY))
         for k, shown in sorted(keys.items()):
-            anim.at_frame(vis, k)[path].set_transform(_translation(HERE if shown else AWAY))  # fmt: skip
+            anim.at_frame(vis, k)[path].set_transform(_translation(HERE if shown else AWAY))
 
 
 def inset_points(replay: Replay, q: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 from cforce.choices import Choice
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.run import run_closed_loop
-from safe_brachistochrone.experiments.table_i import COLUMNS, table1
+from safe_brachistochrone.experiments.table_i import table1
 from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.injury.safety import LinearSafety
 from safe_brachistochrone.ocp.problem import SafeBrachistochrone
@@ -41,18 +41,21 @@ class ReplayOf(Choice):
         return "experiment to replay"
 
 
-def run_replay(kind: ReplayOf | str, quick: bool = False, column: str = "CF-VSTb") -> Replay:
+def run_replay(
+    kind: ReplayOf | str, quick: bool = False, column: str = "CF-VSTb", progress: bool = False
+) -> Replay:
     """Run the experiment ``kind`` (``quick``: its small version) and return its replay.
 
     ``column`` is Table I's column (one of
-    :data:`safe_brachistochrone.experiments.table_i.COLUMNS`).
+    :data:`safe_brachistochrone.experiments.table_i.COLUMNS`); ``progress``
+    reports Table I's columns on standard error.
     """
     kind = ReplayOf.parse(kind)
     if kind is ReplayOf.CLOSED_LOOP:
         config = ClosedLoopConfig().quick() if quick else ClosedLoopConfig()
         return closed_loop_replay(run_closed_loop(config, method="md", law="blended"), config)
     if kind is ReplayOf.TABLE1:
-        result = table1(columns=[column])
+        result = table1(columns=[column], progress=progress)
         return table1_replay(result.columns[column], result.setup)
     arm = load_arm()
     q0, qf = (np.array(q) for q in ARM_MOVE)
