@@ -13,6 +13,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # The gallery's scraper is pickled with the configuration: it must be importable.
 sys.path.insert(0, str(Path(__file__).parent))
 from gallery_scraper import SavedFigureScraper  # noqa: E402
+from sphinx.ext import autosummary  # noqa: E402
 
 # autosummary never deletes the page of a module that was renamed or removed,
 # and a stale page warns ("document isn't included in any toctree"): start
@@ -53,6 +54,25 @@ extensions = [
 ]
 
 autosummary_generate = True
+templates_path = ["_templates"]  # the module page leaves cli and benchmarks out
+
+
+def _whole_first_paragraph(doc, settings) -> str:
+    """A summary for autosummary's tables: the docstring's whole first paragraph.
+
+    autosummary's own takes the first sentence, which it finds at the first
+    period followed by a space: "(paper, Sec. VI-B/C)" would end at "Sec.".
+    """
+    stanza: list[str] = []
+    for line in doc:
+        if line.strip():
+            stanza.append(line.strip())
+        elif stanza:
+            break
+    return " ".join(stanza)
+
+
+autosummary.extract_summary = _whole_first_paragraph
 autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
 autodoc_typehints = "description"
 napoleon_google_docstring = True

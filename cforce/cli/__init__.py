@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 from cforce.cli.kit import run_cli
 
-__all__ = ["COMMANDS", "main"]
+__all__ = ["COMMANDS", "EXAMPLES", "main"]
 
 COMMANDS: list[str] = [
     "cforce.cli.bench",
@@ -22,14 +22,18 @@ COMMANDS: list[str] = [
 ]
 
 
+EXAMPLES = (
+    "  cforce map --out results/map            # the default scene's C-obstacle (Eq. 2)\n"
+    "  cforce sim2d --scenario moving --method all --plot fig8.png\n"
+    "  cforce sim2d --sweep --json --quiet     # JSON alone, no progress on stderr\n"
+    "  cforce bench cobstacle --quick\n"
+    "  cforce COMMAND --help                   # each command's options and examples\n"
+)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cforce`` console script."""
-    return run_cli(
-        "cforce",
-        __doc__.splitlines()[0],
-        COMMANDS,
-        argv,
-    )
+    return run_cli("cforce", __doc__.splitlines()[0], COMMANDS, argv, examples=EXAMPLES)
 
 
 if __name__ == "__main__":

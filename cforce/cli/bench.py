@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import pkgutil
 from types import ModuleType
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, print_json, to_jsonable
 from cforce.errors import InvalidInputError
 
 
@@ -69,8 +70,9 @@ def _run(args: argparse.Namespace, package: str) -> None:
         return
     for name, figures in results.items():
         print(f"[{name}]")
-        for key, value in figures.items():
-            print(f"  {key}: {value}")
+        for key, value in to_jsonable(figures).items():  # plain numbers, not numpy reprs
+            shown = json.dumps(value) if isinstance(value, dict | list) else value
+            print(f"  {key}: {shown}")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

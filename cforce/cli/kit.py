@@ -69,28 +69,62 @@ def print_json(obj: Any) -> None:
     sys.stdout.write("\n")
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help pages as written (examples keep their lines), each option with its default.
+
+    An option whose help does not already name its default gets
+    ``(default: ...)``; flags (default ``False``) and options without a default
+    (``None``) are left as they are.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        positional_required = not action.option_strings and action.nargs not in ("?", "*")
+        if (
+            "default" in text.lower()
+            or default is None
+            or default is False
+            or default is argparse.SUPPRESS
+            or positional_required
+        ):
+            return action.help
+        return f"{text} (default: %(default)s)"
+
+
+def build_parser(
+    prog: str, description: str, command_modules: Sequence[str], examples: str = ""
+) -> argparse.ArgumentParser:
+    """The argparse tool of ``command_modules`` (see :func:`run_cli`); ``examples`` end its help."""
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description=description,
+        epilog="examples:\n" + examples if examples else None,
+        formatter_class=HelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in command_modules:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
 def run_cli(
     prog: str,
     description: str,
     command_modules: Sequence[str],
     argv: Sequence[str] | None,
+    examples: str = "",
 ) -> int:
     """Build an argparse tool from command modules and run it.
 
     Each module in ``command_modules`` defines ``register(subparsers)``, which
     adds its subparser and sets ``run=callable(args) -> int | None`` as a
-    default. The exceptions of :data:`USAGE_ERRORS` exit with code 2 and their
-    message; :class:`CommandFailed` exits with code 1; any other exception
-    propagates (a bug, shown with its traceback).
+    default; ``examples`` (lines of usage) end the tool's own ``--help``. The
+    exceptions of :data:`USAGE_ERRORS` exit with code 2 and their message;
+    :class:`CommandFailed` exits with code 1; any other exception propagates
+    (a bug, shown with its traceback).
     """
-    parser = argparse.ArgumentParser(
-        prog=prog,
-        description=description,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in command_modules:
-        importlib.import_module(name).register(sub)
+    parser = build_parser(prog, description, command_modules, examples)
     args = parser.parse_args(argv)
     run: Callable[[argparse.Namespace], int | None] | None = getattr(args, "run", None)
     if run is None:
@@ -132,7 +166,7 @@ def add_subcommand(
         help=help,
         description=help,
         epilog="examples:\n" + examples,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     parser.set_defaults(run=run)
     return parser

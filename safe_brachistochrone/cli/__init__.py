@@ -24,13 +24,20 @@ COMMANDS: list[str] = [
 ]
 
 
+EXAMPLES = (
+    "  safe-brachistochrone reproduce --out results      # the whole paper: report.md\n"
+    "  safe-brachistochrone reproduce --out r > log 2>&1 # the log shows each part as it ends\n"
+    "  safe-brachistochrone solve --safety linear:K=60 --json\n"
+    "  safe-brachistochrone table1 --json --quiet\n"
+    "  safe-brachistochrone replay --run closed-loop --quick --html trial.html\n"
+    "  safe-brachistochrone COMMAND --help                # each command's options and examples\n"
+)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``safe-brachistochrone`` console script."""
     return run_cli(
-        "safe-brachistochrone",
-        __doc__.splitlines()[0],
-        COMMANDS,
-        argv,
+        "safe-brachistochrone", __doc__.splitlines()[0], COMMANDS, argv, examples=EXAMPLES
     )
 
 
