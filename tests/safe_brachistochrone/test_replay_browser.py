@@ -15,7 +15,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
+from safe_brachistochrone.closed_loop.run import run_closed_loop
 from safe_brachistochrone.viewer.html import write_replay
+from safe_brachistochrone.viewer.sources import closed_loop_replay
 
 from .test_replay import small_replay
 
@@ -69,3 +72,20 @@ def test_chromium_draws_the_arm_and_it_moves(arm, tmp_path):
     # The yaw swings 1.8 rad: a good part of the arm's pixels are elsewhere a second later.
     moved = np.logical_xor(arm_start, arm_end).sum()
     assert moved > 0.5 * min(arm_start.sum(), arm_end.sum())
+
+
+@pytest.mark.slow
+def test_a_closed_loop_replay_plays_in_chromium(tmp_path):
+    """A real closed-loop run (the quick task): the arm is drawn and moves between two times."""
+    config = ClosedLoopConfig().quick()
+    replay = closed_loop_replay(run_closed_loop(config, method="md", law="blended"), config)
+    page = write_replay(replay, tmp_path / "closed_loop.html")
+    others = "hide=person,depth,cspace,obstacles"
+    early, late, empty = shoot(
+        page, [f"t=0.2&{others}", f"t={replay.duration - 0.2}&{others}", f"t=0&{others},arm"],
+        tmp_path,
+    )  # fmt: skip
+    arm_early = np.abs(early - empty).sum(axis=2) > ARM_PIXEL
+    arm_late = np.abs(late - empty).sum(axis=2) > ARM_PIXEL
+    assert arm_early.sum() > MIN_ARM_PIXELS and arm_late.sum() > MIN_ARM_PIXELS
+    assert np.logical_xor(arm_early, arm_late).sum() > 0.3 * min(arm_early.sum(), arm_late.sum())

@@ -49,6 +49,14 @@ def test_report_numbers_show_the_papers_findings(report):
     assert s["closed_loop"]["campaign"]["n"] == 4
 
 
+def test_the_closed_loop_has_a_3d_replay_linked_from_the_report(report):
+    pytest.importorskip("meshcat", reason="the 3-D replay needs the extra 'viewer' (meshcat)")
+    replay = json.loads((report / "results.json").read_text())["sections"]["closed_loop"]["replay"]
+    assert replay["written"] and (report / replay["html"]).stat().st_size == replay["bytes"]
+    assert f"]({replay['html']})" in (report / "report.md").read_text()
+    assert (report / replay["npz"]).is_file()
+
+
 def test_unknown_part_is_a_usage_error(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path / "x"), "--only", "nope"]) == 2
     assert "nope" in capsys.readouterr().err
