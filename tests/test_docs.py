@@ -24,6 +24,14 @@ def test_docs_build_without_warnings(tmp_path, pytestconfig):
         cwd=tmp_path,
     )
     assert res.returncode == 0, res.stderr[-5000:]
+    # The API reference is the public API: no command-line or benchmark module has a page.
+    api = sorted(p.stem for p in (tmp_path / "html" / "gen_modules").glob("*.html"))
+    assert "cforce.cobstacle" in api and "safe_brachistochrone.viewer" in api
+    internal = [m for m in api if {"cli", "benchmarks", "__main__"} & set(m.split("."))]
+    assert internal == []
+    # Whole summaries: autosummary's first sentence would end at "Sec.".
+    page = (tmp_path / "html" / "gen_modules" / "safe_brachistochrone.closed_loop.html").read_text()
+    assert "(paper, Sec. VI-B/C)" in page
     # Sphinx is not nitpicky here: an unresolved :func: or :class: renders as
     # plain code without a link. On the paper-to-code pages every one must link.
     html = tmp_path / "html"
