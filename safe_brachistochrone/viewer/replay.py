@@ -31,7 +31,7 @@ def _empty(*shape: int) -> np.ndarray:
     return np.zeros(shape, dtype=float)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Replay:
     """One motion to replay in 3-D (SI units; angles in rad).
 
