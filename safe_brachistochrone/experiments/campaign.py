@@ -300,7 +300,9 @@ def run_campaign(
     ]
     start = time.perf_counter()
     name = "process" if executor is None else executor_name(executor)
-    trials = map_on_executor(run_trial_spec, specs, executor, max_workers, progress=progress)
+    trials = map_on_executor(
+        run_trial_spec, specs, executor, max_workers, progress=progress, desc="campaign"
+    )
     wall = time.perf_counter() - start
     summary = summarize(trials)
     summary["results"] = summarize_by_group(trials)

@@ -418,7 +418,8 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     sections = []
     with Progress(len(keys), "reproduce", "part", enabled=progress) as bar:
-        for key in keys:
+        for k, key in enumerate(keys, 1):
+            bar.note(f"reproduce: part {k}/{len(keys)}, {key}, started")
             start = time.perf_counter()
             sec = runners[key]()
             sec.seconds = time.perf_counter() - start
