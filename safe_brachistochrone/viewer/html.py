@@ -79,11 +79,6 @@ def stiffness_colour(sigma: np.ndarray, low: np.ndarray, high: np.ndarray) -> np
     return matplotlib.colormaps["coolwarm"](s)[..., :3]
 
 
-def _hex(rgb) -> int:
-    r, g, b = (int(round(255 * float(c))) for c in rgb)
-    return (r << 16) + (g << 8) + b
-
-
 def _translation(p) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = p
