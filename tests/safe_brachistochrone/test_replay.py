@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
 import pytest
 
+from safe_brachistochrone.cli import main
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.viewer.html import replay_html
 from safe_brachistochrone.viewer.replay import Replay
@@ -77,3 +79,18 @@ def test_the_page_is_self_contained_and_holds_the_scene(arm):
     # three parts, the two point clouds, the inset's box, path and marker, the animation.
     assert len(re.findall(r'^"[A-Za-z0-9+/=]+",?$', page, flags=re.M)) >= 4 + 3 + 2 + 3 + 1
     assert 'max="1.000000"' in page  # the slider spans the replay's second
+
+
+def test_the_replay_command_writes_a_saved_replay_as_a_page(arm, tmp_path, capsys):
+    pytest.importorskip("meshcat", reason="the 3-D replay needs the extra 'viewer' (meshcat)")
+    saved = small_replay(arm).save(tmp_path / "r.npz")
+    page = tmp_path / "r.html"
+    assert main(["replay", str(saved), "--html", str(page), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["frames"] == 31 and out["bytes"] == page.stat().st_size
+    assert out["depth_points"] == 5 and out["cells"] == 2
+
+
+def test_the_replay_command_wants_one_source(tmp_path, capsys):
+    assert main(["replay", "--html", str(tmp_path / "x.html")]) == 2
+    assert "either a saved replay RESULT or --run" in capsys.readouterr().err
