@@ -31,11 +31,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from cforce.cli.kit import to_jsonable
 from cforce.mapping import map_scene
 from cforce.plotting.sim2d import plot_runs, plot_sweep
+from cforce.progress import Progress
 from cforce.scene.scene_file import load_scene
 from cforce.sim2d.simulation import compare
 from cforce.sim2d.sweep import speed_threshold_sweep
@@ -44,7 +44,7 @@ from safe_brachistochrone.closed_loop.run import run_closed_loop
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import run_campaign
 from safe_brachistochrone.experiments.compare import compare_laws
-from safe_brachistochrone.experiments.report import Section, render_report
+from safe_brachistochrone.experiments.report import Section, render_report, replay_lines
 from safe_brachistochrone.experiments.report import markdown_table as _table
 from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, table1
 from safe_brachistochrone.experiments.tradeoff import tradeoff_curve
@@ -58,6 +58,8 @@ from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.solution import plot_solution
 from safe_brachistochrone.plotting.table1 import plot_table1
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
+from safe_brachistochrone.viewer.html import write_replay_files
+from safe_brachistochrone.viewer.sources import closed_loop_replay
 
 
 @dataclass(frozen=True)
@@ -245,7 +247,7 @@ def _arm_part(settings: Settings) -> tuple[dict[str, Any], str]:
     return results, text
 
 
-def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
+def section_brachistochrone(out: Path, settings: Settings, executor, progress: bool) -> Section:
     """The safe brachistochrone of one joint, its trade-off curve, and the whole arm."""
     sec = Section("brachistochrone", "The safe brachistochrone: stiff and slow, fast and soft")
     joint = _one_joint()
@@ -264,7 +266,7 @@ def section_brachistochrone(out: Path, settings: Settings, executor) -> Section:
     peak = int(np.argmax(np.abs(sol.qdot)))
     points = tradeoff_curve(
         joint, lambda k: LinearSafety(K_sigma=k), settings.tradeoff_bounds, executor=executor,
-        N=settings.ocp_N,
+        N=settings.ocp_N, progress=progress,
     )  # fmt: skip
     path = out / "brachistochrone_tradeoff.png"
     plot_tradeoff(points, str(path), xlabel="K of the linear rule sigma |qdot| <= K (N m/s)")
@@ -342,6 +344,7 @@ def section_closed_loop(out: Path, settings: Settings, executor, progress: bool)
         Path(plot_workspace(run, out / "closed_loop_workspace.png")),
         Path(plot_timeline(run, out / "closed_loop_timeline.png")),
     ]
+    replay = write_replay_files(closed_loop_replay(run, config), out / "closed_loop_replay")
     campaign = run_campaign(
         settings.campaign_n, seed=0, methods=("static", "md"), laws=("blended", "MAX"),
         config=config, executor=executor, progress=progress,
@@ -351,13 +354,14 @@ def section_closed_loop(out: Path, settings: Settings, executor, progress: bool)
     summary.pop("trials")
     trial = run.summary()
     sec.results = {"run": trial.to_dict(), "real_time_factor": run.real_time_factor,
-                   "campaign": summary}  # fmt: skip
+                   "campaign": summary, "replay": replay}  # fmt: skip
     sec.text += [
         f"MD C-force with the blended stiffness law, a hand reaching into the arm's path at "
         f"{run.intrusion.speed:g} m/s: outcome {run.outcome}, smallest true distance "
         f"{run.min_distance * 1000:.1f} mm (Coal), peak contact force {run.peak_force:.1f} N, "
         f"{run.real_time_factor:.1f} times real time with the camera at 30 Hz.",
         "",
+        *replay_lines(replay),
         f"Campaign: {campaign.n} randomized intrusions per C-force and law "
         f"({summary['collisions']} collisions in all; hand speed uniform in 0.05-2 m/s, "
         f"executor {campaign.executor}):",
@@ -389,7 +393,8 @@ def reproduce(
     Args:
         out: folder for the report, its figures and the JSON (created if missing).
         quick: small sizes (about a minute or two) instead of the full run.
-        progress: show progress bars on standard error.
+        progress: report progress on standard error (:mod:`cforce.progress`): each
+            part's time as it ends, and the bars or lines of the long parts.
         cache_dir: atlas cache folder (default: ``$CFORCE_CACHE_DIR`` or
             ``~/.cache/safe-coexistence``); cached atlases are reused.
         only: run only these sections (keys of :data:`SECTIONS`).
@@ -401,7 +406,7 @@ def reproduce(
     runners: dict[str, Callable[[], Section]] = {
         "cobstacle": lambda: section_cobstacle(out, settings, cache_dir, progress),
         "sim2d": lambda: section_sim2d(out, settings, progress),
-        "brachistochrone": lambda: section_brachistochrone(out, settings, executor),
+        "brachistochrone": lambda: section_brachistochrone(out, settings, executor, progress),
         "table1": lambda: section_table1(out, settings, progress),
         "compare": lambda: section_compare(out, settings, progress),
         "closed_loop": lambda: section_closed_loop(out, settings, executor, progress),
@@ -412,18 +417,14 @@ def reproduce(
         raise InvalidInputError(f"unknown sections {unknown}; available: {', '.join(runners)}")
     out.mkdir(parents=True, exist_ok=True)
     sections = []
-    bar = None
-    if progress:
-        bar = tqdm(total=len(keys), desc="reproduce", unit="part")
-    for key in keys:
-        start = time.perf_counter()
-        sec = runners[key]()
-        sec.seconds = time.perf_counter() - start
-        sections.append(sec)
-        if bar is not None:
-            bar.update()
-    if bar is not None:
-        bar.close()
+    with Progress(len(keys), "reproduce", "part", enabled=progress) as bar:
+        for k, key in enumerate(keys, 1):
+            bar.note(f"reproduce: part {k}/{len(keys)}, {key}, started")
+            start = time.perf_counter()
+            sec = runners[key]()
+            sec.seconds = time.perf_counter() - start
+            sections.append(sec)
+            bar.update(what=f"{key} done in {sec.seconds:.1f} s")
     results = {
         "quick": quick,
         "sections": {

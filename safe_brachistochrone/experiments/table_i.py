@@ -73,11 +73,11 @@ from dataclasses import dataclass, field
 import coal
 import numpy as np
 import pinocchio as pin
-from tqdm import tqdm
 
 from cforce.cobstacle.exact import exact_c_obstacle
 from cforce.forces import StaticCForce
 from cforce.grid import CGrid
+from cforce.progress import track
 from cforce.scene.scene_file import load_scene
 from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.control.laws import (
@@ -217,7 +217,7 @@ def sensor_body(setup: Table1Setup):
 
 
 @functools.lru_cache(maxsize=8)
-def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, CGrid]:
+def sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, CGrid]:
     """The sensor's exact C-obstacle seen by the default scene's camera, and its grid."""
     arm = load_arm(arm_name)
     grid = CGrid(arm.model.lowerPositionLimit, arm.model.upperPositionLimit, setup.grid_shape)
@@ -232,7 +232,7 @@ def _sensor_c_obstacle(arm_name: str, setup: Table1Setup) -> tuple[np.ndarray, C
 
 def sensor_c_force(arm: Arm, setup: Table1Setup):
     """The static C-force of the sensor's C-obstacle seen by the default camera (cached)."""
-    occupied, grid = _sensor_c_obstacle(arm.name, setup)
+    occupied, grid = sensor_c_obstacle(arm.name, setup)
     if not occupied.any():
         raise InvalidInputError(
             "the force sensor's C-obstacle is empty: it is out of the arm's reach"
@@ -332,7 +332,7 @@ def table1(
 ) -> Table1Result:
     """Simulate Table I (module docstring): every column's free and clamped runs.
 
-    ``progress`` shows a tqdm bar over the columns (on stderr).
+    ``progress`` reports the columns on standard error (:mod:`cforce.progress`).
     """
     setup = Table1Setup() if setup is None else setup
     arm = load_arm() if arm is None else arm
@@ -344,7 +344,7 @@ def table1(
     result = Table1Result(setup=setup)
     iterator = columns
     if progress:
-        iterator = tqdm(columns, desc="Table I", unit="column")
+        iterator = track(columns, "Table I", "column")
     for name in iterator:
         needs_vision = name.startswith("CF-VST")
         result.columns[name] = run_column(
