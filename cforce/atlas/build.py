@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from cforce.atlas.key import DEPTH_UNIT
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
-from cforce.geometry.armdepth import ArmDepth, arm_depth_bound, merge_hits
+from cforce.geometry.armdepth import ArmDepth, arm_depth_bound
 from cforce.grid import CGrid
 
 
@@ -98,8 +98,7 @@ def build_layers(
                     multi = np.unravel_index(s, shape)
                     for a, i in zip(axes, multi, strict=True):
                         q[a] = grid.axes[a][i]
-                placements = arm.camera_placements(q)
-                hits = merge_hits([arm.shape_hits(i, placements[i]) for i in objects])
+                hits = arm.hits(q, objects)
                 counts[s] = hits[0].size
                 chunk.append(hits)
                 if len(chunk) == _CHUNK:

@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from cforce.errors import InvalidInputError, ModelError
+from cforce.geometry.mesh import is_mesh, mesh_triangles
 from cforce.grid import CGrid
 
 ATLAS_FORMAT = 1
@@ -56,6 +57,8 @@ def _coordinate_name(model: pin.Model, k: int) -> str:
 
 
 def _shape_params(shape) -> list[float]:
+    if is_mesh(shape):
+        return mesh_triangles(shape).reshape(-1).tolist()
     params = []
     for attr in ("radius", "halfLength", "halfSide"):
         if hasattr(shape, attr):
@@ -69,7 +72,7 @@ def atlas_key(model: pin.Model, collision_model: pin.GeometryModel, cam, grid: C
     Hashes the atlas format and depth unit; each joint's type, axis (for
     unaligned joints), parent, placement and coordinate index; the position
     limits; each collision object's name, shape type, sizes, placement and
-    parent joint; the camera's :meth:`key`; and the grid's bounds and shape.
+    parent joint (a mesh's triangles); the camera's :meth:`key`; and the grid's bounds and shape.
     """
     h = hashlib.sha256()
 

@@ -25,14 +25,19 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from cforce.errors import InvalidInputError, ModelError
+from cforce.geometry.mesh import is_mesh, mesh_triangles, rasterise_triangles
 from cforce.geometry.raycast import ray_intervals
 
-SUPPORTED_SHAPES = ("Sphere", "Capsule", "Cylinder", "Box")
-"""Coal shape types the ray caster handles exactly."""
+SUPPORTED_SHAPES = ("Sphere", "Capsule", "Cylinder", "Box", "BVHModel")
+"""Coal shape types of the arm: primitives ray cast exactly, meshes (any ``BVHModel``)
+rasterised conservatively (:mod:`cforce.geometry.mesh`)."""
 
 _MIN_Z = 1e-6  # m: corners closer to the camera plane than this disable the box
 
 _TRANSLATING = ("JointModelP", "JointModelFreeFlyer", "JointModelTranslation")
+
+Hits = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
+"""Sparse depth of an arm: covered pixels (flat, ascending), near and far depth (m)."""
 
 
 def geometry_axes(model: pin.Model, collision_model: pin.GeometryModel) -> list[tuple[int, ...]]:
@@ -57,7 +62,8 @@ class ArmDepth:
 
     Args:
         model: Pinocchio model of the arm.
-        collision_model: its ``GeometryModel`` (Coal spheres, capsules, cylinders, boxes).
+        collision_model: its ``GeometryModel`` (Coal spheres, capsules, cylinders,
+            boxes, triangle meshes).
         cam: a :class:`cforce.geometry.camera.PinholeCamera`.
 
     Raises:
@@ -78,7 +84,8 @@ class ArmDepth:
         bad = [
             f"{obj.name} ({type(obj.geometry).__name__})"
             for obj in collision_model.geometryObjects
-            if type(obj.geometry).__name__ not in SUPPORTED_SHAPES
+            if type(obj.geometry).__name__ not in SUPPORTED_SHAPES[:-1]
+            and not is_mesh(obj.geometry)
         ]
         if bad:
             raise ModelError(
@@ -87,6 +94,9 @@ class ArmDepth:
                 name=", ".join(bad),
             )
         self.axes = geometry_axes(model, collision_model)
+        self._triangles = {
+            i: mesh_triangles(shape) for i, shape in enumerate(self.shapes) if is_mesh(shape)
+        }
         self._corners = []
         for shape in self.shapes:
             shape.computeLocalAABB()
@@ -142,7 +152,12 @@ class ArmDepth:
 
         Pixels ascending; ``near`` clipped at 0 (a shape around the camera's
         centre); rays meeting the shape only behind the camera are dropped.
+        A mesh covers the pixels its triangles touch, with depth bounds over
+        each pixel (:func:`cforce.geometry.mesh.rasterise_triangles`).
         """
+        if index in self._triangles:
+            tri = self._posed_triangles(index, camera_T_shape)
+            return rasterise_triangles(tri, self.width, self.height, self._K)
         pix = self.box_pixels(index, camera_T_shape)
         if pix.size == 0:
             empty = np.zeros(0)
@@ -158,9 +173,47 @@ class ArmDepth:
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
         """Sparse arm depth at ``q`` over ``objects`` (default all): unique ascending
         pixels with the min near and max far depth over the shapes, m."""
-        placements = self.camera_placements(q)
-        chosen = range(len(self.shapes)) if objects is None else objects
-        return merge_hits([self.shape_hits(i, placements[i]) for i in chosen])
+        return self.hits_batch(np.reshape(q, (1, -1)), objects)[0]
+
+    def hits_batch(self, qs: ArrayLike, objects: list[int] | None = None) -> list[Hits]:
+        """:meth:`hits` at each configuration of ``qs`` (``(B, nq)``, rad).
+
+        The meshes of all configurations are rasterised in one vectorised call;
+        primitives are cast one by one.
+        """
+        chosen = list(range(len(self.shapes)) if objects is None else objects)
+        meshes = [i for i in chosen if i in self._triangles]
+        prims = [i for i in chosen if i not in self._triangles]
+        configurations = np.asarray(qs, dtype=float).reshape(-1, self.model.nq)
+        n = configurations.shape[0]
+        parts: list[list[Hits]] = [[] for _ in range(n)]
+        posed, image = [], []
+        for k, q in enumerate(configurations):
+            placements = self.camera_placements(q)
+            parts[k].extend(self.shape_hits(i, placements[i]) for i in prims)
+            for i in meshes:
+                posed.append(self._posed_triangles(i, placements[i]))
+                image.append(np.full(posed[-1].shape[0], k, dtype=np.int64))
+        if posed:
+            pix, near, far = rasterise_triangles(
+                np.concatenate(posed), self.width, self.height, self._K, np.concatenate(image), n
+            )
+            bounds = np.searchsorted(pix, np.arange(n + 1) * self.n_pixels)
+            for k in range(n):
+                lo, hi = bounds[k], bounds[k + 1]
+                parts[k].append((pix[lo:hi] - k * self.n_pixels, near[lo:hi], far[lo:hi]))
+        return [merge_hits(p) for p in parts]
+
+    def _posed_triangles(self, index: int, camera_T_shape: pin.SE3) -> NDArray[np.float64]:
+        """The triangles of mesh ``index`` in the camera frame, ``(T, 3, 3)``, m."""
+        local = self._triangles[index]
+        R = np.asarray(camera_T_shape.rotation)
+        flat = local.reshape(-1, 3) @ R.T + np.asarray(camera_T_shape.translation)
+        return flat.reshape(local.shape)
+
+    def triangle_count(self, index: int) -> int:
+        """Number of triangles of collision object ``index`` (0 for a primitive)."""
+        return int(self._triangles[index].shape[0]) if index in self._triangles else 0
 
     def intervals(self, q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Dense ``(near, far)`` depth images of the whole arm at ``q``, shape ``(H, W)``, m.

@@ -4,7 +4,8 @@ Each function does the plainest thing the paper describes: Eq. 2 of Section
 II-A by comparing every cell's full depth map with the image
 (:mod:`~cforce.testing.cobstacle`), and the C-forces of Section III by Python
 loops over the occupied cells and a breadth-first flood fill
-(:mod:`~cforce.testing.forces`). They share no computation with the fast paths of
+(:mod:`~cforce.testing.forces`), and the rasterising of mesh triangles by
+clipping each to each pixel (:mod:`~cforce.testing.mesh`). They share no computation with the fast paths of
 :mod:`cforce.cobstacle` and :mod:`cforce.forces`, only the checks of their
 arguments; the tests check that both agree and the benchmarks report speeds as
 ratios to these.
@@ -20,6 +21,7 @@ from cforce.testing.forces import (
     pd_force_loop,
     static_force_loop,
 )
+from cforce.testing.mesh import rasterise_triangles_naive
 
 __all__ = [
     "c_obstacle_naive",
@@ -29,5 +31,6 @@ __all__ = [
     "md_force_loop",
     "occupied_centres",
     "pd_force_loop",
+    "rasterise_triangles_naive",
     "static_force_loop",
 ]
