@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import os
 import tomllib
-from importlib import metadata
 from collections.abc import Mapping, Sequence
+from importlib import metadata
 from pathlib import Path
 
 import coal

@@ -6,8 +6,9 @@ import argparse
 import sys
 
 from cforce.cli.kit import add_subcommand, print_json
+from cforce.errors import ModelError
 from cforce.mapping import map_scene
-from cforce.robot import load_robot
+from cforce.robot import example_robot_data, load_robot
 from cforce.scene.scene_file import load_scene
 
 
@@ -20,7 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cforce map --scene default --out out/default\n"
         "  cforce map --scene two_cameras --out out/two --fuse --json\n"
         "  cforce map --scene default --out out/noisy --sensor --seed 3 --invalid free\n"
-        "  cforce map --scene my.toml --out out/mine --eps 0.05 --grid 16 16 16 --agreement\n",
+        "  cforce map --scene my.toml --out out/mine --eps 0.05 --grid 16 16 16 --agreement\n"
+        "  cforce map --robot ur5_robot.urdf --joints shoulder_pan_joint shoulder_lift_joint "
+        "elbow_joint --grid 16 16 16 --out out/ur5\n",
         run,
     )
     _add_scene_arguments(parser)
@@ -71,7 +74,23 @@ def _add_sensing_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of --sensor (default: 0)")
     parser.add_argument(
-        "--robot", default="softarm", help="shipped robot in models/ (default: softarm)"
+        "--robot",
+        default="softarm",
+        help="shipped robot in models/, or the path of a URDF file (default: softarm)",
+    )
+    parser.add_argument(
+        "--joints",
+        nargs="+",
+        metavar="JOINT",
+        help="joints spanning the C-space; the others are locked at the neutral "
+        "configuration (default: all)",
+    )
+    parser.add_argument(
+        "--package-dir",
+        action="append",
+        metavar="DIR",
+        help="folder where package:// meshes of a URDF are found (repeatable; default: "
+        "example-robot-data's, when installed)",
     )
     parser.add_argument(
         "--agreement",
@@ -86,10 +105,24 @@ def _add_sensing_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print a machine-readable JSON summary")
 
 
+def _package_dirs(args: argparse.Namespace) -> list[str] | None:
+    """The ``--package-dir`` folders, else example-robot-data's for a URDF path when installed."""
+    if args.package_dir:
+        return list(args.package_dir)
+    if str(args.robot).endswith(".urdf"):
+        try:
+            return [str(example_robot_data())]
+        except ModelError:
+            return None
+    return None
+
+
 def run(args: argparse.Namespace) -> None:
     """Map the scene, then print the summary (or its JSON)."""
     scene = load_scene(args.scene)
-    model, geometry = load_robot(args.robot)
+    model, geometry = load_robot(
+        args.robot, package_dirs=_package_dirs(args), free_joints=args.joints
+    )
     summary = map_scene(
         scene,
         model,

@@ -249,9 +249,7 @@ def merge_hits(
     return upix, out_near, out_far
 
 
-def arm_depth_bound(
-    model: pin.Model, collision_model: pin.GeometryModel, cam
-) -> float:
+def arm_depth_bound(model: pin.Model, collision_model: pin.GeometryModel, cam) -> float:
     """An upper bound (m) on the camera depth of any point of the arm, in any configuration.
 
     ``cam`` is a :class:`cforce.geometry.camera.PinholeCamera` (its centre is used).

@@ -62,7 +62,9 @@ def mesh_triangles(shape: coal.BVHModelBase) -> NDArray[np.float64]:
     """
     n = int(shape.num_tris)
     if n == 0:
-        raise ModelError(f"mesh {type(shape).__name__} holds no triangle", name=type(shape).__name__)
+        raise ModelError(
+            f"mesh {type(shape).__name__} holds no triangle", name=type(shape).__name__
+        )
     vertices = np.asarray(shape.vertices(), dtype=float).reshape(-1, 3)
     index = np.empty((n, 3), dtype=np.int64)
     for i in range(n):
@@ -168,7 +170,7 @@ def _front_hits(
 
 
 def _edge_tests(u: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[NDArray, ...]:
-    """Per triangle, three half-plane tests ``A col + B row + C >= 0`` of the pixel squares it meets.
+    """Per triangle, three tests ``A col + B row + C >= 0`` of the pixel squares it meets.
 
     For edge ``p -> p'`` with inward normal ``n = sign * (-(v' - v), u' - u)``
     (``sign`` the orientation of the image), the square centred at ``(col,

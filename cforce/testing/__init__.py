@@ -5,8 +5,9 @@ II-A by comparing every cell's full depth map with the image
 (:mod:`~cforce.testing.cobstacle`), and the C-forces of Section III by Python
 loops over the occupied cells and a breadth-first flood fill
 (:mod:`~cforce.testing.forces`), and the rasterising of mesh triangles by
-clipping each to each pixel (:mod:`~cforce.testing.mesh`). They share no computation with the fast paths of
-:mod:`cforce.cobstacle` and :mod:`cforce.forces`, only the checks of their
+clipping each to each pixel (:mod:`~cforce.testing.mesh`). They share no
+computation with the fast paths of :mod:`cforce.cobstacle`, :mod:`cforce.forces`
+and :mod:`cforce.geometry.mesh`, only the checks of their
 arguments; the tests check that both agree and the benchmarks report speeds as
 ratios to these.
 """

@@ -1,4 +1,4 @@
-"""The mesh rasteriser against an exact per-pixel clipping reference, ray sampling and primitives."""
+"""The mesh rasteriser against exact per-pixel clipping, ray sampling and the primitives."""
 
 from __future__ import annotations
 

@@ -5,13 +5,22 @@ Skipped when example-robot-data (the ``robots`` extra) is not installed.
 
 from __future__ import annotations
 
+import json
+
 import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from cforce import CGrid, ManipulatorDepthAtlas, PinholeCamera, c_obstacle, exact_c_obstacle
-from cforce import load_robot, render_depth
+from cforce import (
+    CGrid,
+    ManipulatorDepthAtlas,
+    PinholeCamera,
+    c_obstacle,
+    exact_c_obstacle,
+    load_robot,
+    render_depth,
+)
 from cforce.cobstacle.validation import compare_with_exact
 from cforce.errors import InvalidInputError, ModelError
 from cforce.geometry.render import in_view
@@ -38,7 +47,9 @@ def test_ur5_is_itself() -> None:
     assert model.nq == 6
     assert model.jointPlacements[3].translation[2] == pytest.approx(0.425)
     assert model.jointPlacements[4].translation[2] == pytest.approx(0.39225)
-    assert all(type(g.geometry).__name__ in ("BVHModelOBBRSS", "Box") for g in geometry.geometryObjects)
+    assert all(
+        type(g.geometry).__name__ in ("BVHModelOBBRSS", "Box") for g in geometry.geometryObjects
+    )
 
 
 def test_free_joints_lock_the_rest_at_the_given_configuration() -> None:
@@ -82,7 +93,10 @@ SCENES = {
         (coal.Sphere(0.12), pin.SE3(np.eye(3), np.array([-0.3, 0.5, 0.7]))),
     ],
     "pole_overhead": [
-        (coal.Capsule(0.06, 0.5), pin.SE3(pin.utils.rpyToMatrix(1.2, 0.0, 0.4), np.array([0.2, -0.4, 0.9]))),
+        (
+            coal.Capsule(0.06, 0.5),
+            pin.SE3(pin.utils.rpyToMatrix(1.2, 0.0, 0.4), np.array([0.2, -0.4, 0.9])),
+        ),
     ],
 }
 CAMERAS = {
@@ -108,9 +122,7 @@ def agreement(cells: int, scene: str, cam_name: str, tmp_path):
     grid = CGrid(model.lowerPositionLimit, model.upperPositionLimit, (cells,) * 3)
     atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
     occupied = c_obstacle(atlas, render_depth(cam, obstacles), eps=0.0)
-    _, distance = exact_c_obstacle(
-        model, geometry, cam, obstacles, grid, return_distance=True
-    )
+    _, distance = exact_c_obstacle(model, geometry, cam, obstacles, grid, return_distance=True)
     return compare_with_exact(atlas, cam, occupied, distance)
 
 
@@ -130,3 +142,15 @@ def test_ur5_meshes_agree_with_coal_on_16_cubed(scene, cam_name, tmp_path) -> No
     report = agreement(16, scene, cam_name, tmp_path)
     assert report.misses_outside_band == 0
     assert report.false_alarms_outside_band == 0
+
+
+def test_map_command_takes_a_urdf_and_its_joints(tmp_path, capsys) -> None:
+    from cforce.cli import main
+
+    argv = ["map", "--robot", str(UR5), "--joints", *ARM3, "--grid", "4", "4", "4"]
+    argv += ["--out", str(tmp_path / "ur5"), "--cache-dir", str(tmp_path / "cache"), "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["n_cells"] == 64 and summary["robot"] == str(UR5)
+    assert main([*argv[:4], "elbow", *argv[7:]]) == 2
+    assert "no joint named 'elbow'" in capsys.readouterr().err
