@@ -14,6 +14,7 @@ obvious references of the tests are :mod:`cforce.testing`.
 
 from cforce.atlas import ManipulatorDepthAtlas
 from cforce.cobstacle import (
+    DepthSpaceClearance,
     LocalCells,
     c_obstacle,
     depth_clearance,
@@ -35,6 +36,7 @@ __all__ = [
     "COGCForce",
     "CacheError",
     "DepthSensor",
+    "DepthSpaceClearance",
     "HumanArm",
     "InvalidInputError",
     "LocalCells",

@@ -24,3 +24,18 @@ def median_time(fn: Callable[[], object], repeat: int = 7, number: int = 1) -> f
             fn()
         times.append((time.perf_counter() - start) / number)
     return statistics.median(times)
+
+
+def median_cpu_time(fn: Callable[[], object], repeat: int = 7, number: int = 1) -> float:
+    """Median CPU time of this process for ``fn()`` in seconds (as :func:`median_time`).
+
+    On a shared machine the wall time of a short call counts the waits for a
+    core; the CPU time counts the call's own work, as on one free core.
+    """
+    times = []
+    for _ in range(repeat):
+        start = time.process_time()
+        for _ in range(number):
+            fn()
+        times.append((time.process_time() - start) / number)
+    return statistics.median(times)

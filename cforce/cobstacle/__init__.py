@@ -8,6 +8,9 @@ grid (and the depth clearance ``min O_dm - M_dm(q)``),
 Section VII proposes), :mod:`~cforce.cobstacle.exact` by Coal's signed distances to
 the obstacles' shadows (the ground truth), and
 :mod:`~cforce.cobstacle.validation` compares the two.
+:mod:`~cforce.cobstacle.depth_space` gives the whole arm, at any number of
+joints, a clearance from the depth image itself and repulsive joint torques
+(after Flacco et al., ICRA 2012).
 """
 
 from cforce.cobstacle.depth_map import (
@@ -18,6 +21,13 @@ from cforce.cobstacle.depth_map import (
     observed_depth,
     threshold_levels,
 )
+from cforce.cobstacle.depth_space import (
+    Clearance,
+    ControlPoint,
+    DepthSpaceClearance,
+    ObservedPoints,
+    control_points_along,
+)
 from cforce.cobstacle.exact import ShadowVolume, covering_points, exact_c_obstacle, shadow_volume
 from cforce.cobstacle.fusion import fused_c_obstacle, grey_area_cells, grey_area_reduction
 from cforce.cobstacle.local import LocalCells, local_cells
@@ -25,13 +35,18 @@ from cforce.cobstacle.validation import Agreement, cell_max_depth, compare_with_
 
 __all__ = [
     "Agreement",
+    "Clearance",
+    "ControlPoint",
+    "DepthSpaceClearance",
     "INVALID_POLICIES",
     "LocalCells",
+    "ObservedPoints",
     "ShadowVolume",
     "c_obstacle",
     "cell_max_depth",
     "check_eps",
     "compare_with_exact",
+    "control_points_along",
     "covering_points",
     "depth_clearance",
     "exact_c_obstacle",
