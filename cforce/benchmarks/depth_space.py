@@ -78,7 +78,7 @@ def run(quick: bool = False) -> dict:
         )
         points = c.points
         brute_s = median_cpu_time(
-            lambda d=depth: depth_space_distances_brute_force(cam, d, points, clearance.rho),
+            lambda d=depth, p=points: depth_space_distances_brute_force(cam, d, p, clearance.rho),
             repeat=repeat,
             number=number,
         )

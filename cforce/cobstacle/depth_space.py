@@ -157,7 +157,7 @@ class ObservedPoints:
         self.column = (index % cam.width).astype(np.int64)
         self.x = (self.column - cam.cx) / cam.fx
         self.y = (index // cam.width - cam.cy) / cam.fy
-        self.row_start = np.searchsorted(index, np.arange(cam.height + 1) * cam.width)
+        self.index = index
         self._image = flat  # the whole frame, for the first look around each point
 
     def _bound(self, p: NDArray[np.float64], rho: float) -> NDArray[np.float64]:
@@ -189,8 +189,8 @@ class ObservedPoints:
         clearance (the nearest of those candidates, at most ``rho``), and only
         the window of that bound is searched: every nearer point lies in it.
         The obstacle pixels of every point's window are gathered in one pass
-        (row ranges are contiguous in the row-major pixel list, then columns
-        are filtered) and reduced per point.
+        (a window's row is a contiguous run of the row-major pixel list) and
+        reduced per point.
         """
         cam = self.cam
         p = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -198,14 +198,18 @@ class ObservedPoints:
         reach = self._bound(p, rho)
         lo_c, hi_c = _windows(p[:, 0], p[:, 2], reach, cam.fx, cam.cx, cam.width)
         lo_r, hi_r = _windows(p[:, 1], p[:, 2], reach, cam.fy, cam.cy, cam.height)
-        start = self.row_start[np.minimum(lo_r, cam.height)]
-        stop = np.where(hi_r >= lo_r, self.row_start[np.clip(hi_r + 1, 0, cam.height)], start)
-        count = np.maximum(stop - start, 0)
-        owner = np.repeat(np.arange(n), count)
-        entry = np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count) + start[owner]
-        cols = self.column[entry]
-        keep = (cols >= lo_c[owner]) & (cols <= hi_c[owner])
-        owner, entry = owner[keep], entry[keep]
+        # One (point, row) pair per window row; within a row the obstacle pixels
+        # are sorted by column, so the window's are one contiguous run.
+        rows = np.maximum(hi_r - lo_r + 1, 0) * (hi_c >= lo_c)
+        pair_point = np.repeat(np.arange(n), rows)
+        pair_row = np.arange(pair_point.size) - np.repeat(np.cumsum(rows) - rows, rows)
+        pair_row += lo_r[pair_point]
+        start = np.searchsorted(self.index, pair_row * cam.width + lo_c[pair_point])
+        stop = np.searchsorted(self.index, pair_row * cam.width + hi_c[pair_point] + 1)
+        count = stop - start
+        owner = np.repeat(pair_point, count)
+        entry = np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+        entry += np.repeat(start, count)
         q = p[owner]
         depth = np.maximum(self.depth[entry], q[:, 2])
         x = self.x[entry] * depth
@@ -346,15 +350,19 @@ class DepthSpaceClearance:
         qq = self._configuration(q)
         pin.computeJointJacobians(self.model, self._data, qq)
         tau = np.zeros(self.model.nv)
+        jacobians: dict[int, NDArray[np.float64]] = {}
         for i, (j, f) in enumerate(zip(self._joint, forces, strict=True)):
             if not np.any(f):
                 continue
-            J = pin.getJointJacobian(
-                self.model, self._data, int(j), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )
-            r = c.points[i] - np.asarray(self._data.oMi[int(j)].translation)
-            J_p = J[:3] - pin.skew(r) @ J[3:]
-            tau += J_p.T @ f
+            j = int(j)
+            if j not in jacobians:  # one joint Jacobian per joint, shared by its points
+                jacobians[j] = pin.getJointJacobian(
+                    self.model, self._data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+                )
+            J = jacobians[j]
+            r = c.points[i] - np.asarray(self._data.oMi[j].translation)
+            # v_P = v_O + omega x r, so J_P^T f = J_v^T f + J_omega^T (r x f).
+            tau += J[:3].T @ f + J[3:].T @ np.cross(r, f)
         return tau, c
 
 
