@@ -95,9 +95,9 @@ def _grid(scene: Scene, model: pin.Model, grid_shape: Sequence[int] | None) -> C
     grid = scene.grid(model)
     if grid_shape is None:
         return grid
-    if len(grid_shape) != model.nq:
+    if len(grid_shape) != model.nv:
         raise InvalidInputError(
-            f"grid_shape takes {model.nq} numbers (one per joint), got {list(grid_shape)}"
+            f"grid_shape takes {model.nv} numbers (one per joint), got {list(grid_shape)}"
         )
     return CGrid(grid.lower, grid.upper, grid_shape)
 

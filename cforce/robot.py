@@ -10,9 +10,11 @@ capsule element: the parser drops it).
 For a user's robot, :func:`load_robot` takes the path of its URDF (meshes
 found through ``package_dirs``) and the joints that span the C-space; the other
 joints are locked at ``q_locked`` with Pinocchio's ``buildReducedModel``, which
-welds their links (and collision geometry) to their parents. Every free joint
-must have a joint range (``lower < upper``, both finite): URDF ``continuous``
-joints have none and some descriptions ship ``[0, 0]``; ``limits`` supplies them.
+welds their links (and collision geometry) to their parents. Every free
+revolute or prismatic joint must have a range (``lower < upper``, both finite;
+some descriptions ship ``[0, 0]``): ``limits`` supplies it. A URDF
+``continuous`` joint needs none: its grid axis is the angle over ``[-pi, pi]``
+(:func:`cforce.configuration.grid_limits`).
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """Building the layers of a :class:`cforce.atlas.atlas.ManipulatorDepthAtlas` by ray casting.
 
 Each layer (the shapes that depend on the same joint coordinates) is cast at
-every cell centre of its sub-grid; the coordinates the layer ignores are set to
+every cell centre of its sub-grid (as a configuration:
+:func:`cforce.configuration.grid_configuration`, ``(cos, sin)`` for an
+unbounded joint); the coordinates the layer ignores are set to
 the first cell centre of their axis (they do not move its shapes). The depths
 are then quantised (see :mod:`cforce.atlas.atlas`): far rounded up, near rounded
 down, so the stored arm is never thinner than the exact one.
@@ -18,6 +20,7 @@ from tqdm import tqdm
 
 from cforce.atlas.key import DEPTH_UNIT
 from cforce.atlas.layer import MAX_LEVEL, AtlasLayer
+from cforce.configuration import grid_configuration
 from cforce.geometry.armdepth import ArmDepth, arm_depth_bound
 from cforce.grid import CGrid
 
@@ -98,7 +101,7 @@ def build_layers(
                     multi = np.unravel_index(s, shape)
                     for a, i in zip(axes, multi, strict=True):
                         q[a] = grid.axes[a][i]
-                hits = arm.hits(q, objects)
+                hits = arm.hits(grid_configuration(arm.model, q), objects)
                 counts[s] = hits[0].size
                 chunk.append(hits)
                 if len(chunk) == _CHUNK:

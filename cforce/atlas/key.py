@@ -12,7 +12,8 @@ import hashlib
 import numpy as np
 import pinocchio as pin
 
-from cforce.errors import InvalidInputError, ModelError
+from cforce.configuration import axis_name, check_joints, grid_limits
+from cforce.errors import InvalidInputError
 from cforce.geometry.mesh import is_mesh, mesh_triangles
 from cforce.grid import CGrid
 
@@ -25,35 +26,22 @@ DEPTH_UNIT = 1e-4
 
 def check_grid_within_limits(model: pin.Model, grid: CGrid) -> None:
     """Refuse a grid of the wrong dimension or reaching outside the model's joint limits."""
-    if model.nq != model.nv:
-        raise ModelError(
-            f"the atlas needs a model whose configuration is a plain vector (nq == nv); "
-            f"got nq={model.nq}, nv={model.nv}",
-            name=model.name,
-        )
-    if grid.ndim != model.nq:
+    check_joints(model)
+    if grid.ndim != model.nv:
         raise InvalidInputError(
-            f"grid has {grid.ndim} axes, the model has {model.nq} joint coordinates"
+            f"grid has {grid.ndim} axes, the model has {model.nv} degrees of freedom"
         )
-    lo = np.asarray(model.lowerPositionLimit, dtype=float)
-    hi = np.asarray(model.upperPositionLimit, dtype=float)
+    lo, hi = grid_limits(model)
     tol = 1e-9
     for k in range(grid.ndim):
         if grid.lower[k] < lo[k] - tol or grid.upper[k] > hi[k] + tol:
             raise InvalidInputError(
-                f"grid axis {k} ({_coordinate_name(model, k)}) spans "
+                f"grid axis {k} ({axis_name(model, k)}) spans "
                 f"[{grid.lower[k]}, {grid.upper[k]}], "
                 f"outside the joint limits [{lo[k]}, {hi[k]}]",
-                name=_coordinate_name(model, k),
+                name=axis_name(model, k),
                 value=(float(grid.lower[k]), float(grid.upper[k])),
             )
-
-
-def _coordinate_name(model: pin.Model, k: int) -> str:
-    for j in range(1, model.njoints):
-        if model.idx_qs[j] <= k < model.idx_qs[j] + model.nqs[j]:
-            return model.names[j]
-    return "?"
 
 
 def _shape_params(shape) -> list[float]:

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 from tqdm import tqdm
 
+from cforce.configuration import check_joints, grid_configuration
 from cforce.errors import InvalidInputError
 from cforce.geometry.armdepth import arm_depth_bound
 from cforce.geometry.camera import PinholeCamera
@@ -199,7 +200,8 @@ def exact_c_obstacle(
         cam: the camera whose shadows are used.
         obstacles: ``(shape, world_T_shape)`` pairs and obstacle objects
             (posed at time ``t``, s); spheres, capsules, cylinders, boxes.
-        grid: the C-space grid (one axis per ``model.nq``).
+        grid: the C-space grid (one axis per degree of freedom, ``model.nv``;
+            :func:`cforce.configuration.grid_configuration`).
         eps: safety margin (m), as in Eq. 2.
         shadow: use shadow volumes (the paper's C-obstacle) or the bare obstacles.
         return_distance: also return the signed distances (m), shape ``grid.shape``.
@@ -221,8 +223,9 @@ def exact_c_obstacle(
     a ``Cylinder`` can be the lateral depth even near a cap: negative values
     are reliable in sign, not always in size.)
     """
-    if grid.ndim != model.nq:
-        raise InvalidInputError(f"grid has {grid.ndim} axes, the model has nq = {model.nq}")
+    check_joints(model)
+    if grid.ndim != model.nv:
+        raise InvalidInputError(f"grid has {grid.ndim} axes, the model has nv = {model.nv}")
     if not (np.isfinite(eps) and eps >= 0):
         raise InvalidInputError(
             f"eps must be finite and >= 0 (m), got {eps!r}", name="eps", value=eps
@@ -255,7 +258,8 @@ def exact_c_obstacle(
         iterator = tqdm(iterator, desc="exact C-obstacle", unit="cell")
     if volumes:
         for k in iterator:
-            pin.updateGeometryPlacements(model, data, collision_model, gdata, centers[k])
+            q = grid_configuration(model, centers[k])
+            pin.updateGeometryPlacements(model, data, collision_model, gdata, q)
             best = np.inf
             for i, geom in enumerate(geoms):
                 M = gdata.oMg[i]

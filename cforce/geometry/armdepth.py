@@ -41,10 +41,11 @@ Hits = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
 
 
 def geometry_axes(model: pin.Model, collision_model: pin.GeometryModel) -> list[tuple[int, ...]]:
-    """For each collision object, the configuration coordinates its placement depends on.
+    """For each collision object, the grid axes (degrees of freedom) its placement depends on.
 
-    The coordinates of every joint on the path from the universe to the object's
-    parent joint (``model.supports``), ascending; ``()`` for a fixed object.
+    The velocity indices (``idx_v``; the configuration indices when ``nq ==
+    nv``) of every joint on the path from the universe to the object's parent
+    joint (``model.supports``), ascending; ``()`` for a fixed object.
     """
     out = []
     for obj in collision_model.geometryObjects:
@@ -52,7 +53,7 @@ def geometry_axes(model: pin.Model, collision_model: pin.GeometryModel) -> list[
         axes: list[int] = []
         for j in model.supports[joint]:
             if j > 0:
-                axes.extend(range(model.idx_qs[j], model.idx_qs[j] + model.nqs[j]))
+                axes.extend(range(model.idx_vs[j], model.idx_vs[j] + model.nvs[j]))
         out.append(tuple(sorted(axes)))
     return out
 

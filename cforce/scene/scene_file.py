@@ -50,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from cforce.configuration import grid_limits
 from cforce.errors import CForceError, InvalidInputError, ModelError
 from cforce.geometry.camera import PinholeCamera
 from cforce.geometry.render import ObstacleLike, Primitive, as_primitives, render_depth
@@ -95,7 +96,8 @@ class Scene:
         return self.cameras[0]
 
     def grid(self, model: pin.Model | None = None) -> CGrid:
-        """The C-space grid: the file's box, or the joint limits of ``model``."""
+        """The C-space grid: the file's box, or the joint limits of ``model``
+        (:func:`cforce.configuration.grid_limits`: ``[-pi, pi]`` on an unbounded joint)."""
         if self.grid_lower is not None and self.grid_upper is not None:
             return CGrid(self.grid_lower, self.grid_upper, self.grid_shape)
         if model is None:
@@ -103,7 +105,7 @@ class Scene:
                 f"scene {self.name!r} takes its grid box from the robot's joint limits: "
                 "pass the model"
             )
-        return CGrid(model.lowerPositionLimit, model.upperPositionLimit, self.grid_shape)
+        return CGrid(*grid_limits(model), self.grid_shape)
 
     def primitives(self, t: float | None = None) -> list[Primitive]:
         """All obstacle primitives at time ``t`` (s; default :attr:`time`)."""

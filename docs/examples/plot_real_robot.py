@@ -90,7 +90,8 @@ def run(react: bool) -> tuple[np.ndarray, np.ndarray]:
 
 t, with_repulsion = run(True)
 _, without = run(False)
-print(f"smallest clearance: {with_repulsion.min():.3f} m with repulsion, {without.min():.3f} m without")
+print(f"smallest clearance: {with_repulsion.min():.3f} m with repulsion, "
+      f"{without.min():.3f} m without")
 
 fig, ax = plt.subplots(figsize=(6, 3.5))
 ax.plot(t, without, label="no repulsion")

@@ -25,8 +25,12 @@ Pinocchio's conventions: a spatial motion is ``(v, w)`` linear first, a force
 * ``aba(q, v, tau) = M(q)^-1 (tau - nle(q, v))`` (a symbolic linear solve).
 
 Supported joints: revolute about x, y, z or any unit axis (``JointModelRX``,
-``RY``, ``RZ``, ``RevoluteUnaligned``) and prismatic ones (``PX``, ``PY``,
-``PZ``, ``PrismaticUnaligned``). Any other joint raises :class:`ModelError`.
+``RY``, ``RZ``, ``RevoluteUnaligned``), prismatic ones (``PX``, ``PY``,
+``PZ``, ``PrismaticUnaligned``) and unbounded revolute ones (URDF
+``continuous``: ``RUBX``, ``RUBY``, ``RUBZ``, ``RevoluteUnboundedUnaligned``),
+whose configuration is Pinocchio's ``(cos theta, sin theta)``: the functions
+take ``q`` with the model's ``nq`` entries and ``v``, ``a``, ``tau`` with
+``nv``. Any other joint raises :class:`ModelError`.
 """
 
 from __future__ import annotations
@@ -41,10 +45,15 @@ _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
 def _joint_kind(joint: pin.JointModel, name: str) -> tuple[str, np.ndarray]:
-    """``("revolute" | "prismatic", unit axis)`` of a supported joint, else ModelError."""
+    """``("revolute" | "prismatic" | "unbounded", unit axis)`` of a supported joint, else
+    ModelError (``unbounded``: a revolute joint configured by ``(cos, sin)``)."""
     short = joint.shortname()
     kind = None
-    if short in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+    if short in ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"):
+        kind, axis = "unbounded", np.array(_AXES[short[-1]])
+    elif short == "JointModelRevoluteUnboundedUnaligned":
+        kind, axis = "unbounded", np.array(joint.extract().axis, dtype=float)
+    elif short in ("JointModelRX", "JointModelRY", "JointModelRZ"):
         kind, axis = "revolute", np.array(_AXES[short[-1]])
     elif short in ("JointModelPX", "JointModelPY", "JointModelPZ"):
         kind, axis = "prismatic", np.array(_AXES[short[-1]])
@@ -52,10 +61,11 @@ def _joint_kind(joint: pin.JointModel, name: str) -> tuple[str, np.ndarray]:
         kind, axis = "revolute", np.array(joint.extract().axis, dtype=float)
     elif short == "JointModelPrismaticUnaligned":
         kind, axis = "prismatic", np.array(joint.extract().axis, dtype=float)
-    if kind is None or joint.nq != 1 or joint.nv != 1:
+    if kind is None or joint.nq != (2 if kind == "unbounded" else 1) or joint.nv != 1:
         raise ModelError(
             f"joint {name!r} is of type {short}; CasadiDynamics supports only revolute "
-            "(RX, RY, RZ, RevoluteUnaligned) and prismatic (PX, PY, PZ, PrismaticUnaligned) joints"
+            "(RX, RY, RZ, RevoluteUnaligned), unbounded revolute (RUBX, RUBY, RUBZ, "
+            "RevoluteUnboundedUnaligned) and prismatic (PX, PY, PZ, PrismaticUnaligned) joints"
         )
     norm = float(np.linalg.norm(axis))
     if not np.isclose(norm, 1.0, atol=1e-12):
@@ -63,10 +73,10 @@ def _joint_kind(joint: pin.JointModel, name: str) -> tuple[str, np.ndarray]:
     return kind, axis
 
 
-def _rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
+def _rotation(axis: np.ndarray, cos: ca.SX, sin: ca.SX) -> ca.SX:
     """Rodrigues: ``R = I + sin(angle) [axis]x + (1 - cos(angle)) [axis]x^2``."""
     k = ca.SX(ca.DM(_skew_np(axis)))
-    return ca.SX.eye(3) + ca.sin(angle) * k + (1.0 - ca.cos(angle)) * (k @ k)
+    return ca.SX.eye(3) + sin * k + (1.0 - cos) * (k @ k)
 
 
 def _skew_np(w: np.ndarray) -> np.ndarray:
@@ -80,14 +90,15 @@ class CasadiDynamics:
     with numpy arrays and differentiable.
 
     Attributes:
-        rnea: ``(q, v, a) -> tau``, inverse dynamics, N m (or N for prismatic joints).
+        rnea: ``(q, v, a) -> tau``, inverse dynamics, N m (or N for prismatic joints);
+            ``q`` has ``nq`` entries (rad, m; ``(cos, sin)`` for an unbounded joint).
         crba: ``q -> M``, joint-space inertia matrix (``nv x nv``, kg m^2).
         nle: ``(q, v) -> C(q, v) v + g(q)``, nonlinear effects, N m.
         gravity: ``q -> g(q)``, generalized gravity, N m.
         aba: ``(q, v, tau) -> qdd``, forward dynamics, rad/s^2.
 
     Args:
-        model: a Pinocchio model with revolute and prismatic joints only.
+        model: a Pinocchio model with revolute, unbounded revolute and prismatic joints only.
 
     Raises:
         ModelError: the model has another joint type (the message names the
@@ -97,6 +108,7 @@ class CasadiDynamics:
     def __init__(self, model: pin.Model) -> None:
         self.model = model
         self.nv = int(model.nv)
+        self.nq = int(model.nq)
         self._joints = []
         for i in range(1, model.njoints):
             kind, axis = _joint_kind(model.joints[i], model.names[i])
@@ -108,6 +120,7 @@ class CasadiDynamics:
                     "kind": kind,
                     "axis": axis,
                     "iv": int(model.joints[i].idx_v),
+                    "iq": int(model.joints[i].idx_q),
                     "R0": np.array(placement.rotation),
                     "p0": np.array(placement.translation),
                     "mass": float(inertia.mass),
@@ -115,7 +128,7 @@ class CasadiDynamics:
                     "Ic": np.array(inertia.inertia),
                 }
             )
-        q = ca.SX.sym("q", self.nv)
+        q = ca.SX.sym("q", self.nq)
         v = ca.SX.sym("v", self.nv)
         a = ca.SX.sym("a", self.nv)
         tau = ca.SX.sym("tau", self.nv)
@@ -148,13 +161,18 @@ class CasadiDynamics:
             axis = ca.DM(jt["axis"])
             R0 = ca.DM(jt["R0"])
             p0 = ca.DM(jt["p0"])
-            if jt["kind"] == "revolute":
-                R = R0 @ _rotation(jt["axis"], q[k])
+            j = jt["iq"]
+            if jt["kind"] == "unbounded":
+                R = R0 @ _rotation(jt["axis"], q[j], q[j + 1])
+                p = ca.SX(p0)
+                s_lin, s_ang = ca.SX.zeros(3), ca.SX(axis)
+            elif jt["kind"] == "revolute":
+                R = R0 @ _rotation(jt["axis"], ca.cos(q[j]), ca.sin(q[j]))
                 p = ca.SX(p0)
                 s_lin, s_ang = ca.SX.zeros(3), ca.SX(axis)
             else:
                 R = ca.SX(R0)
-                p = p0 + R0 @ axis * q[k]
+                p = p0 + R0 @ axis * q[j]
                 s_lin, s_ang = ca.SX(axis), ca.SX.zeros(3)
             rotations[i], translations[i] = R, p
             vp_lin, vp_ang = vel[jt["parent"]]
@@ -184,7 +202,7 @@ class CasadiDynamics:
             k = jt["iv"]
             f_lin, f_ang = forces[i]
             s_lin = ca.DM(jt["axis"]) if jt["kind"] == "prismatic" else ca.DM.zeros(3)
-            s_ang = ca.DM(jt["axis"]) if jt["kind"] == "revolute" else ca.DM.zeros(3)
+            s_ang = ca.DM(jt["axis"]) if jt["kind"] != "prismatic" else ca.DM.zeros(3)
             tau[k] = ca.dot(s_lin, f_lin) + ca.dot(s_ang, f_ang) + armature[k] * a[k]
             parent = jt["parent"]
             if parent > 0:

@@ -154,3 +154,33 @@ def test_map_command_takes_a_urdf_and_its_joints(tmp_path, capsys) -> None:
     assert summary["n_cells"] == 64 and summary["robot"] == str(UR5)
     assert main([*argv[:4], "elbow", *argv[7:]]) == 2
     assert "no joint named 'elbow'" in capsys.readouterr().err
+
+
+def test_continuous_double_pendulum_atlas_and_dynamics(tmp_path) -> None:
+    from safe_brachistochrone.hardware.dynamics import CasadiDynamics
+
+    from cforce.configuration import grid_configuration, grid_limits
+
+    urdf = ROBOTS / "double_pendulum_description" / "urdf" / "double_pendulum_continuous.urdf"
+    model, geometry = load_robot(urdf, package_dirs=[SHARE])
+    assert (model.nq, model.nv) == (4, 2)
+    grid = CGrid(*grid_limits(model), (6, 6))
+    cam = PinholeCamera.look_at(
+        [2.0, -2.5, 2.0], [0.0, 0.0, 0.5], width=48, height=36, fx=45.0, fy=45.0, cx=23.5, cy=17.5
+    )
+    atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=tmp_path)
+    assert atlas.n_entries > 0
+    dyn = CasadiDynamics(model)
+    data = model.createData()
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = grid_configuration(model, rng.uniform(-np.pi, np.pi, 2))
+        v, a = rng.normal(size=2), rng.normal(size=2)
+        expected = pin.rnea(model, data, q, v, a)
+        # Same equations, another operation order: round-off relative to the torques.
+        np.testing.assert_allclose(
+            np.asarray(dyn.rnea(q, v, a)).ravel(),
+            expected,
+            rtol=0,
+            atol=1e-10 * max(1.0, np.abs(expected).max()),
+        )

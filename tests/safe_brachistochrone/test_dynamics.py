@@ -61,7 +61,20 @@ def _tree_model() -> pin.Model:
     return model
 
 
+def _continuous_model() -> pin.Model:
+    """A chain with unbounded revolute joints (URDF ``continuous``: ``q = (cos, sin)``)."""
+    pin.seed(5)
+    model = pin.Model()
+    parent = 0
+    joints = [pin.JointModelRUBZ(), pin.JointModelRY(), pin.JointModelRUBX(), pin.JointModelPZ()]
+    for k, joint in enumerate(joints):
+        parent = model.addJoint(parent, joint, pin.SE3.Random(), f"c{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    return model
+
+
 MODELS = {
+    "continuous": _continuous_model,
     "tree": _tree_model,
     "softarm": lambda: load_arm().model,
     "sample_manipulator": pin.buildSampleModelManipulator,
@@ -77,10 +90,11 @@ def _close(actual, expected, tol=TOL):
 
 
 def _states(model, seed):
+    """Random states; the configuration from angles (``(cos, sin)`` on unbounded joints)."""
     rng = np.random.default_rng(seed)
     for _ in range(N_STATES):
         yield (
-            rng.uniform(-np.pi, np.pi, model.nq),
+            pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv)),
             rng.uniform(-2.0, 2.0, model.nv),
             rng.uniform(-5.0, 5.0, model.nv),
             rng.uniform(-10.0, 10.0, model.nv),
@@ -110,16 +124,29 @@ def test_aba_jacobians_match_pinocchio_derivatives(model_and_dyn):
     model, dyn = model_and_dyn
     data = model.createData()
     q_s, v_s, tau_s = (ca.SX.sym(n, model.nv) for n in ("q", "v", "tau"))
-    ddq = dyn.aba(q_s, v_s, tau_s)
+    # Pinocchio differentiates along the joint angles: on an unbounded joint the
+    # configuration is (cos, sin) of the angle, so differentiate through that.
+    parts = []
+    for j in range(1, model.njoints):
+        i = model.joints[j].idx_v
+        if model.joints[j].nq == 2:
+            parts += [ca.cos(q_s[i]), ca.sin(q_s[i])]
+        else:
+            parts.append(q_s[i])
+    ddq = dyn.aba(ca.vertcat(*parts), v_s, tau_s)
     jac = ca.Function(
         "aba_jacobians",
         [q_s, v_s, tau_s],
         [ca.jacobian(ddq, q_s), ca.jacobian(ddq, v_s), ca.jacobian(ddq, tau_s)],
     )
-    for q, v, _, tau in _states(model, seed=12):
+    rng = np.random.default_rng(12)
+    for _ in range(N_STATES):
+        theta = rng.uniform(-np.pi, np.pi, model.nv)
+        v, tau = rng.uniform(-2.0, 2.0, model.nv), rng.uniform(-10.0, 10.0, model.nv)
+        q = pin.integrate(model, pin.neutral(model), theta)
         ddq_dq, ddq_dv, minv = pin.computeABADerivatives(model, data, q, v, tau)
         minv = np.triu(minv) + np.triu(minv, 1).T
-        d_q, d_v, d_tau = jac(q, v, tau)
+        d_q, d_v, d_tau = jac(theta, v, tau)
         # Derivatives carry one more factor of M^-1 than aba itself: same tolerance, relative.
         _close(d_q, ddq_dq)
         _close(d_v, ddq_dv)
@@ -150,7 +177,6 @@ def test_gravity_follows_model_gravity():
         (pin.JointModelFreeFlyer(), "JointModelFreeFlyer"),
         (pin.JointModelSpherical(), "JointModelSpherical"),
         (pin.JointModelPlanar(), "JointModelPlanar"),
-        (pin.JointModelRUBX(), "JointModelRUBX"),
     ],
 )
 def test_unsupported_joint_is_named(joint, short):
