@@ -9,11 +9,12 @@ Eq. 2 over its first three joints (the wrist locked), then gives all six
 joints a depth-space clearance (after Flacco et al., ICRA 2012) and lets its
 repulsive torques push the arm away from a ball that moves across its path.
 
-What the plot shows, honestly: the ball (and the space it hides from the
-camera, which counts as obstacle) sweeps over the arm in both runs; with the
-repulsion the arm regains its clearance sooner once the ball has passed. This
-plain kinematic loop (attraction to a goal plus ``J^T f`` as velocities) is a
-demonstration of the interface, not a tuned avoidance controller.
+The arm swings its shoulder towards a goal while the ball comes at it; the
+camera looks down, so the space the ball hides (which counts as obstacle) lies
+under it. Without repulsion the arm passes a few centimetres from the ball;
+with it, the arm holds back. The loop is kinematic and plain (attraction to the
+goal plus the torques ``J^T f`` used as joint velocities): a demonstration of
+the interface, not a tuned avoidance controller.
 """
 
 import os
@@ -44,14 +45,15 @@ urdf = share / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur
 arm3 = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
 model3, geometry3 = load_robot(urdf, package_dirs=[share], free_joints=arm3)
 model, geometry = load_robot(urdf, package_dirs=[share])
-cam = PinholeCamera.look_at(
-    [1.6, -1.8, 1.2], [0.0, 0.0, 0.35], width=160, height=120, fx=150.0, fy=150.0, cx=79.5, cy=59.5
-)
+cam = PinholeCamera.look_at(  # 2.3 m above the workspace, looking down
+    [0.3, -0.2, 2.6], [0.3, 0.0, 0.3], up=(0.0, 1.0, 0.0),
+    width=160, height=120, fx=150.0, fy=150.0, cx=79.5, cy=59.5,
+)  # fmt: skip
 
 
 def ball(t: float) -> list:
-    """A ball of 0.1 m radius crossing the workspace at 0.3 m/s."""
-    return [(coal.Sphere(0.1), pin.SE3(np.eye(3), np.array([0.45, -1.0 + 0.3 * t, 0.45])))]
+    """A ball of 0.1 m radius coming at the arm at 0.3 m/s, at the height of its forearm."""
+    return [(coal.Sphere(0.1), pin.SE3(np.eye(3), np.array([1.2 - 0.3 * t, 0.1, 0.35])))]
 
 
 # %%
@@ -97,7 +99,7 @@ fig, ax = plt.subplots(figsize=(6, 3.5))
 ax.plot(t, without, label="no repulsion")
 ax.plot(t, with_repulsion, label="depth-space repulsion")
 ax.set_xlabel("time (s)")
-ax.set_ylabel("arm clearance (m, capped at rho)")
+ax.set_ylabel("arm clearance (m, up to rho)")
 ax.legend()
 fig.tight_layout()
 fig.savefig("real_robot_clearance.png")

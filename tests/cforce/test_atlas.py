@@ -236,12 +236,14 @@ def test_key_tracks_model_geometry_camera_and_grid(robot, cam, grid) -> None:
     assert atlas_key(narrower, geometry, cam, grid) != base
 
 
-def test_configuration_not_a_plain_vector_is_refused(cam) -> None:
+def test_joint_without_a_grid_coordinate_is_refused(cam) -> None:
+    # An unbounded revolute joint has one (its angle, tests/cforce/test_continuous.py);
+    # a spherical joint (nq = 4, nv = 3) has none.
     model = pin.Model()
-    model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "wheel")  # nq = 2, nv = 1
-    with pytest.raises(ModelError, match="nq == nv"):
+    model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    with pytest.raises(ModelError, match="'ball'.*no grid coordinate"):
         ManipulatorDepthAtlas.build(
-            model, pin.GeometryModel(), cam, CGrid([0.0], [1.0], (2,)), cache_dir=False
+            model, pin.GeometryModel(), cam, CGrid([0.0] * 3, [1.0] * 3, (2, 2, 2)), cache_dir=False
         )
 
 
