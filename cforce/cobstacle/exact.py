@@ -225,7 +225,10 @@ def exact_c_obstacle(
     """
     check_joints(model)
     if grid.ndim != model.nv:
-        raise InvalidInputError(f"grid has {grid.ndim} axes, the model has nv = {model.nv}")
+        raise InvalidInputError(
+            f"grid has {grid.ndim} axes, the model has nv = {model.nv} degrees of freedom "
+            f"(nq = {model.nq} configuration coordinates)"
+        )
     if not (np.isfinite(eps) and eps >= 0):
         raise InvalidInputError(
             f"eps must be finite and >= 0 (m), got {eps!r}", name="eps", value=eps

@@ -158,22 +158,7 @@ class CasadiDynamics:
         translations: list = [None] * (n + 1)
         for i, jt in enumerate(self._joints, start=1):
             k = jt["iv"]
-            axis = ca.DM(jt["axis"])
-            R0 = ca.DM(jt["R0"])
-            p0 = ca.DM(jt["p0"])
-            j = jt["iq"]
-            if jt["kind"] == "unbounded":
-                R = R0 @ _rotation(jt["axis"], q[j], q[j + 1])
-                p = ca.SX(p0)
-                s_lin, s_ang = ca.SX.zeros(3), ca.SX(axis)
-            elif jt["kind"] == "revolute":
-                R = R0 @ _rotation(jt["axis"], ca.cos(q[j]), ca.sin(q[j]))
-                p = ca.SX(p0)
-                s_lin, s_ang = ca.SX.zeros(3), ca.SX(axis)
-            else:
-                R = ca.SX(R0)
-                p = p0 + R0 @ axis * q[j]
-                s_lin, s_ang = ca.SX(axis), ca.SX.zeros(3)
+            R, p, s_lin, s_ang = self._joint_transform(jt, q)
             rotations[i], translations[i] = R, p
             vp_lin, vp_ang = vel[jt["parent"]]
             ap_lin, ap_ang = acc[jt["parent"]]
@@ -212,6 +197,22 @@ class CasadiDynamics:
                 forces[parent][0] = forces[parent][0] + pf_lin
                 forces[parent][1] = forces[parent][1] + pf_ang
         return ca.vertcat(*tau)
+
+    @staticmethod
+    def _joint_transform(jt: dict, q: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        """``(R, p, S_lin, S_ang)``: the joint frame in its parent's at ``q``, and its motion
+        subspace (an unbounded joint's angle given by ``(cos, sin) = q[iq], q[iq + 1]``)."""
+        axis = ca.DM(jt["axis"])
+        R0 = ca.DM(jt["R0"])
+        p0 = ca.DM(jt["p0"])
+        j = jt["iq"]
+        if jt["kind"] == "prismatic":
+            return ca.SX(R0), p0 + R0 @ axis * q[j], ca.SX(axis), ca.SX.zeros(3)
+        if jt["kind"] == "unbounded":
+            R = R0 @ _rotation(jt["axis"], q[j], q[j + 1])
+        else:
+            R = R0 @ _rotation(jt["axis"], ca.cos(q[j]), ca.sin(q[j]))
+        return R, ca.SX(p0), ca.SX.zeros(3), ca.SX(axis)
 
     @staticmethod
     def _inertia_times(jt: dict, lin: ca.SX, ang: ca.SX) -> tuple[ca.SX, ca.SX]:
