@@ -2,8 +2,9 @@
 
 For each grid cell centre ``q`` the atlas holds, on every pixel the arm covers,
 the arm's *far-side* depth (``M_dm(q)(x, y)``, the farthest depth of the arm
-along the pixel's ray) and its *near-side* depth, computed exactly
-from the collision shapes by ray casting (:mod:`cforce.geometry.armdepth`). The paper
+along the pixel's ray) and its *near-side* depth, computed from the collision
+shapes: exactly by ray casting for primitives, conservatively by rasterising
+for meshes (:mod:`cforce.geometry.armdepth`, :mod:`cforce.geometry.mesh`). The paper
 notes that "the M_dm data set can be computed off-line whenever the relative
 position between manipulator and camera is fixed": the atlas is built once and
 cached on disk.
@@ -282,9 +283,12 @@ class ManipulatorDepthAtlas:
         """Build (or read from the cache) the atlas of ``model`` seen by ``cam`` over ``grid``.
 
         Args:
-            model: Pinocchio model; ``nq == nv`` and ``grid.ndim == nq``.
+            model: Pinocchio model of revolute, unbounded revolute (URDF
+                ``continuous``) and prismatic joints; ``grid.ndim == nv``, one
+                axis per degree of freedom (:mod:`cforce.configuration`).
             collision_model: its collision geometry (Coal spheres, capsules,
-                cylinders, boxes); every object is part of the arm, fixed ones too.
+                cylinders, boxes, triangle meshes); every object is part of the
+                arm, fixed ones too.
             cam: a :class:`cforce.geometry.camera.PinholeCamera`.
             grid: the C-space grid; its box must lie within the joint limits.
             progress: show a tqdm progress bar on standard error.

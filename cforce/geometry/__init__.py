@@ -1,7 +1,8 @@
 """Camera and arm geometry: the two depth maps of the paper's Section II-A.
 
 The pinhole camera and its pixel rays (:mod:`~cforce.geometry.camera`), exact
-ray casting of Coal shapes (:mod:`~cforce.geometry.raycast`), the observed
+ray casting of Coal shapes (:mod:`~cforce.geometry.raycast`), the conservative
+rasterising of triangle meshes (:mod:`~cforce.geometry.mesh`), the observed
 depth image ``O_dm`` of posed obstacles (:mod:`~cforce.geometry.render`) and the
 arm's own near and far depth ``M_dm(q)`` at one configuration
 (:mod:`~cforce.geometry.armdepth`). Depths are camera-frame z, metres.
@@ -9,6 +10,7 @@ arm's own near and far depth ``M_dm(q)`` at one configuration
 
 from cforce.geometry.armdepth import ArmDepth, arm_depth_bound, geometry_axes, merge_hits
 from cforce.geometry.camera import PinholeCamera, look_at_pose
+from cforce.geometry.mesh import is_mesh, mesh_triangles, rasterise_triangles
 from cforce.geometry.raycast import SUPPORTED_SHAPES, ray_intervals
 from cforce.geometry.render import (
     Obstacle,
@@ -32,10 +34,13 @@ __all__ = [
     "as_primitives",
     "geometry_axes",
     "in_view",
+    "is_mesh",
     "local_half_extents",
     "look_at_pose",
     "merge_hits",
+    "mesh_triangles",
     "pixel_window",
+    "rasterise_triangles",
     "ray_intervals",
     "render_depth",
 ]
