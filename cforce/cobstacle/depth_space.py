@@ -315,10 +315,15 @@ class DepthSpaceClearance:
         self, depth: ArrayLike | ObservedPoints, q: ArrayLike, invalid: str = "occupied"
     ) -> Clearance:
         """The control points' depth-space clearance in frame ``depth`` at configuration ``q``."""
+        pin.forwardKinematics(self.model, self._data, self._configuration(q))
+        return self._clearance(depth, invalid)
+
+    def _clearance(self, depth: ArrayLike | ObservedPoints, invalid: str) -> Clearance:
+        """The clearance with the joint placements already in ``self._data``."""
         frame = (
             depth if isinstance(depth, ObservedPoints) else ObservedPoints(self.cam, depth, invalid)
         )
-        world = self.points_world(q)
+        world = self._placed()
         T = self._camera_T_world
         R, t = np.asarray(T.rotation), np.asarray(T.translation)
         cam_points = world @ R.T + t
@@ -339,7 +344,9 @@ class DepthSpaceClearance:
         ``f_P`` has magnitude ``F_max / (1 + exp((2 d / rho - 1) alpha))`` (N)
         along the direction from the nearest obstacle point to ``P``.
         """
-        c = self.clearance(depth, q, invalid)
+        # The Jacobians' forward kinematics also places the control points.
+        pin.computeJointJacobians(self.model, self._data, self._configuration(q))
+        c = self._clearance(depth, invalid)
         magnitude = np.where(
             np.isfinite(c.distance),
             float(F_max)
@@ -347,8 +354,6 @@ class DepthSpaceClearance:
             0.0,
         )
         forces = c.directions() * magnitude[:, None]
-        qq = self._configuration(q)
-        pin.computeJointJacobians(self.model, self._data, qq)
         tau = np.zeros(self.model.nv)
         jacobians: dict[int, NDArray[np.float64]] = {}
         for i, (j, f) in enumerate(zip(self._joint, forces, strict=True)):
