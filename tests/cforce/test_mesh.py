@@ -88,10 +88,23 @@ def test_every_ray_through_a_pixel_meets_the_triangles_within_its_bounds() -> No
 
 
 def test_degenerate_triangles_cover_their_segment_only() -> None:
-    # Edge-on (the plane contains the camera centre): its image is a segment.
-    edge_on = np.array([[[0.0, 0.0, 1.0], [0.2, 0.1, 1.0], [0.4, 0.2, 2.0]]])
+    # Edge-on (the plane contains the camera centre): its image is the segment
+    # from (5.3, 3.9) to (11.3, 8.85) px, whose bounding box holds 7 x 5 = 35 pixels.
+    edge_on = np.array([[[0.0, 0.0, 1.0], [0.6, 0.45, 1.0], [1.2, 0.9, 2.0]]])
     pix, near, far = rasterise_triangles(edge_on, W, H, K)
-    assert 0 < pix.size <= 8  # a segment of about 4 pixels, not its 6 x 3 box
+    col, row = pix % W, pix // W
+    # A pixel square meets the line when its centre is within (|n_u| + |n_v|) / 2
+    # of it (n the unit normal): every covered pixel does, and every such pixel
+    # of the box is covered.
+    d = np.array([6.0, 4.95]) / np.hypot(6.0, 4.95)
+    n = np.array([-d[1], d[0]])
+    cols, rows = np.meshgrid(np.arange(5, 12), np.arange(4, 9))
+    offset = (cols - 5.3) * n[0] + (rows - 3.9) * n[1]
+    expected = np.abs(offset) <= 0.5 * (abs(n[0]) + abs(n[1]))
+    assert set(zip(col.tolist(), row.tolist(), strict=True)) == set(
+        zip(cols[expected].tolist(), rows[expected].tolist(), strict=True)
+    )
+    assert pix.size < 20  # not the box
     assert np.all(near >= 1.0 * (1 - REL)) and np.all(far <= 2.0 * (1 + REL))
 
 
