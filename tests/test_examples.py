@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-EXAMPLES = sorted((p for p in __import__("pathlib").Path(__file__).parents[1].joinpath("docs", "examples").glob("plot_*.py")))
+EXAMPLES = sorted(p for p in __import__("pathlib").Path(__file__).parents[1].joinpath("docs", "examples").glob("plot_*.py"))
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])

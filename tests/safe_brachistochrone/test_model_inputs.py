@@ -111,5 +111,5 @@ GOOD = dict(link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=5.
 def test_vsa_joint_refuses_booleans(field):
     with pytest.raises(ModelError, match=rf"VSAJoint.{field} must be a number, got True"):
         VSAJoint(**(GOOD | {field: True}))
-    with pytest.raises(ModelError, match=re.escape(f"VSAJoint.sigma_rate_max")):
+    with pytest.raises(ModelError, match=re.escape("VSAJoint.sigma_rate_max")):
         VSAJoint(**(GOOD | {"sigma_rate_max": False}))
