@@ -72,13 +72,7 @@ def _with_parents(target: str, importer: str) -> set[str]:
 
 def _graph() -> dict[str, set[str]]:
     return {
-        m: {
-            u
-            for t, _ in _imports(m)
-            if t in MODULES
-            for u in _with_parents(t, m)
-            if u != m
-        }
+        m: {u for t, _ in _imports(m) if t in MODULES for u in _with_parents(t, m) if u != m}
         for m in MODULES
     }
 
@@ -144,9 +138,11 @@ def test_imports_at_the_top_of_modules():
                 continue
             for node in ast.walk(fn):
                 if isinstance(node, ast.Import | ast.ImportFrom):
-                    names = [a.name for a in node.names] if isinstance(node, ast.Import) else [
-                        _absolute(m, node)
-                    ]
+                    names = (
+                        [a.name for a in node.names]
+                        if isinstance(node, ast.Import)
+                        else [_absolute(m, node)]
+                    )
                     if not all(n.split(".")[0] in LAZY_ALLOWED for n in names):
                         bad.append(f"{MODULES[m].relative_to(ROOT)}:{node.lineno} {names}")
     assert bad == []

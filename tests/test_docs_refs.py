@@ -44,7 +44,9 @@ def resolve(target: str) -> object:
                 if (isinstance(obj, type) or callable(obj)) and home != module:
                     # the API pages document a class or function only in the module defining it
                     raise AttributeError(f"{target}: defined in {home}, not in {module}")
-            elif dataclasses.is_dataclass(obj) and name in {f.name for f in dataclasses.fields(obj)}:
+            elif dataclasses.is_dataclass(obj) and name in {
+                f.name for f in dataclasses.fields(obj)
+            }:
                 if k != len(parts) - 1:
                     raise AttributeError(f"{target}: cannot look inside the field {name!r}")
                 return None

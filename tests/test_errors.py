@@ -18,8 +18,14 @@ from safe_brachistochrone.hardware.arm import load_arm
 
 
 def test_safe_brachistochrone_errors_are_cforce_errors():
-    for cls in (se.SafeBrachistochroneError, se.NonFiniteStateError, se.InfeasibleProblem,
-                se.SolverError, se.InvalidInputError, se.ModelError):
+    for cls in (
+        se.SafeBrachistochroneError,
+        se.NonFiniteStateError,
+        se.InfeasibleProblem,
+        se.SolverError,
+        se.InvalidInputError,
+        se.ModelError,
+    ):
         assert issubclass(cls, ce.CForceError), cls
     assert issubclass(se.NonFiniteStateError, FloatingPointError)
     assert issubclass(ce.InvalidInputError, ValueError)
@@ -101,9 +107,7 @@ def test_the_cli_maps_the_tree_to_exit_2(monkeypatch, capsys, exc):
     assert str(exc) in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(
-    "exc", [RuntimeError("a bug"), ValueError("a bug"), KeyError("a bug")]
-)
+@pytest.mark.parametrize("exc", [RuntimeError("a bug"), ValueError("a bug"), KeyError("a bug")])
 def test_any_other_exception_is_a_traceback(monkeypatch, exc):
     with pytest.raises(type(exc)):
         run_cli("x", "test", _tool(monkeypatch, exc), ["boom"])

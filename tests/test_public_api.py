@@ -19,18 +19,41 @@ import safe_brachistochrone
 
 DOCUMENTED = {
     "cforce": [
-        "PinholeCamera", "CGrid", "ManipulatorDepthAtlas",
-        "render_depth", "c_obstacle", "depth_clearance", "exact_c_obstacle",
-        "StaticCForce", "COGCForce", "MDCForce", "PDCForce",
-        "load_scene", "load_robot",
-        "CForceError", "InvalidInputError", "ModelError", "CacheError",
+        "PinholeCamera",
+        "CGrid",
+        "ManipulatorDepthAtlas",
+        "render_depth",
+        "c_obstacle",
+        "depth_clearance",
+        "exact_c_obstacle",
+        "StaticCForce",
+        "COGCForce",
+        "MDCForce",
+        "PDCForce",
+        "load_scene",
+        "load_robot",
+        "CForceError",
+        "InvalidInputError",
+        "ModelError",
+        "CacheError",
     ],
     "safe_brachistochrone": [
-        "load_arm", "VSAJoint", "SafeBrachistochrone", "Solution",
-        "LinearSafety", "HICSafety", "ISO15066Safety",
-        "MaxStiffness", "MinStiffness", "VelocityVST", "CForceVST", "BlendedVST",
+        "load_arm",
+        "VSAJoint",
+        "SafeBrachistochrone",
+        "Solution",
+        "LinearSafety",
+        "HICSafety",
+        "ISO15066Safety",
+        "MaxStiffness",
+        "MinStiffness",
+        "VelocityVST",
+        "CForceVST",
+        "BlendedVST",
         "SafetyFilter",
-        "SafeBrachistochroneError", "InvalidInputError", "ModelError",
+        "SafeBrachistochroneError",
+        "InvalidInputError",
+        "ModelError",
     ],
 }
 # Drivers and references that must not crowd the top level, with where they live.
@@ -77,9 +100,7 @@ def test_top_level_is_small_sorted_and_public(package):
 
 def test_exported_objects_are_the_packages_own(package):
     own = ("cforce", "safe_brachistochrone")
-    foreign = [
-        n for n in package.__all__ if not getattr(package, n).__module__.startswith(own)
-    ]
+    foreign = [n for n in package.__all__ if not getattr(package, n).__module__.startswith(own)]
     assert foreign == []
 
 

@@ -12,7 +12,10 @@ def test_library_example_runs(pytestconfig, tmp_path):
     env_code = "import os; os.environ['CFORCE_CACHE_DIR'] = %r\n" % str(tmp_path / "cache")
     res = subprocess.run(
         [sys.executable, "-c", env_code + "\n".join(blocks)],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert res.returncode == 0, res.stderr[-3000:]
     lines = res.stdout.splitlines()

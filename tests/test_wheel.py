@@ -12,7 +12,16 @@ def wheel(tmp_path_factory, pytestconfig):
     out = tmp_path_factory.mktemp("dist")
     root = pytestconfig.rootpath
     subprocess.run(
-        [sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(out), str(root)],
+        [
+            sys.executable,
+            "-m",
+            "build",
+            "--wheel",
+            "--no-isolation",
+            "--outdir",
+            str(out),
+            str(root),
+        ],
         check=True,
         capture_output=True,
     )
@@ -30,7 +39,17 @@ def test_wheel_holds_the_models(wheel):
 def test_installed_wheel_loads_the_arm_from_anywhere(wheel, tmp_path):
     target = tmp_path / "site"
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "--target", str(target), str(wheel)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-index",
+            "--target",
+            str(target),
+            str(wheel),
+        ],
         check=True,
         capture_output=True,
     )

@@ -107,9 +107,7 @@ def _measure(name, f, frames, grid, dt, q, qdot, K_S, K, radius, quick: bool) ->
     out[f"{name}_agrees"] = bool(
         np.allclose(fast, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
     )
-    force_s = median_time(
-        lambda: f.force(q, qdot, t_now), repeat=7, number=50 if quick else 300
-    )
+    force_s = median_time(lambda: f.force(q, qdot, t_now), repeat=7, number=50 if quick else 300)
     loop_s = median_time(loop, repeat=5, number=1 if quick else 3)
     obs_s, obs_loop_s = _time_observe(name, f, frames, grid, dt, quick)
     out[f"{name}_force_us"] = round(force_s * 1e6, 2)

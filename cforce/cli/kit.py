@@ -148,9 +148,7 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
     a terminal, plain lines with the elapsed and the remaining time otherwise;
     standard output carries only the command's result (its JSON with ``--json``).
     """
-    parser.add_argument(
-        "--quiet", action="store_true", help="print no progress on standard error"
-    )
+    parser.add_argument("--quiet", action="store_true", help="print no progress on standard error")
 
 
 def add_subcommand(

@@ -140,7 +140,6 @@ class SimResult:
         }
 
 
-
 def count_reversals(v: NDArray[np.float64], eps: float) -> int:
     """Sign flips of ``v`` between values beyond ``+-eps`` (values inside the band are ignored)."""
     s = np.sign(v[np.abs(v) > eps])

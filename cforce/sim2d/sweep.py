@@ -78,7 +78,6 @@ class SweepResult:
         }
 
 
-
 def speed_threshold_sweep(
     scenario: Scenario | str | Path = "sweep",
     speeds: ArrayLike | None = None,

@@ -66,9 +66,7 @@ def run(args: argparse.Namespace) -> None:
         duration=args.duration,
         physics_dt=args.physics_dt,
     )
-    comparison = compare_laws(
-        scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet
-    )
+    comparison = compare_laws(scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet)
     out = comparison.to_json()
     if args.plot:
         out["plots"] = [str(p) for p in plot_comparison(comparison, args.plot)]

@@ -62,5 +62,3 @@ def run_replay(
     problem = SafeBrachistochrone.for_arm(arm, LinearSafety(K_sigma=ARM_K), q0, qf,
                                           N=30 if quick else 100)  # fmt: skip
     return solution_replay(problem.solve(), arm)
-
-

@@ -13,7 +13,11 @@ from safe_brachistochrone.hardware.arm import ACTUATOR_FILE
 def test_identity_by_dimensions_and_masses(arm):
     m = arm.model
     assert arm.joint_names == ["base_yaw", "shoulder_pitch", "elbow_pitch"]
-    assert [m.joints[j].shortname() for j in range(1, 4)] == ["JointModelRZ", "JointModelRY", "JointModelRY"]
+    assert [m.joints[j].shortname() for j in range(1, 4)] == [
+        "JointModelRZ",
+        "JointModelRY",
+        "JointModelRY",
+    ]
     # Upper arm 0.35 m, forearm 0.30 m to the tool frame.
     assert m.jointPlacements[3].translation == pytest.approx([0.35, 0.0, 0.0])
     tool = m.frames[m.getFrameId("tool")]
@@ -100,7 +104,9 @@ def test_link_without_geometry_refused(tmp_path):
     urdf, toml = _copy_arm(
         tmp_path,
         urdf_edit=drop_forearm_collision,
-        toml_edit=lambda s: s.replace('capsule_links = ["upper_arm", "forearm"]', 'capsule_links = ["upper_arm"]'),
+        toml_edit=lambda s: s.replace(
+            'capsule_links = ["upper_arm", "forearm"]', 'capsule_links = ["upper_arm"]'
+        ),
     )
     with pytest.raises(ModelError, match="elbow_pitch"):
         load_arm_from_files(urdf, toml)

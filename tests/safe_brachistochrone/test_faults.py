@@ -173,8 +173,7 @@ def test_blackout_is_noticed_within_the_stated_time(blackout_runs):
     for run in runs.values():
         # the last frame before 0.3 s is at most one period old: max_age + period + one step
         assert (
-            run.detection_delay
-            <= config.watchdog.max_age + PERIOD + config.task.control_dt + 1e-9
+            run.detection_delay <= config.watchdog.max_age + PERIOD + config.task.control_dt + 1e-9
         )
     assert runs[True].fallback[runs[True].t > 0.3 + 0.15].all()
     assert not runs[False].fallback.any()

@@ -82,7 +82,9 @@ def test_inactive_bound_gives_the_rigid_bang_bang_time():
     for sigma in (200.0, 2000.0):
         joint = VSAJoint(0.05, 0.05, 10.0, sigma, sigma)
         times.append(
-            SafeBrachistochrone(joint, LinearSafety(K_sigma=1e9), 0.0, 1.0, N=40, substeps=8).solve().T
+            SafeBrachistochrone(joint, LinearSafety(K_sigma=1e9), 0.0, 1.0, N=40, substeps=8)
+            .solve()
+            .T
         )
     assert times[0] > times[1] > T_rigid
     # Sigma = 2000 N m/rad: the period 2 pi / 283 rad/s is 0.11 T, the excess is a few per cent.

@@ -88,10 +88,12 @@ def test_no_motion_takes_no_time():
 
 
 def test_a_failed_recheck_says_which_check_and_by_how_much():
-    # Two RK4 substeps of a 0.1 s interval of a 63 rad/s joint: the re-check finds the
-    # dynamics off by far more than its tolerance, and the failure says so with the figure.
-    joint = VSAJoint(0.05, 0.05, 10.0, 5.0, 200.0)
-    sol = SafeBrachistochrone(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=8, substeps=2).solve()
+    # Two RK4 substeps of a 0.4 s interval of a joint of 77-89 rad/s: the re-check finds
+    # the dynamics off by far more than its tolerance (at every stiffness of its range,
+    # so no start of the guard succeeds), and the failure says so with the figure.
+    joint = VSAJoint(0.05, 0.05, 10.0, 150.0, 200.0)
+    problem = SafeBrachistochrone(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=8, substeps=2)
+    sol = problem.solve(guard=False)
     assert not sol.success
     assert "dynamics" in sol.failure and "tolerance 0.1 %" in sol.failure
     assert "failure=" in repr(sol) and sol.to_dict()["failure"] == sol.failure

@@ -51,7 +51,9 @@ def test_a_huge_torque_target_meets_the_bound(linear_filter, arm, big):
     # the most torque the joint has, in the direction asked for
     assert math.copysign(1.0, r.tau[0]) == math.copysign(1.0, big)
     cap = linear_filter.capacity[0] * linear_filter.sigma_hi[0]
-    assert abs(r.tau[0]) > 0.99 * cap  # the filter's answer is within OSQP's tolerance of c sigma_hi
+    assert (
+        abs(r.tau[0]) > 0.99 * cap
+    )  # the filter's answer is within OSQP's tolerance of c sigma_hi
 
 
 def test_huge_stiffness_target_and_speed(linear_filter):

@@ -145,7 +145,9 @@ def test_arimoto_reaches_its_reference(arm, joint_model):
 def test_soft_and_weak_saturates_and_logs_it(arm):
     """At 30 % stiffness the shoulder cannot give the torque a stiff PD asks for."""
     sim = ArmSimulator(arm, "mckibben")
-    ctrl = ArimotoController(arm, np.array([0.0, -1.0, 0.0]), Kp=40.0, Kd=4.0, sigma=0.3 * arm.sigma_max)
+    ctrl = ArimotoController(
+        arm, np.array([0.0, -1.0, 0.0]), Kp=40.0, Kd=4.0, sigma=0.3 * arm.sigma_max
+    )
     traj = sim.run(np.zeros(3), 0.2, ctrl)
     assert traj.saturated[:, 1].any()
     capacity = arm.actuators[1].torque_capacity(0.3 * arm.sigma_max[1], traj.q[:, 1])

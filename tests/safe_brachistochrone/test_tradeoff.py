@@ -18,7 +18,9 @@ JOINT = VSAJoint(
 def test_curve_through_a_thread_pool_matches_direct_solves(tmp_path):
     bounds = [20.0, 60.0, 1e-3]
     with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-        points = tradeoff_curve(JOINT, lambda K: LinearSafety(K_sigma=K), bounds, executor=pool, N=30)
+        points = tradeoff_curve(
+            JOINT, lambda K: LinearSafety(K_sigma=K), bounds, executor=pool, N=30
+        )
     assert [p.bound for p in points] == bounds
     direct = SafeBrachistochrone(JOINT, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=30).solve()
     assert points[1].T == pytest.approx(direct.T, rel=1e-9)
