@@ -12,6 +12,7 @@ and the errors. The 2-D simulator of Section V is :mod:`cforce.sim2d`; the slow,
 obvious references of the tests are :mod:`cforce.testing`.
 """
 
+from cforce._version import __version__ as __version__
 from cforce.atlas import ManipulatorDepthAtlas
 from cforce.cobstacle import (
     LocalCells,

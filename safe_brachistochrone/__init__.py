@@ -14,6 +14,7 @@ the optimum, the trade-off, the campaign, the reproduction of the paper) and
 :mod:`safe_brachistochrone.closed_loop` (the integrated system with a person).
 """
 
+from cforce._version import __version__ as __version__  # one version for the distribution
 from safe_brachistochrone.control import (
     BlendedVST,
     CForceVST,

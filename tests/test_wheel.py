@@ -25,6 +25,7 @@ def test_wheel_holds_the_models(wheel):
     for f in ["softarm/softarm.urdf", "softarm/actuators.toml", "softarm/README.md"]:
         assert f"cforce/_models/{f}" in names
     assert "cforce/py.typed" in names and "safe_brachistochrone/py.typed" in names
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), names
 
 
 def test_installed_wheel_loads_the_arm_from_anywhere(wheel, tmp_path):

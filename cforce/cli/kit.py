@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from cforce._version import __version__
 from cforce.errors import CForceError
 
 EXIT_OK = 0
@@ -87,6 +88,10 @@ def run_cli(
         prog=prog,
         description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"{prog} {__version__}",
+        help="print the version of the safe-coexistence distribution and exit",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in command_modules:
