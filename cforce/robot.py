@@ -5,8 +5,9 @@
 in ``models/<name>/``. This reads the same files as
 :func:`safe_brachistochrone.hardware.arm.load_arm` (which :mod:`cforce` may not import):
 the URDF, and the ``[collision] capsule_links`` table of ``actuators.toml``
-whose cylinders become capsules of the same radius and length (URDF has no
-capsule, REFERENCE.md "Tools and their quirks").
+whose cylinders become capsules of the same radius and length (the URDF link
+specification has no capsule, and the ``urdfdom`` parser of the ``pin`` wheel
+drops a ``<capsule>`` element: docs, "Sources", "Tools and their quirks").
 """
 
 from __future__ import annotations
@@ -78,8 +79,9 @@ def make_capsules(
 ) -> None:
     """Replace the cylinders of ``links`` by capsules of the same radius and length.
 
-    URDF has no capsule (REFERENCE.md, "Tools and their quirks"), so a side
-    table (``where``, named in errors) lists the links whose cylinders are capsules.
+    The URDF link specification has no capsule (docs, "Sources", "Tools and their
+    quirks"), so a side table (``where``, named in errors) lists the links whose
+    cylinders are capsules.
     """
     for link in links:
         if not model.existFrame(link):

@@ -9,7 +9,7 @@ space together with ``K`` is the *shadow volume*
     ``S(K) = { c + l (s - c) : s in K, 1 <= l <= L }``,
 
 which is convex and equals the convex hull of ``K`` and its copy scaled by
-``L`` about ``c`` (REFERENCE.md; derived: the midpoint of ``l1 s1`` and
+``L`` about ``c`` (derived here, docs "Sources": the midpoint of ``l1 s1`` and
 ``l2 s2`` is ``m s`` with ``m = (l1 + l2) / 2`` and ``s`` a convex
 combination of ``s1, s2``). ``L`` is chosen so that the far copy lies beyond
 ``far`` (m, camera depth), a bound on the arm's depth

@@ -9,8 +9,9 @@
   A positive pitch rotation (about +y) lowers the distal link.
   Collision geometry: URDF has no capsule, so every link is a cylinder here and
   actuators.toml's [collision] table names the cylinders that load_arm turns
-  into capsules of the same radius and length (REFERENCE.md, "Tools and their
-  quirks").
+  into capsules of the same radius and length (the URDF link specification
+  allows boxes, cylinders, spheres and meshes only; the docs' "Sources" page,
+  "Tools and their quirks").
 -->
 <robot name="softarm">
   <link name="base_link">

@@ -1,4 +1,4 @@
-"""Table I in simulation shows the paper's pattern (REFERENCE.md); its command prints the JSON."""
+"""Table I in simulation shows the paper's pattern (docs, "Sources", "Table I"); its command prints the JSON."""
 
 import json
 
