@@ -2,7 +2,10 @@
 
 A benchmark is a module of a ``benchmarks`` package as described in
 :mod:`cforce.benchmarks.kit`; this module discovers them and adds the
-subcommand.
+subcommand. A benchmark that reports ``meets_goal: False`` (at any level of
+its figures) makes the command exit with code 1 after printing every figure,
+unless ``--allow-missed-goal`` is given; ``--quick`` runs judge no goal (their
+sizes are too small for the goal to mean anything).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import importlib
 import pkgutil
 from types import ModuleType
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import CommandFailed, add_subcommand, print_json
 from cforce.errors import InvalidInputError
 
 
@@ -48,7 +51,14 @@ def register_bench_command(
         metavar="NAME",
         help=f"benchmarks to run: {', '.join(names)} or all (default: {', '.join(default_names)})",
     )
-    parser.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
+    parser.add_argument(
+        "--quick", action="store_true", help="small sizes, for a smoke test (no goal is judged)"
+    )
+    parser.add_argument(
+        "--allow-missed-goal",
+        action="store_true",
+        help="exit 0 even when a benchmark misses its goal (meets_goal: False); default exit 1",
+    )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
 
 
@@ -66,11 +76,23 @@ def _run(args: argparse.Namespace, package: str) -> None:
     out = results[names[0]] if len(names) == 1 else results
     if args.json:
         print_json(out)
-        return
-    for name, figures in results.items():
-        print(f"[{name}]")
-        for key, value in figures.items():
-            print(f"  {key}: {value}")
+    else:
+        for name, figures in results.items():
+            print(f"[{name}]")
+            for key, value in figures.items():
+                print(f"  {key}: {value}")
+    missed = missed_goals(results)
+    if missed and not (args.quick or args.allow_missed_goal):
+        raise CommandFailed(f"goal missed by {', '.join(missed)} (see meets_goal above)")
+
+
+def missed_goals(figures: dict, where: str = "") -> list[str]:
+    """The dotted names of the figure groups whose ``meets_goal`` is ``False``."""
+    missed = [where or "benchmark"] if figures.get("meets_goal") is False else []
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            missed += missed_goals(value, f"{where}.{key}" if where else str(key))
+    return missed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -10,14 +10,19 @@ exception is a bug and propagates with its traceback.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import json
 import math
+import os
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.backend_bases import FigureCanvasBase
 
 from cforce._version import __version__
 from cforce.errors import CForceError
@@ -25,6 +30,8 @@ from cforce.errors import CForceError
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 128 + 2  # a run stopped by SIGINT (Ctrl-C) after saving what finished
+EXIT_BROKEN_PIPE = 128 + 13  # what a shell reports for a program ended by SIGPIPE
 
 USAGE_ERRORS: tuple[type[Exception], ...] = (
     CForceError,
@@ -44,7 +51,7 @@ class CommandFailed(Exception):
 
 
 def to_jsonable(obj: Any) -> Any:
-    """Turn numpy scalars and arrays, tuples and non-finite floats into plain JSON values.
+    """Turn numpy scalars and arrays, tuples, paths and non-finite floats into plain JSON values.
 
     ``NaN`` and infinities become ``null``: JSON has no spelling for them.
     """
@@ -54,6 +61,8 @@ def to_jsonable(obj: Any) -> Any:
         return [to_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return to_jsonable(obj.tolist())
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
     if isinstance(obj, np.bool_ | bool):
         return bool(obj)
     if isinstance(obj, np.integer):
@@ -81,8 +90,9 @@ def run_cli(
     Each module in ``command_modules`` defines ``register(subparsers)``, which
     adds its subparser and sets ``run=callable(args) -> int | None`` as a
     default. The exceptions of :data:`USAGE_ERRORS` exit with code 2 and their
-    message; :class:`CommandFailed` exits with code 1; any other exception
-    propagates (a bug, shown with its traceback).
+    message; :class:`CommandFailed` exits with code 1; a closed standard output
+    (``... --json | head``) ends the command quietly with code 141, as SIGPIPE
+    would; any other exception propagates (a bug, shown with its traceback).
     """
     parser = argparse.ArgumentParser(
         prog=prog,
@@ -103,6 +113,12 @@ def run_cli(
         return EXIT_USAGE
     try:
         code = run(args)
+    except BrokenPipeError:
+        # The reader of standard output left (``cforce ... --json | head``): stop
+        # quietly, as a program killed by SIGPIPE would, and keep Python's final
+        # flush from raising again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except CommandFailed as exc:
         print(f"{prog} {args.command}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -129,3 +145,73 @@ def add_subcommand(
     )
     parser.set_defaults(run=run)
     return parser
+
+
+def _writable_folder(folder: Path, value: str) -> None:
+    """Raise ``ArgumentTypeError`` unless ``folder`` (or its nearest existing ancestor,
+    where the command creates it) is a folder that a file can be created in."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r}: {str(probe)!r} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or errno.errorcode.get(exc.errno or 0, str(exc))
+        raise argparse.ArgumentTypeError(
+            f"{value!r}: cannot write into {str(probe)!r}: {reason}"
+        ) from None
+
+
+def output_folder(value: str) -> Path:
+    """argparse type of an output folder (``--out``, ``--plot DIR``), checked before any work.
+
+    The folder may be missing (the command creates it, with its parents); it must
+    not be a file, and the folder or its nearest existing ancestor must be writable.
+    """
+    path = Path(value).expanduser()
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r} is a file, not a folder")
+    _writable_folder(path, value)
+    return path
+
+
+def figure_file(value: str) -> Path:
+    """argparse type of a figure file (``--plot FILE``), checked before any work.
+
+    The name must end in a format matplotlib writes (``.png``, ``.pdf``, ``.svg``,
+    ...), must not be an existing folder (give a file name inside it), and its
+    folder must exist and be writable.
+    """
+    path = Path(value).expanduser()
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(
+            f"{value!r} is a folder; name a file in it, such as {str(path / 'figure.png')!r}"
+        )
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lower().lstrip(".") not in formats:
+        raise argparse.ArgumentTypeError(
+            f"{value!r}: the file name must end in a figure format: "
+            + ", ".join(f".{f}" for f in sorted(formats))
+        )
+    return output_file(value)
+
+
+def output_file(value: str) -> Path:
+    """argparse type of an output file (``--journal FILE``), checked before any work.
+
+    It must not be an existing folder, and its folder must exist and be writable.
+    """
+    path = Path(value).expanduser()
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{value!r} is a folder; name a file in it")
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is a file, not a folder" if folder.exists() else "does not exist"
+        raise argparse.ArgumentTypeError(f"{value!r}: the folder {str(folder)!r} {what}")
+    _writable_folder(folder, value)
+    return path

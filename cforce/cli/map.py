@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, output_folder, print_json
 from cforce.mapping import map_scene
 from cforce.robot import load_robot
 from cforce.scene.scene_file import load_scene
@@ -32,7 +32,9 @@ def _add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scene", default="default", help="shipped scene name or TOML path (default: default)"
     )
-    parser.add_argument("--out", required=True, help="output folder (created if missing)")
+    parser.add_argument(
+        "--out", required=True, type=output_folder, help="output folder (created if missing)"
+    )
     parser.add_argument(
         "--eps", type=float, default=None, help="safety margin of Eq. 2, m (default: the scene's)"
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, figure_file, print_json
 from cforce.errors import InvalidInputError
 from cforce.forces.method import Method
 from cforce.plotting.sim2d import plot_runs, plot_sweep
@@ -47,7 +47,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="C-force: static, cog, md, pd, or all (default: md; static for --sweep)",
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    parser.add_argument("--plot", metavar="FILE", help="save a figure (PNG, PDF, SVG) to FILE")
+    parser.add_argument(
+        "--plot", metavar="FILE", help="save a figure (PNG, PDF, SVG) to FILE", type=figure_file
+    )
     parser.add_argument(
         "--sweep",
         action="store_true",

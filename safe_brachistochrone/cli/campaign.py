@@ -8,12 +8,19 @@ import contextlib
 import sys
 from dataclasses import replace
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    add_subcommand,
+    output_file,
+    output_folder,
+    print_json,
+)
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import LAW_NAMES, METHOD_NAMES, ClosedLoopConfig
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.experiments.campaign import run_campaign
+from safe_brachistochrone.experiments.campaign import check_faults, run_campaign
 from safe_brachistochrone.plotting.campaign import plot_campaign
 
 
@@ -84,7 +91,20 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         "--quick", action="store_true", help="a 12^3 grid and shorter runs (for smoke tests)"
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    parser.add_argument("--plot", metavar="DIR", help="write figures (PNG) into DIR")
+    parser.add_argument(
+        "--plot", metavar="DIR", help="write figures (PNG) into DIR", type=output_folder
+    )
+    parser.add_argument(
+        "--journal",
+        metavar="FILE",
+        type=output_file,
+        help="write each finished trial to FILE as it finishes (JSON lines: seed, spec, result)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the campaign of --journal FILE: run only the trials it lacks",
+    )
 
 
 @contextlib.contextmanager
@@ -135,10 +155,11 @@ def methods_and_laws(methods: list[str], laws: list[str]) -> tuple[list[Method],
     return [Method(m) for m in methods], [Law(law) for law in laws]
 
 
-def run(args: argparse.Namespace) -> None:
+def run(args: argparse.Namespace) -> int:
     methods, laws = methods_and_laws(args.method, args.law)
     if args.n < 1:
         raise InvalidInputError(f"--n must be >= 1, got {args.n}")
+    check_faults([args.fault])  # in this process, before any worker starts
     with open_executor(args.executor, args.workers) as executor:
         result = run_campaign(
             args.n,
@@ -151,6 +172,8 @@ def run(args: argparse.Namespace) -> None:
             fault=args.fault,
             fallback=not args.no_fallback,
             progress=not args.json and sys.stderr.isatty(),
+            journal=args.journal,
+            resume=args.resume,
         )
     out = result.to_json()
     out["executor"] = args.executor
@@ -160,7 +183,7 @@ def run(args: argparse.Namespace) -> None:
         out["figures"] = [str(p) for p in plot_campaign(result, args.plot)]
     if args.json:
         print_json(out)
-        return
+        return report_losses(out, args)
     s = result.summary
     print(
         f"campaign: {args.n} intrusions x {len(args.method)} methods x {len(args.law)} laws, "
@@ -191,3 +214,24 @@ def run(args: argparse.Namespace) -> None:
             f"  {key}: collisions {group['collisions']}, "
             f"completed {group['completed']}/{group['n_trials']}"
         )
+    return report_losses(out, args)
+
+
+def report_losses(out: dict, args: argparse.Namespace) -> int:
+    """Say on stderr what did not finish: exit 130 after an interrupt, 1 after failed trials."""
+    kept = f"; the finished trials are in {args.journal}" if args.journal else ""
+    if out["interrupted"]:
+        how = "--resume" if args.journal else "--journal FILE (and later --resume)"
+        print(
+            f"interrupted: the summary covers the finished trials{kept}; use {how}", file=sys.stderr
+        )
+        return EXIT_INTERRUPTED
+    if out["failures"]:
+        first = out["failures"][0]
+        print(
+            f"{len(out['failures'])} trial(s) failed{kept}; first: {first['key']} "
+            f"(seed {first['seed']}): {first['error']}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return 0

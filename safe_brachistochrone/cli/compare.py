@@ -6,7 +6,7 @@ import argparse
 import sys
 from dataclasses import replace
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, output_folder, print_json
 from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws
 from safe_brachistochrone.plotting.compare import plot_comparison
 
@@ -25,7 +25,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         run,
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    parser.add_argument("--plot", metavar="DIR", help="save the stiffness/speed/injury plot in DIR")
+    parser.add_argument(
+        "--plot",
+        metavar="DIR",
+        type=output_folder,
+        help="save the stiffness/speed/injury plot in DIR",
+    )
     parser.add_argument(
         "--K",
         type=float,

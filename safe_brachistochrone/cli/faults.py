@@ -11,10 +11,11 @@ from safe_brachistochrone.cli.campaign import (
     config_for,
     methods_and_laws,
     open_executor,
+    report_losses,
 )
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.experiments.campaign import run_fault_study
+from safe_brachistochrone.experiments.campaign import check_faults, run_fault_study
 from safe_brachistochrone.plotting.campaign import plot_fault_study
 
 
@@ -52,10 +53,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--trials", action="store_true", help="include every run in the JSON")
 
 
-def run(args: argparse.Namespace) -> None:
+def run(args: argparse.Namespace) -> int:
     (method,), (law,) = methods_and_laws([args.method], [args.law])
     if args.n < 1:
         raise InvalidInputError(f"--n must be >= 1, got {args.n}")
+    check_faults(args.fault, args.start)  # in this process, before any worker starts
     with open_executor(args.executor, args.workers) as executor:
         study = run_fault_study(
             args.n,
@@ -68,6 +70,8 @@ def run(args: argparse.Namespace) -> None:
             speed_range=tuple(args.speed),
             fault_start=args.start,
             progress=not args.json and sys.stderr.isatty(),
+            journal=args.journal,
+            resume=args.resume,
         )
     study["executor"] = args.executor
     if not args.trials:
@@ -76,7 +80,7 @@ def run(args: argparse.Namespace) -> None:
         study["figures"] = [str(p) for p in plot_fault_study(study, args.plot)]
     if args.json:
         print_json(study)
-        return
+        return report_losses(study, args)
     print(
         f"faults: {args.n} intrusions each, seed {args.seed}, method {args.method}, "
         f"law {args.law}, "
@@ -95,3 +99,4 @@ def run(args: argparse.Namespace) -> None:
             f"{nf['collisions']:15d} {nf['max_peak_force_N']:7.0f}"
         )
     print(f"  ISO/TS 15066 hand transient limit: {study['iso_hand_limit_N']:.0f} N")
+    return report_losses(study, args)

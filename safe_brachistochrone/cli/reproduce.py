@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, output_folder, print_json
 from safe_brachistochrone.experiments.reproduce import SECTIONS, reproduce
 
 
@@ -20,7 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  safe-brachistochrone reproduce --out results --only table1 compare\n",
         run,
     )
-    parser.add_argument("--out", required=True, help="output folder (created if missing)")
+    parser.add_argument(
+        "--out", required=True, type=output_folder, help="output folder (created if missing)"
+    )
     parser.add_argument(
         "--quick", action="store_true", help="small grids and horizons: a minute or two"
     )

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, figure_file, print_json
 from safe_brachistochrone.control.free_motion import DEFAULT_TARGET, point_to_point
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import available_arms, load_arm
@@ -76,7 +76,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument(
-        "--plot", metavar="FILE", default=None, help="save a plot of q, torque, stiffness"
+        "--plot", metavar="FILE", default=None, help="save a plot of q, torque, stiffness",
+        type=figure_file,
     )
 
 

@@ -7,7 +7,7 @@ import math
 import tomllib
 from pathlib import Path
 
-from cforce.cli.kit import CommandFailed, add_subcommand, print_json
+from cforce.cli.kit import CommandFailed, add_subcommand, figure_file, print_json
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.iso15066 import BODY_REGIONS
@@ -62,7 +62,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--N", type=int, help="number of intervals (default 100)")
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument(
-        "--plot", metavar="FILE", help="save speed, stiffness and torque plots to FILE"
+        "--plot", metavar="FILE", help="save speed, stiffness and torque plots to FILE",
+        type=figure_file,
     )
 
 
@@ -136,6 +137,14 @@ def build(args: argparse.Namespace):
             config = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
             raise InvalidInputError(f"{path}: not valid TOML: {exc}") from None
+    for table in ("joint", "problem"):
+        if not isinstance(config.get(table, {}), dict):
+            raise InvalidInputError(
+                f"{args.config}: {table} must be a table ([{table}] with key = value lines), "
+                f"got {config[table]!r}",
+                name=table,
+                value=config[table],
+            )
     joint_kw = dict(DEFAULT_JOINT)
     for key, value in config.get("joint", {}).items():
         if key not in JOINT_KEYS:

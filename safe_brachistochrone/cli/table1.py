@@ -6,7 +6,7 @@ import argparse
 import sys
 from dataclasses import replace
 
-from cforce.cli.kit import add_subcommand, print_json
+from cforce.cli.kit import add_subcommand, output_folder, print_json
 from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, table1
 from safe_brachistochrone.plotting.table1 import plot_table1
 
@@ -23,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         run,
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    parser.add_argument("--plot", metavar="DIR", help="save the Fig. 9 and Fig. 10 plots in DIR")
+    parser.add_argument(
+        "--plot", metavar="DIR", help="save the Fig. 9 and Fig. 10 plots in DIR", type=output_folder
+    )
     parser.add_argument(
         "--free-duration",
         type=float,

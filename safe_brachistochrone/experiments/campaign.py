@@ -30,11 +30,11 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
@@ -44,6 +44,28 @@ from safe_brachistochrone.closed_loop.result import TrialSummary
 from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial_spec
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.trials import (
+    TrialFailure,
+    TrialJournal,
+    TrialsOutcome,
+    executor_name,
+    map_on_executor,
+    run_trials,
+)
+
+__all__ = [
+    "ISO_HAND_LIMIT_N",
+    "CampaignResult",
+    "check_faults",
+    "collision_rate_by_speed",
+    "executor_name",
+    "map_on_executor",
+    "run_campaign",
+    "run_fault_study",
+    "summarize",
+    "summarize_by_group",
+    "trial_seeds",
+]
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
 #: Edges of the person's speed bins, m/s (the last bin is open).
@@ -65,6 +87,9 @@ class CampaignResult:
         wall_time_s: wall time of the campaign, s.
         executor: the executor's short name (:func:`executor_name`).
         summary: the :func:`summarize` figures, with ``results`` per group.
+        failures: the trials that raised instead of finishing (the campaign went on).
+        interrupted: a keyboard interrupt stopped the campaign before every trial ran;
+            ``trials`` holds those that finished.
     """
 
     n: int
@@ -73,6 +98,8 @@ class CampaignResult:
     wall_time_s: float
     executor: str
     summary: dict = field(default_factory=dict)
+    failures: list[TrialFailure] = field(default_factory=list)
+    interrupted: bool = False
 
     def to_json(self) -> dict:
         """The campaign as a JSON-ready dictionary (the keys of ``campaign --json``)."""
@@ -81,6 +108,8 @@ class CampaignResult:
         out["seed"] = self.seed
         out["executor"] = self.executor
         out["wall_time_s"] = self.wall_time_s
+        out["interrupted"] = self.interrupted
+        out["failures"] = [f.to_dict() for f in self.failures]
         out["trials"] = [t.to_dict() for t in self.trials]
         return out
 
@@ -186,62 +215,6 @@ def summarize_by_group(trials: Sequence[TrialSummary]) -> dict[str, dict]:
     return {k: summarize(v) for k, v in sorted(groups.items())}
 
 
-def executor_name(executor: cf.Executor) -> str:
-    """A short name of an executor for reports (``process``, ``thread``, ``dask``, ...)."""
-    kind = type(executor).__name__
-    if "Client" in kind or type(executor).__module__.startswith("distributed"):
-        return "dask"
-    if isinstance(executor, cf.ProcessPoolExecutor):
-        return "process"
-    if isinstance(executor, cf.ThreadPoolExecutor):
-        return "thread"
-    return kind
-
-
-def map_on_executor(
-    fn: Callable,
-    items: Sequence,
-    executor: cf.Executor | None = None,
-    max_workers: int = 2,
-    progress: bool = False,
-    desc: str = "trials",
-) -> list:
-    """``[fn(item) for item in items]`` computed on ``executor``, in the order of ``items``.
-
-    ``executor`` is any :class:`concurrent.futures.Executor`; ``None`` makes a
-    ``ProcessPoolExecutor(max_workers)`` for the call and shuts it down after.
-    ``fn`` and the items must pickle (a top-level function and plain data).
-    A worker's exception is raised here, naming the item that failed.
-    """
-    items = list(items)
-    own = executor is None
-    if own:
-        executor = cf.ProcessPoolExecutor(max_workers=max_workers)
-    try:
-        futures = [executor.submit(fn, item) for item in items]
-        index = {f: k for k, f in enumerate(futures)}
-        results: list = [None] * len(futures)
-        bar = None
-        if progress:
-            bar = tqdm(total=len(futures), desc=desc, unit="trial")
-        for fut in cf.as_completed(futures):
-            k = index[fut]
-            try:
-                results[k] = fut.result()
-            except Exception as exc:
-                for other in futures:
-                    other.cancel()
-                raise RuntimeError(f"work item {k} ({items[k]!r:.200}) failed: {exc}") from exc
-            if bar is not None:
-                bar.update()
-        if bar is not None:
-            bar.close()
-        return results
-    finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
-
-
 def trial_seeds(seed: int, n: int) -> list[int]:
     """``n`` independent 63-bit seeds from ``SeedSequence(seed)`` (trial ``k`` gets entry ``k``)."""
     if n < 0:
@@ -250,6 +223,31 @@ def trial_seeds(seed: int, n: int) -> list[int]:
         int(s.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
         for s in np.random.SeedSequence(seed).spawn(n)
     ]
+
+
+def check_faults(faults: Iterable[str], fault_start: float = 0.3) -> tuple[str, ...]:
+    """The fault names, checked before any trial runs (a worker's error would come late).
+
+    Raises :class:`InvalidInputError` for an unknown name or a ``fault_start``
+    (s) that is not a finite time >= 0.
+    """
+    faults = tuple(faults)
+    unknown = [f for f in faults if f not in FAULT_NAMES]
+    if unknown:
+        raise InvalidInputError(
+            f"unknown fault(s) {unknown}; known: {', '.join(FAULT_NAMES)}",
+            name="fault",
+            value=unknown,
+        )
+    if isinstance(fault_start, bool) or not (
+        isinstance(fault_start, int | float) and math.isfinite(fault_start) and fault_start >= 0
+    ):
+        raise InvalidInputError(
+            f"fault_start must be a finite time >= 0 s, got {fault_start!r}",
+            name="fault_start",
+            value=fault_start,
+        )
+    return faults
 
 
 def _intrusions_and_seeds(n: int, seed: int, config: ClosedLoopConfig, speed_range) -> tuple:
@@ -273,8 +271,16 @@ def run_campaign(
     fault: str = "none",
     fallback: bool = True,
     progress: bool = False,
+    journal: str | Path | None = None,
+    resume: bool = False,
 ) -> CampaignResult:
     """Run ``n`` randomized intrusions per (method, law) pair in closed loop.
+
+    Nothing finished is lost (:mod:`safe_brachistochrone.experiments.trials`): a
+    trial that raises is recorded in ``failures`` and the others go on; a
+    keyboard interrupt returns the trials that finished (``interrupted``); with
+    ``journal`` each trial is written to that JSON-lines file as it finishes,
+    and ``resume=True`` continues the campaign that file holds.
 
     Args:
         n: intrusions per pair (the same ``n`` intrusions for every pair).
@@ -291,9 +297,12 @@ def run_campaign(
         fault: a name of :data:`safe_brachistochrone.closed_loop.faults.FAULT_NAMES`.
         fallback: enable the degraded-perception fallback.
         progress: show a progress bar (stderr).
+        journal: a JSON-lines file of the finished trials (``None``: none).
+        resume: continue the campaign of ``journal`` (its parameters must match).
     """
     methods = tuple(Method.parse(m) for m in methods)
     laws = tuple(Law.parse(law) for law in laws)
+    (fault,) = check_faults([fault])
     config = ClosedLoopConfig() if config is None else config
     intrusions, seeds = _intrusions_and_seeds(n, seed, config, speed_range)
     specs = [
@@ -302,19 +311,46 @@ def run_campaign(
         for law in laws
         for k in range(n)
     ]
+    header = {
+        "kind": "campaign",
+        "n": n,
+        "seed": seed,
+        "methods": [m.value for m in methods],
+        "laws": [law.value for law in laws],
+        "fault": fault,
+        "fallback": fallback,
+        "speed_range": list(speed_range),
+        "config": repr(config),
+    }
     start = time.perf_counter()
     name = "process" if executor is None else executor_name(executor)
-    trials = map_on_executor(run_trial_spec, specs, executor, max_workers, progress=progress)
+    done = _run(specs, executor, max_workers, progress, "trials", header, journal, resume)
     wall = time.perf_counter() - start
-    summary = summarize(trials)
-    summary["results"] = summarize_by_group(trials)
-    summary["methods"] = [m.value for m in methods]
-    summary["laws"] = [law.value for law in laws]
+    summary = summarize(done.trials)
+    summary["results"] = summarize_by_group(done.trials)
+    summary["methods"] = header["methods"]
+    summary["laws"] = header["laws"]
     summary["fault"] = fault
     summary["fallback"] = fallback
+    summary["failed"] = len(done.failures)
     return CampaignResult(
-        n=n, seed=seed, trials=trials, wall_time_s=wall, executor=name, summary=summary
+        n=n,
+        seed=seed,
+        trials=done.trials,
+        wall_time_s=wall,
+        executor=name,
+        summary=summary,
+        failures=done.failures,
+        interrupted=done.interrupted,
     )
+
+
+def _run(specs, executor, max_workers, progress, desc, header, journal, resume) -> TrialsOutcome:
+    """:func:`run_trials` of ``specs``, with a journal when one is named."""
+    book = None if journal is None else TrialJournal(journal, header, resume=resume)
+    if book is None and resume:
+        raise InvalidInputError("resume needs the journal to resume", name="resume", value=resume)
+    return run_trials(run_trial_spec, specs, executor, max_workers, progress, desc, book)
 
 
 def _fault_entry(trials: Sequence[TrialSummary], fault: str) -> dict:
@@ -342,6 +378,8 @@ def run_fault_study(
     speed_range: tuple[float, float] = (0.05, 1.0),
     fault_start: float = 0.3,
     progress: bool = False,
+    journal: str | Path | None = None,
+    resume: bool = False,
 ) -> dict:
     """Each sensor fault, with and without the fallback, over the same ``n`` intrusions.
 
@@ -352,11 +390,10 @@ def run_fault_study(
     (quantiles over the runs: fault start to first alarm). ``iso_hand_limit_N``
     is the ISO/TS 15066 transient limit for the hand (2 x 140 N)
     and ``within_hand_limit`` says whether every contact stayed below it.
+    ``failures``, ``interrupted``, ``journal`` and ``resume`` are as in
+    :func:`run_campaign`.
     """
-    faults = tuple(FAULT_NAMES if faults is None else faults)
-    unknown = [f for f in faults if f not in FAULT_NAMES]
-    if unknown:
-        raise InvalidInputError(f"unknown fault(s) {unknown}; known: {', '.join(FAULT_NAMES)}")
+    faults = check_faults(FAULT_NAMES if faults is None else faults, fault_start)
     method, law = Method.parse(method), Law.parse(law)
     config = ClosedLoopConfig() if config is None else config
     intrusions, seeds = _intrusions_and_seeds(n, seed, config, speed_range)
@@ -376,10 +413,20 @@ def run_fault_study(
         for fallback in (True, False)
         for k in range(n)
     ]
+    header = {
+        "kind": "fault study",
+        "n": n,
+        "seed": seed,
+        "faults": list(faults),
+        "method": method.value,
+        "law": law.value,
+        "speed_range": list(speed_range),
+        "fault_start": fault_start,
+        "config": repr(config),
+    }
     start = time.perf_counter()
-    trials = map_on_executor(
-        run_trial_spec, specs, executor, max_workers, progress=progress, desc="fault runs"
-    )
+    done = _run(specs, executor, max_workers, progress, "fault runs", header, journal, resume)
+    trials = done.trials
     out: dict = {
         "n": n,
         "seed": seed,
@@ -392,5 +439,7 @@ def run_fault_study(
         "faults": {fault: _fault_entry(trials, fault) for fault in faults},
     }
     out["wall_time_s"] = time.perf_counter() - start
+    out["interrupted"] = done.interrupted
+    out["failures"] = [f.to_dict() for f in done.failures]
     out["trials"] = [t.to_dict() for t in trials]
     return out
