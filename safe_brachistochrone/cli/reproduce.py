@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cforce.cli.kit import add_subcommand, output_folder, print_json
+from cforce.cli.kit import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    add_subcommand,
+    output_folder,
+    print_json,
+)
 from safe_brachistochrone.experiments.reproduce import SECTIONS, reproduce
 
 
@@ -35,9 +42,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="atlas cache folder (default: $CFORCE_CACHE_DIR or ~/.cache/safe-coexistence)",
     )
     parser.add_argument("--json", action="store_true", help="print results.json's content")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="reuse the parts an earlier run saved in OUT/parts (same --quick); run the rest",
+    )
 
 
-def run(args: argparse.Namespace) -> None:
+def run(args: argparse.Namespace) -> int:
     """Write the report, then print each part's time (or the results' JSON)."""
     results = reproduce(
         args.out,
@@ -45,10 +57,17 @@ def run(args: argparse.Namespace) -> None:
         progress=not args.json and sys.stderr.isatty(),
         cache_dir=args.cache_dir,
         only=args.only,
+        resume=args.resume,
     )
     if args.json:
         print_json(results)
-        return
-    for key, sec in results["sections"].items():
-        print(f"{key:12s} {sec['seconds']:7.1f} s  {sec['title']}")
-    print(f"report: {args.out}/report.md")
+    else:
+        for key, sec in results["sections"].items():
+            print(f"{key:12s} {sec['seconds']:7.1f} s  {sec['title']}")
+        print(f"report: {args.out}/report.md")
+    for key, error in results["failures"].items():
+        print(f"part {key} failed: {error}", file=sys.stderr)
+    if results["interrupted"]:
+        print(f"interrupted: the finished parts are in {args.out}; use --resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_FAILED if results["failures"] else EXIT_OK

@@ -1,14 +1,26 @@
 """The pieces of the reproduction report (``report.md``): a section, a Markdown table, the
-whole text. :mod:`safe_brachistochrone.experiments.reproduce` fills them.
+whole text, and the running of the parts so that none is lost.
+:mod:`safe_brachistochrone.experiments.reproduce` fills them.
+
+:func:`run_parts` saves each finished part to ``parts/KEY.json`` in the output
+folder as it finishes, records a part that raises with its error and goes on,
+stops at a keyboard interrupt keeping the finished parts, and with
+``resume=True`` reuses the saved parts of the same settings instead of running
+them again.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cforce.cli.kit import to_jsonable
 
 
 @dataclass
@@ -56,3 +68,67 @@ def render_report(sections: list[Section], quick: bool) -> str:
             lines += [f"![{fig.stem}]({fig.name})", ""]
         lines += [f"_Computed in {s.seconds:.1f} s._", ""]
     return "\n".join(lines)
+
+
+def save_section(path: Path, section: Section, quick: bool) -> None:
+    """Write a finished part to ``path`` (JSON), tagged with the settings it ran with."""
+    data = asdict(section) | {"figures": [str(p) for p in section.figures], "quick": quick}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(to_jsonable(data), allow_nan=False))
+
+
+def load_section(path: Path, quick: bool) -> Section | None:
+    """The part saved at ``path``, or ``None`` if there is none of these settings."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.pop("quick", None) != quick:
+        return None
+    try:
+        section = Section(**data)
+    except TypeError:
+        return None
+    section.figures = [Path(p) for p in section.figures]
+    return section
+
+
+@dataclass
+class PartsOutcome:
+    """The parts that finished (in order), the errors of those that raised, by key, and
+    whether a keyboard interrupt stopped the run."""
+
+    sections: list[Section]
+    failures: dict[str, str]
+    interrupted: bool
+
+
+def run_parts(
+    runners: dict[str, Callable[[], Section]],
+    keys: list[str],
+    out: Path,
+    quick: bool,
+    resume: bool = False,
+    done: Callable[[], None] | None = None,
+) -> PartsOutcome:
+    """Run the parts ``keys`` of ``runners``; see the module's description of what is kept."""
+    outcome = PartsOutcome([], {}, False)
+    for key in keys:
+        saved = out / "parts" / f"{key}.json"
+        section = load_section(saved, quick) if resume else None
+        if section is None:
+            start = time.perf_counter()
+            try:
+                section = runners[key]()
+            except KeyboardInterrupt:
+                outcome.interrupted = True
+                break
+            except Exception as exc:  # a failed part is reported; the others still run
+                outcome.failures[key] = f"{type(exc).__name__}: {exc}"
+                continue
+            section.seconds = time.perf_counter() - start
+            save_section(saved, section, quick)
+        outcome.sections.append(section)
+        if done is not None:
+            done()
+    return outcome

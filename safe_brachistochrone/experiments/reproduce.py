@@ -24,7 +24,6 @@ minutes on two cores from a cold atlas cache.
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,7 +43,7 @@ from safe_brachistochrone.closed_loop.run import run_closed_loop
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import run_campaign
 from safe_brachistochrone.experiments.compare import compare_laws
-from safe_brachistochrone.experiments.report import Section, render_report
+from safe_brachistochrone.experiments.report import Section, render_report, run_parts
 from safe_brachistochrone.experiments.report import markdown_table as _table
 from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, table1
 from safe_brachistochrone.experiments.tradeoff import tradeoff_curve
@@ -383,8 +382,15 @@ def reproduce(
     cache_dir: str | None = None,
     only: list[str] | None = None,
     executor=None,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Run every part, write ``out/report.md`` and ``out/results.json``; return the results.
+
+    Each part is saved to ``out/parts/KEY.json`` as it finishes; a part that
+    raises is listed in ``failures`` (with its error) and the others run; a
+    keyboard interrupt stops the run and the report holds the finished parts
+    (``interrupted``); ``resume=True`` reuses the saved parts of the same
+    settings (:func:`safe_brachistochrone.experiments.report.run_parts`).
 
     Args:
         out: folder for the report, its figures and the JSON (created if missing).
@@ -395,6 +401,7 @@ def reproduce(
         only: run only these sections (keys of :data:`SECTIONS`).
         executor: a :class:`concurrent.futures.Executor` for the sweeps (default:
             a process pool created where needed).
+        resume: reuse the parts saved in ``out/parts`` by an earlier run.
     """
     out = Path(out)
     settings = Settings.quick() if quick else Settings()
@@ -411,21 +418,15 @@ def reproduce(
     if unknown:
         raise InvalidInputError(f"unknown sections {unknown}; available: {', '.join(runners)}")
     out.mkdir(parents=True, exist_ok=True)
-    sections = []
-    bar = None
-    if progress:
-        bar = tqdm(total=len(keys), desc="reproduce", unit="part")
-    for key in keys:
-        start = time.perf_counter()
-        sec = runners[key]()
-        sec.seconds = time.perf_counter() - start
-        sections.append(sec)
-        if bar is not None:
-            bar.update()
+    bar = tqdm(total=len(keys), desc="reproduce", unit="part") if progress else None
+    parts = run_parts(runners, keys, out, quick, resume, None if bar is None else bar.update)
     if bar is not None:
         bar.close()
+    sections = parts.sections
     results = {
         "quick": quick,
+        "failures": parts.failures,
+        "interrupted": parts.interrupted,
         "sections": {
             s.key: {"title": s.title, "seconds": s.seconds, **s.results} for s in sections
         },
