@@ -4,8 +4,9 @@
 shipped arm (``models/<name>/``) this reads the same files as
 :func:`safe_brachistochrone.hardware.arm.load_arm` (which :mod:`cforce` may not import):
 the URDF, and the ``[collision] capsule_links`` table of ``actuators.toml``
-whose cylinders become capsules of the same radius and length (URDF has no
-capsule element: the parser drops it).
+whose cylinders become capsules of the same radius and length (the URDF link
+specification has no capsule, and the ``urdfdom`` parser of the ``pin`` wheel
+drops a ``<capsule>`` element: docs, "Sources", "Tools and their quirks").
 
 For a user's robot, :func:`load_robot` takes the path of its URDF (meshes
 found through ``package_dirs``) and the joints that span the C-space; the other
@@ -250,8 +251,9 @@ def make_capsules(
 ) -> None:
     """Replace the cylinders of ``links`` by capsules of the same radius and length.
 
-    URDF has no capsule (REFERENCE.md, "Tools and their quirks"), so a side
-    table (``where``, named in errors) lists the links whose cylinders are capsules.
+    The URDF link specification has no capsule (docs, "Sources", "Tools and their
+    quirks"), so a side table (``where``, named in errors) lists the links whose
+    cylinders are capsules.
     """
     for link in links:
         if not model.existFrame(link):

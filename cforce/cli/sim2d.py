@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cforce.cli.kit import add_quiet, add_subcommand, print_json
+from cforce.cli.kit import add_quiet, add_subcommand, figure_file, print_json
 from cforce.errors import InvalidInputError
 from cforce.forces.method import Method
 from cforce.plotting.sim2d import plot_runs, plot_sweep
@@ -47,7 +47,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     add_quiet(parser)
-    parser.add_argument("--plot", metavar="FILE", help="save a figure (PNG, PDF, SVG) to FILE")
+    parser.add_argument(
+        "--plot", metavar="FILE", help="save a figure (PNG, PDF, SVG) to FILE", type=figure_file
+    )
     parser.add_argument(
         "--sweep",
         action="store_true",
