@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import contextlib
+import sys
 from dataclasses import replace
 
 from cforce.cli.kit import (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from cforce.cli.kit import (
     EXIT_FAILED,

@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from cforce.progress import progress_bar
 from safe_brachistochrone.closed_loop.result import TrialSummary
 from safe_brachistochrone.closed_loop.run import TrialSpec
 from safe_brachistochrone.errors import InvalidInputError
