@@ -24,7 +24,7 @@ each interval.
   found by a scan and Brent's method: a global optimum of the discretised problem.
 * Variable stiffness (:mod:`tests.reference_nlp`): a multi-start Hermite-Simpson
   collocation, bracketed by exact bounds.
-* :func:`problem_family`: seeded draws of one-joint problems.
+* :func:`problem_family`: seeded draws of one-joint problems (:class:`Family`).
 """
 
 from __future__ import annotations
@@ -32,12 +32,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import expm
 from scipy.optimize import brentq, linprog
 
+from cforce.choices import Choice
 from safe_brachistochrone import HICSafety, ISO15066Safety, LinearSafety, VSAJoint
 
 
@@ -97,7 +99,7 @@ class JointProblem:
 def from_project(joint: VSAJoint, safety, q0: float, qf: float, N: int, label: str = ""):
     """The :class:`JointProblem` of a project joint and injury bound (``v_max`` of its
     ``safety.for_joint(joint)``, the speed limit the project enforces)."""
-    limit = safety.for_joint(joint)
+    limit = _speed_limit(joint, safety)
     return JointProblem(
         J_l=joint.link_inertia,
         J_r=joint.rotor_inertia,
@@ -115,6 +117,12 @@ def from_project(joint: VSAJoint, safety, q0: float, qf: float, N: int, label: s
         joint=joint,
         safety=safety,
     )
+
+
+@lru_cache(maxsize=256)
+def _speed_limit(joint: VSAJoint, safety):
+    """``safety.for_joint(joint)``, once per joint and bound (tabulated bounds are slow)."""
+    return safety.for_joint(joint)
 
 
 # -- closed forms -----------------------------------------------------------------------
@@ -218,7 +226,12 @@ def _lp(p: JointProblem, sigma: float, T: float, m: int):
         ]
     )
     end = sp.hstack(
-        [sp.csr_matrix((4, 4 * N)), eye4, sp.csr_matrix((4, N)), sp.csr_matrix(-np.c_[[1, 0, 1, 0]])]
+        [
+            sp.csr_matrix((4, 4 * N)),
+            eye4,
+            sp.csr_matrix((4, N)),
+            sp.csr_matrix(-np.c_[[1, 0, 1, 0]]),
+        ]
     )
     # Row j - 1 of each interval's block: qdot(t_k + j h / m) = Phi_j[1] x_k + Gam_j[1] u_w w_k.
     speed_x = np.array([Ph[1] for Ph, _ in steps[:-1]]).reshape(m - 1, 4)
@@ -252,11 +265,13 @@ def _lp(p: JointProblem, sigma: float, T: float, m: int):
 
 def inner_points(p: JointProblem, sigma: float, T: float) -> int:
     """Points per interval at which the speed is checked (the node and ``m - 1`` inside):
-    the smallest ``m >= 2`` with ``omega h / m <= 0.5`` at ``h = T / N``, ``omega`` the
-    rotor-link frequency ``sqrt(sigma (1/J_l + 1/J_r))`` (rad/s): about 12 points per
-    period of the oscillation that rides on the link speed."""
+    the smallest even ``m >= 2`` with ``omega h / m <= 0.25`` at ``h = T / N``, ``omega``
+    the rotor-link frequency ``sqrt(sigma (1/J_l + 1/J_r))`` (rad/s): 25 points or more
+    per period of the oscillation that rides on the link speed (the project picks its RK4
+    substeps by the same rule)."""
     omega = math.sqrt(sigma * (1.0 / p.J_l + 1.0 / p.J_r))
-    return max(2, math.ceil(omega * T / p.N / 0.5))
+    m = max(2, math.ceil(omega * T / p.N / 0.25))
+    return m + m % 2
 
 
 def max_distance(p: JointProblem, sigma: float, T: float, m: int = 2):
@@ -278,8 +293,9 @@ def fixed_stiffness_time(
     (default :func:`inner_points` at the time lower bound).
 
     ``T* = min {T : D_N(T) >= dq}`` (:func:`max_distance`). A bracket ``D_N(lo) < dq <=
-    D_N(hi)`` is found by a scan up by factors of 1.15 from :func:`time_lower_bound`
-    (lowered first until ``D_N < dq``, since points-only checks can beat the speed bound),
+    D_N(hi)`` is found by a scan up by factors of 1.15 from the rigid time at ``sigma``'s
+    torque and speed limits (:func:`rigid_time`, a lower bound as in :func:`time_lower_bound`;
+    lowered first until ``D_N < dq``, since points-only checks can beat the speed bound),
     or, for ``N > 200``, around the optimum at ``N // 2``; Brent's method then finds the
     crossing to ``rtol``. At a ``T`` with ``D_N(T) = d >= dq`` the maximising motion scaled
     by ``dq / d`` (the dynamics are linear; torques and speeds shrink) is the returned one.
@@ -296,7 +312,7 @@ def fixed_stiffness_time(
         lo = 0.99 * fixed_stiffness_time(p.with_N(p.N // 2), sigma, m, 1e-4).T
         hi = lo * 1.02
     else:
-        lo = time_lower_bound(p)
+        lo = rigid_time(p.J_l + p.J_r, p.torque_limit(sigma), p.dq, float(p.v_max(sigma)))
         hi = lo * 1.15
     while gap(lo) >= 0:
         lo *= 0.9
@@ -310,3 +326,76 @@ def fixed_stiffness_time(
     x = sign * x
     x[:, [0, 2]] += p.q0
     return LPMotion(T, sigma, sign * u, x, len(found))
+
+
+# -- seeded problem families --------------------------------------------------------------
+class Family(Choice):
+    """Which one-joint problems :func:`problem_family` draws."""
+
+    FIXED = "fixed"  # sigma_min == sigma_max, linear injury rule
+    VARIABLE = "variable"  # sigma_min in [0.1, 1) sigma_max, linear injury rule
+    LONG = "long"  # a slow speed limit: T many natural periods long
+    INJURY = "injury"  # HIC or ISO/TS 15066 bound, fixed or variable stiffness
+    MIXED = "mixed"  # each problem from one of the above
+
+
+TABLE_POINTS = 9  # injury-table stiffnesses of the HIC and ISO bounds (each costs a simulation)
+ISO_REGIONS = ("skull", "face", "chest", "abdomen", "upper_arm", "lower_arm", "hand", "thigh")
+
+
+def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def _draw_safety(rng, kind: Family, joint: VSAJoint, v_bb: float):
+    """The injury bound and its speed ratio ``r = v_max(sigma_max) / v_bb`` aimed at: ``r``
+    log-uniform on [0.3, 3] (binding below about 1), on [0.03, 0.15] for long motions.
+    The ISO/TS 15066 bound is a region's permissible force, so it is drawn through the
+    region and the lever (0.2-1 m) instead."""
+    r = _log_uniform(rng, 0.03, 0.15) if kind is Family.LONG else _log_uniform(rng, 0.3, 3.0)
+    if kind is not Family.INJURY:
+        return LinearSafety(K_sigma=r * v_bb * joint.sigma_max)
+    if rng.uniform() < 0.5:
+        # HIC: v_max is proportional to HIC_max ** 0.4 (the table is homogeneous in speed).
+        probe = HICSafety(HIC_max=1.0, n_table=2).for_joint(joint)
+        HIC_max = (r * v_bb / float(probe.v_max(joint.sigma_max))) ** 2.5
+        return HICSafety(HIC_max=HIC_max, n_table=TABLE_POINTS)
+    region = ISO_REGIONS[int(rng.integers(len(ISO_REGIONS)))]
+    return ISO15066Safety(region=region, lever=rng.uniform(0.2, 1.0), n_table=TABLE_POINTS)
+
+
+def draw_problem(rng: np.random.Generator, kind: Family, N_range=(25, 400)) -> JointProblem:
+    """One problem: inertias 0.01-0.2 kg m^2 and torque 2-20 N m (log-uniform),
+    ``sigma_max`` 20-2000 N m/rad (log-uniform; 20-200 for long motions, so that ``T`` is
+    tens to hundreds of the natural periods ``2 pi / sqrt(sigma (1/J_l + 1/J_r))`` and
+    not thousands, which no grid of ``N <= 400`` resolves), ``sigma_min`` equal to it
+    (fixed) or 0.1-1 of it, a motion of 0.2-2 rad (1-2 rad for long motions) either way
+    from ``q0`` in [-1, 1] rad, the injury bound of :func:`_draw_safety`, for a third of
+    the variable joints a stiffness-rate bound (a full swing in 0.05-0.5 s), and ``N``
+    log-uniform on ``N_range``."""
+    if kind is Family.MIXED:
+        kind = [Family.FIXED, Family.VARIABLE, Family.LONG, Family.INJURY][int(rng.integers(4))]
+    J_l, J_r = _log_uniform(rng, 0.01, 0.2), _log_uniform(rng, 0.01, 0.2)
+    u_max = _log_uniform(rng, 2.0, 20.0)
+    sigma_max = _log_uniform(rng, 20.0, 200.0 if kind is Family.LONG else 2000.0)
+    fixed = kind is Family.FIXED or (kind is not Family.VARIABLE and rng.uniform() < 0.5)
+    sigma_min = sigma_max if fixed else sigma_max * rng.uniform(0.1, 1.0)
+    dq = rng.uniform(1.0, 2.0) if kind is Family.LONG else rng.uniform(0.2, 2.0)
+    q0 = rng.uniform(-1.0, 1.0)
+    qf = q0 + dq * (1.0 if rng.uniform() < 0.5 else -1.0)
+    rate = None
+    if not fixed and rng.uniform() < 1 / 3:  # a full stiffness swing takes 0.05-0.5 s
+        rate = (sigma_max - sigma_min) / rng.uniform(0.05, 0.5)
+    joint = VSAJoint(J_l, J_r, u_max, sigma_min, sigma_max, sigma_rate_max=rate)
+    safety = _draw_safety(rng, kind, joint, math.sqrt(dq * u_max / (J_l + J_r)))
+    N = int(round(_log_uniform(rng, *N_range)))
+    label = f"{kind.value} {type(safety).__name__}"
+    return from_project(joint, safety, q0, qf, N, label)
+
+
+def problem_family(seed: int, n: int, kind: Family | str = Family.MIXED, N_range=(25, 400)):
+    """``n`` problems of ``kind`` (:class:`Family`), problem ``i`` drawn by
+    :func:`draw_problem` from ``numpy.random.default_rng([seed, i])``: the same seed gives
+    the same problems, and the first ``n`` of a larger family are the smaller one."""
+    kind = Family.parse(kind)
+    return [draw_problem(np.random.default_rng([seed, i]), kind, N_range) for i in range(n)]

@@ -36,8 +36,8 @@ def _problem(sigma: float, v: float, N: int):
 
 @pytest.mark.parametrize("v_fraction", [2.0, 0.6])
 def test_stiffer_joints_tend_to_the_rigid_closed_form(v_fraction):
-    """``T_N(sigma) -> `` the rigid bang-bang time (a speed limit twice its peak speed) or trapezoid time
-    (``v`` = 0.6 of the bang-bang peak speed) as ``sigma`` grows.
+    """``T_N(sigma) -> `` the rigid bang-bang time (a speed limit twice its peak speed) or
+    trapezoid time (``v`` = 0.6 of the bang-bang peak speed) as ``sigma`` grows.
 
     Tolerance, below: the discretised rigid optimum lies in ``[T_r, T_r / (1 - 2 / N)]``
     (round the acceleration and the braking phase up to whole intervals, one partial
