@@ -348,11 +348,14 @@ def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
 
 
 def _draw_safety(rng, kind: Family, joint: VSAJoint, v_bb: float):
-    """The injury bound and its speed ratio ``r = v_max(sigma_max) / v_bb`` aimed at: ``r``
-    log-uniform on [0.3, 3] (binding below about 1), on [0.03, 0.15] for long motions.
+    """The injury bound and its speed ratio ``r = v_max(sigma_max) / v_bb`` aimed at
+    (``v_bb`` the rigid bang-bang peak speed): ``r`` log-uniform on [0.3, 3] (binding
+    below about 1); for long motions ``r = v_max(sigma_min) / v_bb`` on [0.03, 0.15].
     The ISO/TS 15066 bound is a region's permissible force, so it is drawn through the
     region and the lever (0.2-1 m) instead."""
     r = _log_uniform(rng, 0.03, 0.15) if kind is Family.LONG else _log_uniform(rng, 0.3, 3.0)
+    if kind is Family.LONG:  # slow at every stiffness: aimed at sigma_min
+        return LinearSafety(K_sigma=r * v_bb * joint.sigma_min)
     if kind is not Family.INJURY:
         return LinearSafety(K_sigma=r * v_bb * joint.sigma_max)
     if rng.uniform() < 0.5:

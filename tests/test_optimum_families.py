@@ -7,7 +7,10 @@ The reference is the exact fixed-stiffness linear programme
 ``sigma_min == sigma_max``, else the multi-start collocation
 (:func:`~tests.reference_nlp.multi_start`, never worse than the best fixed stiffness).
 It is computed on the ``N`` of the returned solution (a solver that refines its grid is
-judged on the grid it returns). A solve that raises counts as a failure.
+judged on the grid it returns). A solve that raises counts as a failure. A success more
+than 1 % *below* the reference fails too: the project then breaks a constraint that the
+reference keeps, or the reference missed the optimum; the table printed with the failure
+says where to look (the reference ``T`` is never above the best fixed stiffness's).
 """
 
 from __future__ import annotations

@@ -12,9 +12,11 @@ from scipy.integrate import solve_ivp
 
 from safe_brachistochrone import LinearSafety, VSAJoint
 from tests.reference_ocp import (
+    Family,
     fixed_stiffness_time,
     from_project,
     inner_points,
+    problem_family,
     rigid_time,
     system_matrices,
     time_lower_bound,
@@ -132,3 +134,28 @@ def test_its_optimal_torque_re_simulated_is_safe_and_arrives_at_rest():
     assert np.max(np.abs(dense)) <= v + M * h / m / 2
     # The node states of the reference are those of the simulation (same exact maps).
     assert np.allclose(opt.x[-1], x, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind", [Family.FIXED, Family.VARIABLE, Family.LONG])
+def test_the_families_draw_what_they_say(kind):
+    """Ranges, reproducibility, an injury bound that binds in some problems and not in
+    others, and long motions many natural periods long: at least 5 periods of the softest
+    stiffness within the lower bound on ``T``, 10 or more in half of them (the
+    linear-bound kinds: no injury table to compute)."""
+    family = problem_family(5, 30, kind)
+    assert [p.label for p in family] == [p.label for p in problem_family(5, 30, kind)]
+    assert [p.qf for p in family[:10]] == [p.qf for p in problem_family(5, 10, kind)]
+    binds, periods = [], []
+    for p in family:
+        assert 0.01 <= p.J_l <= 0.2 and 0.01 <= p.J_r <= 0.2 and 2 <= p.u_max <= 20
+        assert 20 <= p.sigma_max <= 2000 and 0.1 * p.sigma_max <= p.sigma_min <= p.sigma_max
+        assert 0.2 <= p.dq <= 2 and 25 <= p.N <= 400
+        assert p.fixed == (kind is Family.FIXED) or kind is Family.LONG
+        v_peak = math.sqrt(p.dq * p.u_max / (p.J_l + p.J_r))  # rigid bang-bang peak speed
+        binds.append(float(p.v_max(p.sigma_max)) < v_peak)
+        omega = math.sqrt(p.sigma_min * (1 / p.J_l + 1 / p.J_r))  # the slowest oscillation
+        periods.append(time_lower_bound(p) * omega / (2 * math.pi))
+    if kind is Family.LONG:
+        assert all(binds) and min(periods) >= 5 and np.median(periods) >= 10, periods
+    else:
+        assert 0 < sum(binds) < len(binds)
