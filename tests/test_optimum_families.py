@@ -155,7 +155,8 @@ def test_the_issue_joint_at_N_400():
     """The issue's joint (0.05, 0.05 kg m^2, 10 N m, sigma = 200 N m/rad, K = 60 N m/s) over
     1 rad at ``N = 400``: a success within 1 % of the exact optimum, 3.35832 s."""
     joint = VSAJoint(0.05, 0.05, 10.0, 200.0, 200.0)
-    _check([solve(from_project(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, 400))])
+    issue = from_project(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, 400, "the issue's joint")
+    _check([solve(issue)])
 
 
 @pytest.mark.slow
