@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -111,7 +111,7 @@ def from_project(joint: VSAJoint, safety, q0: float, qf: float, N: int, label: s
         qf=float(qf),
         N=int(N),
         sigma_rate_max=joint.sigma_rate_max,
-        capacity=getattr(joint, "capacity", None),
+        capacity=joint.torque_per_stiffness,
         damping=joint.damping,
         label=label,
         joint=joint,
@@ -374,8 +374,10 @@ def draw_problem(rng: np.random.Generator, kind: Family, N_range=(25, 400)) -> J
     not thousands, which no grid of ``N <= 400`` resolves), ``sigma_min`` equal to it
     (fixed) or 0.1-1 of it, a motion of 0.2-2 rad (1-2 rad for long motions) either way
     from ``q0`` in [-1, 1] rad, the injury bound of :func:`_draw_safety`, for a third of
-    the variable joints a stiffness-rate bound (a full swing in 0.05-0.5 s), and ``N``
-    log-uniform on ``N_range``."""
+    the variable joints a stiffness-rate bound (a full swing in 0.05-0.5 s), ``N``
+    log-uniform on ``N_range``, and for a quarter of all joints the McKibben coupling
+    ``|u| <= c sigma`` with ``c = u_max / sigma_max`` (drawn last, so that the other draws
+    do not depend on it)."""
     if kind is Family.MIXED:
         kind = [Family.FIXED, Family.VARIABLE, Family.LONG, Family.INJURY][int(rng.integers(4))]
     J_l, J_r = _log_uniform(rng, 0.01, 0.2), _log_uniform(rng, 0.01, 0.2)
@@ -392,6 +394,8 @@ def draw_problem(rng: np.random.Generator, kind: Family, N_range=(25, 400)) -> J
     joint = VSAJoint(J_l, J_r, u_max, sigma_min, sigma_max, sigma_rate_max=rate)
     safety = _draw_safety(rng, kind, joint, math.sqrt(dq * u_max / (J_l + J_r)))
     N = int(round(_log_uniform(rng, *N_range)))
+    if rng.uniform() < 0.25:
+        joint = replace(joint, torque_per_stiffness=u_max / sigma_max)
     label = f"{kind.value} {type(safety).__name__}"
     return from_project(joint, safety, q0, qf, N, label)
 
