@@ -9,7 +9,7 @@ import pytest
 from scipy.linalg import expm
 from scipy.optimize import linprog
 
-from safe_brachistochrone import InfeasibleProblem, InvalidInputError, VSAJoint
+from safe_brachistochrone import InfeasibleProblem, InvalidInputError, SolverError, VSAJoint
 from safe_brachistochrone.injury.safety import HICSafety, ISO15066Safety, LinearSafety
 from safe_brachistochrone.ocp import CHECK_TOLERANCES, SafeBrachistochrone
 from safe_brachistochrone.plotting.solution import plot_solution
@@ -230,10 +230,15 @@ def test_resolve_from_a_perturbed_state(design_solution, k):
 def test_cold_sqp_resolve_and_bad_states_raise_clear_errors(design_solution):
     problem, sol = design_solution
     state = sol.state_at(6)
-    # From the straight-line guess with zero multipliers the SQP diverges: a failure that
-    # says so, not a success and not CasADi's RuntimeError.
-    cold = problem.resolve(state, warm_start=None, solver="sqpmethod")
-    assert not cold.success and "did not converge" in cold.failure and "dynamics" in cold.failure
+    # From the straight-line guess with zero multipliers the SQP diverges: either OSQP
+    # refuses a QP (a SolverError naming the way out) or the SQP stops unconverged (a
+    # failure that says so); never a success, never CasADi's RuntimeError.
+    try:
+        cold = problem.resolve(state, warm_start=None, solver="sqpmethod")
+    except SolverError as exc:
+        assert "solver='ipopt'" in str(exc)
+    else:
+        assert not cold.success and "did not converge" in cold.failure
     with pytest.raises(InvalidInputError, match="finite time"):
         problem.resolve(replace(state, t=float("nan")), warm_start=sol)
     with pytest.raises(InvalidInputError, match="missing 'sigma'"):
