@@ -110,6 +110,17 @@ def at_most(name: str, value: float, limit: float, why: str = "") -> float:
     return value
 
 
+def configuration(nq: int, q: object) -> np.ndarray:
+    """``q`` as a flat array of ``nq`` finite values (a robot configuration), else
+    :class:`InvalidInputError` naming it."""
+    qq = np.asarray(q, dtype=float).reshape(-1)
+    if qq.size != nq or not np.all(np.isfinite(qq)):
+        raise InvalidInputError(
+            f"configuration must hold {nq} finite values, got {qq}", name="q", value=qq
+        )
+    return qq
+
+
 def _depth_scale(depth_scale: object) -> float | None:
     if depth_scale is None:
         return None

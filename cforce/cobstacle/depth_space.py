@@ -46,6 +46,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import configuration
 from cforce.cobstacle.depth_map import INVALID_POLICIES
 from cforce.errors import InvalidInputError, ModelError
 from cforce.geometry.camera import PinholeCamera
@@ -295,14 +296,7 @@ class DepthSpaceClearance:
         return self._placed()
 
     def _configuration(self, q: ArrayLike) -> NDArray[np.float64]:
-        qq = np.asarray(q, dtype=float).reshape(-1)
-        if qq.size != self.model.nq or not np.all(np.isfinite(qq)):
-            raise InvalidInputError(
-                f"configuration must hold {self.model.nq} finite values, got {qq}",
-                name="q",
-                value=qq,
-            )
-        return qq
+        return configuration(self.model.nq, q)
 
     def _placed(self) -> NDArray[np.float64]:
         out = np.empty((len(self.points), 3))

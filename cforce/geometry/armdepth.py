@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from cforce.checks import configuration
 from cforce.errors import InvalidInputError, ModelError
 from cforce.geometry.mesh import is_mesh, mesh_triangles, rasterise_triangles
 from cforce.geometry.raycast import ray_intervals
@@ -115,13 +116,7 @@ class ArmDepth:
 
     def camera_placements(self, q: ArrayLike) -> list[pin.SE3]:
         """``camera_T_shape`` of every collision object at configuration ``q`` (rad)."""
-        qq = np.asarray(q, dtype=float).reshape(-1)
-        if qq.size != self.model.nq or not np.all(np.isfinite(qq)):
-            raise InvalidInputError(
-                f"configuration must hold {self.model.nq} finite values, got {qq}",
-                name="q",
-                value=qq,
-            )
+        qq = configuration(self.model.nq, q)
         with self._lock:  # one Pinocchio Data, shared by the threads that share an atlas
             pin.forwardKinematics(self.model, self._data, qq)
             pin.updateGeometryPlacements(self.model, self._data, self.collision_model, self._gdata)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import tomllib
-from dataclasses import asdict
+from dataclasses import asdict, fields
 from pathlib import Path
 
 from cforce.cli.kit import CommandFailed, add_subcommand, figure_file, print_json
@@ -24,16 +24,7 @@ DEFAULT_JOINT = {
     "sigma_min": 5.0,
     "sigma_max": 200.0,
 }
-JOINT_KEYS = (
-    "link_inertia",
-    "rotor_inertia",
-    "torque_max",
-    "sigma_min",
-    "sigma_max",
-    "sigma_rate_max",
-    "damping",
-    "torque_per_stiffness",
-)
+JOINT_KEYS = tuple(f.name for f in fields(VSAJoint))
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
