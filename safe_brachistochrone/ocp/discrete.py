@@ -102,20 +102,18 @@ class DiscreteProblem:
         """The smallest even count with ``omega_max h <= 0.25`` on the guess's grid, and at
         least 4, or ``400 / N`` where that is fewer (the injury bound holds at the substeps).
 
-        With RK4 (no exact flow), also enough steps ``n`` over the motion for its global
-        error on the fastest oscillation, about ``n (omega h)^5 / 120``, to stay near 1e-4
-        (a tenth of the re-check's tolerance): ``n >= ((omega T)^5 / 0.012)^(1/4)``, with
-        ``T`` 1.5 times the guess (the guess ignores the torque capacity and the bound's
-        shape, and was seen 33 % short).
+        With RK4 (no exact flow) the grid is that of 1.5 times the guess's ``T``: the guess
+        ignores the torque capacity and the bound's shape, and was seen 33 % short, which
+        left RK4's error over the fastest oscillation above the re-check's tolerance
+        (1.5e-3 on the compared joint at ``N = 20``).
         """
         T_guess = self.guess_profile(self.q0, self.qf)[0]
+        if self.plant.flow is None and self.plant.scheme is Scheme.MULTIPLE_SHOOTING:
+            T_guess *= 1.5
         need = max(
             math.ceil(self.plant.omega_max * T_guess / self.N / 0.25),
             min(4, math.ceil(400 / self.N)),
         )
-        if self.plant.flow is None and self.plant.scheme is Scheme.MULTIPLE_SHOOTING:
-            wT = self.plant.omega_max * 1.5 * T_guess
-            need = max(need, math.ceil((wT**5 / 0.012) ** 0.25 / self.N))
         return max(2, need + need % 2)
 
     # -- bounds known before solving -------------------------------------------------
