@@ -165,7 +165,7 @@ def fake_bench(tmp_path, monkeypatch):
 def test_a_benchmark_that_misses_its_goal_exits_1(fake_bench, capsys):
     assert fake_bench() == EXIT_FAILED
     captured = capsys.readouterr()
-    assert "'us_per_step': 80.0" in captured.out  # the figures are printed first
+    assert '"us_per_step": 80.0' in captured.out  # the figures are printed first
     assert "goal missed by slow.case" in captured.err
     assert fake_bench("--json") == EXIT_FAILED
     assert fake_bench("--allow-missed-goal") == EXIT_OK
