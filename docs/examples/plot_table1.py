@@ -3,9 +3,10 @@ Table I in simulation, and the laws against the optimum
 =======================================================
 
 The paper's Table I (Section VI-A): the arm steps its base yaw under the
-Arimoto controller, once in free space and once into a force sensor it then
-clamps, with five stiffness laws. The simulation reproduces the paper's
-pattern, not its numbers (see :mod:`safe_brachistochrone.experiments.table_i` for the
+Arimoto controller in free space, and lifts its shoulder into a force sensor
+it then clamps, with five stiffness laws. The simulation reproduces the
+paper's pattern (as ratios to MAX), not its numbers (see
+:mod:`safe_brachistochrone.experiments.table_i` for the
 task, the gains and why). Then every law drives one joint as fast as its
 stiffness allows beside the safe brachistochrone, also when the vision fails
 (:mod:`safe_brachistochrone.experiments.compare`).
@@ -18,7 +19,7 @@ import os
 from pathlib import Path
 
 from safe_brachistochrone.experiments import CompareScenario, Table1Setup, compare_laws, table1
-from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I
+from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, pattern_sentences
 from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.table1 import plot_table1
 
@@ -32,6 +33,15 @@ for key in ("overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"):
     print(f"{key:18s}" + "".join(f"{figures[key][c]:9.2f}" for c in COLUMNS))
     print(f"{'  paper':18s}" + "".join(f"{PAPER_TABLE_I[key][c]:9.2f}" for c in COLUMNS))
 plot_table1(result, Path("."))
+
+# %%
+# The pattern as ratios to MAX beside the paper's, and each claim with its margin.
+for key in ("peak_force_N", "impulse_3s_Ns"):
+    ratio, paper = figures["ratio_to_MAX"][key], figures["paper_ratio_to_MAX"][key]
+    print(f"{key + ' / MAX':18s}" + "".join(f"{ratio[c]:9.3f}" for c in COLUMNS))
+    print(f"{'  paper':18s}" + "".join(f"{paper[c]:9.3f}" for c in COLUMNS))
+for sentence in pattern_sentences(figures):
+    print(sentence)
 
 # %%
 # Against the optimum: ``T / T*`` and the largest injury ratio of each law.

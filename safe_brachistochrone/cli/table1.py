@@ -6,7 +6,13 @@ import argparse
 from dataclasses import replace
 
 from cforce.cli.kit import add_quiet, add_subcommand, output_folder, print_json
-from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, table1
+from safe_brachistochrone.experiments.table_i import (
+    COLUMNS,
+    PAPER_TABLE_I,
+    Table1Setup,
+    ratios_to_max,
+    table1,
+)
 from safe_brachistochrone.plotting.table1 import plot_table1
 
 
@@ -15,7 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         subparsers,
         "table1",
         "simulate Table I: overshoot and mean error of a free step, peak force and 3 s impulse "
-        "of a clamped collision, for MAX, MIN, V-VST, CF-VSTa and CF-VSTb",
+        "of a clamped collision, for MAX, MIN, V-VST, CF-VSTa and CF-VSTb; their ratios to MAX "
+        "beside the paper's, and the paper's pattern claim by claim",
         "  safe-brachistochrone table1\n"
         "  safe-brachistochrone table1 --json --plot figures/\n"
         "  safe-brachistochrone table1 --free-duration 2 --json\n",
@@ -52,6 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
 
 
+PAPER_RATIOS = ratios_to_max(PAPER_TABLE_I)
+
+
 def run(args: argparse.Namespace) -> None:
     setup = replace(
         Table1Setup(),
@@ -78,5 +88,11 @@ def run(args: argparse.Namespace) -> None:
     print(f"{'paper (real arm)':18s}")
     for label, key, fmt in rows:
         print(f"{label:18s}" + "".join(" " + fmt.format(PAPER_TABLE_I[key][c]) for c in COLUMNS))
+    ratios, paper = out["ratio_to_MAX"], PAPER_RATIOS
+    for label, key in (("Peak force / MAX", "peak_force_N"), ("Impulse / MAX", "impulse_3s_Ns")):
+        print(f"{label:18s}" + "".join(f" {ratios[key][c]:8.3f}" for c in COLUMNS) + "  simulated")
+        print(f"{'':18s}" + "".join(f" {paper[key][c]:8.3f}" for c in COLUMNS) + "  paper")
+    for claim in out["pattern"]:
+        print(f"- {claim['sentence']}")
     for path in out.get("plots", []):
         print(f"saved {path}")

@@ -45,7 +45,7 @@ from safe_brachistochrone.experiments.campaign import run_campaign
 from safe_brachistochrone.experiments.compare import compare_laws
 from safe_brachistochrone.experiments.report import Section, render_report, replay_lines, run_parts
 from safe_brachistochrone.experiments.report import markdown_table as _table
-from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, table1
+from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, pattern_sentences, table1
 from safe_brachistochrone.experiments.tradeoff import tradeoff_curve
 from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
@@ -309,11 +309,11 @@ def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
     sec.text += _table(["", *settings.table1_columns], rows)
     sec.text += [
         "",
-        "A simulation does not match the real arm's numbers; it should match the pattern: MIN "
-        "overshoots most and tracks worst, V-VST overshoots more than MAX and clamps about as "
-        "hard, CF-VSTb has the lowest peak force and by far the lowest impulse, MAX the "
-        "highest peak force.",
+        "A simulation does not match the real arm's numbers; it should match the pattern. "
+        "Each claim of it, judged on the simulated figures (margins are relative):",
+        "",
     ]
+    sec.text += [f"- {sentence}" for sentence in pattern_sentences(data)]
     return sec
 
 

@@ -1,23 +1,29 @@
 """The paper's Table I in simulation: five stiffness laws, a free step, a clamped collision.
 
-Section VI-A of the paper.
+Section VI-A of the paper; the paper's table and its pattern, claim by claim,
+are in :mod:`~safe_brachistochrone.experiments.table_i_pattern`.
 
 The arm (:func:`~safe_brachistochrone.hardware.arm.load_arm`, McKibben joints of
 :class:`~safe_brachistochrone.sim.simulator.ArmSimulator`) starts stretched out
-horizontally at ``q = 0`` and the Arimoto controller (PD plus gravity
-compensation, :class:`~safe_brachistochrone.control.free_motion.ArimotoController`)
-steps the base yaw to ``q_ref``. The commanded stiffness is the column's
-law; the simulated McKibben pairs realise torque and stiffness through their
-pressure dynamics and only within their capacity (softer is weaker).
+horizontally at ``q = 0`` under the Arimoto controller (PD plus gravity
+compensation, :class:`~safe_brachistochrone.control.free_motion.ArimotoController`).
+The commanded stiffness is the column's law; the simulated McKibben pairs
+realise torque and stiffness through their pressure dynamics and only within
+their capacity, which is proportional to the total pressure (softer is weaker).
 
-* **Free motion** (the paper's Fig. 9): nothing in the way, nothing seen,
-  ``F_R = 0``. Overshoot (% of the step, of the stepped joint) and the mean
-  configuration error ``mean_t ||q_ref - q(t)||`` (rad) over ``free_duration``.
-* **Clamped collision** (Fig. 10): a force sensor
+* **Free motion** (the paper's Fig. 9): the base yaw steps to ``q_ref``;
+  nothing in the way, nothing seen, ``F_R = 0``. Overshoot (% of the step,
+  of the stepped joint) and the mean configuration error
+  ``mean_t ||q_ref - q(t)||`` (rad) over ``free_duration``.
+* **Clamped collision** (Fig. 10): the shoulder lifts towards
+  ``clamp_q_ref`` into a force sensor
   (:func:`~safe_brachistochrone.sim.contact.ForceSensor`, a penalty contact of
-  2e4 N/m, the soft end of a force plate behind a thin pad) stands on the
-  forearm's path, short of the reference, so the arm hits it and then keeps
-  pressing (the controller still wants ``q_ref``). Peak contact force (N) and
+  2e4 N/m, the soft end of a force plate behind a thin pad, and 100 N s/m,
+  about a third of critical damping for the lifting arm's 0.95 kg effective
+  mass at the contact: the pad gives back about a third of the impact speed)
+  fixed above the
+  arm, short of the reference, so the arm hits it and then keeps pressing up
+  (the controller still wants ``clamp_q_ref``). Peak contact force (N) and
   the impulse over the 3 s after the first contact (N s, the paper's
   ``Impulse_3sec``). The vision system sees the sensor: its C-obstacle
   (:func:`cforce.exact_c_obstacle`, with the shadow seen by the shipped
@@ -27,48 +33,68 @@ pressure dynamics and only within their capacity (softer is weaker).
   obstacle-avoidance module is off (Sec. VI: "the obstacle avoidance module
   is not executed").
 
+Why the clamp lifts the arm. A clamped joint presses with its whole torque
+capacity (Arimoto's position error asks several times more), and in the
+McKibben model that capacity is proportional to the total pressure. A joint
+free of gravity (the yaw) therefore presses at the 30 % floor with 30 % of
+MAX's force, and CF-VSTb's impulse cannot fall below 0.30 of MAX's (0.33 in
+this simulation with a yaw clamp, against the paper's 0.048). A joint that
+lifts the arm spends part of its capacity on gravity and presses with the
+rest, ``capacity(sigma) - g(q)``: at the 30 % floor the shoulder's 7.0 N m
+barely holds the arm's 5.9 N m, so the soft arm yields, while at 68 % and
+100 % most of the capacity presses (about 9.6 of 15.4 N m, and 16.6 of
+22.5 N m). This is the paper's "if the stiffness is below 68 % the arm
+workspace decreases": softness costs the torque that holds the arm up. The
+package's tests check the steady clamping force against that balance,
+computed independently of the simulator.
+
 Columns (the paper's Table I): MAX (100 %), MIN (68 %), V-VST (68-100 %),
 CF-VSTa (68-100 %), CF-VSTb (30-100 %). Tuning, by rules rather than per
 column (every number in :class:`Table1Setup`):
 
-* Arimoto gains of the yaw ``Kp = 80 N m/rad``, ``Kd = 8 N m s/rad``: the step
-  asks more torque than any stiffness can give, so acceleration, braking and
-  clamping are all capacity-limited; at 100 % it overshoots 1.4 % (the
-  paper's MAX: 1.48 %).
-* V-VST's ``K1``: the law reaches its 68 % floor at ``v_design = 6.5 rad/s``
-  (``K_sigma = 0.68 sigma_max v_design`` per joint), just above the step's
-  top speed at 100 % (6.2 rad/s). It is then at 100 % below 4.4 rad/s and
-  soft over the fast part of the step, and never quite at its floor. This
-  choice matters and is a choice: with the floor at the top speed itself
-  (6.2 rad/s) V-VST overshoots as much as MIN (7.0 % both); with it at
-  7.5 rad/s V-VST overshoots 3.5 % but is still at 100 % when it hits the
-  sensor, so it hits exactly as hard as MAX.
+* Arimoto gains ``Kp = 80 N m/rad``, ``Kd = 8 N m s/rad`` on the yaw and the
+  shoulder: the steps ask more torque than any stiffness can give, so
+  acceleration, braking and clamping are all capacity-limited; at 100 % the
+  yaw step overshoots 1.4 % (the paper's MAX: 1.48 %).
+* V-VST's ``K1``: the injury bound the rest of the package plans with,
+  ``sigma |qdot| <= K_sigma = 6 N m/s`` per joint (Eq. 1 with
+  ``LinearSafety(K_sigma=6)``, as in the laws' comparison). The law is then
+  at 68 % above 1.5 rad/s on the yaw (0.8 rad/s on the shoulder) and at 100 %
+  only while the joint starts and stops. Its peak force comes out 0.80 of
+  MAX's (the paper's 0.82), but it overshoots slightly more than MIN in the
+  free step (8.1 % against 7.0 %; the paper's V-VST overshoots 7.5 % against
+  MIN's 19.2 %): it starts stiff, so it is faster than MIN when it must brake
+  with MIN's 68 %. The paper tuned its own ``K1``. Tuned instead to reach
+  its floor just above the yaw step's top speed (``K_sigma = 0.68 sigma_max
+  6.5 rad/s``, 26 N m/s on the yaw, four times the package's bound), V-VST
+  overshoots less than MIN (6.2 % against 7.0 %), but it is still at 93 %
+  stiffness when it hits and hits as hard as MAX (0.996 of its peak force,
+  in a clamp by the yaw).
 * CF-VST's ``K2``: it starts to soften once ``|F_R|`` exceeds ``F_soften``.
-  The sensor's C-obstacle begins 0.28 rad of yaw ahead of the start (about
-  15 cm at the forearm, less its margin ``eps``), inside the C-force's
-  cut-off radius (0.35 rad), so CF-VST softens as soon as the arm sets off
-  towards the sensor (``|F_R|`` passes 0.5 N m after 0.02 rad).
+  The sensor's C-obstacle (with its shadow seen by the camera) lies within
+  the C-force's cut-off radius (0.35 rad) of the start, so CF-VST softens as
+  soon as the arm sets off towards the sensor.
 
 Why the pattern comes out (physics, not special cases): the softer the
 joint, the less torque it has to brake, so it overshoots and lags more
-(MIN); V-VST is soft only while fast, which is when it starts braking, so
-it overshoots between MAX and MIN. The peak force at the impact is mostly
+(MIN); V-VST is soft only while fast. The peak force at the impact is mostly
 the link's momentum against the sensor's spring (the muscles cannot change
 their pressures within the impact), so it falls with the speed at impact: a
 joint that softened on the way (CF-VST seeing the sensor) has less torque to
 accelerate and arrives slower. Afterwards the clamped joint stops, V-VST
-stiffens back to 100 % and presses with its full capacity like MAX, while
-CF-VST, inside the sensor's C-obstacle, stays soft and presses with 68 % (a)
-or 30 % (b) of it. The simulated forces are larger than the paper's (about
-350 N against 176 N for MAX: the yaw arrives at about 5 rad/s); the pattern,
-not the numbers, is what a simulation of a chosen arm can reproduce.
+stiffens back to 100 % and presses like MAX, while CF-VST, inside the
+sensor's C-obstacle, stays soft and presses with what its 68 % (a) or 30 %
+(b) leave after holding the arm up. The simulated forces are larger than the
+paper's (about 400 N against 176 N for MAX); the pattern, not the numbers,
+is what a simulation of a chosen arm can reproduce.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import coal
 import numpy as np
@@ -88,31 +114,43 @@ from safe_brachistochrone.control.laws import (
     VelocityVST,
 )
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.one_joint import CompareScenario
+from safe_brachistochrone.experiments.table_i_pattern import (
+    METRICS,
+    PAPER_TABLE_I,
+    RATIO_METRICS,
+    PatternClaim,
+    pattern_sentences,
+    ratios_to_max,
+    table1_pattern,
+)
 from safe_brachistochrone.hardware.arm import Arm, load_arm
 from safe_brachistochrone.sim.contact import ForceSensor
 from safe_brachistochrone.sim.simulator import ArmSimulator, Command
 
 COLUMNS = ("MAX", "MIN", "V-VST", "CF-VSTa", "CF-VSTb")
 
-PAPER_TABLE_I = {
-    "overshoot_pct": {"MAX": 1.48, "MIN": 19.17, "V-VST": 7.47, "CF-VSTa": 1.48, "CF-VSTb": 1.48},
-    "mean_error_rad": {"MAX": 0.11, "MIN": 0.19, "V-VST": 0.11, "CF-VSTa": 0.11, "CF-VSTb": 0.11},
-    "peak_force_N": {
-        "MAX": 175.67,
-        "MIN": 124.08,
-        "V-VST": 143.17,
-        "CF-VSTa": 146.95,
-        "CF-VSTb": 104.92,
-    },
-    "impulse_3s_Ns": {
-        "MAX": 20.54,
-        "MIN": 12.19,
-        "V-VST": 20.78,
-        "CF-VSTa": 10.61,
-        "CF-VSTb": 0.99,
-    },
-}
-"""Table I of the paper (measured on the real arm), for side-by-side display."""
+__all__ = [
+    "COLUMNS",
+    "METRICS",
+    "PAPER_TABLE_I",
+    "RATIO_METRICS",
+    "ColumnRun",
+    "LawController",
+    "PatternClaim",
+    "Table1Result",
+    "Table1Setup",
+    "clamped_column",
+    "make_laws",
+    "pattern_sentences",
+    "ratios_to_max",
+    "run_column",
+    "sensor_body",
+    "sensor_c_force",
+    "sensor_c_obstacle",
+    "table1",
+    "table1_pattern",
+]
 
 
 @dataclass(frozen=True)
@@ -120,45 +158,64 @@ class Table1Setup:
     """Task, gains and scenario of the simulated Table I (SI units; module docstring).
 
     Attributes:
-        q_ref: the reference, rad (base yaw stepped, the rest held).
+        q_ref: the free run's reference, rad (the base yaw stepped, the rest held).
+        clamp_q_ref: the clamped run's reference, rad (the shoulder lifted, the
+            rest held): the arm lifts into a sensor above it.
         Kp, Kd: Arimoto gains per joint, N m/rad and N m s/rad.
-        v_design: the speed at which V-VST reaches its floor, rad/s.
+        K_sigma: V-VST's injury bound ``sigma |qdot| <= K_sigma`` per joint, N m/s:
+            the linear bound of Eq. 1 that the rest of the package plans with
+            (``LinearSafety(K_sigma=6)``, the laws' comparison of
+            :class:`~safe_brachistochrone.experiments.one_joint.CompareScenario`).
         F_soften: CF-VST softens beyond this ``|F_R|``, N m.
-        sensor_yaw: yaw angle of the sensor's centre seen from the base, rad.
-        sensor_distance: its distance from the yaw axis, m.
-        sensor_size: box edges, m.
+        sensor_pitch: elevation of the sensor's centre seen from the shoulder, rad.
+        sensor_distance: its distance from the shoulder axis, m.
+        sensor_size: box edges, m (along the arm, across it, along the motion).
         sensor_stiffness, sensor_damping: penalty contact, N/m and N s/m.
         free_duration: length of the free run, s.
         clamp_window: impulse window after the impact, s (the paper: 3 s).
+        approach_limit: the clamped run lasts this plus ``clamp_window``, s; a
+            column that has not touched the sensor by then raises.
         grid_shape: cells of the C-obstacle grid over the joint limits.
         eps: safety margin of Eq. 2, m.
         K_S, radius: static C-force gain (N m per 1/rad) and cut-off (rad).
         physics_dt: the simulator's step, s.
+        shoulder_height: height of the shoulder axis, m (the shipped arm's).
     """
 
     q_ref: tuple[float, ...] = (1.0, 0.0, 0.0)
-    Kp: tuple[float, ...] = (80.0, 40.0, 15.0)
-    Kd: tuple[float, ...] = (8.0, 3.0, 1.0)
-    v_design: float = 6.5
+    clamp_q_ref: tuple[float, ...] = (0.0, -1.0, 0.0)
+    Kp: tuple[float, ...] = (80.0, 80.0, 15.0)
+    Kd: tuple[float, ...] = (8.0, 8.0, 1.0)
+    K_sigma: float = CompareScenario.K_sigma
     F_soften: float = 0.5
-    sensor_yaw: float = 0.45
+    sensor_pitch: float = 0.45
     sensor_distance: float = 0.55
-    sensor_size: tuple[float, float, float] = (0.06, 0.06, 0.12)
+    sensor_size: tuple[float, float, float] = (0.06, 0.12, 0.06)
     sensor_stiffness: float = 2e4
-    sensor_damping: float = 50.0
+    sensor_damping: float = 100.0
     free_duration: float = 3.0
     clamp_window: float = 3.0
-    grid_shape: tuple[int, int, int] = (48, 12, 12)
+    approach_limit: float = 0.6
+    grid_shape: tuple[int, int, int] = (12, 48, 12)
     eps: float = 0.02
     K_S: float = 0.5
     radius: float = 0.35
     physics_dt: float = 2.5e-4
     shoulder_height: float = 0.38
 
+    @property
+    def clamp_joint(self) -> int:
+        """The joint the clamped run moves (and presses with): the shoulder."""
+        return int(np.argmax(np.abs(np.asarray(self.clamp_q_ref, dtype=float))))
+
 
 @dataclass(frozen=True)
 class ColumnRun:
-    """One column's two runs (simulator trajectories) and its four figures."""
+    """One column's two runs (simulator trajectories) and its four figures.
+
+    ``free`` is None (and its two figures NaN) for a column run by
+    :func:`clamped_column` alone.
+    """
 
     name: str
     law: StiffnessLaw
@@ -182,29 +239,42 @@ class Table1Result:
     setup: Table1Setup
     columns: dict[str, ColumnRun] = field(default_factory=dict)
 
+    def figures(self) -> dict:
+        """``{metric: {column: value}}`` for the four metrics of Table I."""
+        return {
+            key: {n: float(getattr(c, key)) for n, c in self.columns.items()} for key in METRICS
+        }
+
     def to_json(self, with_paper: bool = True) -> dict:
         """The JSON of ``safe-brachistochrone table1``.
 
         ``{"columns", "overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"}``,
-        each keyed by column name, plus ``impact_time_s`` and (``with_paper``) ``paper``.
+        each keyed by column name; ``impact_time_s``; ``ratio_to_MAX`` (peak force
+        and impulse over MAX's, when MAX is a column); ``pattern``, the paper's
+        pattern claim by claim (:func:`table1_pattern`); and (``with_paper``)
+        ``paper`` and ``paper_ratio_to_MAX``, the paper's Table I and its ratios.
         """
-        names = list(self.columns)
-        out: dict = {"columns": names}
-        for key in ("overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"):
-            out[key] = {n: float(getattr(self.columns[n], key)) for n in names}
-        out["impact_time_s"] = {n: float(self.columns[n].impact_time) for n in names}
+        out: dict = {"columns": list(self.columns), **self.figures()}
+        out["impact_time_s"] = {n: float(c.impact_time) for n, c in self.columns.items()}
+        if "MAX" in self.columns:
+            out["ratio_to_MAX"] = ratios_to_max(out)
+        out["pattern"] = [claim.to_json() for claim in table1_pattern(out)]
         if with_paper:
             out["paper"] = PAPER_TABLE_I
+            out["paper_ratio_to_MAX"] = ratios_to_max(PAPER_TABLE_I)
         return out
 
 
 def sensor_body(setup: Table1Setup):
-    """The force sensor: a contact body (simulator) and a ``(coal.Box, SE3)`` pair (vision)."""
-    c, s = np.cos(setup.sensor_yaw), np.sin(setup.sensor_yaw)
-    position = np.array(
-        [setup.sensor_distance * c, setup.sensor_distance * s, setup.shoulder_height]
-    )
-    rotation = pin.utils.rpyToMatrix(0.0, 0.0, setup.sensor_yaw)
+    """The force sensor: a contact body (simulator) and a ``(coal.Box, SE3)`` pair (vision).
+
+    A box above the arm, its centre ``sensor_distance`` from the shoulder axis
+    at the elevation ``sensor_pitch``, its faces square to the lifting arm.
+    """
+    c, s = np.cos(setup.sensor_pitch), np.sin(setup.sensor_pitch)
+    r = setup.sensor_distance
+    position = np.array([r * c, 0.0, setup.shoulder_height + r * s])
+    rotation = pin.utils.rpyToMatrix(0.0, -setup.sensor_pitch, 0.0)
     body = ForceSensor(
         position,
         size=setup.sensor_size,
@@ -245,23 +315,26 @@ def sensor_c_force(arm: Arm, setup: Table1Setup):
 def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
     """The five columns' laws (module docstring for the tuning rules)."""
     kp = np.array([a.stiffness_per_pressure for a in arm.actuators])
-    K_sigma = 0.68 * arm.sigma_max * setup.v_design
     K2 = setup.F_soften * arm.sigma_max / kp
     return {
         "MAX": MaxStiffness(arm),
         "MIN": MinStiffness(arm),
-        "V-VST": VelocityVST.from_injury_bound(arm, K_sigma=K_sigma, lo=0.68, hi=1.0),
+        "V-VST": VelocityVST.from_injury_bound(arm, K_sigma=setup.K_sigma, lo=0.68, hi=1.0),
         "CF-VSTa": CForceVST.variant_a(arm, K2=K2),
         "CF-VSTb": CForceVST.variant_b(arm, K2=K2),
     }
 
 
 class LawController:
-    """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given."""
+    """Arimoto torque towards ``q_ref`` (rad) and the law's stiffness; ``F_R`` from the C-force
+    if one is given."""
 
-    def __init__(self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None) -> None:
+    def __init__(
+        self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None, q_ref=None
+    ) -> None:
+        q_ref = setup.q_ref if q_ref is None else q_ref
         self.arimoto = ArimotoController(
-            arm, np.array(setup.q_ref), Kp=np.array(setup.Kp), Kd=np.array(setup.Kd)
+            arm, np.array(q_ref, dtype=float), Kp=np.array(setup.Kp), Kd=np.array(setup.Kd)
         )
         self.law = law
         self.cforce = cforce
@@ -280,9 +353,8 @@ def run_column(
     name: str,
     law: StiffnessLaw,
     cforce,
-    clamp_duration: float | None = None,
 ) -> ColumnRun:
-    """Both runs of one column and its figures."""
+    """Both runs of one column and its four figures."""
     q0 = np.zeros(arm.nq)
     q_ref = np.asarray(setup.q_ref, dtype=float)
     free_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt)
@@ -290,38 +362,45 @@ def run_column(
     moved = np.abs(q_ref - q0) > 1e-9
     overshoot = float(np.max(free.overshoot(q_ref)[moved]))
     mean_error = float(np.mean(np.linalg.norm(free.q - q_ref, axis=1)))
+    clamped = clamped_column(arm, setup, name, law, cforce)
+    return replace(clamped, free=free, overshoot_pct=overshoot, mean_error_rad=mean_error)
+
+
+def clamped_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce) -> ColumnRun:
+    """The clamped run alone: the arm lifts into the sensor and keeps pressing.
+
+    Returns a :class:`ColumnRun` without its free run (``free`` None, its
+    figures NaN).
+
+    Raises:
+        InvalidInputError: the arm did not touch the sensor within
+            ``setup.approach_limit`` s.
+    """
     body, _ = sensor_body(setup)
     clamp_sim = ArmSimulator(
         arm, joint_model="mckibben", physics_dt=setup.physics_dt, contacts=[body]
     )
-    duration = clamp_duration if clamp_duration is not None else _clamp_duration(free, setup)
-    clamped = clamp_sim.run(q0, duration, LawController(arm, setup, law, cforce))
-    force = clamped.contact_force[:, 0]
-    touching = np.nonzero(force > 0)[0]
-    if touching.size == 0:
+    duration = setup.approach_limit + setup.clamp_window
+    controller = LawController(arm, setup, law, cforce, q_ref=setup.clamp_q_ref)
+    clamped = clamp_sim.run(np.zeros(arm.nq), duration, controller)
+    touching = np.nonzero(clamped.contact_force[:, 0] > 0)[0]
+    impact = float(clamped.t[touching[0]]) if touching.size else math.inf
+    if impact > setup.approach_limit:
         raise InvalidInputError(
-            f"{name}: the arm never touched the force sensor in {duration} s; move it onto the path"
+            f"{name}: the arm did not touch the force sensor within approach_limit = "
+            f"{setup.approach_limit} s (first contact at {impact} s); move it onto the path"
         )
-    impact = float(clamped.t[touching[0]])
     return ColumnRun(
         name=name,
         law=law,
-        free=free,
+        free=None,
         clamped=clamped,
-        overshoot_pct=overshoot,
-        mean_error_rad=mean_error,
+        overshoot_pct=math.nan,
+        mean_error_rad=math.nan,
         peak_force_N=float(clamped.peak_contact_force()[0]),
         impulse_3s_Ns=float(clamped.impulse(setup.clamp_window)[0]),
         impact_time=impact,
     )
-
-
-def _clamp_duration(free, setup: Table1Setup) -> float:
-    """Long enough for the arm to reach the sensor's angle (as in the free run) plus the window."""
-    yaw = free.q[:, 0]
-    past = np.nonzero(yaw >= setup.sensor_yaw - 0.1)[0]
-    t_reach = float(free.t[past[0]]) if past.size else setup.free_duration
-    return t_reach + setup.clamp_window + 0.05
 
 
 def table1(
@@ -329,10 +408,13 @@ def table1(
     arm: Arm | None = None,
     columns: Sequence[str] = COLUMNS,
     progress: bool = False,
+    free_run: bool = True,
 ) -> Table1Result:
     """Simulate Table I (module docstring): every column's free and clamped runs.
 
-    ``progress`` reports the columns on standard error (:mod:`cforce.progress`).
+    ``progress`` reports the columns on standard error (:mod:`cforce.progress`);
+    ``free_run=False`` runs the clamped collisions alone (the overshoot and
+    mean error are then NaN).
     """
     setup = Table1Setup() if setup is None else setup
     arm = load_arm() if arm is None else arm
@@ -347,7 +429,6 @@ def table1(
         iterator = track(columns, "Table I", "column")
     for name in iterator:
         needs_vision = name.startswith("CF-VST")
-        result.columns[name] = run_column(
-            arm, setup, name, laws[name], cforce if needs_vision else None
-        )
+        run = run_column if free_run else clamped_column
+        result.columns[name] = run(arm, setup, name, laws[name], cforce if needs_vision else None)
     return result

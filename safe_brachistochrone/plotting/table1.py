@@ -32,9 +32,11 @@ def free_motion_figure(result: Table1Result) -> Figure:
 
 
 def clamped_collision_figure(result: Table1Result) -> Figure:
-    """Contact force (N) and yaw stiffness (N m/rad) of every column against time after impact."""
+    """Contact force (N) and the pressing joint's stiffness (N m/rad) of every column against
+    time after impact (s)."""
     fig = Figure(figsize=(7, 6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    joint = result.setup.clamp_joint
     for name, col in result.columns.items():
         tr = col.clamped
         rel = tr.t - col.impact_time
@@ -43,11 +45,11 @@ def clamped_collision_figure(result: Table1Result) -> Figure:
             tr.contact_force[:, 0],
             label=f"{name}: {col.peak_force_N:.0f} N, {col.impulse_3s_Ns:.1f} N s",
         )
-        ax2.plot(rel, tr.sigma[:, 0], label=name)
+        ax2.plot(rel, tr.sigma[:, joint], label=name)
     ax1.set_ylabel("contact force (N)")
     ax1.set_title("Clamped collisions with the force sensor (cf. the paper's Fig. 10)")
-    ax1.legend(fontsize=8)
-    ax2.set_ylabel("yaw stiffness (N m/rad)")
+    ax1.legend(fontsize=8, loc="upper right")
+    ax2.set_ylabel("stiffness of the pressing joint (N m/rad)")
     ax2.set_xlabel("time after impact (s)")
     ax2.set_xlim(-0.15, result.setup.clamp_window)
     fig.tight_layout()
