@@ -18,10 +18,12 @@ import pytest
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.cli import main
+from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     PAPER_TABLE_I,
     Table1Setup,
+    clamped_column,
     make_laws,
     ratios_to_max,
     sensor_body,
@@ -285,3 +287,10 @@ def test_bad_command_input(capsys):
     assert (
         main(["table1", "--json", "--physics-dt", "3e-4"]) == 2
     )  # 1 ms is not a multiple of 0.3 ms
+
+
+def test_a_column_that_never_touches_the_sensor_is_refused(arm):
+    # 20 ms is too short to reach the sensor (the stiffest column touches it at 0.1 s).
+    setup = Table1Setup(approach_limit=0.02, clamp_window=0.05)
+    with pytest.raises(InvalidInputError, match="MAX: the arm did not touch the force sensor"):
+        clamped_column(arm, setup, "MAX", make_laws(arm, setup)["MAX"], None)
