@@ -1,11 +1,17 @@
-"""The OSQP safety filter: microseconds per control step, against a fresh set-up per step.
+"""The safety filter: microseconds per control step of its closed form, against OSQP.
 
 Two input streams of the shipped arm under the linear injury bound
 ``sigma |qdot| <= 6 N m/s``: a smooth one (a 1 kHz control loop along a
-sinusoidal motion, the case warm starting is for) and a random one (each step
-unrelated to the last, the worst case). The baseline sets up a new OSQP
-problem for every step of the same stream; ``ratio`` is baseline over filter.
-The goal is at most 50 microseconds a step.
+sinusoidal motion, the case OSQP's warm start is for) and a random one (each
+step unrelated to the last, the worst case). Per stream, in the same run:
+``filter_us_per_step``, the production path (:meth:`SafetyFilter.filter`
+with the closed form, its input checks and its result); ``osqp_us_per_step``,
+the same filter on OSQP set up once and warm-started (the reference);
+``fresh_setup_us_per_step``, a new OSQP problem for every step; ``ratio`` is
+the OSQP path over the closed form, ``fresh_ratio`` the fresh set-up over the
+closed form, and ``max_difference_vs_osqp`` the largest difference of their
+answers (normalised by ``c sigma_hi`` and ``sigma_hi``). The goal is at most
+50 microseconds a step.
 """
 
 from __future__ import annotations
@@ -15,8 +21,8 @@ import time
 
 import numpy as np
 
+from safe_brachistochrone.control import FilterSolver, SafetyFilter
 from safe_brachistochrone.control.laws import VelocityVST
-from safe_brachistochrone.control.safety_filter import SafetyFilter
 from safe_brachistochrone.hardware.arm import load_arm
 
 
@@ -61,8 +67,48 @@ def _time_per_step(fn, stream, chunks: int = 5) -> float:
     return statistics.median(times)
 
 
+def _stream_figures(arm, stream, baseline_steps: int) -> dict:
+    """The figures of one stream (module docstring)."""
+    fast = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3)
+    reference = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3, solver=FilterSolver.OSQP)
+    fast.filter(*stream[0])
+    reference.filter(*stream[0])
+    fast_results, osqp_results = [], []
+
+    def step(*args, filt=fast, results=fast_results):
+        results.append(filt.filter(*args))
+
+    def osqp_step(*args, filt=reference, results=osqp_results):
+        results.append(filt.filter(*args))
+
+    per_step = _time_per_step(step, stream)
+    osqp = _time_per_step(osqp_step, stream)
+    baseline = _time_per_step(fast.fresh_solve, stream[:baseline_steps])
+    tau_scale, sigma_scale = fast.capacity * fast.sigma_hi, fast.sigma_hi
+    difference = max(
+        max(
+            np.max(np.abs(a.tau - b.tau) / tau_scale),
+            np.max(np.abs(a.sigma - b.sigma) / sigma_scale),
+        )
+        for a, b in zip(fast_results[: len(stream)], osqp_results[: len(stream)], strict=True)
+    )
+    return {
+        "filter_us_per_step": per_step * 1e6,
+        "osqp_us_per_step": osqp * 1e6,
+        "fresh_setup_us_per_step": baseline * 1e6,
+        "ratio": osqp / per_step,
+        "fresh_ratio": baseline / per_step,
+        "max_difference_vs_osqp": float(difference),
+        "active_fraction": float(np.mean([r.active for r in fast_results])),
+        "osqp_mean_iterations": float(np.mean([r.iterations for r in osqp_results])),
+        "fallbacks": sum(r.fallback for r in osqp_results),
+        "goal_us": 50.0,
+        "meets_goal": per_step * 1e6 <= 50.0,
+    }
+
+
 def run(quick: bool = False) -> dict:
-    """Microseconds per step of the filter and of the fresh-set-up baseline, and their ratio."""
+    """Microseconds per step of the closed form, of OSQP and of a fresh set-up, and the ratios."""
     arm = load_arm()
     steps = 300 if quick else 5000
     baseline_steps = 100 if quick else 1000
@@ -71,24 +117,5 @@ def run(quick: bool = False) -> dict:
         ("smooth", _smooth_stream(arm, steps)),
         ("random", _random_stream(arm, steps)),
     ):
-        filt = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3)
-        filt.filter(*stream[0])
-        results = []
-
-        def step(*args, filt=filt, results=results):
-            results.append(filt.filter(*args))
-
-        per_step = _time_per_step(step, stream)
-        baseline = _time_per_step(filt.fresh_solve, stream[:baseline_steps])
-        closed = _time_per_step(filt.reference, stream)
-        out[name] = {
-            "filter_us_per_step": per_step * 1e6,
-            "fresh_setup_us_per_step": baseline * 1e6,
-            "ratio": baseline / per_step,
-            "closed_form_us_per_step": closed * 1e6,
-            "mean_iterations": float(np.mean([r.iterations for r in results])),
-            "fallbacks": sum(r.fallback for r in results),
-            "goal_us": 50.0,
-            "meets_goal": per_step * 1e6 <= 50.0,
-        }
+        out[name] = _stream_figures(arm, stream, baseline_steps)
     return out

@@ -6,10 +6,19 @@ laws of Sec. IV-B with the MAX and MIN settings of Table I (Sec. VI-A):
 V-VST, CF-VST and the blended law (:mod:`~safe_brachistochrone.control.laws`),
 and a per-step safety filter holding the injury bound of Eq. 1 and the
 stiffness-dependent torque capacity (:mod:`~safe_brachistochrone.control.safety_filter`,
-its quadratic program in :mod:`~safe_brachistochrone.control.filter_qp`).
+its quadratic program's closed form in :mod:`~safe_brachistochrone.control.filter_qp`,
+its OSQP reference in :mod:`~safe_brachistochrone.control.filter_osqp`), and the stage
+that puts it between every experiment's law and actuators and records what it did
+(:mod:`~safe_brachistochrone.control.filter_activity`).
 """
 
-from safe_brachistochrone.control.filter_qp import SigmaBound, closed_form_solution
+from safe_brachistochrone.control.filter_activity import FilterActivity, FilterSettings, FilterStage
+from safe_brachistochrone.control.filter_qp import (
+    SigmaBound,
+    closed_form_joint,
+    closed_form_solution,
+)
+from safe_brachistochrone.control.filter_result import FilterResult, FilterSolver
 from safe_brachistochrone.control.free_motion import (
     DEFAULT_TARGET,
     ArimotoController,
@@ -28,7 +37,7 @@ from safe_brachistochrone.control.laws import (
     VelocityVST,
     resolve_range,
 )
-from safe_brachistochrone.control.safety_filter import FilterResult, SafetyFilter
+from safe_brachistochrone.control.safety_filter import SafetyFilter
 
 __all__ = [
     "ArimotoController",
@@ -36,7 +45,11 @@ __all__ = [
     "CForceVST",
     "ConstantStiffness",
     "DEFAULT_TARGET",
+    "FilterActivity",
     "FilterResult",
+    "FilterSettings",
+    "FilterSolver",
+    "FilterStage",
     "Law",
     "MaxStiffness",
     "MinStiffness",
@@ -45,6 +58,7 @@ __all__ = [
     "StiffnessLaw",
     "StiffnessRange",
     "VelocityVST",
+    "closed_form_joint",
     "closed_form_solution",
     "default_gains",
     "point_to_point",

@@ -2,9 +2,11 @@
 
 Per joint the filter's QP is ``min w_t (tau - tau_d)^2 + w_s (sigma - sigma_d)^2``
 over ``|tau| <= c sigma`` and ``sigma_lo <= sigma <= sigma_up``
-(:mod:`safe_brachistochrone.control.safety_filter`). :func:`closed_form_solution`
-solves it exactly; the other functions build the sparse problem OSQP solves
-at every step. OSQP works on normalised variables
+(:mod:`safe_brachistochrone.control.safety_filter`). :func:`closed_form_joint`
+solves it exactly in a few float operations (the filter's production path),
+:func:`closed_form_solution` exactly too by enumerating the active sets (its
+check); the other functions build the sparse problem that OSQP, the filter's
+reference path (:mod:`safe_brachistochrone.control.filter_osqp`), solves. OSQP works on normalised variables
 ``x = (tau / (c sigma_hi), sigma / sigma_hi)``, all of order one, so that its
 default step size rho suits every arm. Rows, in blocks of ``n``:
 ``tau' - sigma' <= 0 | tau' + sigma' >= 0 | sigma' in range | a sigma' <= b``,
@@ -28,6 +30,34 @@ SigmaBound = Callable[[np.ndarray], np.ndarray]
 """``sigma_bound(speed)``: the largest safe stiffness per joint (N m/rad) at ``|qdot|`` (rad/s)."""
 
 
+def closed_form_joint(
+    tau_d: float, sigma_d: float, lo: float, up: float, c: float, w_t: float, w_s: float
+) -> tuple[float, float]:
+    """The filter's QP of one joint solved in closed form: ``(tau, sigma)``, N m and N m/rad.
+
+    ``min w_t (t - tau_d)^2 + w_s (s - sigma_d)^2`` over ``|t| <= c s``,
+    ``lo <= s <= up`` (``0 < lo <= up``, ``c > 0``). Without the torque rows the
+    minimiser is ``(tau_d, clip(sigma_d, lo, up))``; when that meets
+    ``|tau_d| <= c s`` it is the answer, and the filter leaves the request as
+    it is. Otherwise the row on the side of ``tau_d`` is active (the problem
+    is convex: an inactive row at the optimum would make the unconstrained
+    point optimal), so ``t = k s`` with ``k = c sign(tau_d)`` and ``s``
+    minimises the one-dimensional convex quadratic
+    ``w_t (k s - tau_d)^2 + w_s (s - sigma_d)^2`` on ``[lo, up]``: its
+    stationary point ``(w_t c |tau_d| + w_s sigma_d) / (w_t c^2 + w_s)``
+    clipped to the range. Plain floats, a few operations: the filter's
+    production path (:func:`closed_form_solution` enumerates the active sets
+    instead, as a check).
+    """
+    s = min(max(sigma_d, lo), up)
+    if abs(tau_d) <= c * s:
+        return tau_d, s
+    s = (w_t * c * abs(tau_d) + w_s * sigma_d) / (w_t * c * c + w_s)
+    s = min(max(s, lo), up)
+    t = c * s
+    return (t if tau_d > 0.0 else -t), s
+
+
 def closed_form_solution(
     tau_desired: np.ndarray,
     sigma_desired: np.ndarray,
@@ -38,6 +68,8 @@ def closed_form_solution(
     weight_sigma: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact solution of the filter's QP, joint by joint, by enumerating active sets.
+
+    The slow, obvious reference of :func:`closed_form_joint`.
 
     Per joint the QP is ``min w_t (t - t_d)^2 + w_s (s - s_d)^2`` over
     ``|t| <= c s``, ``s_lo <= s <= s_up`` with ``0 < s_lo <= s_up``. A strictly
@@ -182,11 +214,10 @@ def clip_targets(tc, fr, sd, qd, caps) -> tuple[list[float], list[float], list[f
     twice that, which leaves the answer unchanged.
     """
     t_cap, s_cap, v_cap = caps
-    tau_d = [
-        min(max(a + b, -t_cap[j]), t_cap[j]) for j, (a, b) in enumerate(zip(tc, fr, strict=True))
-    ]
-    sigma_d = [min(max(v, -s_cap[j]), s_cap[j]) for j, v in enumerate(sd)]
-    speed = [abs(v) for v in qd]
-    if v_cap is not None:
-        speed = [min(v, v_cap[j]) for j, v in enumerate(speed)]
+    tau_d, sigma_d, speed = [], [], []
+    for j in range(len(tc)):
+        tau_d.append(min(max(tc[j] + fr[j], -t_cap[j]), t_cap[j]))
+        sigma_d.append(min(max(sd[j], -s_cap[j]), s_cap[j]))
+        v = abs(qd[j])
+        speed.append(v if v_cap is None else min(v, v_cap[j]))
     return tau_d, sigma_d, speed

@@ -1,4 +1,4 @@
-"""A per-step safety filter on torque and stiffness: one small OSQP problem, built once.
+"""A per-step safety filter on torque and stiffness, solved exactly in closed form.
 
 At each control step the controller asks for the torque ``tau_C + F_R``
 (Arimoto torque plus the repulsive C-force, Section III) and a stiffness law
@@ -20,74 +20,50 @@ subject to, for each joint ``j``:
   ``torque_per_stiffness``, rad);
 * the stiffness range ``sigma_lo_j <= sigma_j <= sigma_hi_j`` (N m/rad).
 
-The QP is set up once (OSQP, Stellato et al., Math. Prog. Comp. 2020);
-each step updates the linear cost ``q``, the bounds ``l, u`` and the speed
-entries of ``A`` in place and solves warm-started. When no stiffness in the
-range meets the injury bound (the joint is already too fast), the bound is
-relaxed to the softest stiffness, ``sigma_lo``, and the step reports
-``bound_met = False`` for that joint: no stiffness can do better and only
-braking can. When OSQP does not report "solved", the exact closed-form
-solution (:func:`~safe_brachistochrone.control.filter_qp.closed_form_solution`)
-is used and the step reports ``fallback = True``. OSQP's answer is then
-projected onto the constraints (a correction of the order of its tolerance,
-reported as ``raw_violation``), so the returned ``(tau, sigma)`` meets every
-bound exactly.
+The problem separates into one two-variable QP per joint, whose minimiser
+has a closed form (:func:`~safe_brachistochrone.control.filter_qp.closed_form_joint`):
+that is the production path
+(:attr:`~safe_brachistochrone.control.filter_result.FilterSolver.CLOSED_FORM`,
+a few microseconds a step).
+:attr:`~safe_brachistochrone.control.filter_result.FilterSolver.OSQP` solves
+the same QP with OSQP, set up once and warm-started
+(:class:`~safe_brachistochrone.control.filter_osqp.OSQPFilterQP`): the
+reference the closed form is tested against; when OSQP does not report
+"solved", the closed form answers and the step reports ``fallback = True``.
+When no stiffness in the range meets the injury bound (the joint is already
+too fast), the bound is relaxed to the softest stiffness, ``sigma_lo``, and
+the step reports ``bound_met = False`` for that joint: no stiffness can do
+better and only braking can. Every answer meets every bound exactly.
 
-Its accuracy against the exact minimiser is measured in docs/section4_vst.rst.
+Each step also reports how much it changed the request (``tau_change``,
+``sigma_change``, ``active``), which
+:class:`~safe_brachistochrone.control.filter_activity.FilterActivity` sums up per run.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 
+from safe_brachistochrone.control.filter_osqp import OSQPFilterQP, status_name
 from safe_brachistochrone.control.filter_qp import (
     SigmaBound,
     clip_targets,
+    closed_form_joint,
     closed_form_solution,
-    compiled_core,
-    constraint_matrix,
-    initial_bounds,
     positive_per_joint,
     tabulated_sigma_bound,
     target_caps,
 )
+from safe_brachistochrone.control.filter_result import (
+    ACTIVE_TOLERANCE,
+    FilterResult,
+    FilterSolver,
+)
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.injury.safety import LinearSafety, Safety
-
-_SOLVED = osqp.SolverStatus.OSQP_SOLVED
-
-
-@dataclass(frozen=True)
-class FilterResult:
-    """One filtered step.
-
-    Attributes:
-        tau: joint torque to apply, N m.
-        sigma: joint stiffness to apply, N m/rad.
-        status: OSQP's status string (``"solved"``) or why the fallback ran.
-        fallback: ``True`` when the closed form replaced OSQP's answer.
-        bound_met: per joint, ``False`` where no stiffness in range meets the
-            injury bound at this speed (``sigma`` is then ``sigma_lo``).
-        iterations: OSQP iterations.
-        raw_violation: largest constraint violation of OSQP's raw answer,
-            before the projection (N m or N m/rad; about OSQP's ``eps_abs``).
-        solve_time_s: wall time of the update and solve, s.
-    """
-
-    tau: np.ndarray
-    sigma: np.ndarray
-    status: str
-    fallback: bool
-    bound_met: np.ndarray
-    iterations: int
-    raw_violation: float
-    solve_time_s: float
 
 
 class SafetyFilter:
@@ -106,7 +82,9 @@ class SafetyFilter:
         weight_tau, weight_sigma: cost weights per joint, 1/(N m)^2 and
             (rad/(N m))^2; default: each term normalised by its range,
             ``1/(c sigma_hi)^2`` and ``1/sigma_hi^2``.
-        eps_abs, eps_rel, polishing, max_iter: OSQP settings.
+        solver: :class:`~safe_brachistochrone.control.filter_result.FilterSolver`
+            (or its name): the closed form (default) or OSQP.
+        eps_abs, eps_rel, polishing, max_iter: OSQP settings (its path and :meth:`fresh_solve`).
     """
 
     def __init__(
@@ -123,6 +101,7 @@ class SafetyFilter:
         eps_rel: float = 1e-6,
         polishing: bool = False,
         max_iter: int = 4000,
+        solver: FilterSolver | str = FilterSolver.CLOSED_FORM,
     ) -> None:
         self.sigma_lo = positive_per_joint(sigma_lo, "sigma_lo")
         n = self.sigma_lo.shape[0]
@@ -154,7 +133,17 @@ class SafetyFilter:
             if weight_sigma is None
             else positive_per_joint(weight_sigma, "weight_sigma", n)
         )
-        self._setup(eps_abs, eps_rel, polishing, max_iter)
+        self.solver = FilterSolver.parse(solver)
+        self.settings = {
+            "eps_abs": eps_abs,
+            "eps_rel": eps_rel,
+            "polishing": polishing,
+            "max_iter": max_iter,
+        }
+        self._osqp_qp: OSQPFilterQP | None = None
+        if self.solver is FilterSolver.OSQP:
+            self._osqp_qp = self.osqp
+        self._float_copies()
 
     @classmethod
     def from_arm(
@@ -196,43 +185,20 @@ class SafetyFilter:
         sigma_bound = tabulated_sigma_bound(arm, safety, lo, hi, samples)
         return cls.from_arm(arm, sigma_bound=sigma_bound, lo=lo, hi=hi, **kwargs)
 
-    # -- set-up (the normalised problem: see safe_brachistochrone.control.filter_qp) ----
-
-    def _setup(self, eps_abs: float, eps_rel: float, polishing: bool, max_iter: int) -> None:
-        n = self.n
-        A, self._injury_idx = constraint_matrix(n)
-        self._A = A
-        self._A_data = A.data.copy()
-        self._tau_scale = self.capacity * self.sigma_hi
-        self._P_diag = (
-            2.0 * np.r_[self.weight_tau * self._tau_scale**2, self.weight_sigma * self.sigma_hi**2]
-        )
-        self._P = sp.diags(self._P_diag).tocsc()
-        self._lo_n = self.sigma_lo / self.sigma_hi
-        self._l, self._u = initial_bounds(self._lo_n)
-        self._q = np.zeros(2 * n)
-        self._q_tau = -self._P_diag[:n] / self._tau_scale
-        self._q_sigma = -self._P_diag[n:] / self.sigma_hi
-        self.settings = {
-            "eps_abs": eps_abs,
-            "eps_rel": eps_rel,
-            "polishing": polishing,
-            "max_iter": max_iter,
-            "verbose": False,
-        }
-        self._solver = osqp.OSQP()
-        self._solver.setup(
-            self._P, self._q, A, self._l, self._u, warm_starting=True, **self.settings
-        )
-        infinity = self._solver.constant("OSQP_INFTY")
-        self._infinity = infinity
-        self._ones = np.ones(self.n)
-        self._coef_scale = None if self.K_sigma is None else self.sigma_hi / self.K_sigma
-        self._float_copies()
-        np.clip(self._l, -infinity, infinity, out=self._l)
-        np.clip(self._u, -infinity, infinity, out=self._u)
-        # The compiled solver for the hot path; the public path if it is absent.
-        self._core = compiled_core(self._solver)
+    @property
+    def osqp(self) -> OSQPFilterQP:
+        """The same QP set up in OSQP (built on first use)."""
+        if self._osqp_qp is None:
+            self._osqp_qp = OSQPFilterQP(
+                self.sigma_lo,
+                self.sigma_hi,
+                self.capacity,
+                self.K_sigma,
+                self.weight_tau,
+                self.weight_sigma,
+                self.settings,
+            )
+        return self._osqp_qp
 
     def _float_copies(self) -> None:
         """Python-float copies of the constants, for the hot path of :meth:`filter`."""
@@ -240,25 +206,11 @@ class SafetyFilter:
         self._hi_list = self.sigma_hi.tolist()
         self._cap_list = self.capacity.tolist()
         self._K_list = None if self.K_sigma is None else self.K_sigma.tolist()
-        self._coef_list = None if self._coef_scale is None else self._coef_scale.tolist()
-        self._lo_n_list = self._lo_n.tolist()
-        self._q_tau_list = self._q_tau.tolist()
-        self._q_sigma_list = self._q_sigma.tolist()
-        self._tau_scale_list = self._tau_scale.tolist()
-        self._injury_idx_list = self._injury_idx.tolist()
+        self._wt_list = self.weight_tau.tolist()
+        self._ws_list = self.weight_sigma.tolist()
         self._caps = target_caps(self.capacity, self.sigma_lo, self.sigma_hi, self.K_sigma)
-
-    def _rows(
-        self, speed: np.ndarray, limit: np.ndarray, met: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Coefficient and bound of the injury rows (normalised, see above)."""
-        if self.K_sigma is not None:
-            coef = speed * self._coef_scale
-            bound = np.where(met, 1.0, self._lo_n * coef)
-        else:
-            coef = self._ones
-            bound = np.minimum(limit / self.sigma_hi, self._infinity)
-        return coef, bound
+        self._tau_tol = (ACTIVE_TOLERANCE * self.capacity * self.sigma_hi).tolist()
+        self._sigma_tol = (ACTIVE_TOLERANCE * self.sigma_hi).tolist()
 
     # -- one step -------------------------------------------------------------
 
@@ -297,42 +249,116 @@ class SafetyFilter:
         (:func:`~safe_brachistochrone.control.filter_qp.clip_targets`). Python floats: faster.
         """
         start = time.perf_counter()
-        n = self.n
-        # `reference` and `fresh_solve` compute the same QP with numpy.
-        tc, fr, sd, qd = self._step_lists(tau_C, F_R, sigma_law, qdot)
-        lo, hi = self._lo_list, self._hi_list
-        linear = self.K_sigma is not None
-        tau_d, sd, speed = clip_targets(tc, fr, sd, qd, self._caps)
-        if linear:
-            K = self._K_list
-            limit = [K[j] / sp_ if sp_ > 0.0 else math.inf for j, sp_ in enumerate(speed)]
+        tc, fr, sl, qd = self._step_lists(tau_C, F_R, sigma_law, qdot)
+        status, fallback, iterations, raw_violation = "closed form", False, 0, 0.0
+        if self.solver is FilterSolver.CLOSED_FORM:
+            tau, sigma, met, d_tau, d_sigma, active = self._closed_form_step(tc, fr, sl, qd)
         else:
-            limit = self._raw_limit(np.array(speed)).tolist()
-        met = [limit[j] >= lo[j] for j in range(n)]
-        upper = [min(max(limit[j], lo[j]), hi[j]) for j in range(n)]
-        self._update(tau_d, sd, speed, limit, met, linear)
-        status_val, iterations, x = self._solve(linear)
-        xs = np.asarray(x, dtype=float).tolist()
-        ok = status_val == _SOLVED and all(math.isfinite(v) for v in xs)
-        if ok:
-            status = "solved"
-            tau, sigma, raw_violation = self._project(xs, upper)
-        else:
-            status = f"OSQP status {osqp.SolverStatus(status_val).name}: closed-form fallback"
-            raw_violation = float("nan")
-            tau, sigma = self._closed_form(np.array(tau_d), np.array(sd), np.array(upper))
+            tau, sigma, met, status_val, iterations, raw_violation, fallback = self._osqp_step(
+                tc, fr, sl, qd
+            )
+            status = f"{status_name(status_val)}: closed-form fallback" if fallback else "solved"
+            d_tau, d_sigma, active = self._changes(tau, sigma, tc, fr, sl)
         return FilterResult(
-            tau=tau,
-            sigma=sigma,
+            tau=np.array(tau),
+            sigma=np.array(sigma),
             status=status,
-            fallback=not ok,
+            fallback=fallback,
             bound_met=np.array(met),
             iterations=iterations,
             raw_violation=raw_violation,
             solve_time_s=time.perf_counter() - start,
+            tau_change=d_tau,
+            sigma_change=d_sigma,
+            active=active,
         )
 
+    def _closed_form_step(self, tc, fr, sl, qd):
+        """The production path, one loop over the joints (lists of floats in and out).
+
+        Returns ``tau, sigma, met, tau_change, sigma_change, active``: the targets
+        clipped as :func:`~safe_brachistochrone.control.filter_qp.clip_targets` does,
+        the injury limit, then :func:`~safe_brachistochrone.control.filter_qp.closed_form_joint`.
+        """
+        t_cap, s_cap, v_cap = self._caps
+        lo, hi, cap, wt, ws, K = (
+            self._lo_list,
+            self._hi_list,
+            self._cap_list,
+            self._wt_list,
+            self._ws_list,
+            self._K_list,
+        )
+        tt, st_ = self._tau_tol, self._sigma_tol
+        limits = None if K is not None else self._raw_limit(np.abs(np.array(qd))).tolist()
+        tau, sigma, met = [], [], []
+        d_tau = d_sigma = 0.0
+        active = False
+        for j in range(self.n):
+            td = min(max(tc[j] + fr[j], -t_cap[j]), t_cap[j])
+            sd = min(max(sl[j], -s_cap[j]), s_cap[j])
+            if K is None:
+                limit = limits[j]
+            else:
+                v = min(abs(qd[j]), v_cap[j])
+                limit = K[j] / v if v > 0.0 else math.inf
+            low = lo[j]
+            met.append(limit >= low)
+            t, s = closed_form_joint(td, sd, low, min(max(limit, low), hi[j]), cap[j], wt[j], ws[j])
+            tau.append(t)
+            sigma.append(s)
+            dt, ds = abs(t - tc[j] - fr[j]), abs(s - sl[j])
+            active = active or dt > tt[j] or ds > st_[j]
+            d_tau, d_sigma = max(d_tau, dt), max(d_sigma, ds)
+        return tau, sigma, met, d_tau, d_sigma, active
+
+    def _osqp_step(self, tc, fr, sl, qd):
+        """The reference path: OSQP warm-started, the closed form where it fails.
+
+        Returns ``tau, sigma, met, status_val, iterations, raw_violation, fallback``
+        (``fallback``: the closed form answered).
+        """
+        n, lo, hi = self.n, self._lo_list, self._hi_list
+        tau_d, sd, speed = clip_targets(tc, fr, sl, qd, self._caps)
+        K = self._K_list
+        if K is None:
+            limit = self._raw_limit(np.array(speed)).tolist()
+        else:
+            limit = [K[j] / v if v > 0.0 else math.inf for j, v in enumerate(speed)]
+        met = [limit[j] >= lo[j] for j in range(n)]
+        upper = [min(max(limit[j], lo[j]), hi[j]) for j in range(n)]
+        status_val, iterations, tau, sigma, raw_violation = self.osqp.solve(
+            tau_d, sd, speed, limit, met, upper
+        )
+        if tau is None:
+            tau, sigma = self._closed_form_lists(tau_d, sd, upper)
+            return tau, sigma, met, status_val, iterations, raw_violation, True
+        return tau.tolist(), sigma.tolist(), met, status_val, iterations, raw_violation, False
+
     __call__ = filter
+
+    def _changes(self, tau, sigma, tc, fr, sl) -> tuple[float, float, bool]:
+        """The largest torque (N m) and stiffness (N m/rad) change, and whether the filter acted."""
+        tt, st_ = self._tau_tol, self._sigma_tol
+        d_tau = d_sigma = 0.0
+        active = False
+        for j in range(self.n):
+            dt = abs(tau[j] - tc[j] - fr[j])
+            ds = abs(sigma[j] - sl[j])
+            active = active or dt > tt[j] or ds > st_[j]
+            d_tau = max(d_tau, dt)
+            d_sigma = max(d_sigma, ds)
+        return d_tau, d_sigma, active
+
+    def _closed_form_lists(self, tau_d, sigma_d, upper) -> tuple[list[float], list[float]]:
+        """:func:`~safe_brachistochrone.control.filter_qp.closed_form_joint` joint by joint."""
+        lo, cap, wt, ws = self._lo_list, self._cap_list, self._wt_list, self._ws_list
+        tau, sigma = [], []
+        for j in range(self.n):
+            t, s = closed_form_joint(tau_d[j], sigma_d[j], lo[j], upper[j], cap[j], wt[j], ws[j])
+            tau.append(t)
+            sigma.append(s)
+        return tau, sigma
 
     def _step_lists(self, tau_C, F_R, sigma_law, qdot) -> list[list[float]]:
         """The step's four inputs as lists of floats, each refused by name when malformed."""
@@ -340,104 +366,40 @@ class SafetyFilter:
             step = np.array((tau_C, F_R, sigma_law, qdot), dtype=float)
         except ValueError:
             step = None
-        if step is None or step.shape != (4, self.n) or not np.isfinite(step).all():
-            names = ("tau_C", "F_R", "sigma_law", "qdot")
-            for value, name in zip((tau_C, F_R, sigma_law, qdot), names, strict=True):
-                self._joint(value, name)
-        return step.tolist()
+        if step is None or step.shape != (4, self.n):
+            self._check_each(tau_C, F_R, sigma_law, qdot)
+        lists = step.tolist()
+        # A sum of finite numbers is finite unless it overflows: then each is checked.
+        if not math.isfinite(sum(lists[0]) + sum(lists[1]) + sum(lists[2]) + sum(lists[3])):
+            self._check_each(tau_C, F_R, sigma_law, qdot)
+        return lists
 
-    def _update(self, tau_d, sd, speed, limit, met, linear: bool) -> None:
-        """Write the step's linear cost, injury-row bounds and (linear rule) coefficients."""
-        n, lo, hi = self.n, self._lo_list, self._hi_list
-        q, u, A_data = self._q, self._u, self._A_data
-        qt, qs = self._q_tau_list, self._q_sigma_list
-        for j in range(n):
-            q[j] = qt[j] * tau_d[j]
-            q[n + j] = qs[j] * sd[j]
-            if linear:
-                coef = speed[j] * self._coef_list[j]
-                A_data[self._injury_idx_list[j]] = coef
-                u[3 * n + j] = 1.0 if met[j] else self._lo_n_list[j] * coef
-            else:
-                u[3 * n + j] = min(max(limit[j], lo[j]) / hi[j], self._infinity)
+    def _check_each(self, tau_C, F_R, sigma_law, qdot) -> None:
+        """Refuse a malformed or non-finite input by its name."""
+        names = ("tau_C", "F_R", "sigma_law", "qdot")
+        for value, name in zip((tau_C, F_R, sigma_law, qdot), names, strict=True):
+            self._joint(value, name)
 
-    def _solve(self, linear: bool) -> tuple[int, int, np.ndarray]:
-        """Hand the updated data to OSQP and solve warm-started: status value, iterations, ``x``."""
-        q, u, A_data = self._q, self._u, self._A_data
-        core = self._core
-        if core is not None:
-            # The bounds are kept within +-OSQP_INFTY, as OSQP.update would clamp them.
-            core.update_data_vec(q=q, l=None, u=u)
-            if linear:  # the speed is a coefficient of A: new values, same sparsity
-                core.update_data_mat(P_x=None, P_i=None, A_x=A_data, A_i=None)
-            core.solve()
-            info = core.info
-            x = core.solution.x
-        else:
-            if linear:
-                self._solver.update(q=q, u=u, Ax=A_data)
-            else:
-                self._solver.update(q=q, u=u)
-            result = self._solver.solve(raise_error=False)
-            info = result.info
-            x = result.x
-        return info.status_val, int(info.iter), x
-
-    def _project(self, xs: list[float], upper: list[float]) -> tuple[np.ndarray, np.ndarray, float]:
-        """OSQP's normalised answer in N m and N m/rad, projected onto the constraints.
-
-        Returns ``(tau, sigma, raw_violation)``: the projection moves the answer by
-        about OSQP's tolerance, and ``raw_violation`` is the largest violation before it.
-        """
-        n, lo, cap_c = self.n, self._lo_list, self._cap_list
-        ts, sh = self._tau_scale_list, self._hi_list
-        tau_l = [xs[j] * ts[j] for j in range(n)]
-        sig_l = [xs[n + j] * sh[j] for j in range(n)]
-        raw_violation = 0.0
-        for j in range(n):
-            raw_violation = max(
-                raw_violation,
-                lo[j] - sig_l[j],
-                sig_l[j] - upper[j],
-                abs(tau_l[j]) - cap_c[j] * sig_l[j],
-            )
-            sig_l[j] = min(max(sig_l[j], lo[j]), upper[j])
-            c = cap_c[j] * sig_l[j]
-            tau_l[j] = min(max(tau_l[j], -c), c)
-        return np.array(tau_l), np.array(sig_l), raw_violation
+    def _targets(self, tau_C, F_R, sigma_law, qdot):
+        """The step's targets and bounds as arrays: ``tau_d, sigma_d, speed, limit, met``."""
+        tau_d = self._joint(tau_C, "tau_C") + self._joint(F_R, "F_R")
+        sigma_d = self._joint(sigma_law, "sigma_law")
+        speed = np.abs(self._joint(qdot, "qdot"))
+        limit, met = self.injury_limit(speed)
+        return tau_d, sigma_d, speed, limit, met
 
     def reference(self, tau_C, F_R, sigma_law, qdot) -> tuple[np.ndarray, np.ndarray]:
-        """The exact solution of the same step's QP (closed form), for checks: ``(tau, sigma)``."""
-        tau_d = self._joint(tau_C, "tau_C") + self._joint(F_R, "F_R")
-        limit, _ = self.injury_limit(qdot)
+        """The same step's QP solved by enumerating its active sets
+        (:func:`~safe_brachistochrone.control.filter_qp.closed_form_solution`): ``(tau, sigma)``."""
+        tau_d, sigma_d, _, limit, _ = self._targets(tau_C, F_R, sigma_law, qdot)
         upper = np.minimum(limit, self.sigma_hi)
-        sigma_d = self._joint(sigma_law, "sigma_law")
-        return self._closed_form(tau_d, sigma_d, upper)
-
-    def _closed_form(self, tau_d, sigma_d, upper) -> tuple[np.ndarray, np.ndarray]:
-        """The exact minimiser for these targets and upper stiffness bounds: ``(tau, sigma)``."""
         return closed_form_solution(
             tau_d, sigma_d, self.sigma_lo, upper, self.capacity, self.weight_tau, self.weight_sigma
         )
 
     def fresh_solve(self, tau_C, F_R, sigma_law, qdot) -> tuple[np.ndarray, np.ndarray]:
         """The same step solved by a newly set-up OSQP problem (the benchmark's baseline)."""
-        n = self.n
-        tau_d = self._joint(tau_C, "tau_C") + self._joint(F_R, "F_R")
-        sigma_d = self._joint(sigma_law, "sigma_law")
-        speed = np.abs(self._joint(qdot, "qdot"))
-        limit, met = self.injury_limit(speed)
-        coef, bound = self._rows(speed, limit, met)
-        data = self._A.data.copy()
-        data[self._injury_idx] = coef
-        u = self._u.copy()
-        u[3 * n :] = bound
-        A = sp.csc_matrix((data, self._A.indices, self._A.indptr), shape=self._A.shape)
-        q = -self._P_diag * np.r_[tau_d / self._tau_scale, sigma_d / self.sigma_hi]
-        solver = osqp.OSQP()
-        solver.setup(self._P, q, A, self._l, u, **self.settings)
-        x = np.array(solver.solve(raise_error=False).x)
-        return x[:n] * self._tau_scale, x[n:] * self.sigma_hi
+        return self.osqp.fresh_solve(*self._targets(tau_C, F_R, sigma_law, qdot))
 
     def _joint(self, value, name: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)

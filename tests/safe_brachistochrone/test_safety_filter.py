@@ -1,11 +1,11 @@
-"""The OSQP safety filter: never past a bound, and the same answer as the exact closed form."""
+"""The safety filter: never past a bound; its closed form, its OSQP reference and scipy agree."""
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
 from safe_brachistochrone import InvalidInputError
-from safe_brachistochrone.control import SafetyFilter, closed_form_solution
+from safe_brachistochrone.control import FilterSolver, SafetyFilter, closed_form_solution
 
 
 def _random_step(rng, arm):
@@ -22,7 +22,13 @@ def test_never_violates_a_bound_and_matches_the_closed_form(arm):
     # Tight OSQP tolerances and polishing: the raw answer must be the QP's
     # minimiser to about eps, so the projection onto the bounds only shaves rounding.
     filt = SafetyFilter.from_arm(
-        arm, K_sigma=K_sigma, lo=0.3, eps_abs=1e-9, eps_rel=1e-9, polishing=True
+        arm,
+        K_sigma=K_sigma,
+        lo=0.3,
+        eps_abs=1e-9,
+        eps_rel=1e-9,
+        polishing=True,
+        solver=FilterSolver.OSQP,
     )
     rng = np.random.default_rng(20260612)
     unmeetable = 0
@@ -82,7 +88,9 @@ def test_closed_form_against_scipy(arm):
 
 
 def test_warm_started_filter_equals_a_fresh_solve(arm):
-    filt = SafetyFilter.from_arm(arm, K_sigma=5.0, lo=0.68, eps_abs=1e-9, eps_rel=1e-9)
+    filt = SafetyFilter.from_arm(
+        arm, K_sigma=5.0, lo=0.68, eps_abs=1e-9, eps_rel=1e-9, solver=FilterSolver.OSQP
+    )
     rng = np.random.default_rng(7)
     for _ in range(50):
         step = _random_step(rng, arm)
@@ -98,7 +106,9 @@ def test_other_injury_model_as_a_stiffness_bound(arm):
         with np.errstate(divide="ignore"):
             return np.where(speed > 0, 3.0 / np.maximum(speed, 1e-300) ** 2, np.inf)
 
-    filt = SafetyFilter.from_arm(arm, sigma_bound=bound, lo=0.3, eps_abs=1e-9, eps_rel=1e-9)
+    filt = SafetyFilter.from_arm(
+        arm, sigma_bound=bound, lo=0.3, eps_abs=1e-9, eps_rel=1e-9, solver=FilterSolver.OSQP
+    )
     rng = np.random.default_rng(11)
     for _ in range(300):
         tau_C, F_R, sigma_law, qdot = _random_step(rng, arm)
@@ -111,7 +121,9 @@ def test_other_injury_model_as_a_stiffness_bound(arm):
 
 
 def test_at_rest_and_within_capacity_the_filter_passes_the_request_through(arm):
-    filt = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3, eps_abs=1e-9, eps_rel=1e-9)
+    filt = SafetyFilter.from_arm(
+        arm, K_sigma=6.0, lo=0.3, eps_abs=1e-9, eps_rel=1e-9, solver=FilterSolver.OSQP
+    )
     sigma_law = 0.8 * arm.sigma_max
     tau = np.array([1.0, -5.0, 2.0])  # well inside 0.8 * capacity
     r = filt.filter(tau, np.zeros(3), sigma_law, np.zeros(3))
@@ -122,7 +134,7 @@ def test_at_rest_and_within_capacity_the_filter_passes_the_request_through(arm):
 
 def test_fallback_when_osqp_stops_early(arm):
     # One iteration cannot converge: the closed form takes over and says so.
-    filt = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3, max_iter=1)
+    filt = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3, max_iter=1, solver="osqp")
     step = (np.array([40.0, -30.0, 20.0]), np.zeros(3), arm.sigma_max, np.array([3.0, 2.0, 1.0]))
     r = filt.filter(*step)
     assert r.fallback and "fallback" in r.status
@@ -150,9 +162,9 @@ def test_bad_input(arm):
 
 
 def test_public_osqp_path_gives_the_same_answer(arm):
-    fast = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3)
-    public = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3)
-    public._core = None  # what runs when OSQP's compiled solver object is not reachable
+    fast = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3, solver=FilterSolver.OSQP)
+    public = SafetyFilter.from_arm(arm, K_sigma=6.0, lo=0.3, solver=FilterSolver.OSQP)
+    public.osqp._core = None  # what runs when OSQP's compiled solver object is not reachable
     rng = np.random.default_rng(5)
     for _ in range(100):
         step = _random_step(rng, arm)
@@ -170,6 +182,8 @@ def test_benchmark_runs_and_reports_a_baseline():
         figures = out[stream]
         assert figures["fallbacks"] == 0
         assert figures["filter_us_per_step"] > 0 and figures["ratio"] > 0
+        # Normalised by c sigma_hi and sigma_hi; OSQP's default eps 1e-6 (measured 5e-6).
+        assert figures["max_difference_vs_osqp"] < 1e-4
 
 
 def test_from_safety_models(arm):
@@ -179,7 +193,7 @@ def test_from_safety_models(arm):
     np.testing.assert_array_equal(linear.K_sigma, 6.0)
     # A coarse injury table (4 points per joint) keeps the test short; the inversion is tested.
     hic = SafetyFilter.from_safety(
-        arm, HICSafety(HIC_max=1.0, n_table=4), eps_abs=1e-9, eps_rel=1e-9
+        arm, HICSafety(HIC_max=1.0, n_table=4), eps_abs=1e-9, eps_rel=1e-9, solver="osqp"
     )
     rng = np.random.default_rng(2)
     for _ in range(100):
@@ -197,7 +211,7 @@ def test_default_tolerances_over_a_wide_range_of_states(arm):
     # Default OSQP settings (eps 1e-6 on variables normalised by the range):
     # torques to +-200 N m (up to 14 times the 100 % capacity), speeds to
     # 20 rad/s, C-forces to 50 N m, the law's stiffness anywhere in [0, 2] x 100 %.
-    filt = SafetyFilter.from_arm(arm, K_sigma=[4.0, 6.0, 4.0], lo=0.3)
+    filt = SafetyFilter.from_arm(arm, K_sigma=[4.0, 6.0, 4.0], lo=0.3, solver=FilterSolver.OSQP)
     rng = np.random.default_rng(17)
     for _ in range(1000):
         step = (

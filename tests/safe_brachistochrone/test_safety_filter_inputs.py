@@ -17,15 +17,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safe_brachistochrone import InvalidInputError
-from safe_brachistochrone.control import SafetyFilter
+from safe_brachistochrone.control import FilterSolver, SafetyFilter
 from safe_brachistochrone.injury import HICSafety
 
 K_SIGMA = 6.0  # N m/s, the linear injury bound of these tests
 
 
-@pytest.fixture(scope="module")
-def linear_filter(arm):
-    return SafetyFilter.from_arm(arm, K_sigma=K_SIGMA, lo=0.3)
+@pytest.fixture(scope="module", params=[FilterSolver.CLOSED_FORM, FilterSolver.OSQP])
+def linear_filter(arm, request):
+    """Both paths: the closed form (production) and OSQP (the reference)."""
+    return SafetyFilter.from_arm(arm, K_sigma=K_SIGMA, lo=0.3, solver=request.param)
 
 
 def _assert_within_bounds(filt, r, qdot, K_sigma=None):
