@@ -19,6 +19,7 @@ from cforce.cli.kit import (
 )
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import LAW_NAMES, METHOD_NAMES, ClosedLoopConfig
+from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import check_faults, run_campaign
@@ -92,6 +93,11 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
         "--quick", action="store_true", help="a 12^3 grid and shorter runs (for smoke tests)"
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument(
+        "--no-filter",
+        action="store_true",
+        help="run without the safety filter between the law and the actuators (the ablation)",
+    )
     add_quiet(parser)
     parser.add_argument(
         "--plot", metavar="DIR", help="write figures (PNG) into DIR", type=output_folder
@@ -138,6 +144,8 @@ def config_for(args: argparse.Namespace) -> ClosedLoopConfig:
     config = ClosedLoopConfig()
     if getattr(args, "run_through", False):
         config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
+    if getattr(args, "no_filter", False):
+        config = replace(config, safety_filter=FilterSettings(enabled=False))
     return config.quick() if args.quick else config
 
 

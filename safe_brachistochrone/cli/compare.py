@@ -6,6 +6,7 @@ import argparse
 from dataclasses import replace
 
 from cforce.cli.kit import add_quiet, add_subcommand, output_folder, print_json
+from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws
 from safe_brachistochrone.plotting.compare import plot_comparison
 
@@ -60,6 +61,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-sweep", action="store_true", help="skip the sweep over the blended law's gamma"
     )
+    parser.add_argument(
+        "--no-filter",
+        action="store_true",
+        help="run without the safety filter between the laws and the joint (the ablation)",
+    )
 
 
 def run(args: argparse.Namespace) -> None:
@@ -70,6 +76,7 @@ def run(args: argparse.Namespace) -> None:
         N=args.N,
         duration=args.duration,
         physics_dt=args.physics_dt,
+        safety_filter=FilterSettings(enabled=not args.no_filter),
     )
     comparison = compare_laws(scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet)
     out = comparison.to_json()

@@ -6,6 +6,7 @@ import argparse
 from dataclasses import replace
 
 from cforce.cli.kit import add_quiet, add_subcommand, output_folder, print_json
+from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.experiments.table_i import COLUMNS, PAPER_TABLE_I, Table1Setup, table1
 from safe_brachistochrone.plotting.table1 import plot_table1
 
@@ -50,6 +51,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-paper", action="store_true", help="leave the paper's numbers out of the JSON"
     )
+    parser.add_argument(
+        "--no-filter",
+        action="store_true",
+        help="run without the safety filter between the laws and the actuators (the ablation)",
+    )
 
 
 def run(args: argparse.Namespace) -> None:
@@ -58,6 +64,7 @@ def run(args: argparse.Namespace) -> None:
         free_duration=args.free_duration,
         clamp_window=args.clamp_window,
         physics_dt=args.physics_dt,
+        safety_filter=FilterSettings(enabled=not args.no_filter),
     )
     result = table1(setup, progress=not args.quiet)
     out = result.to_json(with_paper=not args.no_paper)

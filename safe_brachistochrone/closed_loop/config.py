@@ -30,6 +30,7 @@ from cforce import checks
 from cforce.choices import Choice
 from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.perception import PerceptionConfig
+from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.sim.elastic_joints import JointModel
@@ -259,6 +260,10 @@ class ClosedLoopConfig:
         fallback: the degraded-perception fallback (:class:`FallbackConfig`).
         watchdog: the perception watchdog (:class:`WatchdogConfig`).
         monitor: the outcome and contact measures (:class:`MonitorConfig`).
+        safety_filter: the safety filter between the law and the actuators,
+            under the law's ``K_sigma``
+            (:class:`~safe_brachistochrone.control.filter_activity.FilterSettings`;
+            on by default, ``enabled=False`` for the ablation).
     """
 
     task: TaskConfig = field(default_factory=TaskConfig)
@@ -268,6 +273,7 @@ class ClosedLoopConfig:
     fallback: FallbackConfig = field(default_factory=FallbackConfig)
     watchdog: WatchdogConfig = field(default_factory=WatchdogConfig)
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
+    safety_filter: FilterSettings = field(default_factory=FilterSettings)
 
     def __post_init__(self) -> None:
         _joint_vector("K_sigma", self.law.K_sigma, self.task.n_joints)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -23,6 +23,7 @@ from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, contact_parameters
 from safe_brachistochrone.closed_loop.outcome import OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline
+from safe_brachistochrone.control.filter_activity import FilterStage
 from safe_brachistochrone.errors import NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody
@@ -199,6 +200,8 @@ class ClosedLoopController:
         self._degraded = False
         self.snapshots: list = []
         self.seconds = {"perception": 0.0, "force": 0.0, "law": 0.0, "truth": 0.0, "total": 0.0}
+        # Between the law and the actuators: the injury bound and the torque capacity.
+        self.safety = FilterStage.for_arm(arm, config.law.K_sigma, config.safety_filter)
 
     # ------------------------------------------------------------------ vision
     def _observe(self, occupied: np.ndarray, stamp: float) -> None:
@@ -326,6 +329,8 @@ class ClosedLoopController:
         F_R = self._c_force(t, q, qdot)
         t2 = time.perf_counter()
         step = self._command(t, q, qdot, F_R, fallback)
+        tau, sigma = self.safety(step.tau, step.sigma, qdot)
+        step = replace(step, tau=tau, sigma=sigma)
         t3 = time.perf_counter()
         distance = self._ground_truth(t, q, qdot)
         t4 = time.perf_counter()

@@ -51,6 +51,12 @@ class TrialSummary:
             (the paper's linear injury measure, Eq. 1).
         failure: the first failure mode declared (``stalled_balance``,
             ``target_unreachable``), also when the run went on; ``""`` for none.
+        filter_enabled: the safety filter sat between the law and the actuators.
+        filter_active_fraction: control steps where it changed the command.
+        filter_torque_change_max, filter_torque_change_mean: its largest
+            torque change over the joints of a step, maximum and mean over the
+            steps, N m.
+        filter_stiffness_change_max: its largest stiffness change, N m/rad.
     """
 
     index: int
@@ -72,6 +78,11 @@ class TrialSummary:
     detection_delay: float = math.nan
     max_sigma_speed: float = math.nan
     failure: str = ""
+    filter_enabled: bool = True
+    filter_active_fraction: float = math.nan
+    filter_torque_change_max: float = math.nan
+    filter_torque_change_mean: float = math.nan
+    filter_stiffness_change_max: float = math.nan
 
     def to_dict(self) -> dict:
         """The summary as a JSON-ready dictionary (field name to value)."""
@@ -91,7 +102,10 @@ class ClosedLoopResult:
     summarise: ``peak_force`` is the largest force on one capsule, ``impulse``
     the sum over capsules of the impulse over ``impulse_window`` after each
     one's first contact, ``hic`` the largest over capsules. The per-joint
-    arrays have one column per joint.
+    arrays have one column per joint; ``tau`` and ``sigma`` are the command
+    sent to the actuators, after the safety filter, whose activity over the
+    run is ``filter_activity``
+    (:meth:`~safe_brachistochrone.control.filter_activity.FilterActivity.as_dict`).
     """
 
     method: Method
@@ -125,6 +139,7 @@ class ClosedLoopResult:
     failure_at: float = math.nan
     occupied_snapshots: list = field(default_factory=list)
     timing: dict = field(default_factory=dict)
+    filter_activity: dict = field(default_factory=dict)
 
     def occupied_at(self, t: float) -> np.ndarray | None:
         """The C-obstacle (bool, grid shape) of the last frame captured at or before ``t`` (s)."""
@@ -178,7 +193,19 @@ class ClosedLoopResult:
             detection_delay=self.detection_delay,
             max_sigma_speed=float(sigma_speed.max()) if sigma_speed.size else math.nan,
             failure=Outcome(self.failure).value if self.failure else "",
+            **self._filter_summary(),
         )
+
+    def _filter_summary(self) -> dict:
+        """The safety filter's figures of :class:`TrialSummary` (nan without a record)."""
+        a = self.filter_activity
+        return {
+            "filter_enabled": bool(a.get("enabled", False)),
+            "filter_active_fraction": a.get("active_fraction", math.nan),
+            "filter_torque_change_max": a.get("torque_change_max_Nm", math.nan),
+            "filter_torque_change_mean": a.get("torque_change_mean_Nm", math.nan),
+            "filter_stiffness_change_max": a.get("stiffness_change_max_Nm_per_rad", math.nan),
+        }
 
 
 def contact_metrics(

@@ -244,6 +244,7 @@ def _result(spec: TrialSpec, controller: ClosedLoopController, faults, wall: flo
         failure=monitor.failure,
         failure_at=monitor.failure_at,
         occupied_snapshots=controller.snapshots,
+        filter_activity=controller.safety.activity.as_dict(),
         timing=dict(
             controller.seconds,
             render=pipeline.render_seconds,

@@ -12,11 +12,18 @@ In the experiments the filter keeps the law's stiffness whenever it is safe:
 its cost weighs a stiffness change :attr:`FilterSettings.stiffness_priority`
 times a torque change of the same share of its range, so that its answer is
 the law's stiffness capped by the injury bound at the measured speed (and
-kept in the actuators' range), and the torque clipped to the capacity
-``c sigma`` at that stiffness. The default weights of
+kept in the actuators' range). The default weights of
 :class:`~safe_brachistochrone.control.safety_filter.SafetyFilter` (both
 terms equal) would instead stiffen a joint beyond its law's choice to give
 it torque, and so change the law under test.
+
+By default the stage leaves the torque to the actuator
+(:attr:`FilterSettings.limit_torque` ``False``): the simulated McKibben pair
+realises a command only within its own capacity, which depends on the joint
+angle, while the filter's row ``|tau| <= c sigma`` takes ``c`` at ``q = 0``.
+Clipping there would take braking torque the pair has: in Table I's step
+(the yaw moving to 1 rad) it raised MAX's overshoot from 1.4 % to 14.7 %.
+With ``limit_torque=True`` the stage applies the filter's torque too.
 """
 
 from __future__ import annotations
@@ -43,26 +50,30 @@ class FilterSettings:
             torque change, each normalised by its range (``sigma_hi`` and
             ``c sigma_hi``); large: the law's stiffness is kept where safe.
         solver: the closed form (default) or OSQP.
+        limit_torque: also clip the torque to ``c sigma`` (module docstring);
+            by default the torque goes to the actuator as the controller asks.
     """
 
     enabled: bool = True
     stiffness_priority: float = 1e12
     solver: FilterSolver = FilterSolver.CLOSED_FORM
+    limit_torque: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool | np.bool_):
-            raise InvalidInputError(
-                f"enabled must be True or False, got {self.enabled!r}", name="enabled"
-            )
+        for name in ("enabled", "limit_torque"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise InvalidInputError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}", name=name
+                )
         checks.positive("stiffness_priority", self.stiffness_priority)
         object.__setattr__(self, "solver", FilterSolver.parse(self.solver))
 
-    def make_filter(self, arm, K_sigma) -> SafetyFilter:
-        """The filter of ``arm`` under ``sigma |qdot| <= K_sigma`` (N m/s, per joint or one),
-        over the actuators' whole stiffness range."""
-        c, hi = arm.torque_per_stiffness, arm.sigma_max
+    def make_filter(self, sigma_lo, sigma_hi, capacity, K_sigma) -> SafetyFilter:
+        """The filter of joints with the stiffness range ``[sigma_lo, sigma_hi]`` (N m/rad) and
+        capacity ``c`` (rad) under ``sigma |qdot| <= K_sigma`` (N m/s, per joint or one)."""
+        c, hi = np.asarray(capacity, dtype=float), np.asarray(sigma_hi, dtype=float)
         return SafetyFilter(
-            arm.sigma_min,
+            sigma_lo,
             hi,
             c,
             K_sigma=K_sigma,
@@ -141,16 +152,27 @@ class FilterStage:
     """The filter between a controller and the actuators: ``(tau, sigma, qdot) -> (tau, sigma)``.
 
     Args:
-        arm: the arm (its stiffness range and torque capacity).
-        K_sigma: the experiment's injury bound ``sigma |qdot| <= K_sigma``, N m/s.
-        settings: :class:`FilterSettings` (default: on, closed form).
+        filt: the experiment's :class:`~safe_brachistochrone.control.safety_filter.SafetyFilter`,
+            or ``None`` to pass the commands through (still counting the steps).
+        limit_torque: apply the filter's torque; ``False``: only its stiffness,
+            the torque passed on unchanged (the filter then sees a zero torque target).
     """
 
-    def __init__(self, arm, K_sigma, settings: FilterSettings | None = None) -> None:
-        self.settings = settings or FilterSettings()
-        self.filter = self.settings.make_filter(arm, K_sigma) if self.settings.enabled else None
-        self.activity = FilterActivity(self.filter)
-        self._zero = np.zeros(arm.nq)
+    def __init__(self, filt: SafetyFilter | None, limit_torque: bool = False) -> None:
+        self.filter = filt
+        self.limit_torque = limit_torque
+        self.activity = FilterActivity(filt)
+        self._zero = None if filt is None else np.zeros(filt.n)
+
+    @classmethod
+    def for_arm(cls, arm, K_sigma, settings: FilterSettings | None = None) -> FilterStage:
+        """The stage of ``arm`` over its actuators' whole stiffness range under
+        ``sigma |qdot| <= K_sigma`` (N m/s); ``settings`` default: on, closed form."""
+        settings = settings or FilterSettings()
+        if not settings.enabled:
+            return cls(None)
+        filt = settings.make_filter(arm.sigma_min, arm.sigma_max, arm.torque_per_stiffness, K_sigma)
+        return cls(filt, settings.limit_torque)
 
     def __call__(self, tau, sigma, qdot) -> tuple[np.ndarray, np.ndarray]:
         """The command to send: torque (N m) and stiffness (N m/rad) per joint.
@@ -161,6 +183,10 @@ class FilterStage:
         if self.filter is None:
             self.activity.add(None)
             return tau, sigma
+        if not self.limit_torque:
+            result = self.filter.filter(self._zero, self._zero, sigma, qdot)
+            self.activity.add(result)
+            return tau, result.sigma
         result = self.filter.filter(tau, self._zero, sigma, qdot)
         self.activity.add(result)
         return result.tau, result.sigma

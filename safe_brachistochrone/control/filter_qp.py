@@ -6,8 +6,9 @@ over ``|tau| <= c sigma`` and ``sigma_lo <= sigma <= sigma_up``
 solves it exactly in a few float operations (the filter's production path),
 :func:`closed_form_solution` exactly too by enumerating the active sets (its
 check); the other functions build the sparse problem that OSQP, the filter's
-reference path (:mod:`safe_brachistochrone.control.filter_osqp`), solves. OSQP works on normalised variables
-``x = (tau / (c sigma_hi), sigma / sigma_hi)``, all of order one, so that its
+reference path (:mod:`safe_brachistochrone.control.filter_osqp`), solves. OSQP
+works on normalised variables ``x = (tau / (c sigma_hi), sigma / sigma_hi)``,
+all of order one, so that its
 default step size rho suits every arm. Rows, in blocks of ``n``:
 ``tau' - sigma' <= 0 | tau' + sigma' >= 0 | sigma' in range | a sigma' <= b``,
 the injury row. For the linear rule ``a = |qdot| sigma_hi / K_sigma`` (the

@@ -9,13 +9,14 @@ the safe brachistochrone and explains the scenario.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from cforce import checks
 from cforce.forces import StaticCForce
 from cforce.grid import CGrid
+from safe_brachistochrone.control.filter_activity import FilterSettings, FilterStage
 from safe_brachistochrone.control.laws import (
     BlendedVST,
     CForceVST,
@@ -61,6 +62,9 @@ class CompareScenario:
         reach_tol, reach_speed: the goal is reached within this distance (rad)
             at a speed below this (rad/s).
         N: the optimiser's number of intervals.
+        safety_filter: the safety filter between each law and the joint, under
+            ``K_sigma`` (:class:`~safe_brachistochrone.control.filter_activity.FilterSettings`:
+            on by default; ``enabled=False`` for the ablation).
 
     Raises:
         InvalidInputError: a field out of its range (named), or ``duration /
@@ -89,6 +93,7 @@ class CompareScenario:
     speed_gain: float = 25.0
     rotor_bandwidth: float = 150.0
     approach_gain: float = 6.0
+    safety_filter: FilterSettings = field(default_factory=FilterSettings)
 
     def __post_init__(self) -> None:
         """Every field in its range, named when not; the run's length checked before it starts."""
@@ -144,6 +149,7 @@ class LawRun:
     max_injury_ratio_near: float
     T_ratio: float = float("nan")
     sigma_rms_dev: float = float("nan")
+    filter_activity: dict = field(default_factory=dict)
 
     def figures(self) -> dict:
         """The JSON figures of the run."""
@@ -153,6 +159,7 @@ class LawRun:
             "max_injury_ratio": self.max_injury_ratio,
             "sigma_rms_dev": self.sigma_rms_dev,
             "max_injury_ratio_near_person": self.max_injury_ratio_near,
+            "safety_filter": self.filter_activity,
         }
 
 
@@ -188,6 +195,16 @@ class OneJointSetup:
             raise InvalidInputError(
                 "the C-obstacle exerts no force along the path: move it or raise radius"
             )
+
+    def safety_stage(self) -> FilterStage:
+        """The safety filter of one run: the joint's stiffness range and capacity, ``K_sigma``."""
+        s, joint = self.scenario, self.joint
+        if not s.safety_filter.enabled:
+            return FilterStage(None)
+        filt = s.safety_filter.make_filter(
+            [joint.sigma_min], [joint.sigma_max], [self.capacity_per_sigma], s.K_sigma
+        )
+        return FilterStage(filt, s.safety_filter.limit_torque)
 
     def F_R(self, q: float) -> float:
         """The vision's C-force on the joint at ``q``, N m."""
@@ -297,7 +314,9 @@ def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: boo
     """Drive ``law`` on the scenario's joint as fast as its stiffness allows (module docstring).
 
     ``vision=False``: the plan is made with the vision's C-force, but during
-    the motion the law sees ``F_R = 0``.
+    the motion the law sees ``F_R = 0``. The law's stiffness goes through the
+    safety filter (:meth:`OneJointSetup.safety_stage`) and the cascade's torque
+    is computed for the filtered stiffness, within its capacity ``c sigma``.
     """
     s, joint = setup.scenario, setup.joint
     direction = 1.0 if s.qf >= s.q0 else -1.0
@@ -310,10 +329,12 @@ def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: boo
     h = s.control_dt / sub
     x = np.array([s.q0, 0.0, s.q0, 0.0])
     log = np.zeros((steps + 1, 7))
+    safety = setup.safety_stage()
     for k in range(steps + 1):
         q, qd, th, thd = x
         F = setup.F_R(q) if vision else 0.0
         sigma = float(law.stiffness(np.array([qd]), np.array([F]))[0])
+        sigma = float(safety([0.0], [sigma], [qd])[1][0])
         v_ref = _speed_reference(s, direction, q, grid_q, plan, a_brake)
         u = _rotor_torque(setup, x, sigma, v_ref)
         log[k] = (k * s.control_dt, q, qd, sigma, u, F, th)
@@ -324,10 +345,12 @@ def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: boo
             raise SolverError(
                 f"{name}: the simulated joint diverged at t = {k * s.control_dt:.3f} s"
             )
-    return _law_run(s, name, direction, log)
+    return _law_run(s, name, direction, log, safety.activity.as_dict())
 
 
-def _law_run(s: CompareScenario, name: str, direction: float, log: np.ndarray) -> LawRun:
+def _law_run(
+    s: CompareScenario, name: str, direction: float, log: np.ndarray, activity: dict
+) -> LawRun:
     """The :class:`LawRun` of a logged motion: its time to the goal and injury ratios."""
     t, q, qd, sigma, u, F = (log[:, i] for i in range(6))
     reached = (np.abs(q - s.qf) <= s.reach_tol) & (np.abs(qd) <= s.reach_speed)
@@ -348,4 +371,5 @@ def _law_run(s: CompareScenario, name: str, direction: float, log: np.ndarray) -
         T=T,
         max_injury_ratio=float(np.max(injury[upto])),
         max_injury_ratio_near=float(np.max(injury[near])) if near.any() else 0.0,
+        filter_activity=activity,
     )

@@ -79,6 +79,7 @@ from cforce.forces import StaticCForce
 from cforce.grid import CGrid
 from cforce.progress import track
 from cforce.scene.scene_file import load_scene
+from safe_brachistochrone.control.filter_activity import FilterSettings, FilterStage
 from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.control.laws import (
     CForceVST,
@@ -134,6 +135,10 @@ class Table1Setup:
         eps: safety margin of Eq. 2, m.
         K_S, radius: static C-force gain (N m per 1/rad) and cut-off (rad).
         physics_dt: the simulator's step, s.
+        safety_filter: the safety filter between each law and the actuators,
+            under V-VST's bound ``K_sigma = 0.68 sigma_max v_design``
+            (:class:`~safe_brachistochrone.control.filter_activity.FilterSettings`:
+            on by default; ``enabled=False`` gives the paper's unfiltered columns).
     """
 
     q_ref: tuple[float, ...] = (1.0, 0.0, 0.0)
@@ -154,6 +159,7 @@ class Table1Setup:
     radius: float = 0.35
     physics_dt: float = 2.5e-4
     shoulder_height: float = 0.38
+    safety_filter: FilterSettings = field(default_factory=FilterSettings)
 
 
 @dataclass(frozen=True)
@@ -169,6 +175,7 @@ class ColumnRun:
     peak_force_N: float
     impulse_3s_Ns: float
     impact_time: float
+    filter_activity: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -193,6 +200,7 @@ class Table1Result:
         for key in ("overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"):
             out[key] = {n: float(getattr(self.columns[n], key)) for n in names}
         out["impact_time_s"] = {n: float(self.columns[n].impact_time) for n in names}
+        out["safety_filter"] = {n: self.columns[n].filter_activity for n in names}
         if with_paper:
             out["paper"] = PAPER_TABLE_I
         return out
@@ -245,7 +253,7 @@ def sensor_c_force(arm: Arm, setup: Table1Setup):
 def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
     """The five columns' laws (module docstring for the tuning rules)."""
     kp = np.array([a.stiffness_per_pressure for a in arm.actuators])
-    K_sigma = 0.68 * arm.sigma_max * setup.v_design
+    K_sigma = _K_sigma(arm, setup)
     K2 = setup.F_soften * arm.sigma_max / kp
     return {
         "MAX": MaxStiffness(arm),
@@ -256,8 +264,17 @@ def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
     }
 
 
+def _K_sigma(arm: Arm, setup: Table1Setup) -> np.ndarray:
+    """V-VST's injury bound, the columns' (module docstring), N m/s per joint."""
+    return 0.68 * arm.sigma_max * setup.v_design
+
+
 class LawController:
-    """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given."""
+    """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given.
+
+    Both go through the safety filter of ``setup.safety_filter`` before the
+    actuators; its record is :attr:`activity`.
+    """
 
     def __init__(self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None) -> None:
         self.arimoto = ArimotoController(
@@ -266,12 +283,19 @@ class LawController:
         self.law = law
         self.cforce = cforce
         self.zero = np.zeros(arm.nq)
+        self.safety = FilterStage.for_arm(arm, _K_sigma(arm, setup), setup.safety_filter)
+
+    @property
+    def activity(self) -> dict:
+        """What the safety filter did so far (``FilterActivity.as_dict``)."""
+        return self.safety.activity.as_dict()
 
     def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray) -> Command:
         """The command at ``t`` (s) for the state ``(q, qdot)`` (rad, rad/s)."""
         tau = self.arimoto(t, q, qdot).tau
         F_R = self.zero if self.cforce is None else self.cforce.force(q)
-        return Command(tau=tau, sigma=self.law.stiffness(qdot, F_R))
+        tau, sigma = self.safety(tau, self.law.stiffness(qdot, F_R), qdot)
+        return Command(tau=tau, sigma=sigma)
 
 
 def run_column(
@@ -286,7 +310,8 @@ def run_column(
     q0 = np.zeros(arm.nq)
     q_ref = np.asarray(setup.q_ref, dtype=float)
     free_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt)
-    free = free_sim.run(q0, setup.free_duration, LawController(arm, setup, law, None))
+    free_control = LawController(arm, setup, law, None)
+    free = free_sim.run(q0, setup.free_duration, free_control)
     moved = np.abs(q_ref - q0) > 1e-9
     overshoot = float(np.max(free.overshoot(q_ref)[moved]))
     mean_error = float(np.mean(np.linalg.norm(free.q - q_ref, axis=1)))
@@ -295,7 +320,8 @@ def run_column(
         arm, joint_model="mckibben", physics_dt=setup.physics_dt, contacts=[body]
     )
     duration = clamp_duration if clamp_duration is not None else _clamp_duration(free, setup)
-    clamped = clamp_sim.run(q0, duration, LawController(arm, setup, law, cforce))
+    clamp_control = LawController(arm, setup, law, cforce)
+    clamped = clamp_sim.run(q0, duration, clamp_control)
     force = clamped.contact_force[:, 0]
     touching = np.nonzero(force > 0)[0]
     if touching.size == 0:
@@ -313,6 +339,7 @@ def run_column(
         peak_force_N=float(clamped.peak_contact_force()[0]),
         impulse_3s_Ns=float(clamped.impulse(setup.clamp_window)[0]),
         impact_time=impact,
+        filter_activity={"free": free_control.activity, "clamped": clamp_control.activity},
     )
 
 

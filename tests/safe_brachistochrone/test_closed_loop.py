@@ -45,6 +45,14 @@ def test_the_arm_reaches_its_target_around_the_hand(run):
     assert run.sim_time < CONFIG.task.max_duration
 
 
+def test_the_safety_filter_sat_in_the_loop_and_stayed_idle(run):
+    # The blended law meets sigma |qdot| <= K and the torque fits: nothing to change.
+    record = run.filter_activity
+    assert record["enabled"] and record["steps"] == run.t.size
+    assert record["active_steps"] == 0 and record["torque_change_max_Nm"] == 0.0
+    assert run.summary().filter_active_fraction == 0.0
+
+
 def test_one_log_row_per_control_step_and_nothing_non_finite(run):
     dt = np.diff(run.t)
     assert dt == pytest.approx(np.full(dt.size, CONFIG.task.control_dt))

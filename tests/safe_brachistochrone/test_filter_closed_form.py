@@ -105,7 +105,7 @@ def test_a_violation_is_corrected_and_reported(arm):
 
 
 def test_stage_records_activity_only_when_the_law_breaks_the_bound(arm):
-    stage = FilterStage(arm, K_SIGMA)
+    stage = FilterStage.for_arm(arm, K_SIGMA, FilterSettings(limit_torque=True))
     half = 0.5 * arm.sigma_max
     for v in np.linspace(0.0, 0.5, 20):  # rad/s: 50 % is safe below 1.35 rad/s on every joint
         tau, sigma = stage(np.full(3, 0.5), half, np.full(3, v))
@@ -127,8 +127,17 @@ def test_stage_records_activity_only_when_the_law_breaks_the_bound(arm):
     assert record["torque_change_max_Nm"] == pytest.approx(20.0 - tau[0], rel=1e-12)
 
 
+def test_stage_leaves_the_torque_to_the_actuator_by_default(arm):
+    stage = FilterStage.for_arm(arm, K_SIGMA)
+    tau, sigma = stage(np.array([20.0, 0.0, 0.0]), arm.sigma_max, np.array([3.0, 0.0, 0.0]))
+    assert tau[0] == 20.0  # past c sigma, but the actuator saturates it in its own way
+    assert sigma[0] == K_SIGMA[0] / 3.0 and sigma[1] == arm.sigma_max[1]
+    record = stage.activity.as_dict()
+    assert record["active_steps"] == 1 and record["torque_change_max_Nm"] == 0.0
+
+
 def test_stage_switched_off_passes_the_command_through(arm):
-    stage = FilterStage(arm, K_SIGMA, FilterSettings(enabled=False))
+    stage = FilterStage.for_arm(arm, K_SIGMA, FilterSettings(enabled=False))
     tau, sigma = stage(np.full(3, 50.0), arm.sigma_max, np.full(3, 10.0))
     np.testing.assert_array_equal(tau, 50.0)
     record = stage.activity.as_dict()
