@@ -9,6 +9,7 @@ small picklable digest that a campaign
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -206,6 +207,23 @@ class ClosedLoopResult:
             "filter_torque_change_mean": a.get("torque_change_mean_Nm", math.nan),
             "filter_stiffness_change_max": a.get("stiffness_change_max_Nm_per_rad", math.nan),
         }
+
+
+def filter_figures(trials: Sequence[TrialSummary]) -> dict:
+    """How the safety filter acted over ``trials``: runs with it on, the mean and largest
+    fraction of control steps it changed, its largest stiffness (N m/rad) and torque (N m)
+    change."""
+    on = [t for t in trials if t.filter_enabled]
+    active = [t.filter_active_fraction for t in on]
+    return {
+        "runs_with_filter": len(on),
+        "active_fraction_mean": float(np.mean(active)) if on else None,
+        "active_fraction_max": max(active) if on else None,
+        "stiffness_change_max_Nm_per_rad": max(t.filter_stiffness_change_max for t in on)
+        if on
+        else None,
+        "torque_change_max_Nm": max(t.filter_torque_change_max for t in on) if on else None,
+    }
 
 
 def contact_metrics(

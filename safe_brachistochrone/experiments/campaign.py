@@ -40,7 +40,7 @@ from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
 from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
-from safe_brachistochrone.closed_loop.result import TrialSummary
+from safe_brachistochrone.closed_loop.result import TrialSummary, filter_figures
 from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial_spec
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
@@ -169,7 +169,8 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
     ``outcomes`` (count per outcome), ``failure_modes_declared`` (count of
     the first failure mode declared, also in runs that went on),
     ``slow_person`` (the trials at or below
-    0.2 m/s: count and collisions).
+    0.2 m/s: count and collisions), ``safety_filter``
+    (:func:`~safe_brachistochrone.closed_loop.result.filter_figures`).
     """
     trials = list(trials)
     outcomes: dict[str, int] = {}
@@ -197,6 +198,7 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
             "n": len(slow),
             "collisions": sum(t.collided for t in slow),
         },
+        "safety_filter": filter_figures(trials),
     }
 
 

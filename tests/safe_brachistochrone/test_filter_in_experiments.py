@@ -128,3 +128,26 @@ def test_compare_filter_holds_the_bound_when_the_vision_fails(one_joint):
     bare = simulate_law(setup, setup.laws()["CF-VST"], "CF-VST", vision=False)
     assert bare.max_injury_ratio > 1.2
     assert not bare.filter_activity["enabled"] and bare.filter_activity["active_steps"] == 0
+
+
+def test_campaign_summary_reports_the_filter():
+    from safe_brachistochrone.closed_loop.result import TrialSummary
+    from safe_brachistochrone.experiments.campaign import summarize
+
+    def trial(index, enabled, fraction, dsigma):
+        return TrialSummary(
+            index=index, method="md", law="MAX", fault="none", fallback=True, speed=0.2,
+            outcome="reached", collided=False, min_distance=0.1, peak_force=0.0, impulse=0.0,
+            hic=0.0, reached=True, time_to_target=2.0, sim_time=3.0, wall_time_s=1.0,
+            filter_enabled=enabled, filter_active_fraction=fraction,
+            filter_torque_change_max=0.0, filter_torque_change_mean=0.0,
+            filter_stiffness_change_max=dsigma,
+        )  # fmt: skip
+
+    figures = summarize([trial(0, True, 0.1, 2.0), trial(1, True, 0.3, 1.0)])["safety_filter"]
+    assert figures["runs_with_filter"] == 2
+    assert figures["active_fraction_mean"] == pytest.approx(0.2, rel=1e-12)
+    assert figures["active_fraction_max"] == 0.3
+    assert figures["stiffness_change_max_Nm_per_rad"] == 2.0
+    off = summarize([trial(0, False, 0.0, 0.0)])["safety_filter"]
+    assert off["runs_with_filter"] == 0 and off["active_fraction_mean"] is None
