@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone.cli import main
+from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.experiments.compare import (
     CompareScenario,
     OneJointSetup,
@@ -25,7 +26,11 @@ TRACKING = 1.01
 def comparison():
     # Fewer optimiser intervals and a coarser RK4 step than the defaults: the
     # optimum's T changes by about 0.1 % (T = 0.3414 s at N = 60, 0.3416 at N = 40).
-    return compare_laws(CompareScenario(N=40, duration=2.5, physics_dt=5e-4))
+    # The laws as they are, without the safety filter (its effect: the command's test).
+    unfiltered = FilterSettings(enabled=False)
+    return compare_laws(
+        CompareScenario(N=40, duration=2.5, physics_dt=5e-4, safety_filter=unfiltered)
+    )
 
 
 def test_json_shape(comparison):
@@ -142,3 +147,8 @@ def test_command_json(capsys):
     assert out["T_opt"] > 0
     assert set(out["laws"]) == set(LAWS)
     assert out["gamma_sweep"] == []
+    # The filter is on by default: it softens CF-VST where the failed vision leaves it stiff.
+    failed = out["laws"]["CF-VST vision failed"]
+    assert failed["safety_filter"]["active_steps"] > 0
+    assert failed["max_injury_ratio"] <= TRACKING
+    assert out["laws"]["V-VST"]["safety_filter"]["active_steps"] == 0

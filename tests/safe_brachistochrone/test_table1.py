@@ -7,6 +7,7 @@ import pytest
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.cli import main
+from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     Table1Setup,
@@ -20,8 +21,10 @@ from safe_brachistochrone.plotting.table1 import plot_table1
 @pytest.fixture(scope="module")
 def result():
     # The default task and scenario, with a 2 s free run (the mean error is then
-    # taken over 2 s instead of 3 s; the pattern does not depend on it).
-    return table1(Table1Setup(free_duration=2.0))
+    # taken over 2 s instead of 3 s; the pattern does not depend on it). The
+    # paper's laws as they are: without the safety filter, which would cap MAX
+    # (and CF-VST in free motion) at V-VST's bound and so make them V-VST.
+    return table1(Table1Setup(free_duration=2.0, safety_filter=FilterSettings(enabled=False)))
 
 
 @pytest.fixture(scope="module")
@@ -115,6 +118,8 @@ def test_command_json(capsys, tmp_path):
         assert set(out[key]) == set(COLUMNS)
         assert all(np.isfinite(v) and v >= 0 for v in out[key].values())
     assert out["paper"]["peak_force_N"]["MAX"] == 175.67
+    for column in COLUMNS:  # the filter sat in both runs of every column
+        assert {r["enabled"] for r in out["safety_filter"][column].values()} == {True}
     assert len(out["plots"]) == 2
 
 
