@@ -4,7 +4,7 @@ Stiffness laws and the safety filter
 
 The real-time stiffness laws of Section IV map the joint speed ``qdot`` and
 the repulsive C-force ``F_R`` to a stiffness per joint, through the McKibben
-pair's pressure-to-stiffness map. The OSQP safety filter then picks the
+pair's pressure-to-stiffness map. The safety filter (an exact closed form) then picks the
 torque and stiffness closest to what the controller and the law ask for,
 under the injury bound at the measured speed, the stiffness-dependent torque
 capacity and the stiffness range.
