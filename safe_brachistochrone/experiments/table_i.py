@@ -105,6 +105,7 @@ from cforce.forces import StaticCForce
 from cforce.grid import CGrid
 from cforce.progress import track
 from cforce.scene.scene_file import load_scene
+from safe_brachistochrone.control.filter_activity import FilterSettings, FilterStage
 from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.control.laws import (
     CForceVST,
@@ -180,6 +181,10 @@ class Table1Setup:
         K_S, radius: static C-force gain (N m per 1/rad) and cut-off (rad).
         physics_dt: the simulator's step, s.
         shoulder_height: height of the shoulder axis, m (the shipped arm's).
+        safety_filter: the safety filter between each law and the actuators,
+            under V-VST's bound ``K_sigma``
+            (:class:`~safe_brachistochrone.control.filter_activity.FilterSettings`;
+            ``enabled=False`` gives the paper's unfiltered columns).
     """
 
     q_ref: tuple[float, ...] = (1.0, 0.0, 0.0)
@@ -202,6 +207,7 @@ class Table1Setup:
     radius: float = 0.35
     physics_dt: float = 2.5e-4
     shoulder_height: float = 0.38
+    safety_filter: FilterSettings = field(default_factory=FilterSettings)
 
     @property
     def clamp_joint(self) -> int:
@@ -226,6 +232,7 @@ class ColumnRun:
     peak_force_N: float
     impulse_3s_Ns: float
     impact_time: float
+    filter_activity: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -259,6 +266,7 @@ class Table1Result:
         if "MAX" in self.columns:
             out["ratio_to_MAX"] = ratios_to_max(out)
         out["pattern"] = [claim.to_json() for claim in table1_pattern(out)]
+        out["safety_filter"] = {n: c.filter_activity for n, c in self.columns.items()}
         if with_paper:
             out["paper"] = PAPER_TABLE_I
             out["paper_ratio_to_MAX"] = ratios_to_max(PAPER_TABLE_I)
@@ -325,9 +333,17 @@ def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
     }
 
 
+def _K_sigma(arm: Arm, setup: Table1Setup) -> np.ndarray:
+    """V-VST's injury bound, the safety filter's (module docstring), N m/s per joint."""
+    return np.full(arm.nq, float(setup.K_sigma))
+
+
 class LawController:
-    """Arimoto torque towards ``q_ref`` (rad) and the law's stiffness; ``F_R`` from the C-force
-    if one is given."""
+    """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given.
+
+    Both go through the safety filter of ``setup.safety_filter`` before the
+    actuators; its record is :attr:`activity`.
+    """
 
     def __init__(
         self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None, q_ref=None
@@ -339,12 +355,19 @@ class LawController:
         self.law = law
         self.cforce = cforce
         self.zero = np.zeros(arm.nq)
+        self.safety = FilterStage.for_arm(arm, _K_sigma(arm, setup), setup.safety_filter)
+
+    @property
+    def activity(self) -> dict:
+        """What the safety filter did so far (``FilterActivity.as_dict``)."""
+        return self.safety.activity.as_dict()
 
     def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray) -> Command:
         """The command at ``t`` (s) for the state ``(q, qdot)`` (rad, rad/s)."""
         tau = self.arimoto(t, q, qdot).tau
         F_R = self.zero if self.cforce is None else self.cforce.force(q)
-        return Command(tau=tau, sigma=self.law.stiffness(qdot, F_R))
+        tau, sigma = self.safety(tau, self.law.stiffness(qdot, F_R), qdot)
+        return Command(tau=tau, sigma=sigma)
 
 
 def run_column(
@@ -358,12 +381,20 @@ def run_column(
     q0 = np.zeros(arm.nq)
     q_ref = np.asarray(setup.q_ref, dtype=float)
     free_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt)
-    free = free_sim.run(q0, setup.free_duration, LawController(arm, setup, law, None))
+    free_control = LawController(arm, setup, law, None)
+    free = free_sim.run(q0, setup.free_duration, free_control)
     moved = np.abs(q_ref - q0) > 1e-9
     overshoot = float(np.max(free.overshoot(q_ref)[moved]))
     mean_error = float(np.mean(np.linalg.norm(free.q - q_ref, axis=1)))
     clamped = clamped_column(arm, setup, name, law, cforce)
-    return replace(clamped, free=free, overshoot_pct=overshoot, mean_error_rad=mean_error)
+    activity = {"free": free_control.activity, "clamped": clamped.filter_activity["clamped"]}
+    return replace(
+        clamped,
+        free=free,
+        overshoot_pct=overshoot,
+        mean_error_rad=mean_error,
+        filter_activity=activity,
+    )
 
 
 def clamped_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce) -> ColumnRun:
@@ -400,6 +431,7 @@ def clamped_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, c
         peak_force_N=float(clamped.peak_contact_force()[0]),
         impulse_3s_Ns=float(clamped.impulse(setup.clamp_window)[0]),
         impact_time=impact,
+        filter_activity={"free": None, "clamped": controller.activity},
     )
 
 
