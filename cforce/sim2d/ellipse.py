@@ -143,8 +143,9 @@ def ellipse_signed_distance(
     quadrant with the major axis first; the closest point is
     ``(r0 z0 / (s + r0), z1 / (s + 1))`` scaled, where ``s`` is the root of
     ``(r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 = 1`` with ``r0 = (e0/e1)^2``,
-    bracketed in ``[z1 - 1, |(r0 z0, z1)| - 1]`` and found by 200 bisection
-    steps (enough to reach double precision from any bracket here).
+    bracketed in ``[z1 - 1, |(r0 z0, z1)| - 1]`` and found by at most 200 bisection
+    steps (enough to reach double precision from any bracket here), stopping
+    once no bracket can shrink further (the midpoint equals an end).
     """
     p = np.abs(np.atleast_2d(local))
     swap = axes[0] < axes[1]
@@ -159,6 +160,8 @@ def ellipse_signed_distance(
     with np.errstate(invalid="ignore", divide="ignore"):  # s = -1 on the major axis: handled below
         for _ in range(200):
             s = 0.5 * (lo + hi)
+            if np.all((s == lo) | (s == hi)):  # no bracket can shrink: steps move s <= 1 ulp
+                break
             f = (n0 / (s + r0)) ** 2 + (z1 / (s + 1.0)) ** 2 - 1.0
             lo = np.where(f > 0, s, lo)
             hi = np.where(f > 0, hi, s)

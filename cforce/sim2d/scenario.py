@@ -25,6 +25,7 @@ from cforce.forces.method import METHODS, Method
 from cforce.grid import CGrid
 from cforce.resources import models_dir
 from cforce.sim2d.ellipse import EllipseObstacle
+from cforce.sim2d.ranges import check_ranges
 
 MAX_STEPS = 10**7
 """Most control steps of one run (``time_limit / dt``): a few hours of simulation; the
@@ -40,6 +41,7 @@ _TABLES = {
     "obstacle",
     "sensing",
     "cforce",
+    "neighbourhood",
 }
 _OBSTACLE_KEYS = {
     "center", "axes", "angle", "velocity", "angular_velocity", "waypoints", "speed", "t_ref"
@@ -75,6 +77,10 @@ class Scenario:
         options: further keyword arguments of each method's constructor.
         reversal_speed: hysteresis of ``direction_changes`` (rad/s); default
             5 % of ``max_speed``.
+        neighbourhood: the declared neighbourhood of the scenario, ``name ->
+            (low, high)`` for parameters of
+            :data:`cforce.sim2d.ranges.PARAMETERS` (the TOML table
+            ``[neighbourhood]``); checked by :func:`~cforce.sim2d.ranges.check_ranges`.
     """
 
     name: str
@@ -98,6 +104,7 @@ class Scenario:
     K: dict[str, float] = field(default_factory=dict)
     options: dict[str, dict[str, Any]] = field(default_factory=dict)
     reversal_speed: float | None = None
+    neighbourhood: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -156,6 +163,7 @@ class Scenario:
                 f"K names unknown methods {sorted(unknown)}; methods: {', '.join(METHODS)}"
             )
         set_(self, "K", {m: checks.nonnegative(f"[cforce.{m}] K", k) for m, k in self.K.items()})
+        set_(self, "neighbourhood", check_ranges(self.neighbourhood))
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed."""
@@ -280,6 +288,7 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "scenario") -> 
     sen = _table(data, "sensing", {"delta_t", "inflate", "flip_probability", "seed"})
     cf, K, options = _cforce_table(data)
     return Scenario(
+        neighbourhood=dict(data.get("neighbourhood", {})),
         name=str(data.get("name", default_name)),
         grid=CGrid(g["lower"], g["upper"], g["shape"]),
         obstacle=EllipseObstacle(**ob),

@@ -20,7 +20,10 @@ control period ``dt``.
 
 Stopping. The run stops when ``|q - target| <= tolerance`` (reached), when
 the true, continuous ellipse contains ``q`` at a control instant (collided),
-or at ``time_limit``.
+or at ``time_limit``. With ``through_collisions`` a collision is recorded and
+the run goes on, as if the point could pass through the obstacle: its least
+clearance is then how deep the C-force let it in (rad), the measure of a
+collision that is not a graze.
 
 Everything the paper calls user-customised (start, target, mobility, the
 ellipse's axes, pose and motion, ``Delta t``, gains) is a field of
@@ -80,7 +83,9 @@ class SimResult:
         frame_times: the instants (s) frames were told to the C-force, ``(m,)``.
         frame_poses: the true obstacle pose at each frame: ``(x, y, angle)``, ``(m, 3)``.
         frames: the rasterised frames (with noise), shape ``(m, *grid.shape)``.
-        collided, reached: how the run ended (both false: time limit).
+        collided, reached: how the run ended (both false: time limit); both
+            true only when run ``through_collisions`` (the point entered the
+            obstacle, went on and reached the target).
         time_to_target: time (s) the target was reached, ``None`` if not.
     """
 
@@ -210,8 +215,12 @@ def simulate(
     scenario: Scenario | str | Path,
     method: Method | str = Method.STATIC,
     force: CForce | None = None,
+    through_collisions: bool = False,
 ) -> SimResult:
     """Run ``scenario`` with the C-force ``method`` (or a ready ``force`` object).
+
+    With ``through_collisions`` the run does not stop at the first contact
+    (``collided`` still records it; see the module docstring).
 
     Frame ``k`` is observed at the first control instant at or after
     ``k delta_t`` (exactly at it when ``delta_t`` is a multiple of ``dt``);
@@ -243,9 +252,10 @@ def simulate(
         log.q.append(q.copy())
         log.qdot.append(qd.copy())
         log.force.append(F)
-        if bool(sc.obstacle.contains(q, t)[0]):
+        if not collided and bool(sc.obstacle.contains(q, t)[0]):
             collided = True
-            break
+            if not through_collisions:
+                break
         if np.linalg.norm(sc.target - q) <= sc.tolerance:
             reached, t_reach = True, t
             break

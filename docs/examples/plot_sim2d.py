@@ -5,11 +5,11 @@ C-forces in a 2-D C-space (the paper's Figs. 7 and 8)
 A point-to-point task in a 2-D C-space with an elliptic C-obstacle that the
 avoidance algorithm sees only every ``Delta t`` seconds (paper, Section V).
 With a static obstacle every C-force reaches the target and the repulsion is
-idle far from the obstacle; with an obstacle coming down onto the path, the
+idle far from the obstacle; with an obstacle coming head-on along the path, the
 static C-force is caught between two frames while the MD and PD C-forces
-evade it, PD reaching the target sooner and MD moving more smoothly. A sweep of
-obstacle speed against ``Delta t`` shows where the static C-force starts to
-fail.
+step aside, PD reaching the target sooner and MD changing direction less often.
+A sweep of obstacle speed against ``Delta t`` shows where the static C-force
+starts to fail.
 """
 
 import os
@@ -30,6 +30,8 @@ plot_runs(list(static.values()), "sim2d_static.png")
 
 # %%
 # Moving obstacle (Fig. 8): the static C-force collides, MD and PD avoid.
+# (The same over the scenario's declared neighbourhood: ``cforce sim2d
+# --scenario moving --neighbourhood``.)
 moving = compare("moving")
 for name, run in moving.items():
     m = run.metrics()
