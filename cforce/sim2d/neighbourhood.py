@@ -176,7 +176,11 @@ class NeighbourhoodResult:
         }
 
     def holds(self) -> NDArray[np.bool_]:
-        """Per case, whether the scenario's pattern holds with its margin (module docstring)."""
+        """Per case, whether the scenario's pattern holds with its margin (module docstring).
+
+        Needs the static, MD and PD runs of a moving scenario, the COG and MD runs
+        of a static one (the pattern of a static scenario is judged on the methods run).
+        """
         m = CLEARANCE_MARGIN
         cl = self.min_clearance
         if self.moving:
@@ -217,7 +221,8 @@ class NeighbourhoodResult:
             "seed": self.seed,
             "ranges": {k: list(v) for k, v in self.ranges.items()},
         }
-        if all(m in self.methods for m in ("static", "md", "pd")) or not self.moving:
+        needed = ("static", "md", "pd") if self.moving else ("cog", "md")
+        if all(m in self.methods for m in needed):  # the pattern's methods were run
             out["pattern"] = self.pattern()
         if rows:
             out["rows"] = [self._row(i) for i in range(self.n)]
