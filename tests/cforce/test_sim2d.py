@@ -122,7 +122,7 @@ def test_through_collisions_measures_how_deep_the_static_force_goes():
     through = simulate(sc, "static", through_collisions=True)
     np.testing.assert_array_equal(through.q[: len(stopped.q)], stopped.q)  # same run up to contact
     assert through.collided and len(through.t) > len(stopped.t)
-    # A collision, not a graze: 0.02 rad deep at least (it goes 0.07 rad in).
+    # A collision, not a graze: 0.02 rad deep at least (it goes 0.066 rad in).
     assert through.min_clearance <= -0.02
 
 
