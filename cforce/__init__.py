@@ -25,7 +25,7 @@ from cforce.cobstacle import (
 )
 from cforce.errors import CacheError, CForceError, InvalidInputError, ModelError
 from cforce.forces import CForce, COGCForce, MDCForce, PDCForce, StaticCForce
-from cforce.geometry import PinholeCamera, render_depth
+from cforce.geometry import PinholeCamera, bounding_geometry, render_depth
 from cforce.grid import CGrid
 from cforce.robot import load_robot
 from cforce.scene import DepthSensor, HumanArm, Scene, load_scene, self_filter
@@ -48,6 +48,7 @@ __all__ = [
     "PinholeCamera",
     "Scene",
     "StaticCForce",
+    "bounding_geometry",
     "c_obstacle",
     "depth_clearance",
     "exact_c_obstacle",

@@ -3,7 +3,10 @@
 Each layer (the shapes that depend on the same joint coordinates) is cast at
 every cell centre of its sub-grid (as a configuration:
 :func:`cforce.configuration.grid_configuration`, ``(cos, sin)`` for an
-unbounded joint); the coordinates the layer ignores are set to
+unbounded joint), a chunk of sub-cells at a time
+(:meth:`cforce.geometry.armdepth.ArmDepth.keyed_hits`: each primitive cast at
+all the chunk's placements in one vectorised pass, the meshes rasterised in
+one call); the coordinates the layer ignores are set to
 the first cell centre of their axis (they do not move its shapes). The depths
 are then quantised (see :mod:`cforce.atlas.atlas`): far rounded up, near rounded
 down, so the stored arm is never thinner than the exact one.
@@ -56,7 +59,54 @@ def depth_quantum(depth_bound: float) -> tuple[float, float]:
     return 0.0, float(unit)
 
 
-_CHUNK = 2048  # configurations cast between two quantisations (bounds the float64 scratch)
+_CHUNK = 2048  # configurations cast together (bounds the scratch of the vectorised casting)
+_CHUNK_TRIANGLES = 200_000  # triangles rasterised together, for layers with meshes
+
+
+def _sub_configurations(arm: ArmDepth, grid: CGrid, axes, shape, lo: int, hi: int) -> np.ndarray:
+    """Configurations (``(hi - lo, nq)``) of sub-cells ``lo..hi - 1`` of a layer over ``axes``;
+    the other coordinates at the first cell centre of their axis."""
+    q = np.tile(np.array([ax[0] for ax in grid.axes]), (hi - lo, 1))
+    if axes:
+        multi = np.unravel_index(np.arange(lo, hi), shape)
+        for a, i in zip(axes, multi, strict=True):
+            q[:, a] = grid.axes[a][i]
+    return np.array([grid_configuration(arm.model, row) for row in q]).reshape(hi - lo, -1)
+
+
+def _cast_layer(
+    arm: ArmDepth, grid: CGrid, axes, objects, base: float, unit: float, bar
+) -> AtlasLayer:
+    """One layer: its objects cast at every sub-cell, in chunks, quantised per chunk."""
+    shape = tuple(grid.shape[a] for a in axes)
+    n_sub = int(np.prod(shape, dtype=np.int64))
+    pdtype = np.uint16 if arm.n_pixels <= MAX_LEVEL + 1 else np.uint32
+    triangles = sum(arm.triangle_count(i) for i in objects)
+    chunk = max(1, min(_CHUNK, _CHUNK_TRIANGLES // max(triangles, 1)))
+    counts = np.zeros(n_sub, dtype=np.int64)
+    pixel, near_q, far_q = [], [], []
+    for lo in range(0, n_sub, chunk):
+        hi = min(lo + chunk, n_sub)
+        key, near, far = arm.keyed_hits(
+            _sub_configurations(arm, grid, axes, shape, lo, hi), objects
+        )
+        counts[lo:hi] = np.bincount(key // arm.n_pixels, minlength=hi - lo)
+        pixel.append((key % arm.n_pixels).astype(pdtype))
+        near_q.append(quantise_near(near, base, unit))
+        far_q.append(quantise_far(far, base, unit))
+        bar.update(hi - lo)
+    indptr = np.zeros(n_sub + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    return AtlasLayer(
+        axes=axes,
+        shape=shape,
+        geometry=tuple(arm.names[i] for i in objects),
+        indptr=indptr,
+        pixel=np.concatenate(pixel),
+        far=np.concatenate(far_q),
+        near=np.concatenate(near_q),
+        n_pixels=arm.n_pixels,
+    )
 
 
 def build_layers(
@@ -66,53 +116,10 @@ def build_layers(
     start = time.perf_counter()
     base, unit = depth_quantum(arm_depth_bound(arm.model, arm.collision_model, arm.cam))
     groups = group_layers(arm)
-    q_ref = np.array([ax[0] for ax in grid.axes])
-    subshapes = {axes: tuple(grid.shape[a] for a in axes) for axes in groups}
-    total = sum(int(np.prod(s, dtype=np.int64)) for s in subshapes.values())
-    pdtype = np.uint16 if arm.n_pixels <= MAX_LEVEL + 1 else np.uint32
-    layers = []
+    total = sum(int(np.prod([grid.shape[a] for a in axes], dtype=np.int64)) for axes in groups)
     with Progress(total, "manipulator depth atlas", "configuration", enabled=progress) as bar:
-        for axes, objects in groups.items():
-            shape = subshapes[axes]
-            n_sub = int(np.prod(shape, dtype=np.int64))
-            counts = np.zeros(n_sub, dtype=np.int64)
-            pixel, near_q, far_q = [], [], []
-            chunk: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-
-            def flush(chunk=chunk, pixel=pixel, near_q=near_q, far_q=far_q) -> None:
-                """Quantise the cast hits of ``chunk`` into the layer's uint16 parts."""
-                if chunk:
-                    pixel.append(np.concatenate([c[0] for c in chunk]).astype(pdtype))
-                    near_q.append(quantise_near(np.concatenate([c[1] for c in chunk]), base, unit))
-                    far_q.append(quantise_far(np.concatenate([c[2] for c in chunk]), base, unit))
-                    chunk.clear()
-
-            for s in range(n_sub):
-                q = q_ref.copy()
-                if axes:
-                    multi = np.unravel_index(s, shape)
-                    for a, i in zip(axes, multi, strict=True):
-                        q[a] = grid.axes[a][i]
-                hits = arm.hits(grid_configuration(arm.model, q), objects)
-                counts[s] = hits[0].size
-                chunk.append(hits)
-                if len(chunk) == _CHUNK:
-                    flush()
-                bar.update(1)
-            flush()
-            indptr = np.zeros(n_sub + 1, dtype=np.int64)
-            np.cumsum(counts, out=indptr[1:])
-            empty = np.zeros(0, dtype=np.uint16)
-            layers.append(
-                AtlasLayer(
-                    axes=axes,
-                    shape=shape,
-                    geometry=tuple(arm.names[i] for i in objects),
-                    indptr=indptr,
-                    pixel=np.concatenate(pixel) if pixel else empty.astype(pdtype),
-                    far=np.concatenate(far_q) if far_q else empty,
-                    near=np.concatenate(near_q) if near_q else empty,
-                    n_pixels=arm.n_pixels,
-                )
-            )
+        layers = [
+            _cast_layer(arm, grid, axes, objects, base, unit, bar)
+            for axes, objects in groups.items()
+        ]
     return layers, base, unit, time.perf_counter() - start

@@ -43,7 +43,7 @@ from functools import cache
 import coal
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull
 
 from cforce.configuration import check_joints, grid_configuration
@@ -184,6 +184,7 @@ def exact_c_obstacle(
     far: float | None = None,
     tolerance: float = 1e-4,
     progress: bool = False,
+    cells: ArrayLike | None = None,
 ) -> NDArray[np.bool_] | tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Coal's exact C-obstacle on ``grid``: cells whose arm comes within ``eps`` of a shadow.
 
@@ -208,6 +209,8 @@ def exact_c_obstacle(
         far: depth (m) to which shadows reach; default :func:`arm_depth_bound`.
         tolerance: largest excess (m) of the polytope over a round primitive.
         progress: report progress on standard error (:mod:`cforce.progress`).
+        cells: flat indices of the cells to check (a subsample of a large
+            grid); default all. The others get the distance ``+inf`` (free).
 
     Returns:
         ``occupied`` (bool, ``grid.shape``), or ``(occupied, distance)``. With no
@@ -256,7 +259,7 @@ def exact_c_obstacle(
     result = coal.DistanceResult()
     dist = np.full(grid.n_cells, np.inf)
     centers = grid.centers
-    iterator = range(grid.n_cells)
+    iterator = range(grid.n_cells) if cells is None else _cell_list(cells, grid)
     if progress:
         iterator = track(iterator, "exact C-obstacle", "cell")
     if volumes:
@@ -277,6 +280,18 @@ def exact_c_obstacle(
     if return_distance:
         return occupied, dist.reshape(grid.shape)
     return occupied
+
+
+def _cell_list(cells: ArrayLike, grid: CGrid) -> list[int]:
+    """``cells`` as a list of flat indices of ``grid``; refuses indices outside it."""
+    flat = np.asarray(cells, dtype=np.int64).reshape(-1)
+    if flat.size and (flat.min() < 0 or flat.max() >= grid.n_cells):
+        raise InvalidInputError(
+            f"cells must be flat indices in 0..{grid.n_cells - 1}, got {flat.min()}..{flat.max()}",
+            name="cells",
+            value=cells,
+        )
+    return flat.tolist()
 
 
 __all__ = [

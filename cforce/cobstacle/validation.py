@@ -75,11 +75,14 @@ def compare_with_exact(
     occupied: ArrayLike,
     exact_distance: ArrayLike,
     band_pixels: float = 2.0,
+    cells: ArrayLike | None = None,
 ) -> Agreement:
     """Compare ``occupied`` (Eq. 2 with ``eps = 0``) with the exact signed distances (m).
 
     The exact C-obstacle is ``exact_distance <= 0``; the band is
     ``band_pixels * cam.pixel_footprint(cell_max_depth(atlas))`` wide on each side.
+    ``cells`` (flat indices) restricts the comparison to a subsample of the
+    grid, as checked by ``exact_c_obstacle(..., cells=cells)``; default all.
     """
     occ = np.asarray(occupied, dtype=bool)
     dist = np.asarray(exact_distance, dtype=float)
@@ -92,6 +95,13 @@ def compare_with_exact(
     band = np.where(
         np.isfinite(depth), band_pixels * cam.pixel_footprint(np.maximum(depth, 0.0)), np.inf
     )
+    if cells is not None:
+        chosen = np.asarray(cells, dtype=np.int64).reshape(-1)
+        occ, dist, band = (
+            occ.reshape(-1)[chosen],
+            dist.reshape(-1)[chosen],
+            band.reshape(-1)[chosen],
+        )
     inside = np.abs(dist) <= band
     exact = dist <= 0.0
     miss = exact & ~occ

@@ -5,10 +5,14 @@ ray casting of Coal shapes (:mod:`~cforce.geometry.raycast`), the conservative
 rasterising of triangle meshes (:mod:`~cforce.geometry.mesh`), the observed
 depth image ``O_dm`` of posed obstacles (:mod:`~cforce.geometry.render`) and the
 arm's own near and far depth ``M_dm(q)`` at one configuration
-(:mod:`~cforce.geometry.armdepth`). Depths are camera-frame z, metres.
+(:mod:`~cforce.geometry.armdepth`; many configurations at once,
+:mod:`~cforce.geometry.batchcast`), and the conservative bounding primitives
+that make the atlas of a deep chain affordable (:mod:`~cforce.geometry.bounding`).
+Depths are camera-frame z, metres.
 """
 
 from cforce.geometry.armdepth import ArmDepth, arm_depth_bound, geometry_axes, merge_hits
+from cforce.geometry.bounding import bounding_geometry
 from cforce.geometry.camera import PinholeCamera, look_at_pose
 from cforce.geometry.mesh import is_mesh, mesh_triangles, rasterise_triangles
 from cforce.geometry.raycast import SUPPORTED_SHAPES, ray_intervals
@@ -32,6 +36,7 @@ __all__ = [
     "SUPPORTED_SHAPES",
     "arm_depth_bound",
     "as_primitives",
+    "bounding_geometry",
     "geometry_axes",
     "in_view",
     "is_mesh",

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from cforce.checks import configuration
 from cforce.errors import InvalidInputError, ModelError
+from cforce.geometry.batchcast import Keyed, cast_placements, merge_keyed
 from cforce.geometry.mesh import is_mesh, mesh_triangles, rasterise_triangles
 from cforce.geometry.raycast import ray_intervals
 
@@ -168,37 +169,99 @@ class ArmDepth:
         self, q: ArrayLike, objects: list[int] | None = None
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
         """Sparse arm depth at ``q`` over ``objects`` (default all): unique ascending
-        pixels with the min near and max far depth over the shapes, m."""
-        return self.hits_batch(np.reshape(q, (1, -1)), objects)[0]
+        pixels with the min near and max far depth over the shapes, m.
 
-    def hits_batch(self, qs: ArrayLike, objects: list[int] | None = None) -> list[Hits]:
-        """:meth:`hits` at each configuration of ``qs`` (``(B, nq)``, rad).
-
-        The meshes of all configurations are rasterised in one vectorised call;
-        primitives are cast one by one.
+        Primitives are cast with the same arithmetic as
+        :func:`cforce.geometry.render.render_depth` (so that a rendered arm lies
+        exactly within its own near and far depths).
         """
         chosen = list(range(len(self.shapes)) if objects is None else objects)
-        meshes = [i for i in chosen if i in self._triangles]
-        prims = [i for i in chosen if i not in self._triangles]
+        placements = self.camera_placements(q)
+        parts = [self.shape_hits(i, placements[i]) for i in chosen if i not in self._triangles]
+        meshes = [self._posed_triangles(i, placements[i]) for i in chosen if i in self._triangles]
+        if meshes:
+            parts.append(
+                rasterise_triangles(np.concatenate(meshes), self.width, self.height, self._K)
+            )
+        return merge_hits(parts)
+
+    def hits_batch(self, qs: ArrayLike, objects: list[int] | None = None) -> list[Hits]:
+        """:meth:`hits` at each configuration of ``qs`` (``(B, nq)``, rad), vectorised
+        (:meth:`keyed_hits`; equal to :meth:`hits` up to round-off)."""
+        configurations = np.asarray(qs, dtype=float).reshape(-1, self.model.nq)
+        key, near, far = self.keyed_hits(configurations, objects)
+        n = configurations.shape[0]
+        bounds = np.searchsorted(key, np.arange(n + 1) * self.n_pixels)
+        return [
+            (key[lo:hi] - k * self.n_pixels, near[lo:hi], far[lo:hi])
+            for k, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:], strict=True))
+        ]
+
+    def camera_placements_batch(
+        self, qs: NDArray[np.float64], objects: list[int]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``camera_T_shape`` of ``objects`` at each configuration of ``qs`` (``(B, nq)``, rad):
+        rotations ``(B, len(objects), 3, 3)`` and translations ``(B, len(objects), 3)``, m."""
+        world = np.empty((len(qs), len(objects), 4, 4))
+        with self._lock:
+            for b, q in enumerate(qs):
+                pin.forwardKinematics(self.model, self._data, configuration(self.model.nq, q))
+                pin.updateGeometryPlacements(
+                    self.model, self._data, self.collision_model, self._gdata
+                )
+                for k, i in enumerate(objects):
+                    world[b, k] = self._gdata.oMg[i].homogeneous
+        Rc = np.asarray(self._camera_T_world.rotation)
+        pc = np.asarray(self._camera_T_world.translation)
+        rotation = np.einsum("ij,bkjl->bkil", Rc, world[:, :, :3, :3])
+        translation = world[:, :, :3, 3] @ Rc.T + pc
+        return rotation, translation
+
+    def keyed_hits(self, qs: ArrayLike, objects: list[int] | None = None) -> Keyed:
+        """The arm over ``objects`` (default all) at every configuration of ``qs``
+        (``(B, nq)``, rad), keyed ``configuration * n_pixels + pixel`` (ascending),
+        with the min near and max far depth over the shapes, m.
+
+        Each primitive is cast at all configurations in one vectorised pass
+        (:func:`cforce.geometry.batchcast.cast_placements`); the meshes of all
+        configurations are rasterised in one call.
+        """
+        chosen = list(range(len(self.shapes)) if objects is None else objects)
         configurations = np.asarray(qs, dtype=float).reshape(-1, self.model.nq)
         n = configurations.shape[0]
-        parts: list[list[Hits]] = [[] for _ in range(n)]
+        rotation, translation = self.camera_placements_batch(configurations, chosen)
+        parts: list[Keyed] = []
         posed, image = [], []
-        for k, q in enumerate(configurations):
-            placements = self.camera_placements(q)
-            parts[k].extend(self.shape_hits(i, placements[i]) for i in prims)
-            for i in meshes:
-                posed.append(self._posed_triangles(i, placements[i]))
-                image.append(np.full(posed[-1].shape[0], k, dtype=np.int64))
-        if posed:
-            pix, near, far = rasterise_triangles(
-                np.concatenate(posed), self.width, self.height, self._K, np.concatenate(image), n
+        for k, i in enumerate(chosen):
+            if i in self._triangles:
+                local = self._triangles[i].reshape(-1, 3)
+                flat = np.einsum("tj,bij->bti", local, rotation[:, k]) + translation[:, k, None]
+                posed.append(flat.reshape(-1, 3, 3))
+                image.append(np.repeat(np.arange(n, dtype=np.int64), self._triangles[i].shape[0]))
+                continue
+            box, pix, near, far = cast_placements(
+                self.shapes[i],
+                rotation[:, k],
+                translation[:, k],
+                self._corners[i],
+                self._rays,
+                self._K,
+                self.width,
+                self.height,
             )
-            bounds = np.searchsorted(pix, np.arange(n + 1) * self.n_pixels)
-            for k in range(n):
-                lo, hi = bounds[k], bounds[k + 1]
-                parts[k].append((pix[lo:hi] - k * self.n_pixels, near[lo:hi], far[lo:hi]))
-        return [merge_hits(p) for p in parts]
+            parts.append((box * self.n_pixels + pix, near, far))
+        if posed:
+            parts.append(
+                rasterise_triangles(
+                    np.concatenate(posed),
+                    self.width,
+                    self.height,
+                    self._K,
+                    np.concatenate(image),
+                    n,
+                )
+            )
+        return merge_keyed(parts)
 
     def _posed_triangles(self, index: int, camera_T_shape: pin.SE3) -> NDArray[np.float64]:
         """The triangles of mesh ``index`` in the camera frame, ``(T, 3, 3)``, m."""

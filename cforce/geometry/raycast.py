@@ -60,8 +60,24 @@ def ray_intervals(shape: object, camera_T_shape: pin.SE3, rays: ArrayLike) -> In
     R = np.asarray(camera_T_shape.rotation)
     p = np.asarray(camera_T_shape.translation)
     # In the shape frame: origin o = R^T (0 - p), direction R^T d (t unchanged).
-    o = -(R.T @ p)
-    ds = d @ R
+    return shape_frame_intervals(shape, -(R.T @ p), d @ R)
+
+
+def shape_frame_intervals(shape: object, origins: ArrayLike, directions: ArrayLike) -> Interval:
+    """:func:`ray_intervals` with the rays given in the shape's own frame.
+
+    Args:
+        shape: a Coal primitive, as in :func:`ray_intervals`.
+        origins: the rays' origin (the camera centre in the shape frame, m),
+            ``(3,)`` for all rays or ``(M, 3)``, one per ray (rays of the
+            shape at several placements at once).
+        directions: ``(M, 3)`` ray directions in the shape frame.
+
+    Returns:
+        ``(near, far)`` as :func:`ray_intervals`.
+    """
+    ds = np.asarray(directions, dtype=float).reshape(-1, 3)
+    o = np.broadcast_to(np.asarray(origins, dtype=float), ds.shape).T  # o[k]: (M,) per axis
     if isinstance(shape, coal.Sphere):
         t0, t1 = _sphere(o, ds, float(shape.radius), np.zeros(3))
     elif isinstance(shape, coal.Capsule):
@@ -105,31 +121,31 @@ def _quadratic(a: NDArray, b: NDArray, c: NDArray) -> Interval:
 
 
 def _sphere(o: NDArray, d: NDArray, r: float, centre: NDArray) -> Interval:
-    oc = o - centre
+    """Sphere of radius ``r`` about ``centre``; ``o`` is ``(3, M)``, one origin per ray."""
+    oc = o - centre[:, None]
     a = np.einsum("ij,ij->i", d, d)
-    b = d @ oc
-    c = float(oc @ oc) - r * r
-    return _quadratic(a, b, np.full_like(a, c))
+    b = np.einsum("ij,ji->i", d, oc)
+    c = np.einsum("ji,ji->i", oc, oc) - r * r
+    return _quadratic(a, b, c)
 
 
 def _cylinder(o: NDArray, d: NDArray, r: float, h: float) -> Interval:
     """Finite cylinder ``x^2 + y^2 <= r^2, |z| <= h``: lateral surface and caps."""
-    m = d.shape[0]
     a = d[:, 0] ** 2 + d[:, 1] ** 2
     b = o[0] * d[:, 0] + o[1] * d[:, 1]
     c = o[0] ** 2 + o[1] ** 2 - r * r
-    lo, hi = _quadratic(a, b, np.full(m, c))
+    lo, hi = _quadratic(a, b, c)
     # A ray parallel to the axis (a == 0) stays at radial distance |o_xy| forever.
     axial = a == 0.0
     if np.any(axial):
         inside = c <= 0.0
-        lo = np.where(axial, -np.inf if inside else np.inf, lo)
-        hi = np.where(axial, np.inf if inside else -np.inf, hi)
+        lo = np.where(axial, np.where(inside, -np.inf, np.inf), lo)
+        hi = np.where(axial, np.where(inside, np.inf, -np.inf), hi)
     zlo, zhi = _slab(o[2], d[:, 2], h)
     return np.maximum(lo, zlo), np.minimum(hi, zhi)
 
 
-def _slab(o: float, d: NDArray, h: float) -> Interval:
+def _slab(o: NDArray, d: NDArray, h: float) -> Interval:
     """Parameters where ``|o + t d| <= h``; ``d == 0`` -> all or nothing."""
     with np.errstate(divide="ignore", invalid="ignore"):
         ta = (-h - o) / d
@@ -138,9 +154,9 @@ def _slab(o: float, d: NDArray, h: float) -> Interval:
     hi = np.maximum(ta, tb)
     flat = d == 0.0
     if np.any(flat):
-        inside = abs(o) <= h
-        lo = np.where(flat, -np.inf if inside else np.inf, lo)
-        hi = np.where(flat, np.inf if inside else -np.inf, hi)
+        inside = np.abs(o) <= h
+        lo = np.where(flat, np.where(inside, -np.inf, np.inf), lo)
+        hi = np.where(flat, np.where(inside, np.inf, -np.inf), hi)
     return lo, hi
 
 
@@ -148,7 +164,7 @@ def _box(o: NDArray, d: NDArray, half: NDArray) -> Interval:
     lo = np.full(d.shape[0], -np.inf)
     hi = np.full(d.shape[0], np.inf)
     for k in range(3):  # the three slabs (a loop over axes, not over rays)
-        a, b = _slab(float(o[k]), d[:, k], float(half[k]))
+        a, b = _slab(o[k], d[:, k], float(half[k]))
         lo = np.maximum(lo, a)
         hi = np.minimum(hi, b)
     return lo, hi
@@ -168,4 +184,4 @@ def _capsule(o: NDArray, d: NDArray, r: float, h: float) -> Interval:
     return lo, hi
 
 
-__all__ = ["SUPPORTED_SHAPES", "ray_intervals"]
+__all__ = ["SUPPORTED_SHAPES", "ray_intervals", "shape_frame_intervals"]
