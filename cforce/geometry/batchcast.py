@@ -28,9 +28,8 @@ from cforce.geometry.raycast import shape_frame_intervals
 Keyed = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
 """``(key, near, far)``: ``key = configuration * n_pixels + pixel``; depths in m."""
 
-_MIN_Z = (
-    1e-6  # m: as ArmDepth.box_pixels, a corner this near the camera plane casts the whole image
-)
+_MIN_Z = 1e-6  # m: as ArmDepth.box_pixels, a corner this close to the camera plane: whole image
+_PAIRS = 1 << 20  # rays cast in one vectorised pass (a few hundred MB of scratch at most)
 
 
 def image_windows(
@@ -108,13 +107,23 @@ def cast_placements(
         the near depth (clipped at 0) and the far depth, m.
     """
     posed = np.einsum("kj,bij->bki", corners, rotation) + translation[:, None, :]
-    box, pixel = window_pixels(*image_windows(posed, intrinsics, width, height), width)
-    R = rotation[box]
-    origins = -np.einsum("bji,bj->bi", R, translation[box])  # R^T (0 - p)
-    directions = np.einsum("bj,bji->bi", rays[pixel], R)  # R^T d
-    near, far = shape_frame_intervals(shape, origins, directions)
-    hit = np.isfinite(far) & (far >= near) & (far > 0.0)
-    return box[hit], pixel[hit], np.maximum(near[hit], 0.0), far[hit]
+    r0, r1, c0, c1 = image_windows(posed, intrinsics, width, height)
+    size = np.maximum(r1 - r0 + 1, 0) * np.maximum(c1 - c0 + 1, 0)
+    # groups of placements with at most _PAIRS rays each (whole-image boxes add up fast)
+    group = np.cumsum(size) // _PAIRS
+    out = []
+    for g in np.unique(group):
+        sel = np.flatnonzero(group == g)
+        box, pixel = window_pixels(r0[sel], r1[sel], c0[sel], c1[sel], width)
+        R = rotation[sel][box]
+        origins = -np.einsum("bji,bj->bi", R, translation[sel][box])  # R^T (0 - p)
+        directions = np.einsum("bj,bji->bi", rays[pixel], R)  # R^T d
+        near, far = shape_frame_intervals(shape, origins, directions)
+        hit = np.isfinite(far) & (far >= near) & (far > 0.0)
+        out.append((sel[box[hit]], pixel[hit], np.maximum(near[hit], 0.0), far[hit]))
+    if not out:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)
+    return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))
 
 
 def merge_keyed(parts: list[Keyed]) -> Keyed:

@@ -24,8 +24,10 @@ from cforce import (
     load_robot,
     render_depth,
 )
+from cforce.benchmarks import robot_grid
 from cforce.cobstacle.validation import compare_with_exact
 from cforce.errors import InvalidInputError, ModelError
+from cforce.geometry import batchcast
 from cforce.geometry.armdepth import ArmDepth, geometry_axes, merge_hits
 from cforce.geometry.mesh import is_mesh, mesh_triangles
 from cforce.robot import example_robot_data
@@ -151,3 +153,44 @@ def test_bad_options_are_named(ur5) -> None:
         exact_c_obstacle(
             model, meshes, camera(), OBSTACLES, CGrid(-np.ones(6), np.ones(6), SHAPE), cells=[729]
         )
+
+
+@pytest.mark.slow
+def test_the_8_to_the_6_benchmark_meets_its_goals() -> None:
+    """``cforce bench robot_grid``: UR5 at 8^6 cells builds in <= 60 s of CPU, fits in
+    <= 100 MB, and no checked cell is wrong outside the band (minutes: the exact check)."""
+    figures = robot_grid.run()
+    assert figures["goals_met"] == {key: True for key in figures["goals_met"]}
+    assert figures["n_cells"] == 8**6 and 0.0 < figures["exact_fraction"] < 1.0
+    assert figures["local_query_cells_checked"] > 0
+
+
+@pytest.mark.parametrize("pairs", [1 << 20, 500])  # one pass; many groups of placements
+def test_cast_placements_across_and_behind_the_camera_plane(monkeypatch, pairs) -> None:
+    """Placements in front of, across (whole image) and behind the camera, against
+    ``ArmDepth.shape_hits`` one placement at a time."""
+    monkeypatch.setattr(batchcast, "_PAIRS", pairs)
+    cam = camera()
+    model = pin.Model()
+    geometry = pin.GeometryModel()
+    shapes = [coal.Box(0.2, 0.3, 0.1), coal.Cylinder(0.05, 0.3), coal.Capsule(0.04, 0.2)]
+    for k, shape in enumerate(shapes):
+        geometry.addGeometryObject(pin.GeometryObject(f"s{k}", 0, 0, pin.SE3.Identity(), shape))
+    arm = ArmDepth(model, geometry, cam)
+    rng = np.random.default_rng(6)
+    z = np.r_[rng.uniform(0.5, 2.0, 6), 0.02, -0.01, -1.0]  # in front, across, behind
+    for k, shape in enumerate(shapes):
+        R = np.array([pin.utils.rpyToMatrix(*rng.uniform(-3, 3, 3)) for _ in z])
+        p = np.c_[rng.uniform(-0.2, 0.2, (len(z), 2)), z]
+        p[-3, :2] = 0.0  # the camera centre inside the shape: every ray hits it
+        box, pix, near, far = batchcast.cast_placements(
+            shape, R, p, arm._corners[k], arm._rays, arm._K, cam.width, cam.height
+        )
+        for b in range(len(z)):
+            ref = arm.shape_hits(k, pin.SE3(R[b], p[b]))
+            mine = box == b
+            np.testing.assert_array_equal(pix[mine], ref[0])
+            np.testing.assert_allclose(near[mine], ref[1], rtol=0, atol=ROUND_OFF)
+            np.testing.assert_allclose(far[mine], ref[2], rtol=0, atol=ROUND_OFF)
+        assert np.sum(box == len(z) - 3) == cam.width * cam.height  # around the camera: all
+        assert not np.any(box == len(z) - 1)  # wholly behind: nothing
