@@ -120,7 +120,41 @@ def load_arm(name: str = "softarm") -> Arm:
 
 
 def load_arm_from_files(urdf_path: Path | str, actuator_path: Path | str, name: str = "") -> Arm:
-    """Load an arm from a URDF and an actuator TOML (same format as ``models/softarm``)."""
+    """Load a user's own arm from a URDF file and a McKibben actuator file (TOML).
+
+    The URDF gives the kinematics, inertias, joint limits and collision shapes;
+    it cannot hold the variable-stiffness actuators, which the actuator file
+    gives (the format of the shipped ``models/softarm/actuators.toml``; a
+    complete example for a two-joint arm is on the docs page "Your own robot",
+    section "Your own actuators"):
+
+    * ``format = 1``;
+    * one ``[joints.NAME]`` table for each joint of the URDF, named as the
+      joint, with the twelve keys of
+      :class:`~safe_brachistochrone.hardware.mckibben.McKibbenPair` (SI units):
+      ``pulley_radius`` (m), ``muscle_rest_length`` (m), ``muscle_radius`` (m),
+      ``braid_angle_deg`` (deg), ``rest_contraction``, ``max_contraction``,
+      ``muscle_pressure_max`` (Pa), ``total_pressure_max`` (Pa),
+      ``total_pressure_min`` (Pa), ``pressure_time_constant`` (s),
+      ``rotor_inertia`` (kg m^2), ``damping`` (N m s/rad);
+    * optionally ``[collision] capsule_links = [...]``: links whose URDF
+      cylinders become capsules of the same radius and length;
+    * optionally ``[levels]`` ``max``, ``min``, ``cf_vst_b_floor``: the
+      paper's stiffness levels as fractions of the largest total pressure
+      (default 1.0, 0.68, 0.30), none below a joint's softest setting.
+
+    Args:
+        urdf_path: the URDF file; every moving joint's link needs collision
+            geometry (``package://`` mesh paths are not resolved: no package
+            folder is searched).
+        actuator_path: the actuator file.
+        name: the arm's name (default: the URDF file's stem).
+
+    Raises:
+        ModelError: a file is missing or unreadable, a joint has no table, a
+            table misses a key or has an unknown one, or a value is out of its
+            range (the message names the file, the joint and the key).
+    """
     urdf_path = Path(urdf_path)
     actuator_path = Path(actuator_path)
     model, collision_model = read_urdf(urdf_path)
