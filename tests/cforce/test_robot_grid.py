@@ -124,23 +124,26 @@ def test_batched_casting_equals_one_configuration_at_a_time(ur5) -> None:
     assert sum(h[0].size for h in arm.hits_batch(qs, prims)) > 0
 
 
-def test_six_dof_grid_agrees_with_coal_on_the_real_meshes(ur5, tmp_path) -> None:
+def test_six_dof_grid_agrees_with_coal_on_the_real_meshes_and_the_bounds(ur5, tmp_path) -> None:
     """The safety claim on a subsample: no miss and no false alarm outside the 2-pixel band
-    against Coal's exact distances to the real meshes (the bounds only ever add)."""
+    against Coal's exact distances to the real meshes (the bounds only ever add), nor
+    against those to the bounds themselves (deep penetrations: a miss there is seen)."""
     model, meshes, bounded = ur5
     cam = camera()
     grid = CGrid(-np.pi * np.ones(6), np.pi * np.ones(6), SHAPE)
     atlas = ManipulatorDepthAtlas.build(model, bounded, cam, grid, cache_dir=tmp_path)
     occupied = c_obstacle(atlas, render_depth(cam, OBSTACLES), eps=0.0)
     cells = np.random.default_rng(5).choice(grid.n_cells, 40, replace=False)
-    _, distance = exact_c_obstacle(
-        model, meshes, cam, OBSTACLES, grid, return_distance=True, cells=cells
-    )
-    assert np.isinf(np.delete(distance.reshape(-1), cells)).all()  # the others are not checked
-    report = compare_with_exact(atlas, cam, occupied, distance, cells=cells)
-    assert 0.0 < report.exact_fraction < 1.0  # the obstacles do reach the arm, not everywhere
-    assert report.misses_outside_band == 0
-    assert report.false_alarms_outside_band == 0
+    for geometry in (meshes, bounded):
+        _, distance = exact_c_obstacle(
+            model, geometry, cam, OBSTACLES, grid, return_distance=True, cells=cells
+        )
+        assert np.isinf(np.delete(distance.reshape(-1), cells)).all()  # the others: unchecked
+        report = compare_with_exact(atlas, cam, occupied, distance, cells=cells)
+        assert 0.0 < report.exact_fraction < 1.0  # the obstacles do reach the arm, not everywhere
+        assert report.misses_outside_band == 0
+        assert report.false_alarms_outside_band == 0
+    assert report.band_fraction < report.exact_fraction  # some occupied cells are judged
 
 
 def test_bad_options_are_named(ur5) -> None:
