@@ -19,7 +19,9 @@ their meshes. Figures:
 * the check against Coal's exact C-obstacle with the **real meshes**
   (:func:`exact_c_obstacle` on ``exact_cells`` random cells, ``cells=``; the full
   grid would take hours): misses and false alarms outside the two-pixel band
-  (:mod:`cforce.cobstacle.validation`), goal 0, and inside it.
+  (:mod:`cforce.cobstacle.validation`), goal 0, and inside it; the same against
+  the bounding primitives (``bounds_...``: their signed distances measure deep
+  penetrations, where the meshes' often stay within the band).
 
 Without example-robot-data the benchmark reports ``skipped``.
 """
@@ -163,11 +165,14 @@ def run(quick: bool = False) -> dict:
         **query,
         **_check(model, meshes, cam, atlas, occupied, 60 if quick else 300),
     }
+    bounds = _check(model, bounded, cam, atlas, occupied, 60 if quick else 300)
+    figures.update({f"bounds_{key}": value for key, value in bounds.items()})
     figures["goals_met"] = {
         "atlas_build_cpu_s<=60": figures["atlas_build_cpu_s"] <= GOALS["atlas_build_cpu_s"],
         "memory_query_peak_mb<=100": figures["memory_query_peak_mb"]
         <= GOALS["memory_query_peak_mb"],
-        "wrong_cells_outside_band==0": figures["wrong_cells_outside_band"] == 0,
+        "wrong_cells_outside_band==0": figures["wrong_cells_outside_band"] == 0
+        and figures["bounds_wrong_cells_outside_band"] == 0,
     }
     figures["meets_goal"] = all(figures["goals_met"].values())
     return figures
