@@ -60,7 +60,7 @@ def depth_quantum(depth_bound: float) -> tuple[float, float]:
 
 
 _CHUNK = 2048  # configurations cast together (bounds the scratch of the vectorised casting)
-_CHUNK_TRIANGLES = 200_000  # triangles rasterised together, for layers with meshes
+_CHUNK_TRIANGLES = 20_000  # triangles rasterised together, for layers with meshes (scratch)
 
 
 def _sub_configurations(arm: ArmDepth, grid: CGrid, axes, shape, lo: int, hi: int) -> np.ndarray:

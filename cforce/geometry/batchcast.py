@@ -29,7 +29,7 @@ Keyed = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
 """``(key, near, far)``: ``key = configuration * n_pixels + pixel``; depths in m."""
 
 _MIN_Z = 1e-6  # m: as ArmDepth.box_pixels, a corner this close to the camera plane: whole image
-_PAIRS = 1 << 20  # rays cast in one vectorised pass (a few hundred MB of scratch at most)
+_PAIRS = 1 << 17  # rays cast in one vectorised pass (bounds the scratch: about 40 MB)
 
 
 def image_windows(
