@@ -33,20 +33,8 @@ their capacity, which is proportional to the total pressure (softer is weaker).
   obstacle-avoidance module is off (Sec. VI: "the obstacle avoidance module
   is not executed").
 
-Why the clamp lifts the arm. A clamped joint presses with its whole torque
-capacity (Arimoto's position error asks several times more), and in the
-McKibben model that capacity is proportional to the total pressure. A joint
-free of gravity (the yaw) therefore presses at the 30 % floor with 30 % of
-MAX's force, and CF-VSTb's impulse cannot fall below 0.30 of MAX's (0.33 in
-this simulation with a yaw clamp, against the paper's 0.048). A joint that
-lifts the arm spends part of its capacity on gravity and presses with the
-rest, ``capacity(sigma) - g(q)``: at the 30 % floor the shoulder's 7.0 N m
-barely holds the arm's 5.9 N m, so the soft arm yields, while at 68 % and
-100 % most of the capacity presses (about 9.6 of 15.4 N m, and 16.6 of
-22.5 N m). This is the paper's "if the stiffness is below 68 % the arm
-workspace decreases": softness costs the torque that holds the arm up. The
-package's tests check the steady clamping force against that balance,
-computed independently of the simulator.
+Why the clamp lifts the arm (the soft arm yields under gravity): see
+:mod:`~safe_brachistochrone.experiments.table_i_pattern`.
 
 Columns (the paper's Table I): MAX (100 %), MIN (68 %), V-VST (68-100 %),
 CF-VSTa (68-100 %), CF-VSTb (30-100 %). Tuning, by rules rather than per
@@ -75,18 +63,8 @@ column (every number in :class:`Table1Setup`):
   the C-force's cut-off radius (0.35 rad) of the start, so CF-VST softens as
   soon as the arm sets off towards the sensor.
 
-Why the pattern comes out (physics, not special cases): the softer the
-joint, the less torque it has to brake, so it overshoots and lags more
-(MIN); V-VST is soft only while fast. The peak force at the impact is mostly
-the link's momentum against the sensor's spring (the muscles cannot change
-their pressures within the impact), so it falls with the speed at impact: a
-joint that softened on the way (CF-VST seeing the sensor) has less torque to
-accelerate and arrives slower. Afterwards the clamped joint stops, V-VST
-stiffens back to 100 % and presses like MAX, while CF-VST, inside the
-sensor's C-obstacle, stays soft and presses with what its 68 % (a) or 30 %
-(b) leave after holding the arm up. The simulated forces are larger than the
-paper's (about 400 N against 176 N for MAX); the pattern, not the numbers,
-is what a simulation of a chosen arm can reproduce.
+Why the pattern comes out, physics rather than special cases: see
+:mod:`~safe_brachistochrone.experiments.table_i_pattern`.
 """
 
 from __future__ import annotations
