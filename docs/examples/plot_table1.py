@@ -7,7 +7,8 @@ Arimoto controller, once in free space and once into a force sensor it then
 clamps, with five stiffness laws. The simulation reproduces the paper's
 pattern, not its numbers (see :mod:`safe_brachistochrone.experiments.table_i` for the
 task, the gains and why). Then every law drives one joint as fast as its
-stiffness allows beside the safe brachistochrone, also when the vision fails
+stiffness allows beside its own safe brachistochrone (its stiffness range,
+the same simulator and clock), also when the vision fails
 (:mod:`safe_brachistochrone.experiments.compare`).
 
 The same figures come from ``safe-brachistochrone table1 --plot DIR`` and
@@ -34,10 +35,10 @@ for key in ("overshoot_pct", "mean_error_rad", "peak_force_N", "impulse_3s_Ns"):
 plot_table1(result, Path("."))
 
 # %%
-# Against the optimum: ``T / T*`` and the largest injury ratio of each law.
-scenario = CompareScenario(N=20, duration=2.0, physics_dt=1e-3) if quick else CompareScenario()
+# Against its own optimum: ``T / T*`` and the largest injury ratio of each law.
+scenario = CompareScenario(N=40, physics_dt=1e-3) if quick else CompareScenario()
 comparison = compare_laws(scenario, gamma_sweep=not quick)
-print(f"T* = {comparison.T_opt:.3f} s")
+print(f"T*({comparison.ideal.label}) = {comparison.T_opt_ideal:.3f} s")
 for name, run in comparison.runs.items():
     print(f"{name:24s} T/T* = {run.T_ratio:5.2f}   max injury ratio = {run.max_injury_ratio:4.2f}")
 plot_comparison(comparison, Path("."))

@@ -6,6 +6,7 @@ import argparse
 from dataclasses import replace
 
 from cforce.cli.kit import add_quiet, add_subcommand, output_folder, print_json
+from safe_brachistochrone.experiments.cascade import Approach
 from safe_brachistochrone.experiments.compare import CompareScenario, compare_laws
 from safe_brachistochrone.plotting.compare import plot_comparison
 
@@ -15,12 +16,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         subparsers,
         "compare",
         "drive MAX, MIN, V-VST, CF-VST and the blended law on one joint as fast as each allows, "
-        "beside the "
-        "optimal safe brachistochrone: time ratio, largest injury ratio, stiffness distance; and "
-        "the vision failing",
+        "each beside its own optimal safe brachistochrone (its stiffness range, the McKibben "
+        "capacity, the same simulator and clock): time ratios, the gap's factors, largest injury "
+        "ratio, stiffness distance; and the vision failing",
         "  safe-brachistochrone compare\n"
         "  safe-brachistochrone compare --json --plot figures/\n"
-        "  safe-brachistochrone compare --N 30 --no-sweep --json\n",
+        "  safe-brachistochrone compare --N 40 --no-sweep --json\n"
+        "  safe-brachistochrone compare --approach linear --no-sweep\n",
         run,
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
@@ -58,6 +60,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="RK4 step of the joint, s",
     )
     parser.add_argument(
+        "--approach",
+        default=CompareScenario.approach.value,
+        choices=[m.value for m in Approach],
+        help="the cascade's final approach: ptos (time-optimal, default) or linear (the "
+        "earlier 6 1/s approach)",
+    )
+    parser.add_argument(
         "--no-sweep", action="store_true", help="skip the sweep over the blended law's gamma"
     )
 
@@ -70,6 +79,7 @@ def run(args: argparse.Namespace) -> None:
         N=args.N,
         duration=args.duration,
         physics_dt=args.physics_dt,
+        approach=Approach.parse(args.approach),
     )
     comparison = compare_laws(scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet)
     out = comparison.to_json()
@@ -79,14 +89,20 @@ def run(args: argparse.Namespace) -> None:
         print_json(out)
         return
     print(
-        f"optimum: T* = {out['T_opt']:.3f} s (K = {scenario.K_sigma} N m/s, {scenario.q0} -> "
-        f"{scenario.qf} rad)"
+        f"T*({out['T_opt_ideal_problem']}) = {out['T_opt_ideal']:.3f} s (K = "
+        f"{scenario.K_sigma} N m/s, {scenario.q0} -> {scenario.qf} rad, settling within "
+        f"{scenario.reach_tol} rad)"
     )
-    print(f"{'law':24s}{'T (s)':>8s}{'T/T*':>7s}{'injury':>8s}{'near':>7s}{'sigma RMS':>11s}")
+    print(
+        f"{'law':22s}{'T (s)':>7s}{'T* (s)':>8s} {'T* problem':28s}{'T/T*':>6s}{'ideal':>7s}"
+        f"{'capac.':>7s}{'floor':>7s}{'contr.':>7s}{'injury':>7s}"
+    )
     for name, f in out["laws"].items():
+        g = f["gap"]
         print(
-            f"{name:24s}{f['T']:8.3f}{f['T_ratio']:7.2f}{f['max_injury_ratio']:8.2f}"
-            f"{f['max_injury_ratio_near_person']:7.2f}{f['sigma_rms_dev']:11.2f}"
+            f"{name:22s}{f['T']:7.3f}{f['T_opt']:8.3f} {f['T_opt_problem']:28s}{f['T_ratio']:6.2f}"
+            f"{f['T_ratio_ideal']:7.2f}{g['torque_capacity']:7.2f}{g['stiffness_floor']:7.2f}"
+            f"{g['controller']:7.2f}{f['max_injury_ratio']:7.2f}"
         )
     for row in out["gamma_sweep"]:
         print(

@@ -1,4 +1,4 @@
-"""Every stiffness law against the safe brachistochrone, on one joint under one injury bound.
+"""Every stiffness law against its own safe brachistochrone, on one joint under one injury bound.
 
 The scenario (all SI units;
 :class:`~safe_brachistochrone.experiments.one_joint.CompareScenario` holds every
@@ -8,8 +8,8 @@ number):
   optimiser's rotor-spring-link :class:`~safe_brachistochrone.hardware.vsa.VSAJoint`
   (:meth:`~safe_brachistochrone.hardware.arm.Arm.vsa_joint`), with the link inertia
   of the arm about its axis at ``q = 0`` (Pinocchio's CRBA), the pair's torque
-  capacity ``|u| <= c sigma`` and its stiffness-rate bound, as the laws have them. It
-  moves rest to rest from ``q0`` to ``qf``.
+  capacity ``|u| <= c sigma`` and its stiffness-rate bound. It moves rest to rest
+  from ``q0`` to ``qf``.
 * The injury bound is the paper's linear rule ``sigma |qdot| <= K`` (Eq. 1,
   :class:`~safe_brachistochrone.injury.safety.LinearSafety`), at every instant: an
   unforeseen impact may come at any time. The *injury ratio* is
@@ -21,19 +21,36 @@ number):
   laws only; it is not added to the torque (the goal lies outside the
   obstacle, and the comparison is about stiffness).
 
-Each law is driven "as fast as its stiffness allows" by one time-optimal-ish
-controller (:func:`~safe_brachistochrone.experiments.one_joint.simulate_law`):
-a speed plan ``v_plan(q)``, the largest
-speed at which the law's stiffness (with the C-force the vision reports)
-keeps ``sigma v <= K`` (the blended law plans with its own, smaller
-allowance ``K_sigma = K1 - gamma F_R`` of Sec. IV, so it slows down near the
-person it sees); a braking curve ``sqrt(2 a_b |qf - q|)`` with the
-torque capacity at the law's softest stiffness; and a cascade on the VSA: a
-link-torque command ``J_l k_v (v_ref - qdot)``, realised through the spring
-by a fast rotor position loop, the rotor torque clipped to the McKibben
-capacity ``c sigma`` and to ``torque_max``. The stiffness applied is the law's
-``sigma(qdot, F_R)`` at every control step (1 kHz, zero-order hold); the joint
-is integrated with RK4 at ``physics_dt``.
+The rules of the comparison:
+
+* **Like for like.** Each law is measured against its *own* optimum
+  (:mod:`~safe_brachistochrone.experiments.optima`): the safe brachistochrone of the
+  same joint, start, goal, injury bound, McKibben capacity and stiffness-rate bound,
+  with the stiffness held in the law's own range (MAX: fixed 100 %, MIN: fixed 68 %,
+  V-VST and the blended law: 68-100 %, CF-VST: 30-100 %). The ideal actuator's
+  optimum over the actuator's whole range (10-100 %, ``|u| <= c sigma_max``) is the
+  common yardstick, ``T_opt_ideal``.
+* **One simulator, one clock.** The law (through its cascade,
+  :class:`~safe_brachistochrone.experiments.one_joint.LawController`) and each optimum
+  (its torque and stiffness open loop,
+  :class:`~safe_brachistochrone.experiments.optima.OpenLoopController`) run through
+  :func:`~safe_brachistochrone.experiments.one_joint.simulate_controller` and are timed
+  by :func:`~safe_brachistochrone.experiments.one_joint.settling_time`: the first
+  instant after which ``|q - qf| <= reach_tol`` (0.01 rad) holds to the end.
+* **A fair controller.** The cascade's final approach is a proximate time-optimal
+  servomechanism (:mod:`~safe_brachistochrone.experiments.cascade`), so that the time
+  a law loses against its optimum is its stiffness's, not a slow approach's.
+* **The gap, factor by factor** (:func:`~safe_brachistochrone.experiments.optima.gap_breakdown`):
+  ``T / T_opt_ideal`` = (torque capacity: the McKibben optimum over the whole range
+  against the ideal one) x (stiffness floor: the law's range against the whole range)
+  x (controller: the law against its own optimum).
+
+Each law is driven "as fast as its stiffness allows": a speed plan ``v_plan(q)``, the
+largest speed at which the law's stiffness (with the C-force the vision reports) keeps
+``sigma v <= K`` (the blended law plans with its own, smaller allowance ``K_sigma = K1 -
+gamma F_R`` of Sec. IV, so it slows down near the person it sees), the cascade's
+approach and its rotor torque within the capacity ``c sigma``. The stiffness applied is
+the law's ``sigma(qdot, F_R)`` at every control step (1 kHz, zero-order hold).
 
 *The vision fails*: the camera drops out after the plan was made, so the law
 sees ``F_R = 0`` while the motion follows the plan made with the vision
@@ -42,18 +59,11 @@ sees ``F_R = 0`` while the motion follows the plan made with the vision
 the plan is fast (the paper, Section IV: "safety is not guaranteed if the
 C-Obstacle is not correctly evaluated"); the blended law falls back to V-VST.
 
-Measured per law (:class:`~safe_brachistochrone.experiments.one_joint.LawRun`):
-``T``, the time to come within
-``reach_tol`` of ``qf`` at a speed below ``reach_speed``; ``T / T*``; the
-largest injury ratio along the motion, and along its part within
-``near_distance`` of the person; and the RMS distance (N m/rad) of its
-stiffness from the optimum's ``sigma*`` on normalised time ``t / T``. The
-optimum (:class:`~safe_brachistochrone.ocp.problem.SafeBrachistochrone`, IPOPT) has
-the same joint, bound and rotor torque limit ``torque_max``, but not the
-McKibben coupling ``|u| <= c sigma``, so every safe law's motion is feasible
-for it and ``T / T* >= 1`` for the safe laws. What the laws lose is mostly
-their floor: the optimum goes down to the actuator's 10 % to move fast
-("fast and soft"), the laws stop at 68 % or 30 %.
+Measured per law (:meth:`Comparison.record`): ``T``, ``T_opt`` (its own optimum, named by
+its problem), ``T_ratio = T / T_opt``, ``T_ratio_ideal = T / T_opt_ideal``, the gap's
+factors, the largest injury ratio along the motion and within ``near_distance`` of the
+person, and the RMS distance (N m/rad) of its stiffness from its optimum's on normalised
+time ``t / T``.
 
 What ``gamma`` buys (:func:`compare_laws`' sweep): with the vision working,
 a margin below the bound near the person, paid with a slightly longer
@@ -63,30 +73,41 @@ bound, where CF-VST exceeds it several times.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import astuple, dataclass, field, replace
 
 import numpy as np
 
 from cforce.progress import track
 from safe_brachistochrone.control.laws import BlendedVST, StiffnessLaw
-from safe_brachistochrone.errors import SolverError
 from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
+    Controller,
     LawRun,
     OneJointSetup,
+    law_controller,
+    simulate_controller,
     simulate_law,
 )
+from safe_brachistochrone.experiments.optima import (
+    OpenLoopController,
+    OptimumProblem,
+    full_range,
+    gap_breakdown,
+    problem_joint,
+    solve_problem,
+)
 from safe_brachistochrone.hardware.arm import Arm
-from safe_brachistochrone.hardware.vsa import VSAJoint
-from safe_brachistochrone.injury.safety import LinearSafety
-from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+from safe_brachistochrone.ocp.solution import Solution
 
 __all__ = [
     "CompareScenario",
     "Comparison",
+    "LawJob",
     "LawRun",
     "OneJointSetup",
+    "OptimumRun",
     "compare_laws",
+    "law_jobs",
     "sigma_rms_deviation",
     "simulate_law",
     "solve_optimum",
@@ -94,61 +115,65 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class Comparison:
-    """The optimum and every law's run (:func:`compare_laws`).
+class OptimumRun:
+    """An optimum (:class:`~safe_brachistochrone.experiments.optima.OptimumProblem`), its
+    solution and its open-loop run through the comparison's simulator."""
 
-    Its figure is drawn by :func:`safe_brachistochrone.plotting.compare.plot_comparison`.
-    """
+    problem: OptimumProblem
+    solution: Solution
+    run: LawRun
 
-    scenario: CompareScenario
-    joint: VSAJoint
-    T_opt: float
-    optimum: object
-    runs: dict[str, LawRun]
-    gamma_sweep: list[dict] = field(default_factory=list)
-    t_opt: np.ndarray | None = None
-    sigma_opt: np.ndarray | None = None
+    @property
+    def T(self) -> float:
+        """The settling time of the simulated optimum, s (the laws' clock)."""
+        return self.run.T
 
-    def to_json(self) -> dict:
-        """The JSON of ``safe-brachistochrone compare``.
-
-        ``{"T_opt": ..., "laws": {NAME: {"T", "T_ratio", "max_injury_ratio",
-        "sigma_rms_dev", ...}}, "optimum": ..., "gamma_sweep": [...], "scenario": ...}``.
-        """
-        s = self.scenario
-        sol = self.optimum
+    def figures(self, K_sigma: float) -> dict:
+        """The JSON figures: ``T`` (simulated, s), the solver's ``T_solver`` and
+        ``T_error_s``, the largest injury ratio of the run, the solver's report."""
+        sol = self.solution
         return {
-            "T_opt": self.T_opt,
-            "laws": {name: run.figures() for name, run in self.runs.items()},
-            "optimum": {
-                "T": self.T_opt,
-                "max_injury_ratio": float(
-                    np.max(np.asarray(sol.sigma) * np.abs(np.asarray(sol.qdot))) / s.K_sigma
-                ),
-                "success": bool(sol.success),
-                "status": sol.status,
-                "violations": dict(sol.violations),
-                "N": s.N,
-            },
-            "gamma_sweep": self.gamma_sweep,
-            "scenario": {
-                "joint": s.joint_index,
-                "q0_rad": s.q0,
-                "qf_rad": s.qf,
-                "K_Nm_per_s": s.K_sigma,
-                "sigma_range_Nm_per_rad": [self.joint.sigma_min, self.joint.sigma_max],
-                "torque_max_Nm": self.joint.torque_max,
-                "link_inertia_kgm2": self.joint.link_inertia,
-                "rotor_inertia_kgm2": self.joint.rotor_inertia,
-                "person_c_obstacle_rad": [s.obstacle_lo, s.obstacle_hi],
-                "c_force": {"K_S": s.K_S, "radius_rad": s.radius},
-                "laws": {
-                    "V-VST and blended": "68-100 %, K1 = K / stiffness_per_pressure",
-                    "CF-VST": f"{s.cf_lo:.0%}-100 %, softens beyond |F_R| = {s.F_soften} N m",
-                    "blended gamma": f"{s.gamma_fraction} K1 / max |F_R| along the path",
-                },
-            },
+            "problem": self.problem.label,
+            "T": self.T,
+            "T_solver": float(sol.T),
+            "T_error_s": sol.T_error_s,
+            "max_injury_ratio": self.run.max_injury_ratio,
+            "max_injury_ratio_solver": float(
+                np.max(np.asarray(sol.sigma) * np.abs(np.asarray(sol.qdot))) / K_sigma
+            ),
+            "success": bool(sol.success),
+            "status": sol.status,
+            "violations": dict(sol.violations),
+            "N": sol.N,
         }
+
+
+@dataclass(frozen=True)
+class LawJob:
+    """One controller to compare: its name, the controller, the problem of its own optimum
+    and whether it sees the C-force."""
+
+    name: str
+    controller: Controller
+    problem: OptimumProblem
+    vision: bool = True
+
+
+_RUNS: dict[tuple, OptimumRun] = {}
+
+
+def solve_optimum(setup: OneJointSetup, problem: OptimumProblem) -> OptimumRun:
+    """The problem's optimum (kept, :func:`~safe_brachistochrone.experiments.optima.solve_problem`)
+    and its run through the comparison's simulator (kept for the same scenario)."""
+    key = (setup.scenario, problem, astuple(setup.joint))
+    if key not in _RUNS:
+        sol = solve_problem(setup, problem)
+        joint = problem_joint(setup, problem)
+        run = simulate_controller(
+            setup, OpenLoopController(setup, sol, joint), f"T* ({problem.label})", joint=joint
+        )
+        _RUNS[key] = OptimumRun(problem, sol, run)
+    return _RUNS[key]
 
 
 def sigma_rms_deviation(
@@ -163,32 +188,114 @@ def sigma_rms_deviation(
     return float(np.sqrt(np.mean((law - opt) ** 2)))
 
 
-def solve_optimum(setup: OneJointSetup):
-    """The safe brachistochrone of the scenario: ``(T*, t, sigma*(t), solution)``."""
-    s = setup.scenario
-    sol = SafeBrachistochrone(setup.joint, LinearSafety(s.K_sigma), s.q0, s.qf, N=s.N).solve()
-    # IPOPT must have converged; the re-check between nodes may then find the
-    # bound exceeded by a hair: accepted up to 0.1 % of K (reported in the JSON).
-    converged = sol.success or sol.status == "Solve_Succeeded"
-    if (
-        not converged
-        or sol.violations.get("injury", 0.0) > 1e-3 * s.K_sigma
-        or sol.violations.get("dynamics", 0.0) > 1e-3
-    ):
-        raise SolverError(
-            f"the safe brachistochrone did not converge: status {sol.status!r}, violations "
-            f"{sol.violations}"
+@dataclass(frozen=True)
+class Comparison:
+    """Every law's run beside its own optimum (:func:`compare_laws`).
+
+    Its figure is drawn by :func:`safe_brachistochrone.plotting.compare.plot_comparison`.
+
+    Attributes:
+        scenario, joint: the scenario and its joint (McKibben capacity, whole range).
+        runs: each controller's run, by name.
+        problems: the problem of each run's own optimum, by run name.
+        optima: the optima solved and simulated, by problem label.
+        ideal, capacity: the ideal actuator's and the McKibben pair's problems over the
+            whole range (the gap's yardsticks).
+        gamma_sweep: the blended law's ``gamma`` sweep (module docstring).
+    """
+
+    scenario: CompareScenario
+    joint: object
+    runs: dict[str, LawRun]
+    problems: dict[str, OptimumProblem]
+    optima: dict[str, OptimumRun]
+    ideal: OptimumProblem
+    capacity: OptimumProblem
+    gamma_sweep: list[dict] = field(default_factory=list)
+
+    def own(self, name: str) -> OptimumRun:
+        """The own optimum of the run ``name``."""
+        return self.optima[self.problems[name].label]
+
+    @property
+    def T_opt_ideal(self) -> float:
+        """The ideal actuator's optimum over the whole range, simulated and timed, s."""
+        return self.optima[self.ideal.label].T
+
+    def record(self, name: str) -> dict:
+        """The JSON figures of one run against its own optimum (module docstring)."""
+        run, own = self.runs[name], self.own(name)
+        return {
+            **run.figures(),
+            "T_opt": own.T,
+            "T_opt_problem": own.problem.label,
+            "T_opt_solver": float(own.solution.T),
+            "T_opt_error_s": own.solution.T_error_s,
+            "T_ratio_ideal": run.T / self.T_opt_ideal,
+            "gap": gap_breakdown(
+                run.T, own.T, self.optima[self.capacity.label].T, self.T_opt_ideal
+            ),
+        }
+
+    def to_json(self) -> dict:
+        """The JSON of ``safe-brachistochrone compare``: ``{"T_opt_ideal", "laws": {NAME:
+        record}, "optima": {PROBLEM: figures}, "gamma_sweep", "scenario"}``."""
+        s = self.scenario
+        return {
+            "T_opt_ideal": self.T_opt_ideal,
+            "T_opt_ideal_problem": self.ideal.label,
+            "laws": {name: self.record(name) for name in self.runs},
+            "optima": {k: o.figures(s.K_sigma) for k, o in self.optima.items()},
+            "gamma_sweep": self.gamma_sweep,
+            "scenario": _scenario_json(s, self.joint),
+        }
+
+
+def _scenario_json(s: CompareScenario, joint) -> dict:
+    return {
+        "joint": s.joint_index,
+        "q0_rad": s.q0,
+        "qf_rad": s.qf,
+        "K_Nm_per_s": s.K_sigma,
+        "goal_band_rad": s.reach_tol,
+        "timing": "settling time: first instant after which |q - qf| <= goal_band_rad "
+        "holds to the run's end",
+        "approach": str(s.approach),
+        "sigma_range_Nm_per_rad": [joint.sigma_min, joint.sigma_max],
+        "sigma_rate_max_Nm_per_rad_s": joint.sigma_rate_max,
+        "torque_max_Nm": joint.torque_max,
+        "torque_per_stiffness_rad": joint.torque_per_stiffness,
+        "link_inertia_kgm2": joint.link_inertia,
+        "rotor_inertia_kgm2": joint.rotor_inertia,
+        "person_c_obstacle_rad": [s.obstacle_lo, s.obstacle_hi],
+        "c_force": {"K_S": s.K_S, "radius_rad": s.radius},
+        "laws": {
+            "V-VST and blended": "68-100 %, K1 = K / stiffness_per_pressure",
+            "CF-VST": f"{s.cf_lo:.0%}-100 %, softens beyond |F_R| = {s.F_soften} N m",
+            "blended gamma": f"{s.gamma_fraction} K1 / max |F_R| along the path",
+        },
+    }
+
+
+def _own_problem(law: StiffnessLaw) -> OptimumProblem:
+    return OptimumProblem(float(law.lo), float(law.hi))
+
+
+def law_jobs(setup: OneJointSetup, laws: dict[str, StiffnessLaw]) -> list[LawJob]:
+    """The laws with the vision, and CF-VST and the blended law with it failed."""
+    jobs = [LawJob(n, law_controller(setup, law), _own_problem(law)) for n, law in laws.items()]
+    for name in ("CF-VST", "blended"):
+        law = laws[name]
+        jobs.append(
+            LawJob(f"{name} vision failed", law_controller(setup, law), _own_problem(law), False)
         )
-    t = np.asarray(sol.t, dtype=float)
-    sigma = np.asarray(sol.sigma, dtype=float).reshape(-1)
-    if sigma.shape[0] == t.shape[0] - 1:  # piecewise-constant control: hold the last value
-        sigma = np.r_[sigma, sigma[-1]]
-    return float(sol.T), t, sigma, sol
+    return jobs
 
 
-def _gamma_sweep(setup: OneJointSetup, laws: dict[str, StiffnessLaw], T_opt: float) -> list[dict]:
+def _gamma_sweep(setup: OneJointSetup, laws: dict[str, StiffnessLaw], T_own: float) -> list[dict]:
     """The blended law for ``gamma`` at 0, 25, 50 and 75 % of ``K1 / max F_R``, vision seen
-    and failed: time ratio and injury ratios of each (``gamma = 0`` is V-VST)."""
+    and failed: time ratio (against the blended law's own optimum) and injury ratios of each
+    (``gamma = 0`` is V-VST)."""
     sweep = []
     base = laws["blended"]
     for fraction in (0.0, 0.25, 0.5, 0.75):
@@ -204,7 +311,7 @@ def _gamma_sweep(setup: OneJointSetup, laws: dict[str, StiffnessLaw], T_opt: flo
                 "gamma": float(gamma[0]),
                 "gamma_fraction": fraction,
                 "T": seen.T,
-                "T_ratio": seen.T / T_opt,
+                "T_ratio": seen.T / T_own,
                 "max_injury_ratio": seen.max_injury_ratio,
                 "max_injury_ratio_near_person": seen.max_injury_ratio_near,
                 "max_injury_ratio_vision_failed": failed.max_injury_ratio,
@@ -219,36 +326,35 @@ def compare_laws(
     arm: Arm | None = None,
     gamma_sweep: bool = True,
     progress: bool = False,
+    extra: tuple[LawJob, ...] = (),
 ) -> Comparison:
-    """Solve the optimum and drive every law (module docstring); laws named as the JSON's keys.
+    """Drive every law and solve its own optimum (module docstring); laws named as the JSON's
+    keys. ``extra`` adds controllers (each with the problem of its own optimum).
 
     ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
     """
     scenario = CompareScenario() if scenario is None else scenario
     setup = OneJointSetup(scenario, arm)
-    T_opt, t_opt, sigma_opt, sol = solve_optimum(setup)
     laws = setup.laws()
-    jobs = [(name, law, True) for name, law in laws.items()]
-    jobs += [
-        ("CF-VST vision failed", laws["CF-VST"], False),
-        ("blended vision failed", laws["blended"], False),
-    ]
-    if progress:
-        jobs = track(jobs, "laws", "run")
-    runs = {name: simulate_law(setup, law, name, vision=vision) for name, law, vision in jobs}
-    runs = {
-        name: replace(
-            run, T_ratio=run.T / T_opt, sigma_rms_dev=sigma_rms_deviation(run, t_opt, sigma_opt)
-        )
-        for name, run in runs.items()
+    jobs = law_jobs(setup, laws) + list(extra)
+    ideal, capacity = full_range(setup, ideal=True), full_range(setup, ideal=False)
+    problems = {job.name: job.problem for job in jobs}
+    wanted = {p.label: p for p in (ideal, capacity, *problems.values())}
+    steps = list(wanted.values())
+    optima = {
+        p.label: solve_optimum(setup, p)
+        for p in (track(steps, "optima", "solve") if progress else steps)
     }
-    return Comparison(
-        scenario=scenario,
-        joint=setup.joint,
-        T_opt=T_opt,
-        optimum=sol,
-        runs=runs,
-        gamma_sweep=_gamma_sweep(setup, laws, T_opt) if gamma_sweep else [],
-        t_opt=t_opt,
-        sigma_opt=sigma_opt,
-    )
+    runs = {}
+    for job in track(jobs, "laws", "run") if progress else jobs:
+        run = simulate_controller(setup, job.controller, job.name, vision=job.vision)
+        own = optima[job.problem.label]
+        t_opt = np.asarray(own.solution.t, dtype=float)
+        sigma_opt = np.asarray(own.solution.sigma, dtype=float).reshape(-1)
+        runs[job.name] = replace(
+            run,
+            T_ratio=run.T / own.T,
+            sigma_rms_dev=sigma_rms_deviation(run, t_opt, sigma_opt),
+        )
+    sweep = _gamma_sweep(setup, laws, optima[problems["blended"].label].T) if gamma_sweep else []
+    return Comparison(scenario, setup.joint, runs, problems, optima, ideal, capacity, sweep)

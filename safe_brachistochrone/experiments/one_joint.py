@@ -1,15 +1,33 @@
-"""The one-joint scenario of the law comparison, and the cascade that drives a law on it.
+"""The one-joint scenario of the law comparison, and the simulator that drives a controller on it.
 
 :class:`CompareScenario` holds every number (SI units); :class:`OneJointSetup` builds the
 joint (the shipped arm's base yaw as a rotor-spring-link VSA), the person's static C-force
-and the five laws; :func:`simulate_law` drives one law as fast as its stiffness allows
-under the injury bound. :mod:`safe_brachistochrone.experiments.compare` puts them beside
-the safe brachistochrone and explains the scenario.
+and the five laws. One simulator runs every controller: :func:`simulate_controller`
+drives a :class:`Controller` (a law through the speed cascade of
+:mod:`~safe_brachistochrone.experiments.cascade`, :func:`law_controller`; or an optimum's
+open-loop torque and stiffness) on the joint, and :func:`settling_time` times every run
+by one rule. :func:`simulate_law` is the two together for a law.
+:mod:`safe_brachistochrone.experiments.compare` puts them beside the safe brachistochrone
+and explains the scenario.
+
+The simulator: the stiffness a controller asks for is applied through the actuator's
+stiffness-rate bound ``|d sigma / dt| <= sigma_rate_max`` (the McKibben pressures'
+time constant, :meth:`~safe_brachistochrone.hardware.arm.Arm.vsa_joint`), both held
+over each control step (zero-order hold) while RK4 integrates the joint at
+``physics_dt``; the torque is clipped to the capacity at the applied stiffness.
+
+The timing rule (*settling time*, as K. Ogata, *Modern Control Engineering*, defines
+it for a step response: the time after which the response stays within a band about
+its final value): ``T`` is the first instant after which ``|q - qf| <= reach_tol``
+holds until the run ends; the run ends ``settle`` seconds after it last entered the
+band, or at ``duration``. A run that is outside the band at its end has no ``T``
+(NaN).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -26,12 +44,19 @@ from safe_brachistochrone.control.laws import (
     VelocityVST,
 )
 from safe_brachistochrone.errors import InvalidInputError, SolverError
+from safe_brachistochrone.experiments.cascade import (
+    Approach,
+    braking_deceleration,
+    rk4,
+    rotor_torque,
+    speed_reference,
+)
 from safe_brachistochrone.hardware.arm import Arm, load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
 
 MAX_STEPS = 10**8
-"""Most integration steps of one law's run (``duration / physics_dt``): the default
-run takes 16000; 10^8 is hours of simulation."""
+"""Most integration steps of one run (``duration / physics_dt``): the default
+run takes at most 16000; 10^8 is hours of simulation."""
 
 
 @dataclass(frozen=True)
@@ -57,10 +82,17 @@ class CompareScenario:
             ``K1`` away at the largest ``F_R`` along the path.
         cf_lo: CF-VST's floor (0.30: variant b of Table I).
         control_dt, physics_dt: controller and integrator steps, s.
-        duration: simulated time, s.
-        reach_tol, reach_speed: the goal is reached within this distance (rad)
-            at a speed below this (rad/s).
-        N: the optimiser's number of intervals.
+        duration: longest simulated time, s.
+        reach_tol: the goal band ``|q - qf| <= reach_tol``, rad (module docstring).
+        settle: a run ends this long after it last entered the goal band, s.
+        N: the optimiser's number of intervals (its error estimate compares ``N / 2``).
+        speed_gain: the cascade's speed-loop gain ``k_v``, 1/s.
+        rotor_bandwidth: the rotor position loop's bandwidth ``omega_b``, rad/s.
+        approach: the cascade's final approach
+            (:class:`~safe_brachistochrone.experiments.cascade.Approach`).
+        brake_fraction: ``alpha``, the fraction of the actuator's deceleration the
+            approach brakes with.
+        approach_gain: ``k_a`` of the linear approach, 1/s.
 
     Raises:
         InvalidInputError: a field out of its range (named), or ``duration /
@@ -84,23 +116,28 @@ class CompareScenario:
     physics_dt: float = 2.5e-4
     duration: float = 4.0
     reach_tol: float = 0.01
-    reach_speed: float = 0.05
-    N: int = 60
+    settle: float = 0.3
+    N: int = 80
     speed_gain: float = 25.0
     rotor_bandwidth: float = 150.0
+    approach: Approach = Approach.PTOS
+    brake_fraction: float = 0.8
     approach_gain: float = 6.0
 
     def __post_init__(self) -> None:
         """Every field in its range, named when not; the run's length checked before it starts."""
         for name in (
             "K_sigma", "K_S", "radius", "F_soften", "near_distance", "control_dt", "physics_dt",
-            "duration", "reach_tol", "reach_speed", "speed_gain", "rotor_bandwidth",
-            "approach_gain",
+            "duration", "reach_tol", "settle", "speed_gain", "rotor_bandwidth",
+            "approach_gain", "brake_fraction",
         ):  # fmt: skip
             checks.positive(name, getattr(self, name))
         for name in ("q0", "qf", "obstacle_lo", "obstacle_hi"):
             checks.finite_number(name, getattr(self, name), "rad")
-        for name, low, high in (("gamma_fraction", 0.0, 1.0), ("cf_lo", 0.0, 1.0)):
+        object.__setattr__(self, "approach", Approach.parse(self.approach))
+        for name, low, high in (
+            ("gamma_fraction", 0.0, 1.0), ("cf_lo", 0.0, 1.0), ("brake_fraction", 0.0, 1.0)
+        ):  # fmt: skip
             value = getattr(self, name)
             if not low <= value <= high:
                 raise InvalidInputError(
@@ -233,64 +270,92 @@ class OneJointSetup:
         return out
 
 
-def _vsa_rhs(x: np.ndarray, u: float, sigma: float, joint: VSAJoint) -> np.ndarray:
-    q, qd, th, thd = x
-    spring = sigma * (th - q)
-    return np.array(
-        [
-            qd,
-            (spring - joint.damping * qd) / joint.link_inertia,
-            thd,
-            (u - spring) / joint.rotor_inertia,
-        ]
-    )
+class Controller(Protocol):
+    """What :func:`simulate_controller` drives: a stiffness command, then a rotor torque.
 
-
-def _speed_reference(
-    s: CompareScenario, direction: float, q: float, grid_q: np.ndarray, plan: np.ndarray,
-    a_brake: float,
-) -> float:  # fmt: skip
-    """``v_ref`` (rad/s): the plan, the braking curve and the approach, the least of them."""
-    remaining = direction * (s.qf - q)
-    v_cap = float(np.interp(q, grid_q, plan))
-    v_ref = direction * max(
-        0.0,
-        min(
-            v_cap,
-            np.sqrt(2 * a_brake * max(remaining, 0.0)),
-            s.approach_gain * max(remaining, 0.0),
-        ),
-    )
-    if remaining < 0:
-        v_ref = direction * s.approach_gain * remaining
-    return v_ref
-
-
-def _rotor_torque(setup: OneJointSetup, x: np.ndarray, sigma: float, v_ref: float) -> float:
-    """The cascade's rotor torque (N m): link torque through the spring by the rotor loop.
-
-    Clipped to the McKibben capacity ``c sigma`` and to ``torque_max``.
+    ``stiffness(t, x, F_R)`` is the commanded stiffness (N m/rad) at time ``t`` (s), state
+    ``x = (q, qdot, theta, thetadot)`` and perceived C-force ``F_R`` (N m);
+    ``torque(t, x, sigma)`` the rotor torque (N m) at the stiffness the actuator applies.
     """
-    s, joint = setup.scenario, setup.joint
-    q, qd, th, thd = x
-    wb = s.rotor_bandwidth
-    tau_link = joint.link_inertia * s.speed_gain * (v_ref - qd)
-    limit = min(joint.torque_max, setup.capacity_per_sigma * sigma)
-    tau_link = float(np.clip(tau_link, -limit, limit))
-    theta_ref = q + tau_link / sigma
-    u = joint.rotor_inertia * (wb * wb * (theta_ref - th) + 2 * wb * (qd - thd)) + sigma * (th - q)
-    return float(np.clip(u, -limit, limit))
+
+    def stiffness(self, t: float, x: np.ndarray, F_R: float) -> float: ...
+
+    def torque(self, t: float, x: np.ndarray, sigma: float) -> float: ...
 
 
-def _rk4(x: np.ndarray, u: float, sigma: float, joint: VSAJoint, h: float, sub: int) -> np.ndarray:
-    """``sub`` RK4 steps of ``h`` seconds of the joint under a held ``(u, sigma)``."""
-    for _ in range(sub):
-        k1 = _vsa_rhs(x, u, sigma, joint)
-        k2 = _vsa_rhs(x + 0.5 * h * k1, u, sigma, joint)
-        k3 = _vsa_rhs(x + 0.5 * h * k2, u, sigma, joint)
-        k4 = _vsa_rhs(x + h * k3, u, sigma, joint)
-        x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+class LawController:
+    """A stiffness law driven as fast as its stiffness allows through the speed cascade.
+
+    The speed plan ``v_plan(q)`` (:meth:`OneJointSetup.speed_plan`, made with the vision),
+    the final approach of :mod:`~safe_brachistochrone.experiments.cascade` braking with
+    the capacity at the law's softest stiffness, the cascade's rotor torque.
+    """
+
+    def __init__(self, setup: OneJointSetup, law: StiffnessLaw) -> None:
+        s, self.setup, self.law = setup.scenario, setup, law
+        self.direction = 1.0 if s.qf >= s.q0 else -1.0
+        self.grid_q = np.linspace(min(s.q0, s.qf), max(s.q0, s.qf), 241)
+        self.plan = setup.speed_plan(law, self.grid_q, vision=True)
+        self.a_brake = braking_deceleration(setup.joint, float(law.sigma_lo[0]))
+
+    def stiffness(self, t: float, x: np.ndarray, F_R: float) -> float:
+        """The law's ``sigma(qdot, F_R)``, N m/rad."""
+        return float(self.law.stiffness(np.array([x[1]]), np.array([F_R]))[0])
+
+    def torque(self, t: float, x: np.ndarray, sigma: float) -> float:
+        """The cascade's rotor torque towards the goal, N m."""
+        s = self.setup.scenario
+        e = self.direction * (s.qf - x[0])
+        v_cap = float(np.interp(x[0], self.grid_q, self.plan))
+        v = speed_reference(
+            s.approach, e, v_cap, self.a_brake, s.speed_gain, s.brake_fraction, s.approach_gain
+        )
+        return rotor_torque(
+            self.setup.joint, x, sigma, self.direction * v, s.speed_gain, s.rotor_bandwidth
+        )
+
+
+def simulate_controller(
+    setup: OneJointSetup,
+    controller: Controller,
+    name: str,
+    vision: bool = True,
+    joint: VSAJoint | None = None,
+) -> LawRun:
+    """Drive ``controller`` on the scenario's joint (module docstring) and time it.
+
+    ``vision=False``: the controller is told ``F_R = 0``. ``joint`` replaces the
+    setup's joint (the ideal actuator's optimum runs on the ideal joint).
+    """
+    s = setup.scenario
+    joint = setup.joint if joint is None else joint
+    steps = int(round(s.duration / s.control_dt))
+    sub = max(1, int(round(s.control_dt / s.physics_dt)))
+    h, dsigma = s.control_dt / sub, (joint.sigma_rate_max or np.inf) * s.control_dt
+    x = np.array([s.q0, 0.0, s.q0, 0.0])
+    log = np.zeros((steps + 1, 7))
+    sigma, entered = None, None
+    for k in range(steps + 1):
+        t = k * s.control_dt
+        F = setup.F_R(x[0]) if vision else 0.0
+        wanted = controller.stiffness(t, x, F)
+        sigma = wanted if sigma is None else sigma + float(np.clip(wanted - sigma, -dsigma, dsigma))
+        sigma = float(np.clip(sigma, joint.sigma_min, joint.sigma_max))
+        u = controller.torque(t, x, sigma)
+        log[k] = (t, x[0], x[1], sigma, u, F, x[2])
+        inside = abs(x[0] - s.qf) <= s.reach_tol
+        entered = (entered if entered is not None else t) if inside else None
+        if k == steps or (entered is not None and t - entered >= s.settle):
+            break
+        x = rk4(x, u, sigma, joint, h, sub)
+        if not np.all(np.isfinite(x)):
+            raise SolverError(f"{name}: the simulated joint diverged at t = {t:.3f} s")
+    return _law_run(s, name, log[: k + 1])
+
+
+def law_controller(setup: OneJointSetup, law: StiffnessLaw) -> LawController:
+    """The :class:`LawController` of ``law`` on the scenario."""
+    return LawController(setup, law)
 
 
 def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: bool = True) -> LawRun:
@@ -299,44 +364,26 @@ def simulate_law(setup: OneJointSetup, law: StiffnessLaw, name: str, vision: boo
     ``vision=False``: the plan is made with the vision's C-force, but during
     the motion the law sees ``F_R = 0``.
     """
-    s, joint = setup.scenario, setup.joint
-    direction = 1.0 if s.qf >= s.q0 else -1.0
-    grid_q = np.linspace(min(s.q0, s.qf), max(s.q0, s.qf), 241)
-    plan = setup.speed_plan(law, grid_q, vision=True)
-    c = setup.capacity_per_sigma
-    a_brake = 0.8 * min(joint.torque_max, c * float(law.sigma_lo[0])) / joint.total_inertia
-    steps = int(round(s.duration / s.control_dt))
-    sub = max(1, int(round(s.control_dt / s.physics_dt)))
-    h = s.control_dt / sub
-    x = np.array([s.q0, 0.0, s.q0, 0.0])
-    log = np.zeros((steps + 1, 7))
-    for k in range(steps + 1):
-        q, qd, th, thd = x
-        F = setup.F_R(q) if vision else 0.0
-        sigma = float(law.stiffness(np.array([qd]), np.array([F]))[0])
-        v_ref = _speed_reference(s, direction, q, grid_q, plan, a_brake)
-        u = _rotor_torque(setup, x, sigma, v_ref)
-        log[k] = (k * s.control_dt, q, qd, sigma, u, F, th)
-        if k == steps:
-            break
-        x = _rk4(x, u, sigma, joint, h, sub)
-        if not np.all(np.isfinite(x)):
-            raise SolverError(
-                f"{name}: the simulated joint diverged at t = {k * s.control_dt:.3f} s"
-            )
-    return _law_run(s, name, direction, log)
+    return simulate_controller(setup, law_controller(setup, law), name, vision=vision)
 
 
-def _law_run(s: CompareScenario, name: str, direction: float, log: np.ndarray) -> LawRun:
-    """The :class:`LawRun` of a logged motion: its time to the goal and injury ratios."""
+def settling_time(s: CompareScenario, t: np.ndarray, q: np.ndarray) -> float:
+    """The first time (s) after which ``|q - qf| <= reach_tol`` holds to the run's end;
+    NaN when the run ends outside the band (module docstring)."""
+    outside = np.abs(q - s.qf) > s.reach_tol
+    if outside[-1]:
+        return float("nan")
+    if not outside.any():
+        return float(t[0])
+    return float(t[np.flatnonzero(outside)[-1] + 1])
+
+
+def _law_run(s: CompareScenario, name: str, log: np.ndarray) -> LawRun:
+    """The :class:`LawRun` of a logged motion: its settling time and injury ratios."""
     t, q, qd, sigma, u, F = (log[:, i] for i in range(6))
-    reached = (np.abs(q - s.qf) <= s.reach_tol) & (np.abs(qd) <= s.reach_speed)
-    T = float(t[np.argmax(reached)]) if reached.any() else float("nan")
-    upto = t <= (T if np.isfinite(T) else t[-1])
-    injury = sigma * np.abs(qd) / s.K_sigma
-    near = upto & (
-        direction * (s.obstacle_lo - q) * np.sign(s.obstacle_lo - s.q0) <= s.near_distance
-    )
+    T = settling_time(s, t, q)
+    injury = sigma * np.abs(qd) / s.K_sigma  # over the whole run, the hold included
+    near = (s.obstacle_lo - q) * np.sign(s.obstacle_lo - s.q0) <= s.near_distance
     return LawRun(
         name=name,
         t=t,
@@ -346,6 +393,6 @@ def _law_run(s: CompareScenario, name: str, direction: float, log: np.ndarray) -
         u=u,
         F_R=F,
         T=T,
-        max_injury_ratio=float(np.max(injury[upto])),
+        max_injury_ratio=float(np.max(injury)),
         max_injury_ratio_near=float(np.max(injury[near])) if near.any() else 0.0,
     )

@@ -324,12 +324,15 @@ def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
     sec.figures += [Path(p) for p in plot_comparison(comparison, out)]
     data = comparison.to_json()
     sec.results = data
-    rows = [
-        [name, v["T"], v["T_ratio"], v["max_injury_ratio"], v["sigma_rms_dev"]]
-        for name, v in data["laws"].items()
+    keys = ("T", "T_opt_problem", "T_opt", "T_ratio", "T_ratio_ideal", "max_injury_ratio")
+    rows = [[name, *(v[k] for k in keys)] for name, v in data["laws"].items()]
+    sec.text += [
+        f"Each law against its own optimum (settling times through one simulator); "
+        f"T*({data['T_opt_ideal_problem']}) = {data['T_opt_ideal']:.4g} s.",
+        "",
     ]
-    sec.text += [f"Optimal time T* = {data['T_opt']:.4g} s.", ""]
-    sec.text += _table(["law", "T (s)", "T / T*", "max injury ratio", "sigma RMS deviation"], rows)
+    heads = ["T (s)", "own optimum", "T* (s)", "T / T*", "T / T*(ideal)", "max injury ratio"]
+    sec.text += _table(["law", *heads], rows)
     return sec
 
 

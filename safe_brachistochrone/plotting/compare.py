@@ -1,5 +1,5 @@
-"""The figure of every stiffness law against the safe brachistochrone (Section IV): stiffness,
-speed and injury ratio on normalised time.
+"""The figure of every stiffness law beside its own safe brachistochrone (Section IV):
+stiffness, speed and injury ratio against time.
 
 The figure is a :class:`matplotlib.figure.Figure` built without pyplot.
 """
@@ -17,40 +17,52 @@ if TYPE_CHECKING:
 
 
 def comparison_figure(comparison: Comparison) -> Figure:
-    """Stiffness (N m/rad), speed (rad/s) and ``sigma |qdot| / K`` of the optimum and each law.
+    """One row per law, each beside its own optimum: stiffness (N m/rad), speed (rad/s) and
+    injury ratio ``sigma |qdot| / K`` against time (s).
 
-    Time is normalised by each motion's own duration (``t / T``); the runs with the
-    vision failed are dashed.
+    The law is solid (dashed: its run with the vision failed, in the same row), its own
+    optimum black (the open-loop optimum through the same simulator), the ideal
+    actuator's optimum over the whole range grey; each ``T*`` is named by its problem.
+    Dotted verticals mark each run's settling time.
     """
     K = comparison.scenario.K_sigma
-    sol = comparison.optimum
-    fig = Figure(figsize=(7, 8))
-    axes = fig.subplots(3, 1, sharex=True)
-    s_opt = comparison.t_opt / comparison.T_opt
-    axes[0].plot(
-        s_opt, comparison.sigma_opt, "k", lw=2, label=f"optimum (T* = {comparison.T_opt:.3f} s)"
+    names = [n for n in comparison.runs if not n.endswith("vision failed")]
+    fig = Figure(figsize=(12, 2.4 * len(names) + 1.0))
+    axes = fig.subplots(len(names), 3, sharex=True, squeeze=False)
+    ideal = comparison.optima[comparison.ideal.label]
+    for row, name in zip(axes, names, strict=True):
+        own = comparison.own(name)
+        _draw(row, ideal.run, K, "0.6", "-", f"T*({ideal.problem.label}) = {ideal.T:.3f} s")
+        _draw(row, own.run, K, "k", "-", f"T*({own.problem.label}) = {own.T:.3f} s")
+        run = comparison.runs[name]
+        _draw(row, run, K, "C0", "-", f"{name}: T = {run.T:.3f} s, T/T* = {run.T_ratio:.2f}")
+        failed = comparison.runs.get(f"{name} vision failed")
+        if failed is not None:
+            _draw(row, failed, K, "C3", "--", f"vision failed: T/T* = {failed.T_ratio:.2f}")
+        row[0].set_ylabel(f"{name}\nstiffness (N m/rad)")
+        row[1].set_ylabel("speed (rad/s)")
+        row[2].set_ylabel("injury ratio")
+        row[2].axhline(1.0, color="r", lw=0.8)
+        row[1].legend(fontsize=6, loc="upper right")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle(
+        "Each stiffness law beside its own optimum (same joint, bound, capacity, simulator, "
+        f"clock: settling within {comparison.scenario.reach_tol} rad)"
     )
-    axes[1].plot(s_opt, np.asarray(sol.qdot), "k", lw=2)
-    axes[2].plot(s_opt, comparison.sigma_opt * np.abs(np.asarray(sol.qdot)) / K, "k", lw=2)
-    for name, run in comparison.runs.items():
-        T = run.T if np.isfinite(run.T) else run.t[-1]
-        keep = run.t <= T
-        s = run.t[keep] / T
-        style = "--" if "failed" in name else "-"
-        axes[0].plot(s, run.sigma[keep], style, label=f"{name} (T/T* = {run.T_ratio:.2f})")
-        axes[1].plot(s, run.qdot[keep], style)
-        axes[2].plot(s, run.sigma[keep] * np.abs(run.qdot[keep]) / K, style)
-    axes[2].axhline(1.0, color="r", lw=0.8)
-    axes[0].set_ylabel("stiffness (N m/rad)")
-    axes[1].set_ylabel("speed (rad/s)")
-    axes[2].set_ylabel("injury ratio sigma|qdot|/K")
-    axes[2].set_xlabel("normalised time t / T")
-    axes[0].set_title(
-        "Stiffness laws against the safe brachistochrone (one joint, linear injury bound)"
-    )
-    axes[0].legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def _draw(row, run, K: float, colour: str, style: str, label: str) -> None:
+    """One run on a row: stiffness, speed and injury ratio, its settling time dotted."""
+    kw = dict(color=colour, ls=style, lw=1.2)
+    row[0].plot(run.t, run.sigma, **kw)
+    row[1].plot(run.t, run.qdot, label=label, **kw)
+    row[2].plot(run.t, run.sigma * np.abs(run.qdot) / K, **kw)
+    if np.isfinite(run.T):
+        for ax in row:
+            ax.axvline(run.T, color=colour, ls=":", lw=0.8)
 
 
 def plot_comparison(comparison: Comparison, directory: str | Path) -> list[Path]:
