@@ -108,12 +108,12 @@ def rotor_torque(
     """
     q, qd, th, thd = x
     limit = torque_limit(joint, sigma)
-    tau_link = float(np.clip(joint.link_inertia * k_v * (v_ref - qd), -limit, limit))
+    tau_link = min(max(joint.link_inertia * k_v * (v_ref - qd), -limit), limit)
     theta_ref = q + tau_link / sigma
     u = joint.rotor_inertia * (
         omega_b * omega_b * (theta_ref - th) + 2 * omega_b * (qd - thd)
     ) + sigma * (th - q)
-    return float(np.clip(u, -limit, limit))
+    return float(min(max(u, -limit), limit))
 
 
 def vsa_rhs(x: np.ndarray, u: float, sigma: float, joint: VSAJoint) -> np.ndarray:

@@ -339,8 +339,8 @@ def simulate_controller(
         t = k * s.control_dt
         F = setup.F_R(x[0]) if vision else 0.0
         wanted = controller.stiffness(t, x, F)
-        sigma = wanted if sigma is None else sigma + float(np.clip(wanted - sigma, -dsigma, dsigma))
-        sigma = float(np.clip(sigma, joint.sigma_min, joint.sigma_max))
+        sigma = wanted if sigma is None else sigma + min(max(wanted - sigma, -dsigma), dsigma)
+        sigma = min(max(float(sigma), joint.sigma_min), joint.sigma_max)
         u = controller.torque(t, x, sigma)
         log[k] = (t, x[0], x[1], sigma, u, F, x[2])
         inside = abs(x[0] - s.qf) <= s.reach_tol

@@ -34,6 +34,8 @@ LAWS = [*SAFE[:-1], "CF-VST vision failed", "blended vision failed"]
 # ratio of a safe law is 1.0000 at the default scenario, with speed gain 25 1/s; a gain of
 # 40 1/s overshoots the plan to 1.05): a law that plans for ratio 1 may exceed it by that.
 TRACKING = 1.01
+# The optima's open-loop replay through the simulator, sampled at 1 ms (see below).
+REPLAY = 1.03
 # A coarse RK4 step (1 ms, omega_max h = 0.055 at the stiffest setting): the laws' times
 # change by at most one control step (1 ms) against the default 0.25 ms.
 FAST = dict(physics_dt=1e-3)
@@ -216,7 +218,11 @@ def _check_like_for_like(comparison):
         assert product == pytest.approx(f["T"] / out["T_opt_ideal"], rel=1e-12), name
     for problem, o in out["optima"].items():
         assert o["success"], problem
-        assert o["max_injury_ratio"] <= TRACKING, problem  # its replay through the simulator
+        # The optimum keeps the bound to 0.1 % on a 16 times finer re-check; its replay
+        # holds the stiffness over each 1 ms step while the optimum ramps it at the rate
+        # bound (0.18 N m/rad a step): measured up to 1.9 % over the bound (30-100 %).
+        assert o["max_injury_ratio_solver"] <= 1.001, problem
+        assert o["max_injury_ratio"] <= REPLAY, problem
 
 
 @pytest.mark.slow
