@@ -132,9 +132,7 @@ def test_safe_laws_keep_the_bound_over_the_neighbourhood(qf, K):
         assert np.isfinite(run.T), name
         assert run.max_injury_ratio <= TRACKING, (name, run.max_injury_ratio)
     failed = simulate_law(setup, laws["blended"], "blended vision failed", vision=False)
-    assert failed.max_injury_ratio <= TRACKING
-    cf_failed = simulate_law(setup, laws["CF-VST"], "CF-VST vision failed", vision=False)
-    assert cf_failed.max_injury_ratio > 2.0  # CF-VST stays at 100 % where its plan is fast
+    assert failed.max_injury_ratio <= TRACKING  # without the vision, the blended law is V-VST
 
 
 def test_ptos_approach_is_faster_than_the_linear_one():
@@ -231,6 +229,9 @@ def test_each_law_against_its_own_optimum(comparison):
     runs = comparison.runs
     # V-VST is stiff (strong) when slow and soft when fast: no slower than MIN, MAX.
     assert runs["V-VST"].T <= runs["MIN"].T <= runs["MAX"].T
+    # The vision fails: CF-VST stays at 100 % where its plan is fast (measured: 2.67).
+    assert runs["CF-VST vision failed"].max_injury_ratio > 2.0
+    assert np.max(runs["CF-VST vision failed"].sigma) == pytest.approx(comparison.joint.sigma_max)
 
 
 @pytest.mark.slow
