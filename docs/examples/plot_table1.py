@@ -37,7 +37,9 @@ plot_table1(result, Path("."))
 # %%
 # Against its own optimum: ``T / T*`` and the largest injury ratio of each law.
 scenario = CompareScenario(N=40, physics_dt=1e-3) if quick else CompareScenario()
-comparison = compare_laws(scenario, gamma_sweep=not quick)
+# (quick: two laws, whose own optimum they share, and fewer intervals)
+only = ("V-VST", "blended") if quick else None
+comparison = compare_laws(scenario, gamma_sweep=not quick, only=only)
 print(f"T*({comparison.ideal.label}) = {comparison.T_opt_ideal:.3f} s")
 for name, run in comparison.runs.items():
     print(f"{name:24s} T/T* = {run.T_ratio:5.2f}   max injury ratio = {run.max_injury_ratio:4.2f}")

@@ -79,6 +79,7 @@ import numpy as np
 
 from cforce.progress import track
 from safe_brachistochrone.control.laws import BlendedVST, StiffnessLaw
+from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
     Controller,
@@ -327,16 +328,32 @@ def compare_laws(
     gamma_sweep: bool = True,
     progress: bool = False,
     extra: tuple[LawJob, ...] = (),
+    only: tuple[str, ...] | None = None,
 ) -> Comparison:
     """Drive every law and solve its own optimum (module docstring); laws named as the JSON's
-    keys. ``extra`` adds controllers (each with the problem of its own optimum).
+    keys. ``extra`` adds controllers (each with the problem of its own optimum); ``only``
+    keeps the laws so named (with their runs with the vision failed), ``None`` all.
 
     ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
+
+    Raises:
+        InvalidInputError: ``only`` names no law of the comparison, or leaves out the
+            blended law while ``gamma_sweep`` asks for its sweep.
     """
     scenario = CompareScenario() if scenario is None else scenario
     setup = OneJointSetup(scenario, arm)
     laws = setup.laws()
     jobs = law_jobs(setup, laws) + list(extra)
+    if only is not None:
+        known = [job.name for job in jobs]
+        unknown = [name for name in only if name not in known]
+        if unknown or (gamma_sweep and "blended" not in only):
+            raise InvalidInputError(
+                f"only={only!r}: unknown {unknown}, known {known}"
+                if unknown
+                else f"only={only!r} leaves out the blended law that gamma_sweep sweeps"
+            )
+        jobs = [job for job in jobs if job.name.removesuffix(" vision failed") in only]
     ideal, capacity = full_range(setup, ideal=True), full_range(setup, ideal=False)
     problems = {job.name: job.problem for job in jobs}
     wanted = {p.label: p for p in (ideal, capacity, *problems.values())}

@@ -271,3 +271,10 @@ def test_command_json(capsys):
 def test_scenario_refuses_an_unknown_approach():
     with pytest.raises(ValueError, match="unknown final approach 'bang'"):
         replace(CompareScenario(), approach="bang")
+
+
+def test_only_refuses_a_law_it_does_not_know():
+    with pytest.raises(ValueError, match="unknown \\['V-VTS'\\]"):
+        compare_laws(CompareScenario(), only=("V-VTS",), gamma_sweep=False)
+    with pytest.raises(ValueError, match="leaves out the blended law"):
+        compare_laws(CompareScenario(), only=("MAX",))
