@@ -134,7 +134,7 @@ def rk4(x: np.ndarray, u: float, sigma: float, joint: VSAJoint, h: float, sub: i
     """``sub`` RK4 steps of ``h`` seconds of the joint under a held ``(u, sigma)``.
 
     The joint is linear under a held ``(u, sigma)``, so each stage is written out on
-    plain floats (the same arithmetic as :func:`vsa_rhs`, a few times faster).
+    plain floats (the arithmetic of :func:`vsa_rhs`, without its small arrays).
     """
     q, qd, th, thd = (float(v) for v in x)
     a_l, b_l = sigma / joint.link_inertia, joint.damping / joint.link_inertia

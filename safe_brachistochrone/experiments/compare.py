@@ -98,6 +98,7 @@ from safe_brachistochrone.experiments.optima import (
     solve_problem,
 )
 from safe_brachistochrone.hardware.arm import Arm
+from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.ocp.solution import Solution
 
 __all__ = [
@@ -206,7 +207,7 @@ class Comparison:
     """
 
     scenario: CompareScenario
-    joint: object
+    joint: VSAJoint
     runs: dict[str, LawRun]
     problems: dict[str, OptimumProblem]
     optima: dict[str, OptimumRun]
@@ -252,7 +253,7 @@ class Comparison:
         }
 
 
-def _scenario_json(s: CompareScenario, joint) -> dict:
+def _scenario_json(s: CompareScenario, joint: VSAJoint) -> dict:
     return {
         "joint": s.joint_index,
         "q0_rad": s.q0,
@@ -283,9 +284,12 @@ def _own_problem(law: StiffnessLaw) -> OptimumProblem:
 
 
 def law_jobs(setup: OneJointSetup, laws: dict[str, StiffnessLaw]) -> list[LawJob]:
-    """The laws with the vision, and CF-VST and the blended law with it failed."""
+    """The laws with the vision, and CF-VST and the blended law (those of ``laws``) with it
+    failed."""
     jobs = [LawJob(n, law_controller(setup, law), _own_problem(law)) for n, law in laws.items()]
     for name in ("CF-VST", "blended"):
+        if name not in laws:
+            continue
         law = laws[name]
         jobs.append(
             LawJob(f"{name} vision failed", law_controller(setup, law), _own_problem(law), False)
@@ -332,7 +336,8 @@ def compare_laws(
 ) -> Comparison:
     """Drive every law and solve its own optimum (module docstring); laws named as the JSON's
     keys. ``extra`` adds controllers (each with the problem of its own optimum); ``only``
-    keeps the laws so named (with their runs with the vision failed), ``None`` all.
+    keeps the laws (and ``extra`` controllers) so named, with their runs with the vision
+    failed; ``None`` keeps all.
 
     ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
 
@@ -342,10 +347,9 @@ def compare_laws(
     """
     scenario = CompareScenario() if scenario is None else scenario
     setup = OneJointSetup(scenario, arm)
-    laws = setup.laws()
-    jobs = law_jobs(setup, laws) + list(extra)
+    laws = all_laws = setup.laws()
     if only is not None:
-        known = [job.name for job in jobs]
+        known = [*laws, *(job.name for job in extra)]
         unknown = [name for name in only if name not in known]
         if unknown or (gamma_sweep and "blended" not in only):
             raise InvalidInputError(
@@ -353,7 +357,9 @@ def compare_laws(
                 if unknown
                 else f"only={only!r} leaves out the blended law that gamma_sweep sweeps"
             )
-        jobs = [job for job in jobs if job.name.removesuffix(" vision failed") in only]
+        laws = {name: law for name, law in laws.items() if name in only}
+        extra = tuple(job for job in extra if job.name in only)
+    jobs = law_jobs(setup, laws) + list(extra)
     ideal, capacity = full_range(setup, ideal=True), full_range(setup, ideal=False)
     problems = {job.name: job.problem for job in jobs}
     wanted = {p.label: p for p in (ideal, capacity, *problems.values())}
@@ -373,5 +379,7 @@ def compare_laws(
             T_ratio=run.T / own.T,
             sigma_rms_dev=sigma_rms_deviation(run, t_opt, sigma_opt),
         )
-    sweep = _gamma_sweep(setup, laws, optima[problems["blended"].label].T) if gamma_sweep else []
+    sweep = (
+        _gamma_sweep(setup, all_laws, optima[problems["blended"].label].T) if gamma_sweep else []
+    )
     return Comparison(scenario, setup.joint, runs, problems, optima, ideal, capacity, sweep)
