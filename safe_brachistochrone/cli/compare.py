@@ -94,13 +94,13 @@ def run(args: argparse.Namespace) -> None:
         f"{scenario.reach_tol} rad)"
     )
     print(
-        f"{'law':22s}{'T (s)':>7s}{'T* (s)':>8s} {'T* problem':28s}{'T/T*':>6s}{'ideal':>7s}"
+        f"{'law':22s}{'T (s)':>7s}{'T* (s)':>8s} {'T* problem':31s}{'T/T*':>6s}{'ideal':>7s}"
         f"{'capac.':>7s}{'floor':>7s}{'contr.':>7s}{'injury':>7s}"
     )
     for name, f in out["laws"].items():
         g = f["gap"]
         print(
-            f"{name:22s}{f['T']:7.3f}{f['T_opt']:8.3f} {f['T_opt_problem']:28s}{f['T_ratio']:6.2f}"
+            f"{name:22s}{f['T']:7.3f}{f['T_opt']:8.3f} {f['T_opt_problem']:31s}{f['T_ratio']:6.2f}"
             f"{f['T_ratio_ideal']:7.2f}{g['torque_capacity']:7.2f}{g['stiffness_floor']:7.2f}"
             f"{g['controller']:7.2f}{f['max_injury_ratio']:7.2f}"
         )
