@@ -8,7 +8,8 @@ it then clamps, with five stiffness laws. The simulation reproduces the
 paper's pattern (as ratios to MAX), not its numbers (see
 :mod:`safe_brachistochrone.experiments.table_i` for the
 task, the gains and why). Then every law drives one joint as fast as its
-stiffness allows beside the safe brachistochrone, also when the vision fails
+stiffness allows beside its own safe brachistochrone (its stiffness range,
+the same simulator and clock), also when the vision fails
 (:mod:`safe_brachistochrone.experiments.compare`).
 
 The same figures come from ``safe-brachistochrone table1 --plot DIR`` and
@@ -43,11 +44,12 @@ for key in ("peak_force_N", "impulse_3s_Ns"):
 for sentence in pattern_sentences(figures):
     print(sentence)
 
-# %%
-# Against the optimum: ``T / T*`` and the largest injury ratio of each law.
-scenario = CompareScenario(N=20, duration=2.0, physics_dt=1e-3) if quick else CompareScenario()
-comparison = compare_laws(scenario, gamma_sweep=not quick)
-print(f"T* = {comparison.T_opt:.3f} s")
+# Against its own optimum: ``T / T*`` and the largest injury ratio of each law.
+scenario = CompareScenario(N=40, physics_dt=1e-3) if quick else CompareScenario()
+# (quick: two laws, whose own optimum they share, and fewer intervals)
+only = ("V-VST", "blended") if quick else None
+comparison = compare_laws(scenario, gamma_sweep=not quick, only=only)
+print(f"T*({comparison.ideal.label}) = {comparison.T_opt_ideal:.3f} s")
 for name, run in comparison.runs.items():
     print(f"{name:24s} T/T* = {run.T_ratio:5.2f}   max injury ratio = {run.max_injury_ratio:4.2f}")
 plot_comparison(comparison, Path("."))

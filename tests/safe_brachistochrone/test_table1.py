@@ -18,8 +18,8 @@ import pytest
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.control.filter_activity import FilterSettings
+from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     PAPER_TABLE_I,
