@@ -26,9 +26,7 @@ fig = Figure(figsize=(5, 4))
 ax = fig.add_subplot()
 for q in ([0.0, 0.0, 0.0], [0.0, -0.6, 1.0], [0.0, 0.5, -0.8]):
     pin.framesForwardKinematics(model, data, np.array(q))
-    points = [data.oMi[j].translation for j in range(1, model.njoints)] + [
-        data.oMf[tool].translation
-    ]
+    points = [data.oMi[j].translation for j in range(1, model.njoints)] + [data.oMf[tool].translation]
     xz = np.array([[p[0], p[2]] for p in points])
     ax.plot(xz[:, 0], xz[:, 1], "o-", label=f"q = {q}")
 ax.set_xlabel("x (m)")

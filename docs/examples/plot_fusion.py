@@ -51,15 +51,11 @@ views = []
 for k, cam in enumerate(scene.cameras):
     atlas = ManipulatorDepthAtlas.build(model, geometry, cam, grid, cache_dir=False)
     views.append((atlas, scene.render(camera=k)))
-    print(
-        f"camera {k}: {atlas.n_entries} (cell, pixel) entries, built in {atlas.build_time_s:.1f} s"
-    )
+    print(f"camera {k}: {atlas.n_entries} (cell, pixel) entries, built in {atlas.build_time_s:.1f} s")
 
 # %%
 # Grey-area cells of each camera alone and of the fused C-obstacle.
-touching = exact_c_obstacle(
-    model, geometry, scene.camera, scene.obstacles, grid, shadow=False, t=scene.time
-)
+touching = exact_c_obstacle(model, geometry, scene.camera, scene.obstacles, grid, shadow=False, t=scene.time)
 report = grey_area_reduction(views, touching, eps=0.0)
 for key, value in report.items():
     print(f"{key}: {value}")
@@ -75,9 +71,7 @@ for ax, (_, depth), title in zip(axes[:2], views, ("camera 0", "camera 1"), stri
     ax.set_axis_off()
 k = int(np.argmax(occupied[0].sum(axis=(0, 1))))
 extent = (grid.lower[0], grid.upper[0], grid.lower[1], grid.upper[1])
-for ax, occ, title in zip(
-    axes[2:], (occupied[0], fused), ("camera 0 alone", "both cameras"), strict=True
-):
+for ax, occ, title in zip(axes[2:], (occupied[0], fused), ("camera 0 alone", "both cameras"), strict=True):
     shade = occ[:, :, k].astype(float) + touching[:, :, k]
     ax.imshow(shade.T, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=2, aspect="auto")
     ax.set_title(f"{title}: {int(occ.sum())} cells")
@@ -106,9 +100,7 @@ for name, image in (("with the arm", seen), ("self-filtered", filtered), ("obsta
     print(f"{name:15s}: {int(occ.sum()):5d} cells, cell of q occupied: {bool(occ[tuple(cell)])}")
 
 fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
-for ax, image, title in zip(
-    axes, (seen, filtered), ("seen (arm included)", "self-filtered"), strict=True
-):
+for ax, image, title in zip(axes, (seen, filtered), ("seen (arm included)", "self-filtered"), strict=True):
     ax.imshow(np.where(np.isfinite(image), image, np.nan), cmap="viridis_r")
     ax.set_title(title)
     ax.set_axis_off()

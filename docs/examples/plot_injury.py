@@ -36,10 +36,8 @@ quick = bool(os.environ.get("SAFE_COEXISTENCE_QUICK"))
 # and a 1 kg link joined by a 20 kN/m spring.
 rotor, link, head, K_cov = 2.0, 1.0, 4.0, 25e3
 hit = impact(sigma=2e4, v=1.0, rotor_mass=rotor, link_mass=link, body_mass=head, K_cov=K_cov)
-print(
-    f"HIC {hit.hic:.3f} over {hit.hic_window_s[0] * 1e3:.1f}-{hit.hic_window_s[1] * 1e3:.1f} ms, "
-    f"peak force {hit.peak_force:.1f} N, impulse {hit.impulse:.2f} N s, {hit.contacts} contact phase(s)"
-)
+print(f"HIC {hit.hic:.3f} over {hit.hic_window_s[0] * 1e3:.1f}-{hit.hic_window_s[1] * 1e3:.1f} ms, "
+      f"peak force {hit.peak_force:.1f} N, impulse {hit.impulse:.2f} N s, {hit.contacts} contact phase(s)")
 
 # %%
 # ``h(sigma)`` and ``g(sigma)`` beside the two rigid limits: the link alone
@@ -48,10 +46,7 @@ sigmas = np.geomspace(1e2, 1e6, 12 if quick else 40)
 table = injury_table(sigmas, rotor_mass=rotor, link_mass=link, body_mass=head, K_cov=K_cov)
 limits = {
     "link alone": (hic_rigid(link, head, K_cov, 1.0), peak_force_rigid(link, head, K_cov, 1.0)),
-    "rotor + link": (
-        hic_rigid(rotor + link, head, K_cov, 1.0),
-        peak_force_rigid(rotor + link, head, K_cov, 1.0),
-    ),
+    "rotor + link": (hic_rigid(rotor + link, head, K_cov, 1.0), peak_force_rigid(rotor + link, head, K_cov, 1.0)),
 }
 for name, (h, g) in limits.items():
     print(f"rigid, {name}: HIC {h:.3f}, peak force {g:.1f} N at 1 m/s")
@@ -63,10 +58,8 @@ for name, (h, g) in limits.items():
 # time. The second contact is what sets the HIC at 10-100 N/m.
 for sigma in (1.0, 10.0, 100.0, 1e4, 1e6):
     r = impact(sigma, 1.0, rotor, link, head, K_cov)
-    print(
-        f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window_s[0]:.3f} s, "
-        f"{r.contacts} contact phase(s)"
-    )
+    print(f"sigma = {sigma:9.0f} N/m: HIC {r.hic:.3f} in the window from {r.hic_window_s[0]:.3f} s, "
+          f"{r.contacts} contact phase(s)")
 
 fig = Figure(figsize=(13, 3.5))
 axes = fig.subplots(1, 3)

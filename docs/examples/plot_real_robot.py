@@ -63,10 +63,8 @@ n = 6 if quick else 12
 grid = CGrid(model3.lowerPositionLimit, model3.upperPositionLimit, (n, n, n))
 atlas = ManipulatorDepthAtlas.build(model3, geometry3, cam, grid, cache_dir=False)
 occupied = c_obstacle(atlas, render_depth(cam, ball(2.0)), eps=0.02)
-print(
-    f"atlas: {atlas.n_entries} entries in {atlas.build_time_s:.1f} s; "
-    f"C-obstacle: {occupied.mean():.1%} of {grid.n_cells} cells"
-)
+print(f"atlas: {atlas.n_entries} entries in {atlas.build_time_s:.1f} s; "
+      f"C-obstacle: {occupied.mean():.1%} of {grid.n_cells} cells")
 
 # %%
 # The whole arm: 16 control points along the links, their clearance to the
@@ -94,10 +92,8 @@ def run(react: bool) -> tuple[np.ndarray, np.ndarray]:
 
 t, with_repulsion = run(True)
 _, without = run(False)
-print(
-    f"smallest clearance: {with_repulsion.min():.3f} m with repulsion, "
-    f"{without.min():.3f} m without"
-)
+print(f"smallest clearance: {with_repulsion.min():.3f} m with repulsion, "
+      f"{without.min():.3f} m without")
 
 fig, ax = plt.subplots(figsize=(6, 3.5))
 ax.plot(t, without, label="no repulsion")
