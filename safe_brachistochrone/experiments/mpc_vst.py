@@ -1,0 +1,300 @@
+"""MPC-VST on the comparison's joint: re-solved every period, simulated as the laws are.
+
+The loop (all SI units): every ``period`` s (50 Hz by default) the controller measures
+the joint's state, predicts it one period ahead under the plan being applied, and
+re-solves the horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`) from the
+predicted state, warm-started from that plan; the new plan takes over at the next
+period, so the solve has one period to finish. Between updates the plan's torque and
+stiffness are applied at the scenario's ``control_dt`` (zero-order hold) and the joint
+is integrated by RK4 at ``physics_dt``, the model of
+:func:`~safe_brachistochrone.experiments.one_joint.simulate_law`.
+
+*Fallback*: when a re-solve fails or takes longer than ``deadline`` (the period by
+default), the last plan's torque goes on being applied with the stiffness of V-VST,
+``sigma = clip(K / |qdot|)`` over the actuator's range; the fallbacks are counted.
+
+*The stiffness applied* is ``min(sigma_plan, K_k / |qdot|)`` (at least ``sigma_min``) at
+every control step: a plan made from a prediction is re-checked against the measured
+speed; how often this ceiling acts is counted.
+
+*Ground truth*: the injury ratio ``sigma |qdot| / K`` at every physics step.
+
+*Timing*: the time to enter the goal band (``reach_tol``, ``reach_speed``) and stay
+there; the like-for-like optimum (the safe brachistochrone of the same joint, range,
+capacity, rate bound and bound ``K``) is played open loop through the same simulator and
+timed by the same rule.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from safe_brachistochrone.control.mpc import MPCPlan, MPCProblem, person_bound
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.one_joint import CompareScenario, OneJointSetup
+from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury.safety import LinearSafety
+from safe_brachistochrone.ocp.problem import SafeBrachistochrone
+
+__all__ = ["MPCRun", "MPCSettings", "mpc_figures", "reference_ms", "simulate_mpc", "time_in_band"]
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """The MPC-VST controller.
+
+    Attributes:
+        period: control period of the re-solve, s.
+        N, substeps: the horizon's intervals and RK4 substeps.
+        margin: the plan's bound is ``margin K_k`` (the ceiling keeps ``K_k``).
+        deadline: a re-solve longer than this (s) is late; ``None``: the period.
+        person: the perceived C-obstacle ``(lo, hi)`` (rad) the bound tightens near, or
+            ``None`` (free motion).
+        near, near_fraction: the bound falls to ``near_fraction K`` within ``near`` rad
+            of the person (:func:`~safe_brachistochrone.control.mpc.person_bound`).
+        stop_horizon: no re-solve once the plan has less than this left, s.
+    """
+
+    period: float = 0.02
+    N: int = 16
+    substeps: int = 3
+    margin: float = 0.98
+    deadline: float | None = None
+    person: tuple[float, float] | None = None
+    near: float = 0.35
+    near_fraction: float = 0.5
+    stop_horizon: float = 0.04
+
+    def __post_init__(self) -> None:
+        if not (self.period > 0 and 0 < self.margin <= 1 and 0 < self.near_fraction <= 1):
+            raise InvalidInputError(
+                f"need period > 0, 0 < margin <= 1 and 0 < near_fraction <= 1, got "
+                f"{self.period} s, {self.margin} and {self.near_fraction}"
+            )
+
+
+@dataclass(frozen=True)
+class MPCRun:
+    """One MPC-VST motion: the log (at ``control_dt``) and its figures."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    sigma: np.ndarray
+    u: np.ndarray
+    injury: np.ndarray
+    T: float
+    max_injury_ratio: float
+    resolve_ms: np.ndarray
+    fallbacks: int
+    ceiling_acts: int
+    failures: int = 0
+    late: int = 0
+    extras: dict = field(default_factory=dict)
+
+
+def time_in_band(t: np.ndarray, q: np.ndarray, qdot: np.ndarray, qf: float, s: CompareScenario):
+    """The first time (s) after which the motion stays within ``reach_tol`` of ``qf`` at
+    speeds below ``reach_speed``; ``nan`` if it does not end there."""
+    inside = (np.abs(q - qf) <= s.reach_tol) & (np.abs(qdot) <= s.reach_speed)
+    if not inside[-1]:
+        return float("nan")
+    outside = np.flatnonzero(~inside)
+    return float(t[outside[-1] + 1]) if outside.size else float(t[0])
+
+
+def _rhs(x: np.ndarray, u: float, sigma: float, joint: VSAJoint) -> np.ndarray:
+    q, qd, th, thd = x
+    spring = sigma * (th - q)
+    return np.array(
+        [qd, (spring - joint.damping * qd) / joint.link_inertia, thd,
+         (u - spring) / joint.rotor_inertia]
+    )  # fmt: skip
+
+
+def _step(x, u, sigma, joint: VSAJoint, h: float, sub: int):
+    """``sub`` RK4 steps of ``h`` s under held ``(u, sigma)``: the end state and the largest
+    ``|qdot|`` at the substeps."""
+    fastest = abs(x[1])
+    for _ in range(sub):
+        k1 = _rhs(x, u, sigma, joint)
+        k2 = _rhs(x + 0.5 * h * k1, u, sigma, joint)
+        k3 = _rhs(x + 0.5 * h * k2, u, sigma, joint)
+        k4 = _rhs(x + h * k3, u, sigma, joint)
+        x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        fastest = max(fastest, abs(x[1]))
+    return x, fastest
+
+
+class _Controller:
+    """The stiffness and torque of MPC-VST at one control step, and its counters."""
+
+    def __init__(self, setup: OneJointSetup, settings: MPCSettings, problem: MPCProblem):
+        self.setup, self.settings, self.problem = setup, settings, problem
+        self.joint = setup.joint
+        self.K = setup.scenario.K_sigma
+        self.ceiling_acts = 0
+
+    def bound(self, q) -> np.ndarray:
+        st = self.settings
+        return person_bound(q, self.K, st.person, st.near, st.near_fraction)
+
+    def hold(self, x: np.ndarray, sigma: float) -> float:
+        """The rotor torque (N m) that holds the link at ``qf`` once the plan has ended: the
+        laws' cascade (a link-torque command ``J_l k_v (v_ref - qdot)``, ``v_ref`` the
+        approach ``approach_gain (qf - q)``, realised through the spring by the rotor loop)."""
+        s, j = self.setup.scenario, self.joint
+        q, qd, th, thd = x
+        wb = s.rotor_bandwidth
+        v_ref = s.approach_gain * (float(self.problem.qf) - q)
+        theta_ref = q + j.link_inertia * s.speed_gain * (v_ref - qd) / sigma
+        return j.rotor_inertia * (wb * wb * (theta_ref - th) + 2 * wb * (qd - thd)) + sigma * (
+            th - q
+        )
+
+    def act(self, x: np.ndarray, t: float, plan: MPCPlan, fallback: bool) -> tuple[float, float]:
+        """``(u (N m), sigma (N m/rad))`` applied at time ``t`` (module docstring)."""
+        j = self.joint
+        u, sigma = plan.controls_at(t)
+        speed = abs(float(x[1]))
+        K_here = float(self.bound(np.array([x[0]]))[0])
+        safe = K_here / speed if speed > 0 else j.sigma_max
+        if fallback:
+            sigma = safe
+        elif safe < sigma:
+            self.ceiling_acts += 1
+            sigma = safe
+        sigma = float(np.clip(sigma, j.sigma_min, j.sigma_max))
+        if t >= plan.t0 + plan.T:
+            u = self.hold(x, sigma)
+        limit = j.torque_max
+        if j.torque_per_stiffness is not None:
+            limit = min(limit, j.torque_per_stiffness * sigma)
+        return float(np.clip(u, -limit, limit)), sigma
+
+
+def _predict(ctrl: _Controller, x, t, plan, fallback, steps, h, sub):
+    """The state one period ahead under the controller's own actions (its model)."""
+    for k in range(steps):
+        u, sigma = ctrl.act(x, t + k * h * sub, plan, fallback)
+        x, _ = _step(x, u, sigma, ctrl.joint, h, sub)
+    return x
+
+
+def simulate_mpc(
+    setup: OneJointSetup, settings: MPCSettings | None = None, problem: MPCProblem | None = None
+) -> MPCRun:
+    """Drive the scenario's joint with MPC-VST (module docstring)."""
+    st = MPCSettings() if settings is None else settings
+    s, joint = setup.scenario, setup.joint
+    if problem is None:
+        problem = MPCProblem(joint, s.qf, st.N, st.substeps, st.period)
+    ctrl = _Controller(setup, st, problem)
+    deadline = st.period if st.deadline is None else st.deadline
+    x = np.array([s.q0, 0.0, s.q0, 0.0])
+    K_plan = lambda q: st.margin * ctrl.bound(q)  # noqa: E731
+    plan = problem.solve(x, joint.sigma_max, 0.0, K_plan(np.linspace(s.q0, s.qf, st.N + 1)))
+    if not plan.success:
+        raise InvalidInputError(f"the MPC's first (cold) solve failed: {plan.status}")
+    per = max(1, int(round(st.period / s.control_dt)))
+    sub = max(1, int(round(s.control_dt / s.physics_dt)))
+    h = s.control_dt / sub
+    steps = int(round(s.duration / s.control_dt))
+    log = np.zeros((steps + 1, 6))
+    times, fallback, pending, counts = [], False, None, {"failures": 0, "late": 0}
+    for k in range(steps + 1):
+        t = k * s.control_dt
+        if k % per == 0 and k > 0 and pending is not None:
+            plan, fallback = pending
+        if k % per == 0 and plan.t0 + plan.T - t > st.stop_horizon + st.period:
+            t_next = t + per * s.control_dt
+            x_pred = _predict(ctrl, x.copy(), t, plan, fallback, per, h, sub)
+            new = problem.solve(x_pred, plan.controls_at(t_next)[1], t_next,
+                                K_plan(plan.x[0]), warm=plan)  # fmt: skip
+            times.append(1e3 * new.solve_time_s)
+            late = new.solve_time_s > deadline
+            counts["failures"] += not new.success
+            counts["late"] += late and new.success
+            pending = (new, False) if new.success and not late else (plan, True)
+        u, sigma = ctrl.act(x, t, plan, fallback)
+        x_next, fastest = _step(x, u, sigma, joint, h, sub)
+        K_true = float(ctrl.bound(np.array([x[0]]))[0])
+        log[k] = (t, x[0], x[1], sigma, u, sigma * fastest / K_true)
+        x = x_next
+    t_log, q, qd, sig, u_log, inj = log.T
+    T = time_in_band(t_log, q, qd, s.qf, s)
+    upto = t_log <= (T if np.isfinite(T) else t_log[-1])
+    return MPCRun(
+        t=t_log, q=q, qdot=qd, sigma=sig, u=u_log, injury=inj, T=T,
+        max_injury_ratio=float(np.max(inj[upto])), resolve_ms=np.asarray(times),
+        fallbacks=counts["failures"] + counts["late"], ceiling_acts=ctrl.ceiling_acts,
+        failures=counts["failures"], late=counts["late"],
+    )  # fmt: skip
+
+
+def optimum_in_simulator(setup: OneJointSetup, N: int | None = None) -> tuple[float, float]:
+    """The like-for-like optimum: ``(T played through the simulator (s), T of the plan (s))``.
+
+    The safe brachistochrone of the same joint (its 10-100 % range, capacity and rate
+    bound) under ``sigma |qdot| <= K``, its torque and stiffness applied open loop at
+    ``control_dt``, then the hold of MPC-VST at ``qf``; timed by :func:`time_in_band`.
+    """
+    s, joint = setup.scenario, setup.joint
+    sol = SafeBrachistochrone(joint, LinearSafety(s.K_sigma), s.q0, s.qf, N=N or s.N).solve()
+    t_nodes, u_k = np.asarray(sol.t), np.atleast_1d(np.asarray(sol.u))
+    sig_nodes = np.asarray(sol.sigma).reshape(-1)
+    problem = MPCProblem(joint, s.qf, N=4, substeps=1)  # only its hold is used
+    ctrl = _Controller(setup, MPCSettings(), problem)
+    sub = max(1, int(round(s.control_dt / s.physics_dt)))
+    h = s.control_dt / sub
+    steps = int(round(s.duration / s.control_dt))
+    x = np.array([s.q0, 0.0, s.q0, 0.0])
+    log = np.zeros((steps + 1, 3))
+    for k in range(steps + 1):
+        t = k * s.control_dt
+        sigma = float(np.interp(t, t_nodes, sig_nodes))
+        if t < sol.T:
+            u = float(u_k[min(np.searchsorted(t_nodes, t, side="right") - 1, u_k.size - 1)])
+        else:
+            u = ctrl.hold(x, sigma)
+        log[k] = (t, x[0], x[1])
+        x, _ = _step(x, u, sigma, joint, h, sub)
+    return time_in_band(log[:, 0], log[:, 1], log[:, 2], s.qf, s), float(sol.T)
+
+
+def reference_ms(repeat: int = 20) -> float:
+    """A fixed reference computation (a 200 x 200 LU solve in numpy), median ms: the
+    machine's speed in the same run, to read re-solve times against."""
+    rng = np.random.default_rng(0)
+    A, b = rng.standard_normal((200, 200)) + 200 * np.eye(200), rng.standard_normal(200)
+    samples = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        np.linalg.solve(A, b)
+        samples.append(1e3 * (time.perf_counter() - start))
+    return float(np.median(samples))
+
+
+def mpc_figures(setup: OneJointSetup, settings: MPCSettings | None = None) -> dict:
+    """``compare --json``'s ``laws["MPC-VST"]``: the run against its like-for-like optimum."""
+    run = simulate_mpc(setup, settings)
+    T_opt, T_plan = optimum_in_simulator(setup)
+    ms = run.resolve_ms
+    return {
+        "T": run.T,
+        "T_opt": T_opt,
+        "T_opt_plan": T_plan,
+        "T_ratio": run.T / T_opt,
+        "max_injury_ratio": run.max_injury_ratio,
+        "resolve_ms_median": float(np.median(ms)) if ms.size else float("nan"),
+        "resolve_ms_p99": float(np.percentile(ms, 99)) if ms.size else float("nan"),
+        "resolves": int(ms.size),
+        "fallbacks": run.fallbacks,
+        "failed_resolves": run.failures,
+        "late_resolves": run.late,
+        "ceiling_acts": run.ceiling_acts,
+        "reference_ms": reference_ms(),
+    }
