@@ -61,6 +61,8 @@ class MPCPlan:
         success: the solver converged and the plan meets its constraints.
         status: the solver's return status.
         solve_time_s: wall-clock time of the solver call, s.
+        cpu_time_s: the process's CPU time in the solver call, s: its time on one core
+            when the machine is shared (one thread: ``OMP_NUM_THREADS=1``).
         z, lam_x, lam_g: the primal-dual point, for the next warm start.
     """
 
@@ -72,6 +74,7 @@ class MPCPlan:
     success: bool
     status: str
     solve_time_s: float
+    cpu_time_s: float
     z: np.ndarray
     lam_x: np.ndarray
     lam_g: np.ndarray
@@ -329,9 +332,9 @@ class MPCProblem:
         T_ref = float(z0[0])
         args["x0"] = np.clip(z0, self.lbx, self.ubx)
         args["p"] = np.concatenate([x0, [sigma0], K, [T_ref]])
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         out = solver(**args)
-        elapsed = time.perf_counter() - start
+        elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
         stats = solver.stats()
         z = np.asarray(out["x"]).ravel()
         g = np.asarray(out["g"]).ravel()
@@ -341,6 +344,7 @@ class MPCProblem:
         T, x, sigma, u = self.unpack(z)
         return MPCPlan(
             t0=float(t0), T=T, x=x, sigma=sigma, u=u, success=success,
-            status=str(stats.get("return_status", "unknown")), solve_time_s=elapsed, z=z,
+            status=str(stats.get("return_status", "unknown")), solve_time_s=elapsed,
+            cpu_time_s=cpu, z=z,
             lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
         )  # fmt: skip

@@ -70,6 +70,7 @@ import numpy as np
 from cforce.progress import track
 from safe_brachistochrone.control.laws import BlendedVST, StiffnessLaw
 from safe_brachistochrone.errors import SolverError
+from safe_brachistochrone.experiments.mpc_vst import mpc_figures
 from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
     LawRun,
@@ -108,6 +109,7 @@ class Comparison:
     gamma_sweep: list[dict] = field(default_factory=list)
     t_opt: np.ndarray | None = None
     sigma_opt: np.ndarray | None = None
+    mpc: dict | None = None
 
     def to_json(self) -> dict:
         """The JSON of ``safe-brachistochrone compare``.
@@ -119,7 +121,8 @@ class Comparison:
         sol = self.optimum
         return {
             "T_opt": self.T_opt,
-            "laws": {name: run.figures() for name, run in self.runs.items()},
+            "laws": {name: run.figures() for name, run in self.runs.items()}
+            | ({"MPC-VST": self.mpc} if self.mpc is not None else {}),
             "optimum": {
                 "T": self.T_opt,
                 "max_injury_ratio": float(
@@ -219,8 +222,12 @@ def compare_laws(
     arm: Arm | None = None,
     gamma_sweep: bool = True,
     progress: bool = False,
+    mpc: bool = True,
 ) -> Comparison:
     """Solve the optimum and drive every law (module docstring); laws named as the JSON's keys.
+
+    ``mpc`` also drives MPC-VST (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_figures`,
+    against its own like-for-like optimum) as ``laws["MPC-VST"]``.
 
     ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
     """
@@ -251,4 +258,5 @@ def compare_laws(
         gamma_sweep=_gamma_sweep(setup, laws, T_opt) if gamma_sweep else [],
         t_opt=t_opt,
         sigma_opt=sigma_opt,
+        mpc=mpc_figures(setup) if mpc else None,
     )

@@ -11,18 +11,20 @@ is integrated by RK4 at ``physics_dt``, the model of
 
 *Fallback*: when a re-solve fails or takes longer than ``deadline`` (the period by
 default), the last plan's torque goes on being applied with the stiffness of V-VST,
-``sigma = clip(K / |qdot|)`` over the actuator's range; the fallbacks are counted.
+``sigma = clip(K / v)`` over the actuator's range; the fallbacks are counted.
 
-*The stiffness applied* is ``min(sigma_plan, K_k / |qdot|)`` (at least ``sigma_min``) at
-every control step: a plan made from a prediction is re-checked against the measured
-speed; how often this ceiling acts is counted.
+*The stiffness applied* is ``min(sigma_plan, K_k / v)`` (at least ``sigma_min``) at
+every control step, ``v`` the measured ``|qdot|`` plus the most the link can speed up
+within the step (the spring at ``sigma_max``): a plan made from a prediction is
+re-checked against the measured speed; how often this ceiling acts is counted. The
+V-VST of the fallback uses the same ``v``.
 
 *Ground truth*: the injury ratio ``sigma |qdot| / K`` at every physics step.
 
 *Timing*: the time to enter the goal band (``reach_tol``, ``reach_speed``) and stay
 there; the like-for-like optimum (the safe brachistochrone of the same joint, range,
-capacity, rate bound and bound ``K``) is played open loop through the same simulator and
-timed by the same rule.
+capacity, rate bound and bound ``K``) is timed by the same rule on its own motion
+(:func:`like_for_like_optimum`).
 """
 
 from __future__ import annotations
@@ -39,7 +41,15 @@ from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import LinearSafety
 from safe_brachistochrone.ocp.problem import SafeBrachistochrone
 
-__all__ = ["MPCRun", "MPCSettings", "mpc_figures", "reference_ms", "simulate_mpc", "time_in_band"]
+__all__ = [
+    "MPCRun",
+    "MPCSettings",
+    "mpc_figures",
+    "reference_ms",
+    "like_for_like_optimum",
+    "simulate_mpc",
+    "time_in_band",
+]
 
 
 @dataclass(frozen=True)
@@ -50,7 +60,8 @@ class MPCSettings:
         period: control period of the re-solve, s.
         N, substeps: the horizon's intervals and RK4 substeps.
         margin: the plan's bound is ``margin K_k`` (the ceiling keeps ``K_k``).
-        deadline: a re-solve longer than this (s) is late; ``None``: the period.
+        deadline: a re-solve longer than this (s of CPU time: its time on one core) is
+            late; ``None``: the period.
         person: the perceived C-obstacle ``(lo, hi)`` (rad) the bound tightens near, or
             ``None`` (free motion).
         near, near_fraction: the bound falls to ``near_fraction K`` within ``near`` rad
@@ -89,6 +100,7 @@ class MPCRun:
     T: float
     max_injury_ratio: float
     resolve_ms: np.ndarray
+    resolve_wall_ms: np.ndarray
     fallbacks: int
     ceiling_acts: int
     failures: int = 0
@@ -159,7 +171,10 @@ class _Controller:
         """``(u (N m), sigma (N m/rad))`` applied at time ``t`` (module docstring)."""
         j = self.joint
         u, sigma = plan.controls_at(t)
-        speed = abs(float(x[1]))
+        # The speed this step can reach: |qdot| plus the largest link acceleration (the
+        # spring at sigma_max) over one control step, so the bound holds within the step.
+        accel = (j.sigma_max * abs(x[2] - x[0]) + j.damping * abs(x[1])) / j.link_inertia
+        speed = abs(float(x[1])) + self.setup.scenario.control_dt * accel
         K_here = float(self.bound(np.array([x[0]]))[0])
         safe = K_here / speed if speed > 0 else j.sigma_max
         if fallback:
@@ -214,8 +229,8 @@ def simulate_mpc(
             x_pred = _predict(ctrl, x.copy(), t, plan, fallback, per, h, sub)
             new = problem.solve(x_pred, plan.controls_at(t_next)[1], t_next,
                                 K_plan(plan.x[0]), warm=plan)  # fmt: skip
-            times.append(1e3 * new.solve_time_s)
-            late = new.solve_time_s > deadline
+            times.append((1e3 * new.cpu_time_s, 1e3 * new.solve_time_s))
+            late = new.cpu_time_s > deadline
             counts["failures"] += not new.success
             counts["late"] += late and new.success
             pending = (new, False) if new.success and not late else (plan, True)
@@ -229,40 +244,27 @@ def simulate_mpc(
     upto = t_log <= (T if np.isfinite(T) else t_log[-1])
     return MPCRun(
         t=t_log, q=q, qdot=qd, sigma=sig, u=u_log, injury=inj, T=T,
-        max_injury_ratio=float(np.max(inj[upto])), resolve_ms=np.asarray(times),
+        max_injury_ratio=float(np.max(inj[upto])),
+        resolve_ms=np.asarray(times).reshape(-1, 2)[:, 0],
+        resolve_wall_ms=np.asarray(times).reshape(-1, 2)[:, 1],
         fallbacks=counts["failures"] + counts["late"], ceiling_acts=ctrl.ceiling_acts,
         failures=counts["failures"], late=counts["late"],
     )  # fmt: skip
 
 
-def optimum_in_simulator(setup: OneJointSetup, N: int | None = None) -> tuple[float, float]:
-    """The like-for-like optimum: ``(T played through the simulator (s), T of the plan (s))``.
+def like_for_like_optimum(setup: OneJointSetup, N: int | None = None) -> tuple[float, float]:
+    """The like-for-like optimum: ``(T in the goal band (s), T of the plan (s))``.
 
     The safe brachistochrone of the same joint (its 10-100 % range, capacity and rate
-    bound) under ``sigma |qdot| <= K``, its torque and stiffness applied open loop at
-    ``control_dt``, then the hold of MPC-VST at ``qf``; timed by :func:`time_in_band`.
+    bound) under ``sigma |qdot| <= K``, timed by :func:`time_in_band` on its own motion
+    (the simulator's model, at the re-check's resolution). Played open loop through the
+    simulator instead, it drifts from the plan, and its tail is the cascade's, not the
+    optimum's.
     """
-    s, joint = setup.scenario, setup.joint
-    sol = SafeBrachistochrone(joint, LinearSafety(s.K_sigma), s.q0, s.qf, N=N or s.N).solve()
-    t_nodes, u_k = np.asarray(sol.t), np.atleast_1d(np.asarray(sol.u))
-    sig_nodes = np.asarray(sol.sigma).reshape(-1)
-    problem = MPCProblem(joint, s.qf, N=4, substeps=1)  # only its hold is used
-    ctrl = _Controller(setup, MPCSettings(), problem)
-    sub = max(1, int(round(s.control_dt / s.physics_dt)))
-    h = s.control_dt / sub
-    steps = int(round(s.duration / s.control_dt))
-    x = np.array([s.q0, 0.0, s.q0, 0.0])
-    log = np.zeros((steps + 1, 3))
-    for k in range(steps + 1):
-        t = k * s.control_dt
-        sigma = float(np.interp(t, t_nodes, sig_nodes))
-        if t < sol.T:
-            u = float(u_k[min(np.searchsorted(t_nodes, t, side="right") - 1, u_k.size - 1)])
-        else:
-            u = ctrl.hold(x, sigma)
-        log[k] = (t, x[0], x[1])
-        x, _ = _step(x, u, sigma, joint, h, sub)
-    return time_in_band(log[:, 0], log[:, 1], log[:, 2], s.qf, s), float(sol.T)
+    s = setup.scenario
+    sol = SafeBrachistochrone(setup.joint, LinearSafety(s.K_sigma), s.q0, s.qf, N=N or s.N).solve()
+    t, q, qd = (np.asarray(a, dtype=float).reshape(-1) for a in (sol.t, sol.q, sol.qdot))
+    return time_in_band(t, q, qd, s.qf, s), float(sol.T)
 
 
 def reference_ms(repeat: int = 20) -> float:
@@ -281,8 +283,8 @@ def reference_ms(repeat: int = 20) -> float:
 def mpc_figures(setup: OneJointSetup, settings: MPCSettings | None = None) -> dict:
     """``compare --json``'s ``laws["MPC-VST"]``: the run against its like-for-like optimum."""
     run = simulate_mpc(setup, settings)
-    T_opt, T_plan = optimum_in_simulator(setup)
-    ms = run.resolve_ms
+    T_opt, T_plan = like_for_like_optimum(setup)
+    ms, nan = run.resolve_ms, float("nan")
     return {
         "T": run.T,
         "T_opt": T_opt,
@@ -291,6 +293,8 @@ def mpc_figures(setup: OneJointSetup, settings: MPCSettings | None = None) -> di
         "max_injury_ratio": run.max_injury_ratio,
         "resolve_ms_median": float(np.median(ms)) if ms.size else float("nan"),
         "resolve_ms_p99": float(np.percentile(ms, 99)) if ms.size else float("nan"),
+        "resolve_wall_ms_median": float(np.median(run.resolve_wall_ms)) if ms.size else nan,
+        "resolve_wall_ms_p99": float(np.percentile(run.resolve_wall_ms, 99)) if ms.size else nan,
         "resolves": int(ms.size),
         "fallbacks": run.fallbacks,
         "failed_resolves": run.failures,

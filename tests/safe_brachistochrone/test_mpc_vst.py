@@ -1,0 +1,82 @@
+"""MPC-VST: its injury bound, its fallback, and its warm re-solve against a cold one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safe_brachistochrone.control.mpc import MPCProblem, person_bound
+from safe_brachistochrone.experiments.mpc_vst import MPCSettings, simulate_mpc, time_in_band
+from safe_brachistochrone.experiments.one_joint import CompareScenario, OneJointSetup
+from safe_brachistochrone.hardware.arm import load_arm
+
+# Injury ratios are sigma |qdot| / K from the simulator's state: the stiffness ceiling
+# makes them 1 at most up to the rounding of one division and one product.
+ROUNDING = 1e-9
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_arm()
+
+
+def _setup(arm, qf: float, K: float) -> OneJointSetup:
+    # A short, coarse run (physics at 0.5 ms): the bound is checked at every physics step.
+    return OneJointSetup(CompareScenario(qf=qf, K_sigma=K, duration=0.8, physics_dt=5e-4), arm)
+
+
+@pytest.mark.parametrize(("qf", "K"), [(1.1, 6.0), (1.25, 5.0)])
+def test_mpc_keeps_the_injury_bound_near_the_comparison(arm, qf, K):
+    """Goals and bounds around the comparison's (1.2 rad, 6 N m/s): the ratio stays <= 1
+    at every physics step, and the motion ends in the goal band."""
+    setup = _setup(arm, qf, K)
+    run = simulate_mpc(setup, MPCSettings(N=10, deadline=1e9))
+    assert run.max_injury_ratio <= 1.0 + ROUNDING
+    assert np.max(run.injury) <= 1.0 + ROUNDING
+    assert np.isfinite(run.T) and run.T < 0.8
+    assert run.resolve_ms.size > 5
+
+
+def test_fallback_when_every_resolve_is_late_keeps_the_bound(arm):
+    """A deadline no solve can meet: every re-solve counts as a fallback (V-VST on the last
+    plan), and the bound still holds."""
+    setup = _setup(arm, 1.2, 6.0)
+    run = simulate_mpc(setup, MPCSettings(N=10, deadline=0.0))
+    assert run.fallbacks == run.resolve_ms.size > 0
+    assert run.late == run.fallbacks - run.failures
+    assert run.max_injury_ratio <= 1.0 + ROUNDING
+
+
+def test_person_bound_tightens_within_near_of_the_person():
+    K = person_bound(np.array([0.0, 1.0, 1.175, 1.35, 1.4, 2.0]), 6.0, (1.35, 1.5), 0.35, 0.5)
+    np.testing.assert_allclose(K, [6.0, 6.0, 4.5, 3.0, 3.0, 6.0])
+    assert np.all(person_bound(np.array([1.4]), 6.0, None, 0.35, 0.5) == 6.0)
+
+
+def test_warm_resolve_matches_a_cold_solve_from_the_same_state(arm):
+    """From a state 1 % slower than the plan's at 40 ms, the warm IPOPT re-solve and a cold
+    one reach the same remaining time: IPOPT's tolerance is 1e-6, but the two start from
+    different points of a problem with local minima of the stiffness profile, so they are
+    held to 0.5 % of T (measured: below 0.1 %)."""
+    joint = arm.vsa_joint(0)
+    problem = MPCProblem(joint, 1.2, N=10)
+    plan = problem.solve(np.zeros(4), joint.sigma_max, 0.0, 6.0)
+    assert plan.success
+    nodes = plan.t0 + np.linspace(0.0, plan.T, plan.N + 1)
+    x = np.array([np.interp(0.04, nodes, row) for row in plan.x]) * [1, 0.99, 1, 0.99]
+    sigma = plan.controls_at(0.04)[1]
+    warm = problem.solve(x, sigma, 0.04, 6.0, warm=plan)
+    cold = problem.solve(x, sigma, 0.04, 6.0)
+    assert warm.success and cold.success
+    assert abs(warm.T - cold.T) <= 5e-3 * cold.T
+    # the plan meets the injury bound at its nodes (K = 6 N m/s, to the solver's FEASIBLE)
+    assert np.max(np.abs(warm.sigma * warm.x[1])) <= 6.0 * (1 + 1e-3)
+
+
+def test_time_in_band_is_the_entry_into_the_band_it_stays_in():
+    s = CompareScenario()
+    t = np.arange(6) * 0.1
+    q = np.array([0.0, 1.195, 1.3, 1.199, 1.2, 1.2])
+    qd = np.zeros(6)
+    assert time_in_band(t, q, qd, 1.2, s) == pytest.approx(0.3)
+    assert np.isnan(time_in_band(t, q[::-1], qd, 1.2, s))
