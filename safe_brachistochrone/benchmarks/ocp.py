@@ -5,13 +5,19 @@ Each figure is printed beside a plain formulation measured in the same run
 warm SQP), and their ratio. Goals: cold one-joint solve <= 0.3 s,
 warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 ``cold_s``, ``cold_plain_s``, ``warm_s``, ``warm_speedup_vs_cold`` and
-``warm_T_rel_diff_vs_ipopt`` repeat the one-joint figures under short names
-(the warm re-solve from node N / 10 of the cold solution; its T against IPOPT's
-from the same state). The ``resolve_perturbed_*`` figures repeat the re-solve from
-that state with link and rotor 1 % slower than planned, off the previous optimum,
-and the ``resolve_near_*`` ones from 0.01 % slower (within
-``SafeBrachistochrone.ON_PATH``, so the previous multipliers are kept), each beside
-a cold IPOPT re-solve from the same state; ``arm_resolve_*`` the arm's
+``warm_T_rel_diff_vs_ipopt`` repeat the one-joint figures under short names: the
+warm re-solve off the plan (the perturbed state below) against a cold IPOPT re-solve
+from that state, and its T against IPOPT's; ``warm_on_plan_*`` the re-solve from node
+N / 10 of the cold solution itself (0 SQP steps: the rest of the plan is optimal).
+``mpc_*``: MPC-VST's own horizon (N = 16), its warm IPOPT re-solve from a state 1 %
+slower than its plan against a cold solve from that state, in CPU ms (one core) and
+wall ms, beside a fixed reference computation (``mpc_reference_ms``) of the same run.
+The ``resolve_perturbed_*`` figures repeat the re-solve from node N / 10 with link and
+rotor 1 % slower than planned, off the previous optimum (1 % is a stated size, not yet
+derived from the closed loop's measurement and model errors), and the
+``resolve_near_*`` ones from 0.01 % slower (within ``SafeBrachistochrone.ON_PATH``,
+so the previous multipliers are kept), each beside a cold IPOPT re-solve from the
+same state; ``arm_resolve_*`` the arm's
 warm re-solve from node 10 of its solution, beside IPOPT warm-started there.
 ``family_*``: a family of seeded one-joint problems nobody tuned (:func:`family_problems`:
 fixed and variable stiffness, ideal and McKibben-coupled, long motions over many
@@ -30,6 +36,8 @@ from dataclasses import replace
 import numpy as np
 
 from cforce.benchmarks.kit import median_time
+from safe_brachistochrone.control.mpc import MPCProblem
+from safe_brachistochrone.experiments.mpc_vst import reference_ms
 from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import ISO15066Safety, LinearSafety
@@ -94,12 +102,39 @@ def _joint(quick: bool) -> dict:
     out["resolve_speedup_vs_cold_plain"] = (
         out["resolve_cold_plain_ipopt_s"] / out["resolve_warm_sqp_s"]
     )
-    # Short names: cold IPOPT solve, its plain (unexpanded) baseline, warm SQP re-solve.
+    # Short names: cold IPOPT solve, its plain (unexpanded) baseline, and the warm SQP
+    # re-solve from the perturbed state (off the plan, as a controller measures it)
+    # against a cold IPOPT re-solve from that state; the on-plan figure as warm_on_plan_*.
     out["cold_s"] = cold_s
     out["cold_plain_s"] = plain_s
-    out["warm_s"] = out["resolve_warm_sqp_s"]
-    out["warm_speedup_vs_cold"] = cold_s / out["warm_s"]
-    out["warm_T_rel_diff_vs_ipopt"] = out["resolve_T_rel_diff_sqp_vs_ipopt"]
+    out["warm_s"] = out["resolve_perturbed_warm_sqp_s"]
+    out["warm_speedup_vs_cold"] = out["resolve_perturbed_speedup_vs_cold_resolve"]
+    out["warm_on_plan_s"] = out["resolve_warm_sqp_s"]
+    out["warm_on_plan_speedup_vs_cold_solve"] = cold_s / out["resolve_warm_sqp_s"]
+    out["warm_T_rel_diff_vs_ipopt"] = out["resolve_perturbed_T_rel_diff_sqp_vs_ipopt"]
+    return out
+
+
+def _mpc(quick: bool) -> dict:
+    """MPC-VST's horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`, N = 16, the
+    comparison's joint and bound): the warm re-solve from 40 ms into its plan with link and
+    rotor 1 % slower, beside a cold solve from the same state; CPU (one core) and wall ms."""
+    joint = load_arm().vsa_joint(0)
+    problem = MPCProblem(joint, 1.2, N=16)
+    plan = problem.solve(np.zeros(4), joint.sigma_max, 0.0, 6.0)
+    nodes = np.linspace(0.0, plan.T, plan.N + 1)
+    x = np.array([np.interp(0.04, nodes, row) for row in plan.x]) * [1.0, 0.99, 1.0, 0.99]
+    sigma = plan.controls_at(0.04)[1]
+    runs = {"warm": [], "cold": []}
+    for _ in range(2 if quick else 7):
+        runs["warm"].append(problem.solve(x, sigma, 0.04, 6.0, warm=plan))
+        runs["cold"].append(problem.solve(x, sigma, 0.04, 6.0))
+    out = {"mpc_N": problem.N, "mpc_resolve_success": all(r.success for r in runs["warm"])}
+    for kind, sols in runs.items():
+        out[f"mpc_{kind}_cpu_ms"] = float(np.median([1e3 * r.cpu_time_s for r in sols]))
+        out[f"mpc_{kind}_wall_ms"] = float(np.median([1e3 * r.solve_time_s for r in sols]))
+    out["mpc_warm_speedup_vs_cold"] = out["mpc_cold_cpu_ms"] / out["mpc_warm_cpu_ms"]
+    out["mpc_reference_ms"] = reference_ms()
     return out
 
 
@@ -192,7 +227,7 @@ def _family(quick: bool) -> dict:
 
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring (the arm left out when ``quick``)."""
-    out = _joint(quick) | _family(quick)
+    out = _joint(quick) | _family(quick) | _mpc(quick)
     if not quick:
         out |= _arm()
     return out
