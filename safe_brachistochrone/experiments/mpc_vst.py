@@ -30,7 +30,7 @@ capacity, rate bound and bound ``K``) is timed by the same rule on its own motio
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -89,7 +89,14 @@ class MPCSettings:
 
 @dataclass(frozen=True)
 class MPCRun:
-    """One MPC-VST motion: the log (at ``control_dt``) and its figures."""
+    """One MPC-VST motion: the log (at ``control_dt``) and its figures.
+
+    ``injury`` is the largest ``sigma |qdot| / K_k`` within each control step (at its
+    physics steps); ``T`` the time into the goal band (:func:`time_in_band`), s;
+    ``resolve_ms`` and ``resolve_wall_ms`` the CPU and wall-clock time of each re-solve,
+    ms; ``fallbacks = failures + late`` periods run on V-VST and the last plan;
+    ``ceiling_acts`` the control steps where the stiffness cap lowered the plan's.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -105,7 +112,6 @@ class MPCRun:
     ceiling_acts: int
     failures: int = 0
     late: int = 0
-    extras: dict = field(default_factory=dict)
 
 
 def time_in_band(t: np.ndarray, q: np.ndarray, qdot: np.ndarray, qf: float, s: CompareScenario):
