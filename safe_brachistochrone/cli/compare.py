@@ -60,6 +60,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-sweep", action="store_true", help="skip the sweep over the blended law's gamma"
     )
+    parser.add_argument(
+        "--no-mpc", action="store_true", help='skip MPC-VST (laws["MPC-VST"] left out)'
+    )
 
 
 def run(args: argparse.Namespace) -> None:
@@ -71,7 +74,9 @@ def run(args: argparse.Namespace) -> None:
         duration=args.duration,
         physics_dt=args.physics_dt,
     )
-    comparison = compare_laws(scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet)
+    comparison = compare_laws(
+        scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet, mpc=not args.no_mpc
+    )
     out = comparison.to_json()
     if args.plot:
         out["plots"] = [str(p) for p in plot_comparison(comparison, args.plot)]

@@ -30,9 +30,14 @@ def comparison():
 
 def test_json_shape(comparison):
     out = comparison.to_json()
-    assert set(out["laws"]) == set(LAWS)
+    assert set(out["laws"]) == {*LAWS, "MPC-VST"}
     for name in LAWS:
         assert set(out["laws"][name]) >= {"T", "T_ratio", "max_injury_ratio", "sigma_rms_dev"}
+    mpc = out["laws"]["MPC-VST"]
+    assert set(mpc) >= {"T", "T_opt", "T_ratio", "max_injury_ratio", "fallbacks"}
+    assert set(mpc) >= {"resolve_ms_median", "resolve_ms_p99"}
+    # MPC-VST keeps the bound at every physics step, late or failed re-solves included
+    assert mpc["max_injury_ratio"] <= 1.0 + 1e-9  # rounding of sigma |qdot| / K
     json.dumps(out)  # plain numbers only
 
 
@@ -131,6 +136,7 @@ def test_command_json(capsys):
             "--N",
             "20",
             "--no-sweep",
+            "--no-mpc",
             "--duration",
             "2.0",
             "--physics-dt",
