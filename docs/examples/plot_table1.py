@@ -48,7 +48,7 @@ for sentence in pattern_sentences(figures):
 scenario = CompareScenario(N=40, physics_dt=1e-3) if quick else CompareScenario()
 # (quick: two laws, whose own optimum they share, and fewer intervals)
 only = ("V-VST", "blended") if quick else None
-comparison = compare_laws(scenario, gamma_sweep=not quick, only=only)
+comparison = compare_laws(scenario, gamma_sweep=not quick, only=only, mpc=not quick)
 print(f"T*({comparison.ideal.label}) = {comparison.T_opt_ideal:.3f} s")
 for name, run in comparison.runs.items():
     print(f"{name:24s} T/T* = {run.T_ratio:5.2f}   max injury ratio = {run.max_injury_ratio:4.2f}")

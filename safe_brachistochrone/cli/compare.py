@@ -67,14 +67,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the cascade's final approach: ptos (time-optimal, default) or linear (the "
         "earlier 6 1/s approach)",
     )
-    parser.add_argument(
-        "--no-sweep", action="store_true", help="skip the sweep over the blended law's gamma"
-    )
-    parser.add_argument(
-        "--no-filter",
-        action="store_true",
-        help="run without the safety filter between the laws and the joint (the ablation)",
-    )
+    for flag, text in (
+        ("--no-sweep", "skip the sweep over the blended law's gamma"),
+        ("--no-filter", "run without the safety filter between the laws and the joint"),
+        ("--no-mpc", 'skip MPC-VST (laws["MPC-VST"] left out)'),
+    ):
+        parser.add_argument(flag, action="store_true", help=text)
 
 
 def run(args: argparse.Namespace) -> None:
@@ -88,7 +86,9 @@ def run(args: argparse.Namespace) -> None:
         safety_filter=FilterSettings(enabled=not args.no_filter),
         approach=Approach.parse(args.approach),
     )
-    comparison = compare_laws(scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet)
+    comparison = compare_laws(
+        scenario, gamma_sweep=not args.no_sweep, progress=not args.quiet, mpc=not args.no_mpc
+    )
     out = comparison.to_json()
     if args.plot:
         out["plots"] = [str(p) for p in plot_comparison(comparison, args.plot)]

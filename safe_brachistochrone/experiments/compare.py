@@ -80,6 +80,7 @@ import numpy as np
 from cforce.progress import track
 from safe_brachistochrone.control.laws import BlendedVST, StiffnessLaw
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.mpc_vst import mpc_figures
 from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
     Controller,
@@ -204,6 +205,8 @@ class Comparison:
         ideal, capacity: the ideal actuator's and the McKibben pair's problems over the
             whole range (the gap's yardsticks).
         gamma_sweep: the blended law's ``gamma`` sweep (module docstring).
+        mpc: MPC-VST's figures
+            (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_figures`), or ``None``.
     """
 
     scenario: CompareScenario
@@ -214,6 +217,7 @@ class Comparison:
     ideal: OptimumProblem
     capacity: OptimumProblem
     gamma_sweep: list[dict] = field(default_factory=list)
+    mpc: dict | None = None
 
     def own(self, name: str) -> OptimumRun:
         """The own optimum of the run ``name``."""
@@ -246,7 +250,8 @@ class Comparison:
         return {
             "T_opt_ideal": self.T_opt_ideal,
             "T_opt_ideal_problem": self.ideal.label,
-            "laws": {name: self.record(name) for name in self.runs},
+            "laws": {name: self.record(name) for name in self.runs}
+            | ({"MPC-VST": self.mpc} if self.mpc is not None else {}),
             "optima": {k: o.figures(s.K_sigma) for k, o in self.optima.items()},
             "gamma_sweep": self.gamma_sweep,
             "scenario": _scenario_json(s, self.joint),
@@ -326,6 +331,20 @@ def _gamma_sweep(setup: OneJointSetup, laws: dict[str, StiffnessLaw], T_own: flo
     return sweep
 
 
+def _mpc_record(setup: OneJointSetup, optima: dict, capacity, ideal) -> dict:
+    """MPC-VST's record against its like-for-like optimum (the whole range with the
+    McKibben capacity, the comparison's own, timed by the same clock)."""
+    own, T_ideal = optima[capacity.label], optima[ideal.label].T
+    record = mpc_figures(setup, optimum=(own.T, float(own.solution.T)))
+    return record | {
+        "T_opt_problem": capacity.label,
+        "T_opt_solver": float(own.solution.T),
+        "T_opt_error_s": own.solution.T_error_s,
+        "T_ratio_ideal": record["T"] / T_ideal,
+        "gap": gap_breakdown(record["T"], own.T, own.T, T_ideal),
+    }
+
+
 def compare_laws(
     scenario: CompareScenario | None = None,
     arm: Arm | None = None,
@@ -333,11 +352,15 @@ def compare_laws(
     progress: bool = False,
     extra: tuple[LawJob, ...] = (),
     only: tuple[str, ...] | None = None,
+    mpc: bool = True,
 ) -> Comparison:
     """Drive every law and solve its own optimum (module docstring); laws named as the JSON's
     keys. ``extra`` adds controllers (each with the problem of its own optimum); ``only``
     keeps the laws (and ``extra`` controllers) so named, with their runs with the vision
     failed; ``None`` keeps all.
+
+    ``mpc`` also drives MPC-VST (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_figures`,
+    against its own like-for-like optimum) as ``laws["MPC-VST"]``.
 
     ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
 
@@ -370,7 +393,9 @@ def compare_laws(
     }
     runs = {}
     for job in track(jobs, "laws", "run") if progress else jobs:
-        run = simulate_controller(setup, job.controller, job.name, vision=job.vision)
+        run = simulate_controller(
+            setup, job.controller, job.name, vision=job.vision, safety=setup.safety_stage()
+        )
         own = optima[job.problem.label]
         t_opt = np.asarray(own.solution.t, dtype=float)
         sigma_opt = np.asarray(own.solution.sigma, dtype=float).reshape(-1)
@@ -382,4 +407,7 @@ def compare_laws(
     sweep = (
         _gamma_sweep(setup, all_laws, optima[problems["blended"].label].T) if gamma_sweep else []
     )
-    return Comparison(scenario, setup.joint, runs, problems, optima, ideal, capacity, sweep)
+    figures_mpc = _mpc_record(setup, optima, capacity, ideal) if mpc else None
+    return Comparison(
+        scenario, setup.joint, runs, problems, optima, ideal, capacity, sweep, figures_mpc
+    )

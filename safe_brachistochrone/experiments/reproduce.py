@@ -74,6 +74,7 @@ class Settings:
     table1_columns: tuple[str, ...] = ("MAX", "MIN", "V-VST", "CF-VSTa", "CF-VSTb")
     campaign_n: int = 12
     closed_loop_quick: bool = False
+    compare_mpc: bool = True
 
     @classmethod
     def quick(cls) -> Settings:
@@ -86,6 +87,7 @@ class Settings:
             arm_N=30,
             campaign_n=4,
             closed_loop_quick=True,
+            compare_mpc=False,
         )
 
 
@@ -320,7 +322,7 @@ def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
 def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
     """Every law against the safe brachistochrone's optimum."""
     sec = Section("compare", "The stiffness laws against the optimum (Section IV)")
-    comparison = compare_laws(progress=progress)
+    comparison = compare_laws(progress=progress, mpc=settings.compare_mpc)
     sec.figures += [Path(p) for p in plot_comparison(comparison, out)]
     data = comparison.to_json()
     sec.results = data

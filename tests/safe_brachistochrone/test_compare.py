@@ -187,7 +187,7 @@ def comparison():
 @pytest.mark.slow
 def test_json_names_each_optimum_by_its_problem(comparison):
     out = comparison.to_json()
-    assert set(out["laws"]) == set(LAWS)
+    assert set(out["laws"]) == {*LAWS, "MPC-VST"}
     assert out["T_opt_ideal_problem"] == "10-100 %, ideal actuator"
     problems = {
         "MAX": "fixed 100 %, McKibben capacity",
@@ -261,7 +261,7 @@ def test_plot(comparison, tmp_path):
 
 @pytest.mark.slow
 def test_command_json(capsys):
-    code = main(["compare", "--json", "--quiet", "--no-sweep", "--physics-dt", "1e-3"])
+    code = main(["compare", "--json", "--quiet", "--no-sweep", "--no-mpc", "--physics-dt", "1e-3"])
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     assert out["T_opt_ideal"] > 0
@@ -285,3 +285,12 @@ def test_only_refuses_a_law_it_does_not_know():
         compare_laws(CompareScenario(), only=("V-VTS",), gamma_sweep=False)
     with pytest.raises(ValueError, match="leaves out the blended law"):
         compare_laws(CompareScenario(), only=("MAX",))
+
+
+@pytest.mark.slow
+def test_mpc_vst_record(comparison):
+    mpc = comparison.to_json()["laws"]["MPC-VST"]
+    assert set(mpc) >= {"T", "T_opt", "T_ratio", "max_injury_ratio", "fallbacks"}
+    assert set(mpc) >= {"resolve_ms_median", "resolve_ms_p99"}
+    # MPC-VST keeps the bound at every physics step, late or failed re-solves included.
+    assert mpc["max_injury_ratio"] <= 1.0 + 1e-9  # rounding of sigma |qdot| / K
