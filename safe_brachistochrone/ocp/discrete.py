@@ -57,6 +57,17 @@ def check_settings(N, substeps, regularization: float, T_max: float) -> None:
         raise InvalidInputError(f"T_max must be positive, got {T_max!r} s")
 
 
+SEGMENT_OMEGA_H = 0.5
+"""Largest ``omega_max h`` of one Hermite-Simpson segment (see ``_pick_segments``)."""
+
+
+def _count(segments) -> int:
+    """``segments`` as a positive int, or :class:`InvalidInputError` naming it."""
+    if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 1:
+        raise InvalidInputError(f"segments must be a positive integer, got {segments!r}")
+    return int(segments)
+
+
 def as_angles(name: str, value, n: int) -> np.ndarray:
     """``value`` as ``n`` finite floats, else :class:`InvalidInputError` naming ``name``."""
     arr = np.atleast_1d(np.asarray(value, dtype=float))
@@ -83,7 +94,9 @@ class DiscreteProblem:
     """Largest deviation of a re-solve's state from its warm start (relative to the state
     scales) for which the warm start's multipliers are kept."""
 
-    def __init__(self, plant: Plant, q0, qf, N: int, substeps, regularization, T_max, tol):
+    def __init__(
+        self, plant: Plant, q0, qf, N: int, substeps, regularization, T_max, tol, segments=None
+    ):
         check_settings(N, substeps, regularization, T_max)
         self.plant = plant
         n = plant.n
@@ -93,6 +106,7 @@ class DiscreteProblem:
         self.substeps = 4
         self.T_lower, self._binding = self._time_lower_bound(self.q0, self.qf)
         self.substeps = self._pick_substeps() if substeps is None else substeps
+        self.segments = self._pick_segments() if segments is None else _count(segments)
         self._nlps: dict[StartKind, NLP] = {}
         self._solvers: dict[tuple[StartKind, SolverProfile, bool], ca.Function] = {}
         self._fine = None
@@ -115,6 +129,22 @@ class DiscreteProblem:
             min(4, math.ceil(400 / self.N)),
         )
         return max(2, need + need % 2)
+
+    def _pick_segments(self) -> int:
+        """Hermite-Simpson segments per interval: the fewest with ``omega_max h_s <= 0.5``
+        on the guess's grid (1 for multiple shooting, which uses substeps). The cold solve
+        refines the mesh from there where the re-check asks for it (seen: the guess's
+        ``T`` 1.8-2 times the optimum's, and 0.2-0.25 needed on the optimum's grid)."""
+        if self.plant.scheme is not Scheme.HERMITE_SIMPSON:
+            return 1
+        T_guess = self.guess_profile(self.q0, self.qf)[0]
+        return max(1, math.ceil(self.plant.omega_max * T_guess / self.N / SEGMENT_OMEGA_H))
+
+    def set_segments(self, segments: int) -> None:
+        """Re-mesh the collocation with ``segments`` per interval (the NLPs are rebuilt)."""
+        self.segments = _count(segments)
+        self._nlps.clear()
+        self._solvers.clear()
 
     # -- bounds known before solving -------------------------------------------------
     def _hold_gravity_or_raise(self, q0: np.ndarray, qf: np.ndarray, u_lim: np.ndarray) -> None:
@@ -177,7 +207,15 @@ class DiscreteProblem:
             n_params = self.plant.safety.size1_in(2)
             with BUILD_LOCK:
                 self._nlps[start] = transcribe(
-                    self.plant, self.N, start, self.substeps, self.rho, x_scale, T_scale, n_params
+                    self.plant,
+                    self.N,
+                    start,
+                    self.substeps,
+                    self.rho,
+                    x_scale,
+                    T_scale,
+                    n_params,
+                    self.segments,
                 )
         return self._nlps[start]
 
@@ -190,9 +228,12 @@ class DiscreteProblem:
             nlp = self.nlp(start)
             # MUMPS's pivot tolerance: 1e-2 for the arm's collocation (at the default
             # 1e-6 IPOPT crawled for thousands of iterations); the default for the one
-            # joint (1e-2 made each of its iterations 10 times slower).
+            # joint (1e-2 made each of its iterations 10 times slower). The arm's cold
+            # solve with a monotone barrier: the adaptive one took 116 iterations where
+            # the monotone took 36, to the same T, on a seeded motion of the arm.
             collocation = self.plant.scheme is Scheme.HERMITE_SIMPSON
-            opts = nlpsol_options(profile, self.tol, expand, 1e-2 if collocation else None)
+            pivtol = 1e-2 if collocation else None
+            opts = nlpsol_options(profile, self.tol, expand, pivtol, monotone=collocation)
             name = f"sb_{start.value}_{profile.value.replace('-', '_')}"
             with BUILD_LOCK:
                 self._solvers[key] = ca.nlpsol(name, profile.plugin, nlp.nlp, opts)
@@ -289,8 +330,9 @@ class DiscreteProblem:
             return lay.join(T, X, S, U)
         n = self.plant.n
         A = np.gradient(X[n : 2 * n], T / self.N, axis=1)
-        XM = 0.5 * (X[:, :-1] + X[:, 1:])
-        AM = 0.5 * (A[:, :-1] + A[:, 1:])
+        frac = np.arange(1, lay.inner + 1) / (lay.inner + 1)
+        XM = np.concatenate([(1 - f) * X[:, :-1] + f * X[:, 1:] for f in frac])
+        AM = np.concatenate([(1 - f) * A[:, :-1] + f * A[:, 1:] for f in frac])
         return lay.join(T, X, S, U, A, XM, AM)
 
     # -- bounds and parameters --------------------------------------------------------
@@ -333,7 +375,8 @@ class DiscreteProblem:
             else 1e-3 * self.guess_profile(self.q0, self.qf)[0]
         )
         free = (
-            [np.full((n, N + 1), np.inf), np.full((4 * n, N), np.inf), np.full((n, N), np.inf)]
+            [np.full((n, N + 1), np.inf)]
+            + [np.full((rows * lay.inner, N), np.inf) for rows in (4 * n, n)]
             if lay.collocation
             else []
         )

@@ -84,6 +84,7 @@ class SafeBrachistochrone(DiscreteProblem):
         *,
         _plant: Plant | None = None,
         _arm=None,
+        _segments: int | None = None,
     ) -> None:
         check_settings(N, substeps, regularization, T_max)
         self.joint, self.safety, self.arm, self.limit = joint, safety, _arm, None
@@ -97,7 +98,7 @@ class SafeBrachistochrone(DiscreteProblem):
             with BUILD_LOCK:
                 self.limit = safety.for_joint(joint)
                 _plant = joint_plant(joint, self.limit)
-        super().__init__(_plant, q0, qf, N, substeps, regularization, T_max, tol)
+        super().__init__(_plant, q0, qf, N, substeps, regularization, T_max, tol, _segments)
 
     @classmethod
     def for_arm(
@@ -113,6 +114,7 @@ class SafeBrachistochrone(DiscreteProblem):
         sigma_rate: bool = True,
         sigma_floor: float | None = None,
         substeps: int | None = None,
+        segments: int | None = None,
         regularization: float = 1e-4,
         T_max: float = 60.0,
         tol: float = 1e-8,
@@ -134,6 +136,13 @@ class SafeBrachistochrone(DiscreteProblem):
             sigma_floor: raise ``sigma_min`` to this fraction of ``sigma_max``, or ``None``.
             substeps: as for the constructor (the collocation scheme does not use them
                 but for the re-check's fine grid).
+            segments: Hermite-Simpson segments per interval, sharing its torque (the
+                stiffness is linear over the interval); ``None`` picks the fewest with
+                ``omega_max h <= 0.5`` per segment on the initial guess's ``T`` (refined by
+                the cold solve where the re-check asks for it),
+                ``omega_max`` the fastest rotor-link frequency at full stiffness. One
+                segment per interval left the rotors' oscillation unresolved (the re-check
+                found the node states 3-400 % off a finer integration at ``N = 100``).
             regularization: ``rho`` of the stiffness regularisation.
             T_max: longest acceptable motion, s.
             tol: IPOPT's tolerance.
@@ -150,8 +159,9 @@ class SafeBrachistochrone(DiscreteProblem):
                 sigma_floor=sigma_floor,
             )
         return cls(
-            None, safety, q0, qf, N, substeps, regularization, T_max, tol, _plant=plant, _arm=arm
-        )
+            None, safety, q0, qf, N, substeps, regularization, T_max, tol,
+            _plant=plant, _arm=arm, _segments=segments,
+        )  # fmt: skip
 
     def solve(
         self,

@@ -89,7 +89,7 @@ def previous_rest(problem: DiscreteProblem, warm: Solution, times: np.ndarray, c
     for block in (X, S, U, *extras):
         block[:, :c] = block[:, c : c + 1]
     if lay.collocation:
-        extras[1][:, :c] = X[:, c : c + 1]  # the collapsed midpoints at the node
+        extras[1][:, :c] = np.tile(X[:, c : c + 1], (lay.inner, 1))  # collapsed: at the node
     P = p[1 + N :].reshape(N + 1, -1).T.copy()
     P[:, :c] = P[:, c : c + 1]
     params = np.concatenate([p[:1], np.zeros(N), P.T.ravel()])
@@ -236,7 +236,7 @@ def _warm_guess(problem, x_init, sigma_init, warm: Solution, t0: float, solver: 
         extras = [np.array(e) for e in lay.extras(z_prev)]
         Xz[:, : c + 1] = x_init[:, None]  # the head takes the current state
         Sz[:, : c + 1] = sigma_init[:, None]
-        extras[1][:, :c] = x_init[:, None]
+        extras[1][:, :c] = np.tile(x_init[:, None], (lay.inner, 1))
         z0 = z_interp = lay.join(T_rest, Xz, Sz, Uz, *extras)
     elif lay.collocation:
         z0 = problem.join(lay, T_rest, X_i, S, U)

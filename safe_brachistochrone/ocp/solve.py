@@ -9,6 +9,7 @@ solve from rest at ``q0`` to rest at ``qf`` from the straight-line guess.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -108,6 +109,42 @@ def run_solver(
         failure="" if success else describe_failure(sol.violations, status, converged),
         warm=warm,
     )
+
+
+SEGMENT_ROUNDS = 2
+"""Re-solves on a finer collocation mesh after a converged solve fails its re-check."""
+
+
+def _finer_segments(segments: int, violations: dict) -> int:
+    """The segments per interval that bring the re-checked errors to half their
+    tolerances: Hermite-Simpson's state error falls as ``h^4``, the injury excess between
+    the enforced points as ``h^2``; at least one more, at most four times as many."""
+    factor = max(
+        (2 * violations["dynamics"] / CHECK_TOLERANCES["dynamics"]) ** 0.25,
+        (2 * violations["injury"] / CHECK_TOLERANCES["injury"]) ** 0.5,
+    )
+    return min(4 * segments, max(segments + 1, math.ceil(segments * factor)))
+
+
+def _solve_collocation(problem: DiscreteProblem, profile, expand, z0, bounds, params) -> Solution:
+    """The collocation's cold solve, its mesh refined while a converged solve fails the
+    re-check on the dynamics or the injury bound (from the coarser solve's nodes)."""
+    t_start = time.perf_counter()
+    sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    iterations = sol.iterations
+    for _ in range(SEGMENT_ROUNDS):
+        converged = sol.status == "Solve_Succeeded"
+        within = all(sol.violations[k] <= CHECK_TOLERANCES[k] for k in ("dynamics", "injury"))
+        if sol.success or not converged or within:
+            break
+        T, X, S, U = problem.nlp(StartKind.REST).layout.split(sol.warm.z)
+        problem.set_segments(_finer_segments(problem.segments, sol.violations))
+        nlp = problem.nlp(StartKind.REST)
+        z_fine = problem.join(nlp.layout, float(T), X, S, U) / nlp.scale
+        bounds = problem.bounds(StartKind.REST)
+        sol = run_solver(problem, StartKind.REST, profile, expand, z_fine, bounds, params)
+        iterations += sol.iterations
+    return replace(sol, iterations=iterations, solve_time_s=time.perf_counter() - t_start)
 
 
 CERTIFICATE_MARGIN = 0.005
@@ -294,8 +331,11 @@ def solve_cold(
       from the certified optimum at ``sigma_min`` (a variable-stiffness motion can be
       no slower than a fixed-stiffness one), and the faster success is returned.
 
-    Plants with gravity (the arm) are solved once from the guess. ``q0 == qf`` returns
-    :func:`at_rest` (``T = 0``).
+    The arm's collocation is solved from the guess, and its mesh refined (more
+    Hermite-Simpson segments per interval, up to :data:`SEGMENT_ROUNDS` times, each
+    re-solve from the coarser nodes) while a converged solve fails the re-check on the
+    dynamics or the injury bound; the problem keeps the finer mesh. ``q0 == qf``
+    returns :func:`at_rest` (``T = 0``).
 
     Raises:
         InfeasibleProblem: known before solving (the message names the binding
@@ -312,6 +352,8 @@ def solve_cold(
     params = problem.params(T_ref, problem.q0)
     plant = problem.plant
     t_start = time.perf_counter()
+    if problem.nlp(StartKind.REST).layout.collocation and profile is SolverProfile.IPOPT:
+        return _solve_collocation(problem, profile, expand, z0, bounds, params)
     if not guard or plant.gravity is not None or plant.n != 1 or profile is not SolverProfile.IPOPT:
         return run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
     if np.all(plant.sigma_min == plant.sigma_max):

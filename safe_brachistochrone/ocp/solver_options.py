@@ -10,9 +10,13 @@ from __future__ import annotations
 from safe_brachistochrone.ocp.modes import SolverProfile
 
 
-def ipopt_options(profile: SolverProfile, tol: float, pivtol: float | None = None) -> dict:
+def ipopt_options(
+    profile: SolverProfile, tol: float, pivtol: float | None = None, monotone: bool = False
+) -> dict:
     """IPOPT's options for a cold (``IPOPT``) or warm (``IPOPT_WARM``) start, tolerance ``tol``,
-    MUMPS's pivot tolerance ``pivtol`` (``None``: MUMPS's default, 1e-6)."""
+    MUMPS's pivot tolerance ``pivtol`` (``None``: MUMPS's default, 1e-6); ``monotone``: the
+    cold start's barrier parameter decreases monotonically (Fiacco-McCormick) instead of
+    adaptively."""
     ipopt = {
         "print_level": 0,
         "sb": "yes",
@@ -23,7 +27,7 @@ def ipopt_options(profile: SolverProfile, tol: float, pivtol: float | None = Non
     if pivtol is not None:
         ipopt["mumps_pivtol"] = pivtol
     if profile is SolverProfile.IPOPT:
-        ipopt["mu_strategy"] = "adaptive"
+        ipopt["mu_strategy"] = "monotone" if monotone else "adaptive"
     else:  # start from the given primal-dual point, barrier already small
         ipopt |= {
             "warm_start_init_point": "yes",
@@ -70,14 +74,18 @@ def sqp_options(profile: SolverProfile, expand: bool) -> dict:
 
 
 def nlpsol_options(
-    profile: SolverProfile, tol: float, expand: bool, pivtol: float | None = None
+    profile: SolverProfile,
+    tol: float,
+    expand: bool,
+    pivtol: float | None = None,
+    monotone: bool = False,
 ) -> dict:
     """The options of ``casadi.nlpsol`` for ``profile``; ``expand`` turns the MX graph into SX;
-    ``pivtol`` is MUMPS's pivot tolerance for IPOPT."""
+    ``pivtol`` is MUMPS's pivot tolerance and ``monotone`` the barrier strategy for IPOPT."""
     if profile.plugin == "ipopt":
         return {
             "expand": expand,
             "print_time": False,
-            "ipopt": ipopt_options(profile, tol, pivtol),
+            "ipopt": ipopt_options(profile, tol, pivtol, monotone),
         }
     return sqp_options(profile, expand)

@@ -106,12 +106,16 @@ class Layout:
 
     Order: ``T``, ``X (4n, N+1)``, ``S (n, N+1)``, ``U (n, N)``, then for
     Hermite-Simpson ``A (n, N+1)`` (link accelerations at the nodes),
-    ``XM (4n, N)`` and ``AM (n, N)`` (state and link acceleration at the midpoints).
+    ``XM (4n I, N)`` and ``AM (n I, N)``: the states and link accelerations at the
+    ``I = 2 M - 1`` collocation points inside each interval, stacked per interval in
+    time order (the ``M`` segments' midpoints and the ``M - 1`` ends between them;
+    with one segment, the interval's midpoint).
     """
 
     n: int
     N: int
     scheme: Scheme = Scheme.MULTIPLE_SHOOTING
+    segments: int = 1
 
     @property
     def collocation(self) -> bool:
@@ -119,16 +123,19 @@ class Layout:
         return self.scheme is Scheme.HERMITE_SIMPSON
 
     @property
+    def inner(self) -> int:
+        """Collocation points inside one interval: ``2 segments - 1``."""
+        return 2 * self.segments - 1
+
+    @property
     def size(self) -> int:
-        n, N = self.n, self.N
-        base = 1 + 4 * n * (N + 1) + n * (N + 1) + n * N
-        return base + (n * (N + 1) + 4 * n * N + n * N if self.collocation else 0)
+        return 1 + sum(rows * cols for rows, cols in self._blocks())
 
     def _blocks(self):
         n, N = self.n, self.N
         shapes = [(4 * n, N + 1), (n, N + 1), (n, N)]
         if self.collocation:
-            shapes += [(n, N + 1), (4 * n, N), (n, N)]
+            shapes += [(n, N + 1), (4 * n * self.inner, N), (n * self.inner, N)]
         return shapes
 
     def _split_all(self, z):
@@ -199,35 +206,56 @@ def _tile(v, cols: int) -> np.ndarray:
     return np.tile(np.asarray(v, float)[:, None], (1, cols))
 
 
+def _points(first, inner, last, M: int):
+    """``(rows, (2M + 1) N)``: each interval's start, inner points and end, in time order."""
+    rows, N = first.shape
+    return ca.reshape(ca.vertcat(first, inner, last), rows, (2 * M + 1) * N)
+
+
 def _hermite_simpson(g: _Constraints, plant: Plant, lay: Layout, extras, X, S, U, dt, P, xs):
-    """Hermite-Simpson defects, the link residual at nodes and midpoints, the injury bound there."""
-    n, N = plant.n, lay.N
+    """Hermite-Simpson defects on the ``M`` segments of each interval (the torque held
+    over the interval, the stiffness linear), the link residual and the injury bound at
+    the nodes and at every inner collocation point."""
+    n, N, M = plant.n, lay.N, lay.segments
     A, XM, AM = extras
-    J_r = ca.repmat(ca.DM(plant.rotor_inertia), 1, N)
-
-    def f_of(Xc, Ac, Sc):  # xdot under the interval's torque U
-        q, qd, th, thd = Xc[:n, :], Xc[n : 2 * n, :], Xc[2 * n : 3 * n, :], Xc[3 * n :, :]
-        return ca.vertcat(qd, Ac, thd, (U - Sc * (th - q)) / J_r)
-
-    S_mid = 0.5 * (S[:, :-1] + S[:, 1:])
-    f_left = f_of(X[:, :-1], A[:, :-1], S[:, :-1])
-    f_right = f_of(X[:, 1:], A[:, 1:], S[:, 1:])
-    f_mid = f_of(XM, AM, S_mid)
-    h = ca.repmat(dt, 4 * n, 1)
-    g.add(
-        "dynamics", (XM - 0.5 * (X[:, :-1] + X[:, 1:]) - h / 8 * (f_left - f_right)) / xs, 0.0, 0.0
+    width = 2 * M + 1  # points per interval, its two nodes included
+    frac = np.arange(width) / (2 * M)
+    S_all = ca.reshape(
+        ca.vertcat(*[(1 - f) * S[:, :-1] + f * S[:, 1:] for f in frac]), n, width * N
     )
-    g.add(
-        "dynamics", (X[:, 1:] - X[:, :-1] - h / 6 * (f_left + 4 * f_mid + f_right)) / xs, 0.0, 0.0
-    )
+    X_all = _points(X[:, :-1], XM, X[:, 1:], M)
+    A_all = _points(A[:, :-1], AM, A[:, 1:], M)
+    U_all = ca.reshape(ca.repmat(U, width, 1), n, width * N)
+    J_r = ca.repmat(ca.DM(plant.rotor_inertia), 1, width * N)
+    q, qd, th, thd = (X_all[i * n : (i + 1) * n, :] for i in range(4))
+    f_all = ca.vertcat(qd, A_all, thd, (U_all - S_all * (th - q)) / J_r)
+    left = [k * width + 2 * j for k in range(N) for j in range(M)]
+    mid = [i + 1 for i in left]
+    right = [i + 2 for i in left]
+    h = ca.repmat(ca.reshape(ca.repmat(dt / M, M, 1), 1, M * N), 4 * n, 1)
+    xs_seg = ca.repmat(xs[:, :1], 1, M * N)
+    XL, XC, XR = X_all[:, left], X_all[:, mid], X_all[:, right]
+    fL, fC, fR = f_all[:, left], f_all[:, mid], f_all[:, right]
+    g.add("dynamics", (XC - 0.5 * (XL + XR) - h / 8 * (fL - fR)) / xs_seg, 0.0, 0.0)
+    g.add("dynamics", (XR - XL - h / 6 * (fL + 4 * fC + fR)) / xs_seg, 0.0, 0.0)
+    inner = [k * width + i for k in range(N) for i in range(1, width - 1)]
+    S_in = S_all[:, inner]
     us_n = ca.DM(plant.torque_scale)
     residual = plant.link_residual
+    count = len(inner)
     g.add("dynamics", residual.map(N + 1, "serial")(X, A, S) / ca.repmat(us_n, 1, N + 1), 0.0, 0.0)
-    g.add("dynamics", residual.map(N, "serial")(XM, AM, S_mid) / ca.repmat(us_n, 1, N), 0.0, 0.0)
-    # The injury bound at the nodes and the midpoints.
+    g.add(
+        "dynamics",
+        residual.map(count, "serial")(X_all[:, inner], A_all[:, inner], S_in)
+        / ca.repmat(us_n, 1, count),
+        0.0,
+        0.0,
+    )
+    # The injury bound at the nodes and at the inner points (with their interval's parameters).
     lo_r = plant.safety_lower
+    P_in = ca.reshape(ca.repmat(P[:, :-1], width - 2, 1), P.size1(), count)
     g.add("injury", plant.safety.map(N + 1, "serial")(X, S, P), lo_r, 1.0)
-    g.add("injury", plant.safety.map(N, "serial")(XM, S_mid, P[:, :-1]), lo_r, 1.0)
+    g.add("injury", plant.safety.map(count, "serial")(X_all[:, inner], S_in, P_in), lo_r, 1.0)
 
 
 def interval_function(plant: Plant, substeps: int) -> ca.Function:
@@ -302,7 +330,12 @@ def _scale(plant: Plant, lay: Layout, x_scale: np.ndarray, T_scale: float) -> np
     a_scale = x_scale[n : 2 * n] / T_scale
     blocks = [_tile(x_scale, N + 1), _tile(plant.sigma_max, N + 1), _tile(plant.torque_scale, N)]
     if lay.collocation:
-        blocks += [_tile(a_scale, N + 1), _tile(x_scale, N), _tile(a_scale, N)]
+        inner = lay.inner
+        blocks += [
+            _tile(a_scale, N + 1),
+            _tile(np.tile(x_scale, inner), N),
+            _tile(np.tile(a_scale, inner), N),
+        ]
     return lay.join(T_scale, *blocks)
 
 
@@ -315,20 +348,22 @@ def transcribe(
     x_scale: np.ndarray,
     T_scale: float,
     n_params: int,
+    segments: int = 1,
 ) -> NLP:
     """Build the scaled NLP (MX graph with mapped SX integrator and constraints).
 
     ``start`` is :attr:`StartKind.REST` (speeds zero, spring holding gravity, at both
     ends) or :attr:`StartKind.STATE` (the whole initial state fixed by bounds). The
     scheme is ``plant.scheme``. ``x_scale`` (4n) and ``T_scale`` (s) scale the state and
-    the time. The NLP's parameter vector is ``[T_ref (s), w (N interval weights, summing
+    the time. ``segments`` Hermite-Simpson segments share each interval's torque
+    (collocation only). The NLP's parameter vector is ``[T_ref (s), w (N interval weights, summing
     to one), vec(safety params (n_params, N+1))]``.
     """
     n = plant.n
     if plant.scheme is Scheme.HERMITE_SIMPSON and plant.link_residual is None:
         raise InvalidInputError("Hermite-Simpson collocation needs the plant's link_residual")
     rest_nodes = _rest_nodes(start, N)
-    lay = Layout(n, N, plant.scheme)
+    lay = Layout(n, N, plant.scheme, segments if plant.scheme is Scheme.HERMITE_SIMPSON else 1)
     scale = _scale(plant, lay, x_scale, T_scale)
     z = ca.MX.sym("z", lay.size)
     p = ca.MX.sym("p", 1 + N + n_params * (N + 1))

@@ -1,0 +1,89 @@
+"""The arm's safe brachistochrone on motions nobody tuned: seeded random rest-to-rest
+motions inside the joint limits, each solve re-checked against a finer integration.
+
+The reference is the re-check itself (a 16 times finer RK4 of the plant's ODE on each
+interval, independent of the collocation) and, for the mesh, a solve on a twice finer
+collocation mesh: Hermite-Simpson's error falls as ``h^4``, so the two must agree on
+``T`` to the re-check's tolerance.
+"""
+
+import numpy as np
+import pytest
+
+from safe_brachistochrone import HICSafety, ISO15066Safety, LinearSafety, SafeBrachistochrone
+from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.ocp.solve import _finer_segments
+
+SAFETIES = {
+    "linear": lambda: LinearSafety(K_sigma=6.0),
+    "hic": lambda: HICSafety(HIC_max=100.0),
+    "iso": lambda: ISO15066Safety("chest"),
+}
+
+
+def random_motions(arm, count: int, seed: int = 2026):
+    """``count`` rest-to-rest motions, both ends uniform in the middle 80 % of the limits."""
+    lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    rng = np.random.default_rng(seed)
+    inner = lambda: lo + (hi - lo) * (0.1 + 0.8 * rng.random(lo.size))  # noqa: E731
+    return [(inner(), inner()) for _ in range(count)]
+
+
+def test_one_segment_is_the_plain_hermite_simpson_and_segments_are_checked(arm):
+    q0, qf = random_motions(arm, 1)[0]
+    one = SafeBrachistochrone.for_arm(arm, LinearSafety(K_sigma=6.0), q0, qf, N=10, segments=1)
+    three = SafeBrachistochrone.for_arm(arm, LinearSafety(K_sigma=6.0), q0, qf, N=10, segments=3)
+    n, N = arm.nq, 10
+    # Decision vector: T, X, S, U, A at the nodes, and 2M - 1 inner points per interval.
+    base = 1 + 4 * n * (N + 1) + n * (N + 1) + n * N + n * (N + 1)
+    assert one.nlp("rest").layout.size == base + 5 * n * N
+    assert three.nlp("rest").layout.size == base + 5 * n * N * 5
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(InvalidInputError, match="segments"):
+            SafeBrachistochrone.for_arm(arm, LinearSafety(K_sigma=6.0), q0, qf, N=10, segments=bad)
+
+
+def test_finer_segments_follow_the_error_orders():
+    tol = {"dynamics": 1e-3, "injury": 1e-2}
+    # 16 times the dynamics tolerance: (2 * 16) ** 0.25 = 2.38 times the segments.
+    assert _finer_segments(2, {"dynamics": 16 * tol["dynamics"], "injury": 0.0}) == 5
+    # The injury excess falls as h^2: 8 % over -> (2 * 8) ** 0.5 = 4 times (the cap).
+    assert _finer_segments(3, {"dynamics": 0.0, "injury": 0.08}) == 12
+    # Always at least one more; never more than four times as many.
+    assert _finer_segments(4, {"dynamics": 1.01e-3, "injury": 0.0}) == 5
+    assert _finer_segments(1, {"dynamics": 1e3, "injury": 0.0}) == 4
+
+
+def test_a_random_motion_that_failed_at_one_segment_succeeds_and_is_converged(arm):
+    # The first seeded motion at full stiffness: with one Hermite-Simpson segment per
+    # interval its node states were 3.4 % off the finer integration at N = 100 (the
+    # rotors' 61 rad/s oscillation, about one collocation point per 0.6 rad of phase).
+    q0, qf = random_motions(arm, 1)[0]
+    problem = SafeBrachistochrone.for_arm(
+        arm, LinearSafety(K_sigma=6.0), q0, qf, N=100, sigma_floor=1.0
+    )
+    sol = problem.solve()
+    assert sol.success, sol.failure
+    assert problem.segments >= 2
+    # A mesh twice as fine moves T by less than the dynamics tolerance (1e-3, relative):
+    # the solve is converged in the mesh, not only consistent with the re-check.
+    finer = SafeBrachistochrone.for_arm(
+        arm, LinearSafety(K_sigma=6.0), q0, qf, N=100, sigma_floor=1.0,
+        segments=2 * problem.segments,
+    ).solve()  # fmt: skip
+    assert finer.success, finer.failure
+    assert abs(sol.T - finer.T) <= 1e-3 * finer.T
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("floor", [1.0, None], ids=["fixed", "variable"])
+@pytest.mark.parametrize("bound", sorted(SAFETIES))
+def test_nine_of_ten_random_motions_succeed(arm, bound, floor):
+    motions = random_motions(arm, 10)
+    outcomes = []
+    for q0, qf in motions:
+        sol = SafeBrachistochrone.for_arm(
+            arm, SAFETIES[bound](), q0, qf, N=100, sigma_floor=floor
+        ).solve()
+        outcomes.append((sol.success, sol.failure))
+    assert sum(ok for ok, _ in outcomes) >= 9, outcomes
