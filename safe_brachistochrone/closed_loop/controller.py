@@ -23,6 +23,7 @@ from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, contact_parameters
 from safe_brachistochrone.closed_loop.outcome import OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline
+from safe_brachistochrone.closed_loop.person_track import PersonTrack
 from safe_brachistochrone.errors import NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody
@@ -37,11 +38,16 @@ class PersonMotion:
 
     The simulator asks for each capsule's placement separately, and for
     ``t +- h`` to get the body's velocity at a contact; :meth:`primitives`
-    computes the three placements once per distinct time.
+    computes the three placements once per distinct time. With a ``track``
+    (:class:`~safe_brachistochrone.closed_loop.person_track.PersonTrack`, the
+    placements of every control tick computed at once) a tick's placements
+    are read from it, and only the times off the ticks ask ``human``.
     """
 
-    def __init__(self, human) -> None:
+    def __init__(self, human, track: PersonTrack | None = None) -> None:
         self.human = human
+        self.track = track
+        self._shapes = [shape for shape, _ in human.primitives(0.0)]
         self._cache: dict[float, list] = {}
 
     def primitives(self, t: float = 0.0) -> list:
@@ -50,7 +56,12 @@ class PersonMotion:
         if hit is None:
             if len(self._cache) > 8:
                 self._cache.clear()
-            hit = self._cache[t] = self.human.primitives(t)
+            k = None if self.track is None else self.track.tick(t)
+            if k is None:
+                hit = self.human.primitives(t)
+            else:
+                hit = list(zip(self._shapes, self.track.placements(k), strict=True))
+            self._cache[t] = hit
         return hit
 
     def placement(self, k: int):
@@ -190,6 +201,7 @@ class ClosedLoopController:
         self._data = arm.model.createData()
         self.target_cell = tuple(int(i) for i in self.pipeline.grid.index_of(self.q_target))
         n_joints = self.q0.size
+        self._lower = np.tril_indices(n_joints, -1)
         self.log = ControlLog(parts.n_steps + 2, n_joints, len(PERSON_CONTACT_PARTS))
         self.contacts = None  # the simulator's ContactSet, set by run_closed_loop
         self._tau_tmp = np.zeros(n_joints)
@@ -287,8 +299,8 @@ class ClosedLoopController:
         else:
             sigma = self.parts.law.stiffness(qdot, F_R)
         if self.config.force.metric is ForceMetric.INERTIA:
-            M = pin.crba(self._model, self._data, q)
-            M = np.triu(M) + np.triu(M, 1).T
+            M = pin.crba(self._model, self._data, q)  # the upper triangle is filled
+            M[self._lower] = M.T[self._lower]
             tau_R = M @ F_R / self.m_ref
         else:
             tau_R = F_R

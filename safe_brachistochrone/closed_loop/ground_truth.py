@@ -52,13 +52,23 @@ class TrueDistance:
         self._request = coal.DistanceRequest()
         self._result = coal.DistanceResult()
         self.pair_calls = 0
+        self._obstacle_radii: dict[int, tuple] = {}
 
     def _arm(self, q: np.ndarray) -> list[pin.SE3]:
         pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
         pin.updateGeometryPlacements(self.model, self._data, self.collision_model, self._gdata)
         return [self._gdata.oMg[i] for i in range(len(self._shapes))]
 
-    def _pair(self, a, Ta: coal.Transform3s, b, Tb: coal.Transform3s) -> float:
+    def _radius(self, shape) -> float:
+        """:func:`bounding_radius` of an obstacle's shape, memoised by the shape object."""
+        key = id(shape)
+        hit = self._obstacle_radii.get(key)
+        if hit is None or hit[0] is not shape:
+            hit = self._obstacle_radii[key] = (shape, bounding_radius(shape))
+        return hit[1]
+
+    def _pair(self, a, Ta, b, Tb) -> float:
+        """Coal's signed distance (m) of two shapes at placements (``pin.SE3``, ``Transform3s``)."""
         self._result.clear()
         self.pair_calls += 1
         return float(coal.distance(a, Ta, b, Tb, self._request, self._result))
@@ -73,7 +83,7 @@ class TrueDistance:
             return np.inf, -1, -1
         centres_a = np.array([p.translation for p in arm])
         centres_b = np.array([T.translation for _, T in primitives])
-        radii_b = np.array([bounding_radius(s) for s, _ in primitives])
+        radii_b = np.array([self._radius(s) for s, _ in primitives])
         gap = np.linalg.norm(centres_a[:, None, :] - centres_b[None, :, :], axis=2)
         bound = gap - self._radii[:, None] - radii_b[None, :]
         order = np.argsort(bound, axis=None)
@@ -82,9 +92,7 @@ class TrueDistance:
             i, j = divmod(int(flat), len(primitives))
             if bound[i, j] >= best:
                 break
-            d = self._pair(
-                self._shapes[i], _transform(arm[i]), primitives[j][0], _transform(primitives[j][1])
-            )
+            d = self._pair(self._shapes[i], arm[i], primitives[j][0], primitives[j][1])
             if d < best:
                 best, best_i, best_j = d, i, j
         return best, best_i, best_j

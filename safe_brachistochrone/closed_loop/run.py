@@ -71,6 +71,7 @@ from safe_brachistochrone.closed_loop.faults import FAULT_NAMES, first_fault_sta
 from safe_brachistochrone.closed_loop.intrusion import PERSON_CONTACT_PARTS, Intrusion
 from safe_brachistochrone.closed_loop.outcome import Outcome, OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline, shared_atlas
+from safe_brachistochrone.closed_loop.person_track import PersonTrack
 from safe_brachistochrone.closed_loop.result import ClosedLoopResult, TrialSummary, contact_metrics
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
@@ -170,10 +171,11 @@ def _controller(spec: TrialSpec, faults) -> ClosedLoopController:
     config = spec.config
     arm, cam, grid, atlas = shared_atlas(config.task.arm, config.perception)
     pipeline = DepthPipeline(arm, cam, grid, atlas, config.perception, faults, spec.seed)
-    person = PersonMotion(spec.intrusion.human())
+    n_steps = int(math.ceil(_duration(config, spec.intrusion) / config.task.control_dt))
+    track = PersonTrack(spec.intrusion, config.task.control_dt, n_steps + 2)
+    person = PersonMotion(spec.intrusion.human(), track)
     q_target = np.asarray(config.task.q_target, dtype=float)
     monitor = OutcomeMonitor(config.monitor, q_target, spec.intrusion.t_end)
-    n_steps = int(math.ceil(_duration(config, spec.intrusion) / config.task.control_dt))
     parts = ControllerParts(
         config=config,
         arm=arm,

@@ -17,8 +17,10 @@ from safe_brachistochrone.closed_loop import (
     reference,
     run_closed_loop,
 )
+from safe_brachistochrone.closed_loop.controller import PersonMotion
 from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.closed_loop.intrusion import Intrusion, planned_points, sample_intrusions
+from safe_brachistochrone.closed_loop.person_track import PersonTrack
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 
 CONFIG = ClosedLoopConfig().quick()
@@ -282,3 +284,26 @@ def test_occlusion_memory_keeps_what_the_arm_hides():
     pipe._behind_the_arm(clear, clear, q)
     arm.covered = True
     assert pipe._behind_the_arm(filtered, observed, q)[0, 0] == np.inf
+
+
+def test_person_track_matches_the_human_arm_at_every_tick():
+    """The vectorised placements of a run equal HumanArm.primitives' one-at-a-time ones.
+
+    Tolerance 1e-12 (m, and for the rotation entries): the same formulas, evaluated in
+    another order by NumPy's vectorised kernels, differ by a few ulps (measured 6e-16).
+    """
+    intrusions = sample_intrusions(np.random.default_rng(3), 3, speed_range=(0.05, 2.0))
+    for intrusion in intrusions:
+        track = PersonTrack(intrusion, 1e-3, 6000)
+        human = intrusion.human()
+        person = PersonMotion(human, track)
+        for k in range(0, 6000, 101):
+            exact = human.primitives(k * 1e-3)
+            fast = person.primitives(k * 1e-3)
+            for (shape, T), (fast_shape, U) in zip(exact, fast, strict=True):
+                assert fast_shape is shape
+                np.testing.assert_allclose(U.rotation, T.rotation, rtol=0, atol=1e-12)
+                np.testing.assert_allclose(U.translation, T.translation, rtol=0, atol=1e-12)
+        assert track.tick(0.5e-3) is None  # off the ticks: asked of the person directly
+        off = person.primitives(0.5e-3)[2][1].translation
+        np.testing.assert_allclose(off, human.primitives(0.5e-3)[2][1].translation, atol=0)
