@@ -18,10 +18,17 @@ from cforce.cli.kit import (
     print_json,
 )
 from cforce.forces.method import Method
-from safe_brachistochrone.closed_loop.config import LAW_NAMES, METHOD_NAMES, ClosedLoopConfig
+from safe_brachistochrone.closed_loop.config import (
+    LAW_NAMES,
+    METHOD_NAMES,
+    ClosedLoopConfig,
+    ForceMetric,
+)
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import check_faults, run_campaign
+from safe_brachistochrone.experiments.campaign_stats import collision_sentences
+from safe_brachistochrone.experiments.torque_mapping import compare_force_metrics, mapping_sentences
 from safe_brachistochrone.plotting.campaign import plot_campaign
 
 
@@ -67,6 +74,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--no-fallback", action="store_true", help="disable the degraded-perception fallback"
     )
     parser.add_argument("--trials", action="store_true", help="include every trial in the JSON")
+    parser.add_argument(
+        "--force-metric",
+        choices=("inertia", "identity", "both"),
+        default="inertia",
+        help="how F_R becomes a torque: inertia (M(q) F_R / m_ref, default), identity (the "
+        "paper's tau = tau_C + F_R), or both: the same intrusions under each, compared "
+        "(first --method and --law; --journal FILE.jsonl keeps FILE_inertia.jsonl and "
+        "FILE_identity.jsonl)",
+    )
     parser.add_argument(
         "--run-through",
         action="store_true",
@@ -138,6 +154,9 @@ def config_for(args: argparse.Namespace) -> ClosedLoopConfig:
     config = ClosedLoopConfig()
     if getattr(args, "run_through", False):
         config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
+    metric = getattr(args, "force_metric", "inertia")
+    if metric in ("inertia", "identity"):
+        config = replace(config, force=replace(config.force, metric=ForceMetric(metric)))
     return config.quick() if args.quick else config
 
 
@@ -162,6 +181,8 @@ def run(args: argparse.Namespace) -> int:
     if args.n < 1:
         raise InvalidInputError(f"--n must be >= 1, got {args.n}")
     check_faults([args.fault])  # in this process, before any worker starts
+    if args.force_metric == "both":
+        return run_mappings(args, methods[0], laws[0])
     with open_executor(args.executor, args.workers) as executor:
         result = run_campaign(
             args.n,
@@ -216,7 +237,30 @@ def run(args: argparse.Namespace) -> int:
             f"  {key}: collisions {group['collisions']}, "
             f"completed {group['completed']}/{group['n_trials']}"
         )
+    for line in collision_sentences(s["collisions_explained"]):
+        print(f"  {line}" if line else "")
     return report_losses(out, args)
+
+
+def run_mappings(args: argparse.Namespace, method: Method, law: Law) -> int:
+    """``--force-metric both``: the same intrusions under each torque mapping, compared."""
+    with open_executor(args.executor, args.workers) as executor:
+        cmp = compare_force_metrics(
+            args.n, args.seed, method.value, law.value, config=config_for(args),
+            executor=executor, speed_range=tuple(args.speed), progress=not args.quiet,
+            journal=args.journal, resume=args.resume,
+        )  # fmt: skip
+    if args.json:
+        print_json(cmp)
+    else:
+        print(
+            f"torque mapping: {args.n} intrusions, seed {args.seed}, {method.value}/{law.value}, "
+            f"hand speed {args.speed[0]:g}-{args.speed[1]:g} m/s"
+        )
+        for line in mapping_sentences(cmp):
+            print(f"  {line}")
+    failed = sum(m["failed"] for m in cmp["metrics"].values())
+    return EXIT_FAILED if failed else 0
 
 
 def report_losses(out: dict, args: argparse.Namespace) -> int:

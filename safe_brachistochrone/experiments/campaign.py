@@ -40,10 +40,17 @@ from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
 from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
+from safe_brachistochrone.closed_loop.perception import cell_footprint
 from safe_brachistochrone.closed_loop.result import TrialSummary
 from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial_spec
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.campaign_stats import (
+    SPEED_EDGES,
+    collision_rate_by_speed,
+    explain_collisions,
+    perception_margin,
+)
 from safe_brachistochrone.experiments.trials import (
     TrialFailure,
     TrialJournal,
@@ -52,9 +59,11 @@ from safe_brachistochrone.experiments.trials import (
     map_on_executor,
     run_trials,
 )
+from safe_brachistochrone.hardware.arm import load_arm
 
 __all__ = [
     "ISO_HAND_LIMIT_N",
+    "SPEED_EDGES",
     "CampaignResult",
     "check_faults",
     "collision_rate_by_speed",
@@ -68,8 +77,6 @@ __all__ = [
 ]
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
-#: Edges of the person's speed bins, m/s (the last bin is open).
-SPEED_EDGES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
 
 
 #: ISO/TS 15066 transient contact limit for the hand, N (2 x 140 N).
@@ -124,39 +131,6 @@ def _quantiles(values: Sequence[float]) -> dict[str, float | None]:
     }
     out["mean"] = float(v.mean())
     out["count"] = int(v.size)
-    return out
-
-
-def collision_rate_by_speed(
-    trials: Sequence[TrialSummary], edges: Sequence[float] = SPEED_EDGES
-) -> list[dict]:
-    """Collision rate per bin of the person's speed.
-
-    Returns one ``{"speed", "lo", "hi", "n", "collisions", "rate"}`` dictionary
-    per non-empty bin; ``speed`` is the mean speed of the bin's trials (m/s);
-    the last bin is ``[edges[-1], inf)``. ``rate`` is collisions over trials.
-    """
-    edges = list(edges)
-    out = []
-    speeds = np.array([t.speed for t in trials], dtype=float)
-    hit = np.array([t.collided for t in trials], dtype=bool)
-    bounds = list(zip(edges, edges[1:] + [math.inf], strict=True))
-    for lo, hi in bounds:
-        sel = (speeds >= lo) & (speeds < hi)
-        n = int(np.count_nonzero(sel))
-        if n == 0:
-            continue
-        c = int(np.count_nonzero(hit & sel))
-        out.append(
-            {
-                "speed": float(speeds[sel].mean()),
-                "lo": lo,
-                "hi": hi,
-                "n": n,
-                "collisions": c,
-                "rate": c / n,
-            }
-        )
     return out
 
 
@@ -333,6 +307,7 @@ def run_campaign(
     summary["fault"] = fault
     summary["fallback"] = fallback
     summary["failed"] = len(done.failures)
+    summary["collisions_explained"] = explain_collisions(done.trials, _margin(config))
     return CampaignResult(
         n=n,
         seed=seed,
@@ -343,6 +318,13 @@ def run_campaign(
         failures=done.failures,
         interrupted=done.interrupted,
     )
+
+
+def _margin(config: ClosedLoopConfig) -> dict:
+    """The perception's blind time and margin (:func:`perception_margin`) for ``config``."""
+    arm = load_arm(config.task.arm)
+    footprint = cell_footprint(arm, config.perception.grid(arm.model))
+    return perception_margin(config.perception, footprint)
 
 
 def _run(specs, executor, max_workers, progress, desc, header, journal, resume) -> TrialsOutcome:

@@ -12,16 +12,70 @@ them again.
 from __future__ import annotations
 
 import json
+import platform
+import subprocess
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from cforce._version import __version__
 from cforce.cli.kit import to_jsonable
 from cforce.progress import Progress
+
+#: The distributions whose versions a report records (pin is Pinocchio's wheel).
+PROVENANCE_PACKAGES = ("pin", "coal", "casadi", "osqp", "numpy", "scipy", "matplotlib")
+
+
+def _git_commit(folder: Path) -> str | None:
+    """The checkout's commit (with ``+dirty`` if it has changes), ``None`` outside a checkout."""
+    try:
+        run = dict(cwd=folder, capture_output=True, text=True, timeout=10, check=True)
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], **run).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], **run)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit + ("+dirty" if dirty.stdout.strip() else "") if commit else None
+
+
+def provenance() -> dict[str, Any]:
+    """What produced a report: package and dependency versions, Python, the git commit.
+
+    ``package_version`` is the distribution's ``__version__``; ``versions``
+    maps each of :data:`PROVENANCE_PACKAGES` to its installed version (``None``
+    if absent); ``git_commit`` is the commit of the checkout the package runs
+    from (``None`` for an installed wheel).
+    """
+    versions: dict[str, str | None] = {}
+    for name in PROVENANCE_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "package_version": __version__,
+        "git_commit": _git_commit(Path(__file__).resolve().parent),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "versions": versions,
+    }
+
+
+def provenance_lines(prov: dict[str, Any]) -> list[str]:
+    """The report's provenance paragraph from :func:`provenance`'s dictionary."""
+    deps = ", ".join(f"{k} {v or 'absent'}" for k, v in prov["versions"].items())
+    commit = prov["git_commit"] or "not run from a git checkout"
+    return [
+        "## Provenance",
+        "",
+        f"safe-coexistence {prov['package_version']}, commit {commit}; Python {prov['python']} "
+        f"on {prov['platform']}; {deps}.",
+        "",
+    ]
 
 
 @dataclass
@@ -64,8 +118,9 @@ def replay_lines(files: dict[str, Any]) -> list[str]:
     ]
 
 
-def render_report(sections: list[Section], quick: bool) -> str:
-    """The Markdown text of ``report.md``: every section's text, figures and time."""
+def render_report(sections: list[Section], quick: bool, prov: dict | None = None) -> str:
+    """The Markdown text of ``report.md``: every section's text, figures and time, and the
+    provenance (:func:`provenance`) when given."""
     lines = [
         "# Reproduction of Schiavi, Flacco and Bicchi (ICRA 2009)",
         "",
@@ -82,6 +137,8 @@ def render_report(sections: list[Section], quick: bool) -> str:
         for fig in s.figures:
             lines += [f"![{fig.stem}]({fig.name})", ""]
         lines += [f"_Computed in {s.seconds:.1f} s._", ""]
+    if prov is not None:
+        lines += provenance_lines(prov)
     return "\n".join(lines)
 
 

@@ -38,12 +38,15 @@ from cforce.progress import Progress
 from cforce.scene.scene_file import load_scene
 from cforce.sim2d.simulation import compare
 from cforce.sim2d.sweep import speed_threshold_sweep
-from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
-from safe_brachistochrone.closed_loop.run import run_closed_loop
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.experiments.campaign import run_campaign
+from safe_brachistochrone.experiments.closed_loop_section import section_closed_loop
 from safe_brachistochrone.experiments.compare import compare_laws
-from safe_brachistochrone.experiments.report import Section, render_report, replay_lines, run_parts
+from safe_brachistochrone.experiments.report import (
+    Section,
+    provenance,
+    render_report,
+    run_parts,
+)
 from safe_brachistochrone.experiments.report import markdown_table as _table
 from safe_brachistochrone.experiments.table_i import PAPER_TABLE_I, table1
 from safe_brachistochrone.experiments.tradeoff import tradeoff_curve
@@ -51,14 +54,10 @@ from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import LinearSafety
 from safe_brachistochrone.ocp.problem import SafeBrachistochrone
-from safe_brachistochrone.plotting.campaign import plot_campaign
-from safe_brachistochrone.plotting.closed_loop import plot_cspace, plot_timeline, plot_workspace
 from safe_brachistochrone.plotting.compare import plot_comparison
 from safe_brachistochrone.plotting.solution import plot_solution
 from safe_brachistochrone.plotting.table1 import plot_table1
 from safe_brachistochrone.plotting.tradeoff import plot_tradeoff
-from safe_brachistochrone.viewer.html import write_replay_files
-from safe_brachistochrone.viewer.sources import closed_loop_replay
 
 
 @dataclass(frozen=True)
@@ -333,52 +332,6 @@ def section_compare(out: Path, settings: Settings, progress: bool) -> Section:
     return sec
 
 
-def section_closed_loop(out: Path, settings: Settings, executor, progress: bool) -> Section:
-    """Figs. 11 and 12: the arm reaching its target around a person's hand; a small campaign."""
-    sec = Section("closed_loop", "The closed loop with a person reaching in (Sections VI-B, VI-C)")
-    config = ClosedLoopConfig().quick() if settings.closed_loop_quick else ClosedLoopConfig()
-    run = run_closed_loop(config, method="md", law="blended")
-    sec.figures += [
-        Path(plot_cspace(run, out / "closed_loop_cspace.png")),
-        Path(plot_workspace(run, out / "closed_loop_workspace.png")),
-        Path(plot_timeline(run, out / "closed_loop_timeline.png")),
-    ]
-    replay = write_replay_files(closed_loop_replay(run, config), out / "closed_loop_replay")
-    campaign = run_campaign(
-        settings.campaign_n, seed=0, methods=("static", "md"), laws=("blended", "MAX"),
-        config=config, executor=executor, progress=progress,
-    )  # fmt: skip
-    sec.figures += [Path(p) for p in plot_campaign(campaign, out)]
-    summary = campaign.to_json()
-    summary.pop("trials")
-    trial = run.summary()
-    sec.results = {"run": trial.to_dict(), "real_time_factor": run.real_time_factor,
-                   "campaign": summary, "replay": replay}  # fmt: skip
-    sec.text += [
-        f"MD C-force with the blended stiffness law, a hand reaching into the arm's path at "
-        f"{run.intrusion.speed:g} m/s: outcome {run.outcome}, smallest true distance "
-        f"{run.min_distance * 1000:.1f} mm (Coal), peak contact force {run.peak_force:.1f} N, "
-        f"{run.real_time_factor:.1f} times real time with the camera at 30 Hz.",
-        "",
-        *replay_lines(replay),
-        f"Campaign: {campaign.n} randomized intrusions per C-force and law "
-        f"({summary['collisions']} collisions in all; hand speed uniform in 0.05-2 m/s, "
-        f"executor {campaign.executor}):",
-        "",
-    ]
-    rows = [
-        [key, g["n_trials"], g["collisions"], g["completed"], g["min_distance_m"]["q00"],
-         g["peak_force_N"]["q100"]]
-        for key, g in summary["results"].items()
-    ]  # fmt: skip
-    sec.text += _table(
-        ["method / law", "trials", "collisions", "reached target", "smallest distance (m)",
-         "largest peak force (N)"],
-        rows,
-    )  # fmt: skip
-    return sec
-
-
 def reproduce(
     out: str | Path,
     quick: bool = False,
@@ -426,8 +379,10 @@ def reproduce(
     with Progress(len(keys), "reproduce", "part", enabled=progress) as bar:
         parts = run_parts(runners, keys, out, quick, resume, bar)
     sections = parts.sections
+    prov = provenance()
     results = {
         "quick": quick,
+        "provenance": prov,
         "failures": parts.failures,
         "interrupted": parts.interrupted,
         "sections": {
@@ -436,7 +391,7 @@ def reproduce(
         "figures": {s.key: [p.name for p in s.figures] for s in sections},
     }
     (out / "results.json").write_text(json.dumps(to_jsonable(results), indent=2, allow_nan=False))
-    (out / "report.md").write_text(render_report(sections, quick))
+    (out / "report.md").write_text(render_report(sections, quick, prov))
     return results
 
 

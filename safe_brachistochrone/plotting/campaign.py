@@ -37,44 +37,69 @@ def _groups(result: CampaignResult) -> dict[str, list[TrialSummary]]:
 
 
 def collision_rate_figure(result: CampaignResult) -> Figure:
-    """Collision rate per bin of the person's hand speed (m/s), one line per method/law."""
-    fig = Figure(figsize=(6, 4))
+    """Collision rate per bin of the person's hand speed (m/s), one curve per method/law.
+
+    Each point is a bin's rate with its 95 % Wilson interval (error bar) and its
+    count ``collisions/trials`` beside it; the curves are offset sideways by a
+    few hundredths of a m/s so that pairs with equal rates stay visible. The
+    legend sits to the right of the axes, off the data.
+    """
+    fig = Figure(figsize=(8, 4.2))
     ax = fig.add_subplot()
-    for key, ts in _groups(result).items():
+    groups = _groups(result)
+    width = 0.03 * max(len(groups) - 1, 1)
+    markers = "osD^vP*X"
+    for g, (key, ts) in enumerate(groups.items()):
         rows = collision_rate_by_speed(ts)
-        ax.plot([r["speed"] for r in rows], [r["rate"] for r in rows], "o-", label=key)
-    ax.set_xlabel("person's hand speed (m/s)")
-    ax.set_ylabel("collision rate")
-    ax.set_ylim(-0.05, 1.05)
-    ax.axvline(SLOW_PERSON_SPEED, color="grey", ls=":", lw=1)
-    ax.legend(fontsize=8)
-    ax.set_title(f"collision rate, {result.n} intrusions per pair")
+        shift = (g / max(len(groups) - 1, 1) - 0.5) * width if len(groups) > 1 else 0.0
+        x = np.array([r["speed"] for r in rows]) + shift
+        rate = np.array([r["rate"] for r in rows])
+        err = np.array(
+            [[r["rate"] - r["ci_low"] for r in rows], [r["ci_high"] - r["rate"] for r in rows]]
+        )
+        line = ax.errorbar(
+            x, rate, yerr=err, fmt=markers[g % len(markers)] + "-", ms=5, lw=1, capsize=3,
+            label=key,
+        )  # fmt: skip
+        colour = line[0].get_color()
+        for xi, yi, r in zip(x, rate, rows, strict=True):
+            ax.annotate(
+                f"{r['collisions']}/{r['n']}", (xi, yi), textcoords="offset points",
+                xytext=(4, 4 + 7 * g), fontsize=6, color=colour,
+            )  # fmt: skip
+    ax.set_xlabel("person's hand speed, bin mean (m/s)")
+    ax.set_ylabel("collision rate (95 % Wilson interval)")
+    ax.set_ylim(-0.05, 1.1)
+    ax.axvline(SLOW_PERSON_SPEED, color="grey", ls=":", lw=1, label="0.2 m/s (no-contact target)")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.set_title(f"collision rate, {result.n} intrusions per method/law; labels: collided/trials")
     fig.tight_layout()
     return fig
 
 
 def distance_and_force_figure(result: CampaignResult) -> Figure:
     """Minimum true distance (mm) and peak contact force (N) of each trial against its speed."""
-    fig = Figure(figsize=(10, 4))
+    fig = Figure(figsize=(12, 4.2))
     axes = fig.subplots(1, 2)
     for key, ts in _groups(result).items():
         speeds = [t.speed for t in ts]
         axes[0].scatter(speeds, [1000 * t.min_distance for t in ts], s=12, label=key)
         hits = [t for t in ts if t.collided]
-        if hits:
-            axes[1].scatter([t.speed for t in hits], [t.peak_force for t in hits], s=12, label=key)
-    axes[0].axhline(0.0, color="k", lw=0.8)
+        axes[1].scatter([t.speed for t in hits], [t.peak_force for t in hits], s=12, label=key)
+    axes[0].axhline(0.0, color="k", lw=0.8, label="contact (0 mm)")
     axes[0].set_xlabel("person's hand speed (m/s)")
-    axes[0].set_ylabel("minimum true distance (mm)")
+    axes[0].set_ylabel("minimum true distance, Coal (mm)")
+    axes[0].set_title("clearance of every trial")
     axes[1].axhline(
         ISO_HAND_LIMIT_N, color="r", ls="--", lw=1, label="ISO/TS 15066 hand, transient (2 x 140 N)"
     )
     axes[1].set_xlabel("person's hand speed (m/s)")
     axes[1].set_ylabel("peak contact force (N)")
+    axes[1].set_title("trials that touched")
     peaks = [t.peak_force for t in result.trials if t.collided]
     axes[1].set_ylim(0.0, 1.1 * max([300.0, *peaks]))
     for ax in axes:
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     return fig
 
@@ -101,7 +126,8 @@ def fault_study_figure(study: dict) -> Figure:
     axes[1].set_ylabel("largest peak contact force (N)")
     for ax in axes:
         ax.set_xticks(x, names, rotation=30, ha="right")
-        ax.legend(fontsize=8)
+        ax.set_xlabel("sensor fault")
+        ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncols=3)
     fig.tight_layout()
     return fig
 

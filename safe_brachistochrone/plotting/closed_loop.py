@@ -42,19 +42,27 @@ def joint_labels(n: int) -> tuple[str, ...]:
 
 def cspace_figure(result, arrows: int = 25) -> Figure:
     """Fig. 11: the C-space trajectory, the C-obstacle at closest approach and the C-forces."""
-    fig = Figure(figsize=(7, 6))
+    fig = Figure(figsize=(10, 6.5))
     ax = fig.add_subplot(projection="3d")
     k_close = int(np.argmin(result.distance)) if result.distance.size else 0
     t_close = float(result.t[k_close]) if result.t.size else 0.0
     occ = result.occupied_at(t_close)
+    q = result.q
     if occ is not None and occ.any():
         grid = result.grid
         centres = grid.lower + (np.argwhere(occ) + 0.5) * grid.cell_size
-        ax.scatter(
-            *centres.T, s=6, c="tab:red", alpha=0.25, label=f"C-obstacle at t = {t_close:.2f} s"
+        near = np.linalg.norm(centres - q[k_close], axis=1)
+        cells = ax.scatter(
+            *centres.T, s=6, c=near, cmap="autumn", alpha=0.35,
+            label=f"C-obstacle at t = {t_close:.2f} s",
+        )  # fmt: skip
+        fig.colorbar(cells, ax=ax, shrink=0.55, pad=0.02, location="left").set_label(
+            "C-obstacle cell: distance from q at closest approach (rad)"
         )
-    q = result.q
-    ax.plot(*q.T, "k-", lw=1.5, label="configuration trajectory")
+    path = ax.scatter(*q[:: max(1, q.shape[0] // 600)].T, c=result.t[:: max(1, q.shape[0] // 600)],
+                      cmap="viridis", s=3)  # fmt: skip
+    fig.colorbar(path, ax=ax, shrink=0.55, pad=0.08).set_label("trajectory: time t (s)")
+    ax.plot(*q.T, "k-", lw=0.6, alpha=0.5, label="configuration trajectory")
     ax.scatter(*q[0], c="tab:blue", s=40, marker="o", label="start")
     ax.scatter(*result.q_target, c="tab:green", s=60, marker="*", label="target")
     ax.scatter(*q[k_close], c="tab:orange", s=30, marker="x", label="closest approach")
@@ -76,8 +84,7 @@ def cspace_figure(result, arrows: int = 25) -> Figure:
     ax.set_ylabel("q2 shoulder (rad)")
     ax.set_zlabel("q3 elbow (rad)")
     ax.set_title(f"{result.method} C-force, {result.law} law: {result.outcome}")
-    ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=7, loc="lower center", ncols=3)
     return fig
 
 
@@ -143,7 +150,7 @@ def plot_workspace(result, path, frames: int = 8) -> Path:
 
 def timeline_figure(result) -> Figure:
     """True distance, contact force, ``|F_R|``, stiffness and the perception alarm against time."""
-    fig = Figure(figsize=(8, 8))
+    fig = Figure(figsize=(9, 8))
     axes = fig.subplots(4, 1, sharex=True)
     t = result.t
     axes[0].plot(t, 1000 * result.distance, "k-")
@@ -157,18 +164,26 @@ def timeline_figure(result) -> Figure:
     for j, name in enumerate(joint_labels(result.sigma.shape[1])):
         axes[3].plot(t, result.sigma[:, j], label=name)
     axes[3].set_ylabel("stiffness (N m/rad)")
-    axes[3].legend(fontsize=7)
+    intrusion = result.intrusion
+    fb = np.asarray(result.fallback, dtype=bool)
     for ax in axes:
-        ax.fill_between(
-            t,
-            0,
-            1,
-            where=result.fallback,
-            transform=ax.get_xaxis_transform(),
-            color="orange",
-            alpha=0.15,
-        )
-    axes[-1].set_xlabel("t (s); shaded: fallback acting")
+        ax.axvspan(
+            max(intrusion.t_start, 0.0), min(intrusion.t_end, float(t[-1])), color="tab:blue",
+            alpha=0.07, label="person's hand moving in, holding, withdrawing",
+        )  # fmt: skip
+        if fb.any():
+            ax.fill_between(
+                t, 0, 1, where=fb, transform=ax.get_xaxis_transform(), color="orange", alpha=0.25,
+                label="fallback acting",
+            )  # fmt: skip
+    acted = (
+        f"fallback acting {float(np.mean(fb)) * 100:.0f} % of the run"
+        if fb.any()
+        else ("no fallback in this run")
+    )
+    axes[0].legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncols=2)
+    axes[3].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    axes[-1].set_xlabel(f"t (s); shaded blue: the intrusion; orange: {acted}")
     fig.tight_layout()
     return fig
 
