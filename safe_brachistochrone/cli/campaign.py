@@ -206,7 +206,13 @@ def run(args: argparse.Namespace) -> int:
         out["figures"] = [str(p) for p in plot_campaign(result, args.plot)]
     if args.json:
         print_json(out)
-        return report_losses(out, args)
+    else:
+        print_summary(result, args)
+    return report_losses(out, args)
+
+
+def print_summary(result, args: argparse.Namespace) -> None:
+    """The campaign's summary as text: totals, speed bins, distances, forces, collisions."""
     s = result.summary
     print(
         f"campaign: {args.n} intrusions x {len(args.method)} methods x {len(args.law)} laws, "
@@ -239,7 +245,6 @@ def run(args: argparse.Namespace) -> int:
         )
     for line in collision_sentences(s["collisions_explained"]):
         print(f"  {line}" if line else "")
-    return report_losses(out, args)
 
 
 def run_mappings(args: argparse.Namespace, method: Method, law: Law) -> int:
