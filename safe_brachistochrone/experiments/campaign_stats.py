@@ -94,6 +94,7 @@ def _needed(speed: float, margin: dict) -> dict:
         "blind_time_needed_s": allowed_blind,
         "frame_rate_needed_hz": (1.0 / room) if room > 0 else math.inf,
         "margin_needed_m": blind_travel,
+        "time_left_s": max(margin["margin_m"] - blind_travel, 0.0) / speed,
     }
 
 
@@ -174,8 +175,9 @@ def collision_sentences(explained: dict) -> list[str]:
         else:
             why = (
                 f"the hand moves {1000 * e['blind_travel_m']:.0f} mm within the blind time, "
-                f"{e['travel_over_margin']:.2f} times the margin: it was seen in time, and the "
-                "arm did not get out of its way (the hand's target lies on the arm's path)"
+                f"{e['travel_over_margin']:.2f} times the margin: the first frame that shows "
+                f"it within the margin leaves the arm {1000 * e['time_left_s']:.0f} ms to get "
+                "out of the way of a hand aimed at its path, and the arm did not make it"
             )
         lines.append(
             f"- intrusion {e['index']} at {e['speed_m_s']:.2f} m/s touched under {who} "

@@ -88,9 +88,13 @@ def test_collisions_explained_by_trial_and_pair():
     assert fast["blind_time_needed_s"] == pytest.approx(0.045, rel=1e-12)
     assert fast["frame_rate_needed_hz"] == pytest.approx(1 / 0.015, rel=1e-9)
     assert not slow["outruns_camera"] and slow["pairs"] == ["static/blended"]
+    # 0.5 m/s: (90 - 31.7) mm / 0.5 m/s = 116.7 ms left to the arm after the blind time
+    assert slow["time_left_s"] == pytest.approx((0.09 - 0.5 * (0.03 + 1 / 30)) / 0.5, rel=1e-12)
+    assert fast["time_left_s"] == 0.0
     text = "\n".join(collision_sentences(out))
     assert "1.42 m/s" in text and "intrusion 1 at 2.00 m/s touched under every pair" in text
     assert "a frame rate of 67 Hz" in text and "a margin of 127 mm" in text
+    assert "leaves the arm 117 ms to get out of the way" in text
     assert "No intrusion touched" in collision_sentences(explain_collisions(trials[:1], m))[0]
 
 
