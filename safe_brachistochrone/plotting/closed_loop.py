@@ -157,7 +157,7 @@ def timeline_figure(result) -> Figure:
     axes[0].axhline(0, color="r", lw=0.8)
     axes[0].set_ylabel("true distance (mm)")
     axes[1].plot(t, result.contact_force.max(axis=1), "r-")
-    axes[1].axhline(HAND_LIMIT_N, color="r", ls="--", lw=0.8)
+    axes[1].axhline(HAND_LIMIT_N, color="r", ls="--", lw=0.8, label="ISO/TS 15066 hand (280 N)")
     axes[1].set_ylabel("contact force (N)")
     axes[2].plot(t, np.linalg.norm(result.F_R, axis=1), "tab:purple")
     axes[2].set_ylabel("|F_R| (N m)")
@@ -168,8 +168,8 @@ def timeline_figure(result) -> Figure:
     fb = np.asarray(result.fallback, dtype=bool)
     for ax in axes:
         ax.axvspan(
-            max(intrusion.t_start, 0.0), min(intrusion.t_end, float(t[-1])), color="tab:blue",
-            alpha=0.07, label="person's hand moving in, holding, withdrawing",
+            max(intrusion.t_arrive, 0.0), min(intrusion.t_leave, float(t[-1])), color="tab:blue",
+            alpha=0.1, label="person's hand holding at its target",
         )  # fmt: skip
         if fb.any():
             ax.fill_between(
@@ -182,8 +182,9 @@ def timeline_figure(result) -> Figure:
         else ("no fallback in this run")
     )
     axes[0].legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncols=2)
+    axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[3].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    axes[-1].set_xlabel(f"t (s); shaded blue: the intrusion; orange: {acted}")
+    axes[-1].set_xlabel(f"t (s); shaded blue: the hand holding; orange: {acted}")
     fig.tight_layout()
     return fig
 

@@ -307,3 +307,20 @@ def test_person_track_matches_the_human_arm_at_every_tick():
         assert track.tick(0.5e-3) is None  # off the ticks: asked of the person directly
         off = person.primitives(0.5e-3)[2][1].translation
         np.testing.assert_allclose(off, human.primitives(0.5e-3)[2][1].translation, atol=0)
+
+
+def test_the_timeline_draws_the_shading_its_label_promises(run):
+    """The hand's holding interval is shaded on every axis; the fallback's shading is
+    drawn when it acts, and the label says so when it does not (this run: no fallback)."""
+    from safe_brachistochrone.plotting.closed_loop import cspace_figure, timeline_figure
+
+    fig = timeline_figure(run)
+    for ax in fig.axes[:4]:
+        labels = [p.get_label() for p in ax.patches]
+        assert "person's hand holding at its target" in labels
+        assert "fallback acting" not in labels
+    assert "no fallback in this run" in fig.axes[3].get_xlabel()
+    cspace = cspace_figure(run)
+    bars = [a for a in cspace.axes if a.get_ylabel().endswith("(rad)") or "t (s)" in a.get_ylabel()]
+    assert any("time t (s)" in a.get_ylabel() for a in bars)  # the trajectory's colour bar
+    assert any("closest approach (rad)" in a.get_ylabel() for a in bars)  # the C-obstacle's
