@@ -77,9 +77,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--force-metric",
         choices=("inertia", "identity", "both"),
-        default="inertia",
-        help="how F_R becomes a torque: inertia (M(q) F_R / m_ref, default), identity (the "
-        "paper's tau = tau_C + F_R), or both: the same intrusions under each, compared "
+        default="identity",
+        help="how F_R becomes a torque: identity (the paper's tau = tau_C + F_R, default), "
+        "inertia (M(q) F_R / m_ref), or both: the same intrusions under each, compared "
         "(first --method and --law; --journal FILE.jsonl keeps FILE_inertia.jsonl and "
         "FILE_identity.jsonl)",
     )
@@ -154,7 +154,7 @@ def config_for(args: argparse.Namespace) -> ClosedLoopConfig:
     config = ClosedLoopConfig()
     if getattr(args, "run_through", False):
         config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
-    metric = getattr(args, "force_metric", "inertia")
+    metric = getattr(args, "force_metric", "identity")
     if metric in ("inertia", "identity"):
         config = replace(config, force=replace(config.force, metric=ForceMetric(metric)))
     return config.quick() if args.quick else config

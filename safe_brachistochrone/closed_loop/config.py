@@ -38,9 +38,13 @@ from safe_brachistochrone.sim.elastic_joints import JointModel
 class ForceMetric(Choice):
     """How the C-force ``F_R`` (per radian of each joint) becomes a joint torque.
 
+    ``IDENTITY`` (the default): the paper's literal ``tau = tau_C + F_R``;
     ``INERTIA``: ``tau_R = M(q) F_R / m_ref`` (the kinetic-energy metric,
-    :mod:`safe_brachistochrone.closed_loop.controller`); ``IDENTITY``: the
-    paper's literal ``tau = tau_C + F_R``.
+    :mod:`safe_brachistochrone.closed_loop.controller`). Over the same 50
+    intrusions (seed 9001, MD and blended) both collide with the same three,
+    and the inertia-weighted mapping's clearance is 0.9 mm smaller on average
+    (95 % interval -2.1 to +0.4 mm):
+    :mod:`safe_brachistochrone.experiments.torque_mapping`.
     """
 
     INERTIA = "inertia"
@@ -137,14 +141,14 @@ class ForceConfig:
     """The C-force's gains (Section III, ``cforce.forces``).
 
     Attributes:
-        metric: how ``F_R`` becomes a torque (:class:`ForceMetric`).
+        metric: how ``F_R`` becomes a torque (:class:`ForceMetric`; the paper's by default).
         K_S: static C-force gain (N m per unit of ``1/d``).
         K_velocity: gain of the velocity term of the cog and md forces (N m per rad/s).
         K_derivative: gain of the pd force's derivative term, s.
         radius: C-force cut-off radius, rad.
     """
 
-    metric: ForceMetric = ForceMetric.INERTIA
+    metric: ForceMetric = ForceMetric.IDENTITY
     K_S: float = 0.4
     K_velocity: float = 2.0
     K_derivative: float = 0.05

@@ -12,13 +12,14 @@ One control step (every ``control_dt = 1 ms``,
    the Arimoto controller (PD plus gravity compensation), ``F_R`` the C-force
    (``static``, ``cog``, ``md`` or ``pd``) and ``tau_R`` its torque. The grid
    measures C-space in radians per joint, and a force there needs a metric to
-   become a torque: with ``ForceMetric.INERTIA`` (default) ``tau_R =
-   M(q) F_R / m_ref``, the kinetic-energy metric, so that the repulsion
-   accelerates the arm along ``F_R`` whatever the joint's inertia (``m_ref``
-   is the largest diagonal entry of ``M(q0)``: the heavy joints feel about
-   ``F_R``, the light elbow proportionally less); ``ForceMetric.IDENTITY`` is the
-   paper's literal ``tau = tau_C + F_R``, which kicks the light elbow about
-   seven times harder than the base.
+   become a torque: ``ForceMetric.IDENTITY`` (default) is the paper's literal
+   ``tau = tau_C + F_R``, which kicks the light elbow about seven times harder
+   than the base; with ``ForceMetric.INERTIA`` ``tau_R = M(q) F_R / m_ref``,
+   the kinetic-energy metric, so that the repulsion accelerates the arm along
+   ``F_R`` whatever the joint's inertia (``m_ref`` is the largest diagonal
+   entry of ``M(q0)``: the heavy joints feel about ``F_R``, the light elbow
+   proportionally less). A campaign of both found no gain in the second
+   (:mod:`safe_brachistochrone.experiments.torque_mapping`).
 3. **Passive compliance**: the stiffness law (MAX, MIN, V-VST, CF-VST a/b or
    blended, Section IV) maps ``qdot`` and ``|F_R|`` to the joint stiffness.
 4. **Fallback** (when the watchdog declares perception degraded and the

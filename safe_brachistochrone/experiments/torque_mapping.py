@@ -1,10 +1,10 @@
 """The C-force's torque mapping compared: the paper's ``tau_C + F_R`` against ``M(q) F_R / m_ref``.
 
 The paper adds the C-force to the joint torques as it is (Section III,
-``tau = tau_C + F_R``: :attr:`ForceMetric.IDENTITY`). The closed loop's
-default, :attr:`ForceMetric.INERTIA`, maps it through the inertia matrix
-(``tau_R = M(q) F_R / m_ref``), so that the repulsion accelerates the arm
-along ``F_R`` whatever each joint's inertia
+``tau = tau_C + F_R``: :attr:`ForceMetric.IDENTITY`, the closed loop's
+default). The alternative, :attr:`ForceMetric.INERTIA`, maps it through the
+inertia matrix (``tau_R = M(q) F_R / m_ref``), so that the repulsion
+accelerates the arm along ``F_R`` whatever each joint's inertia
 (:mod:`safe_brachistochrone.closed_loop.controller`).
 :func:`compare_force_metrics` runs the same campaign (the same intrusions,
 seeds and sensor noise) under both mappings and reports, per mapping,
@@ -151,10 +151,10 @@ def mapping_sentences(cmp: dict) -> list[str]:
             f"{d['inertia_farther']}, identity farther in {d['identity_farther']}."
         )
     verdict = (
-        "the inertia-weighted mapping shows fewer collisions or more clearance: it stays "
-        "the default"
+        "the inertia-weighted mapping shows fewer collisions or more clearance"
         if cmp["keep_inertia"]
-        else "the inertia-weighted mapping shows neither fewer collisions nor more clearance"
+        else "the inertia-weighted mapping shows neither fewer collisions nor more clearance: "
+        "the paper's tau = tau_C + F_R is the default"
     )
     lines.append(f"- verdict: {verdict}.")
     return lines

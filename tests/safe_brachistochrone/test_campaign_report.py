@@ -137,7 +137,9 @@ def test_the_paired_clearance_difference_and_the_verdict_sentences():
     text = mapping_sentences({"metrics": metrics, "clearance_difference": d, "keep_inertia": True})
     assert "inertia (M(q) F_R / m_ref): 1 collisions in 10" in text[0]
     assert "identity (F_R (the paper's)): 3 collisions in 10" in text[1]
-    assert "+5.5 mm on average" in text[2] and "stays the default" in text[-1]
+    assert "+5.5 mm on average" in text[2] and "fewer collisions or more clearance" in text[-1]
+    cmp = {"metrics": metrics, "clearance_difference": d, "keep_inertia": False}
+    assert "the paper's tau = tau_C + F_R is the default" in mapping_sentences(cmp)[-1]
 
 
 def test_provenance_names_the_commit_and_the_dependencies():
@@ -177,4 +179,4 @@ def test_campaign_compares_the_two_torque_mappings_on_the_same_intrusions(capsys
     assert isinstance(out["keep_inertia"], bool)
     assert (tmp_path / "mapping_inertia.jsonl").is_file()
     assert (tmp_path / "mapping_identity.jsonl").is_file()
-    assert ClosedLoopConfig().force.metric.value == "inertia"
+    assert ClosedLoopConfig().force.metric.value == "identity"  # the paper's, by the campaign
