@@ -61,3 +61,20 @@ def test_unknown_part_is_a_usage_error(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path / "x"), "--only", "nope"]) == 2
     assert "nope" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_report_records_its_provenance_and_explains_the_campaign(report):
+    results = json.loads((report / "results.json").read_text())
+    prov = results["provenance"]
+    assert prov["package_version"] and prov["python"]
+    for name in ("pin", "coal", "casadi", "osqp", "numpy"):
+        assert prov["versions"][name], name
+    text = (report / "report.md").read_text()
+    assert "## Provenance" in text and f"casadi {prov['versions']['casadi']}" in text
+    campaign = results["sections"]["closed_loop"]["campaign"]
+    margin = campaign["collisions_explained"]["margin"]
+    assert margin["blind_time_s"] > 0 and margin["margin_m"] > 0
+    assert f"blind time is {1000 * margin['blind_time_s']:.1f} ms" in text
+    for group in campaign["results"].values():
+        for row in group["collision_rate_by_speed"]:
+            assert row["ci_low"] <= row["rate"] <= row["ci_high"]
