@@ -37,6 +37,7 @@ import numpy as np
 
 from safe_brachistochrone.control.mpc import MPCPlan, MPCProblem, person_bound
 from safe_brachistochrone.errors import InvalidInputError
+from safe_brachistochrone.experiments.cascade import rk4
 from safe_brachistochrone.experiments.one_joint import CompareScenario, OneJointSetup
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import LinearSafety
@@ -126,25 +127,13 @@ def time_in_band(t: np.ndarray, q: np.ndarray, qdot: np.ndarray, qf: float, s: C
     return float(t[np.flatnonzero(outside)[-1] + 1]) if outside.any() else float(t[0])
 
 
-def _rhs(x: np.ndarray, u: float, sigma: float, joint: VSAJoint) -> np.ndarray:
-    q, qd, th, thd = x
-    spring = sigma * (th - q)
-    return np.array(
-        [qd, (spring - joint.damping * qd) / joint.link_inertia, thd,
-         (u - spring) / joint.rotor_inertia]
-    )  # fmt: skip
-
-
 def _step(x, u, sigma, joint: VSAJoint, h: float, sub: int):
-    """``sub`` RK4 steps of ``h`` s under held ``(u, sigma)``: the end state and the largest
+    """``sub`` RK4 steps of ``h`` s under held ``(u, sigma)`` (the comparison's
+    :func:`~safe_brachistochrone.experiments.cascade.rk4`): the end state and the largest
     ``|qdot|`` at the substeps."""
     fastest = abs(x[1])
     for _ in range(sub):
-        k1 = _rhs(x, u, sigma, joint)
-        k2 = _rhs(x + 0.5 * h * k1, u, sigma, joint)
-        k3 = _rhs(x + 0.5 * h * k2, u, sigma, joint)
-        k4 = _rhs(x + h * k3, u, sigma, joint)
-        x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4(x, u, sigma, joint, h, 1)
         fastest = max(fastest, abs(x[1]))
     return x, fastest
 
