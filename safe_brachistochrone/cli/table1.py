@@ -59,9 +59,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--no-paper", action="store_true", help="leave the paper's numbers out of the JSON"
     )
     parser.add_argument(
-        "--no-filter",
+        "--filter",
         action="store_true",
-        help="run without the safety filter between the laws and the actuators (the ablation)",
+        help="put the safety filter (V-VST's bound) between every law and the actuators: "
+        "the ablation; off by default, as in the paper",
     )
 
 
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> None:
         free_duration=args.free_duration,
         clamp_window=args.clamp_window,
         physics_dt=args.physics_dt,
-        safety_filter=FilterSettings(enabled=not args.no_filter),
+        safety_filter=FilterSettings(enabled=args.filter),
     )
     result = table1(setup, progress=not args.quiet)
     out = result.to_json(with_paper=not args.no_paper)

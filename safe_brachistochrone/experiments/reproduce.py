@@ -310,6 +310,9 @@ def section_table1(out: Path, settings: Settings, progress: bool) -> Section:
     sec.text += _table(["", *settings.table1_columns], rows)
     sec.text += [
         "",
+        "The paper's laws as they are, without the safety filter that the closed loop "
+        "puts between law and actuators (`safe-brachistochrone table1 --filter` is that "
+        "ablation: every column then keeps V-VST's bound and the columns converge). "
         "A simulation does not match the real arm's numbers; it should match the pattern. "
         "Each claim of it, judged on the simulated figures (margins are relative):",
         "",

@@ -161,8 +161,11 @@ class Table1Setup:
         shoulder_height: height of the shoulder axis, m (the shipped arm's).
         safety_filter: the safety filter between each law and the actuators,
             under V-VST's bound ``K_sigma``
-            (:class:`~safe_brachistochrone.control.filter_activity.FilterSettings`;
-            ``enabled=False`` gives the paper's unfiltered columns).
+            (:class:`~safe_brachistochrone.control.filter_activity.FilterSettings`).
+            Off by default: Table I is the paper's laws as they are. With it on
+            (the ablation, ``table1 --filter``) every column keeps V-VST's bound
+            over the actuators' whole range, so MIN and MAX are capped below
+            their own stiffness while the arm is fast and the columns converge.
     """
 
     q_ref: tuple[float, ...] = (1.0, 0.0, 0.0)
@@ -185,7 +188,7 @@ class Table1Setup:
     radius: float = 0.35
     physics_dt: float = 2.5e-4
     shoulder_height: float = 0.38
-    safety_filter: FilterSettings = field(default_factory=FilterSettings)
+    safety_filter: FilterSettings = field(default_factory=lambda: FilterSettings(enabled=False))
 
     @property
     def clamp_joint(self) -> int:

@@ -71,7 +71,7 @@ def test_closed_loop_controller_filters_max_and_leaves_blended():
 
 
 def test_table_i_controller_filters_max_and_leaves_min(arm):
-    setup = Table1Setup()
+    setup = Table1Setup(safety_filter=FilterSettings())  # the ablation: filter on
     laws = make_laws(arm, setup)
     K = np.full(3, setup.K_sigma)  # V-VST's bound, the filter's
     # A speed at which MIN (68 %) keeps the bound with 10 % to spare and MAX breaks it.

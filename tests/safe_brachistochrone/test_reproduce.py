@@ -36,6 +36,10 @@ def test_report_numbers_show_the_papers_findings(report):
     t1 = s["table1"]
     assert max(t1["peak_force_N"], key=t1["peak_force_N"].get) == "MAX"
     assert min(t1["impulse_3s_Ns"], key=t1["impulse_3s_Ns"].get) == "CF-VSTb"
+    # The paper's laws unfiltered: V-VST hits softer than MAX (measured 0.80 of it;
+    # the filter on every column made it 1.00), asserted below 0.9.
+    assert t1["peak_force_N"]["V-VST"] < 0.9 * t1["peak_force_N"]["MAX"]
+    assert not any(r["enabled"] for runs in t1["safety_filter"].values() for r in runs.values())
     assert s["compare"]["laws"]["CF-VST vision failed"]["max_injury_ratio"] > 1.0
     joint = s["brachistochrone"]["joint"]
     assert joint["success"] and joint["T"] >= joint["rigid_bang_bang_T"]

@@ -18,7 +18,6 @@ import pytest
 
 from safe_brachistochrone import load_arm
 from safe_brachistochrone.cli import main
-from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
@@ -38,10 +37,10 @@ from safe_brachistochrone.plotting.table1 import plot_table1
 @pytest.fixture(scope="module")
 def result():
     # The default task and scenario, with a 2 s free run (the mean error is then
-    # taken over 2 s instead of 3 s; the clamped runs are the shipped ones). The
-    # paper's laws as they are: without the safety filter, which would cap MAX
-    # (and CF-VST in free motion) at V-VST's bound and so make them V-VST.
-    return table1(Table1Setup(free_duration=2.0, safety_filter=FilterSettings(enabled=False)))
+    # taken over 2 s instead of 3 s; the clamped runs are the shipped ones). By
+    # default the paper's laws as they are: without the safety filter, which would
+    # cap MAX (and CF-VST in free motion) at V-VST's bound and so make them V-VST.
+    return table1(Table1Setup(free_duration=2.0))
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +51,14 @@ def figures(result):
 @pytest.fixture(scope="module")
 def claims(figures):
     return {c["claim"]: c for c in figures["pattern"]}
+
+
+def test_default_table_is_the_papers_laws_unfiltered(figures):
+    # The safety filter is the ablation (``--filter``): with it on by default every
+    # column was capped at V-VST's bound and five of the eight claims failed.
+    assert Table1Setup().safety_filter.enabled is False
+    for column in COLUMNS:
+        assert {r["enabled"] for r in figures["safety_filter"][column].values()} == {False}
 
 
 def test_free_motion_pattern(figures, claims):
@@ -269,6 +276,7 @@ def test_command_json(capsys, tmp_path):
             "0.5",
             "--physics-dt",
             "1e-3",
+            "--filter",
             "--plot",
             str(tmp_path),
         ]
@@ -283,7 +291,7 @@ def test_command_json(capsys, tmp_path):
         assert out["ratio_to_MAX"][key]["MAX"] == 1.0
         assert set(out["paper_ratio_to_MAX"][key]) == set(COLUMNS)
     assert {"claim", "holds", "margin", "sentence"} <= set(out["pattern"][0])
-    for column in COLUMNS:  # the filter sat in both runs of every column
+    for column in COLUMNS:  # --filter: the filter sat in both runs of every column
         assert {r["enabled"] for r in out["safety_filter"][column].values()} == {True}
     assert len(out["plots"]) == 2
 
