@@ -26,6 +26,7 @@ from cforce.errors import InvalidInputError
 
 __all__ = [
     "MAX_ELEMENTS",
+    "all_finite",
     "as_depth_metres",
     "at_most",
     "finite_number",
@@ -44,6 +45,22 @@ def _is_real(value: object) -> bool:
     if isinstance(value, np.ndarray) and value.ndim == 0:
         return value.dtype.kind in "iuf"
     return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+#: Arrays up to this size are checked element by element in Python (:func:`all_finite`).
+SMALL_ARRAY = 32
+
+
+def all_finite(values: NDArray) -> bool:
+    """``np.all(np.isfinite(values))`` for a float array, and as fast as it can be on a small one.
+
+    A control step checks a few 3-vectors many times; for those, Python's
+    ``math.isfinite`` over the elements costs a tenth of NumPy's two calls.
+    Larger arrays go to NumPy.
+    """
+    if values.size <= SMALL_ARRAY:
+        return all(map(math.isfinite, values.ravel().tolist()))
+    return bool(np.isfinite(values).all())
 
 
 def finite_number(name: str, value: object, unit: str = "") -> float:

@@ -38,6 +38,7 @@ no bounds checks and no work proportional to the whole grid.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cforce.checks import nonnegative
+from cforce.checks import all_finite, nonnegative
 from cforce.errors import InvalidInputError
 from cforce.grid import CGrid
 
@@ -194,7 +195,7 @@ class CForce(ABC):
             tt = float(t)
         except (TypeError, ValueError) as exc:
             raise InvalidInputError(f"t must be a number (s), got {t!r}") from exc
-        if not np.isfinite(tt):
+        if not math.isfinite(tt):
             raise InvalidInputError(f"t must be finite, got {t!r}")
         if self._t is not None and tt <= self._t:
             raise InvalidInputError(
@@ -221,7 +222,7 @@ class CForce(ABC):
             raise InvalidInputError(
                 f"{name} has {qq.size} values, the grid has {self.grid.ndim}", name=name, value=qq
             )
-        if not np.isfinite(qq).all():
+        if not all_finite(qq):
             raise InvalidInputError(f"{name} must be finite, got {qq}", name=name, value=qq)
         return qq
 
@@ -297,7 +298,7 @@ class CForce(ABC):
                 tt = float(t)
             except (TypeError, ValueError) as exc:
                 raise InvalidInputError(f"t must be a number (s), got {t!r}") from exc
-            if not np.isfinite(tt):
+            if not math.isfinite(tt):
                 raise InvalidInputError(f"t must be finite, got {t!r}")
             if tt < self._t:
                 raise InvalidInputError(f"t={tt} is before the last frame t={self._t}")

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from cforce.checks import all_finite
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig, ForceMetric
 from safe_brachistochrone.closed_loop.faults import PerceptionWatchdog
 from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
@@ -103,6 +104,8 @@ class ControllerParts:
         monitor: decides the outcome.
         fallback_enabled: whether the degraded-perception fallback may act.
         n_steps: control steps of the longest run (sizes the log).
+        reference: the obvious paths (the ground truth computed on its own, the arm
+            cast anew for each use in a frame) that tests and the benchmark compare with.
     """
 
     config: ClosedLoopConfig
@@ -115,6 +118,7 @@ class ControllerParts:
     monitor: OutcomeMonitor
     fallback_enabled: bool
     n_steps: int
+    reference: bool = False
 
 
 @dataclass(frozen=True)
@@ -282,7 +286,7 @@ class ClosedLoopController:
         if self.force.t_frame is None:
             return np.zeros(q.size)
         F_R = self.force.force(q, qdot, t)
-        if not np.all(np.isfinite(F_R)):
+        if not all_finite(F_R):
             raise NonFiniteStateError(
                 f"non-finite C-force at t={t} s: F_R={F_R}; no command is sent"
             )
@@ -308,13 +312,17 @@ class ClosedLoopController:
         else:
             tau_R = F_R
         tau = tau_C + tau_R
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(sigma))):
+        if not (all_finite(tau) and all_finite(sigma)):
             raise NonFiniteStateError(f"non-finite command at t={t} s: tau={tau}, sigma={sigma}")
         return StepCommand(F_R=F_R, tau_pd=tau_pd, tau_C=tau_C, tau=tau, sigma=sigma)
 
     def _ground_truth(self, t: float, q: np.ndarray, qdot: np.ndarray) -> float:
         """Coal's true distance at ``t`` (m); in contact, log the simulator's contact forces."""
-        distance = self.truth(q, self.person.primitives(t))[0]
+        primitives = self.person.primitives(t)
+        if self.contacts is None or self.parts.reference:
+            distance = self.truth(q, primitives)[0]
+        else:  # the simulator's broad phase asks for the same pairs at this tick
+            distance = self.truth.at_tick(self.contacts, q, t, primitives)
         if distance < 0.0 and self.contacts is not None:
             # The simulator's own contact model at this tick's state: the values its
             # trajectory logs at the first physics step of the tick.
@@ -333,7 +341,7 @@ class ClosedLoopController:
         """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qdot))):
+        if not (all_finite(q) and all_finite(qdot)):
             raise NonFiniteStateError(f"non-finite state at t={t} s: q={q}, qdot={qdot}")
         start = time.perf_counter()
         fallback = self._vision(t, q)
@@ -342,7 +350,7 @@ class ClosedLoopController:
         t2 = time.perf_counter()
         step = self._command(t, q, qdot, F_R, fallback)
         tau, sigma = self.safety(step.tau, step.sigma, qdot)
-        step = replace(step, tau=tau, sigma=sigma)
+        step = StepCommand(step.F_R, step.tau_pd, step.tau_C, tau, sigma)
         t3 = time.perf_counter()
         distance = self._ground_truth(t, q, qdot)
         t4 = time.perf_counter()

@@ -7,6 +7,14 @@ primitive of the person, with ``coal.distance``. Pairs are visited in the
 order of a bounding-sphere lower bound and skipped once the bound exceeds the
 best exact distance found, so the minimum is exact while most pairs cost one
 subtraction (:meth:`TrueDistance.exhaustive` computes every pair, for tests).
+
+In the closed loop the simulator's contact model finds the smallest distance
+between the arm's moving objects and the contact bodies at each control tick
+anyway (its broad phase, :meth:`~safe_brachistochrone.sim.contact.ContactSet.nearby`,
+pruned by bounding spheres as here). :meth:`TrueDistance.at_tick` takes that
+minimum (remembered by the contact set for the simulator) and adds the pairs of
+the arm's fixed objects (its base), so the same minimum costs the tick no extra
+Coal call on the moving links.
 """
 
 from __future__ import annotations
@@ -15,19 +23,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from safe_brachistochrone.sim.contact import bounding_radius
 
-def bounding_radius(shape) -> float:
-    """Radius of a sphere about the shape's local origin that contains it, m."""
-    if isinstance(shape, coal.Capsule):
-        return float(shape.radius + shape.halfLength)
-    if isinstance(shape, coal.Cylinder):
-        return float(np.hypot(shape.radius, shape.halfLength))
-    if isinstance(shape, coal.Sphere):
-        return float(shape.radius)
-    if isinstance(shape, coal.Box):
-        return float(np.linalg.norm(shape.halfSide))
-    shape.computeLocalAABB()
-    return float(shape.aabb_radius)
+__all__ = ["TrueDistance", "bounding_radius"]
 
 
 def _transform(placement: pin.SE3) -> coal.Transform3s:
@@ -53,6 +51,12 @@ class TrueDistance:
         self._result = coal.DistanceResult()
         self.pair_calls = 0
         self._obstacle_radii: dict[int, tuple] = {}
+        # The objects fixed to the world (parentJoint 0) and their world placements.
+        self._fixed = [
+            (i, pin.SE3(o.placement))
+            for i, o in enumerate(collision_model.geometryObjects)
+            if o.parentJoint == 0
+        ]
 
     def _arm(self, q: np.ndarray) -> list[pin.SE3]:
         pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
@@ -96,6 +100,24 @@ class TrueDistance:
             if d < best:
                 best, best_i, best_j = d, i, j
         return best, best_i, best_j
+
+    def at_tick(self, contacts, q: np.ndarray, t: float, primitives) -> float:
+        """The same minimum (m) as ``self(q, primitives)[0]``, from ``contacts``' pair distances.
+
+        ``contacts`` is the simulator's :class:`~safe_brachistochrone.sim.contact.ContactSet`
+        whose bodies are ``primitives`` at time ``t`` (s), in order, on an arm with the
+        same collision model; its distances cover the moving objects, the fixed ones
+        (``parentJoint == 0``) are computed here, pruned by the bounding spheres.
+        """
+        best = contacts.nearby(q, t)[0]
+        for i, Ta in self._fixed:
+            centre = Ta.translation
+            for shape, Tb in primitives:
+                bound = np.linalg.norm(centre - Tb.translation) - self._radii[i]
+                if bound - self._radius(shape) >= best:
+                    continue
+                best = min(best, self._pair(self._shapes[i], Ta, shape, Tb))
+        return best
 
     def exhaustive(self, q: np.ndarray, primitives) -> float:
         """The same minimum from every pair (the obvious, slow reference)."""

@@ -70,6 +70,7 @@ from cforce.geometry.render import render_depth
 from cforce.grid import CGrid
 from cforce.scene.self_filtering import self_filter
 from cforce.scene.sensor import DepthSensor
+from safe_brachistochrone.closed_loop.arm_intervals import LastIntervals
 from safe_brachistochrone.closed_loop.faults import FaultInjector, Frame, valid_fraction
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import load_arm
@@ -281,9 +282,21 @@ class DepthPipeline:
         config: the :class:`PerceptionConfig`.
         faults: faults to inject (see :mod:`safe_brachistochrone.closed_loop.faults`).
         seed: seed of the sensor noise and the faults' randomness.
+        reference: cast the arm anew for each use in a frame (the obvious path the
+            tests and the benchmark compare the default against).
     """
 
-    def __init__(self, arm, cam, grid, atlas, config: PerceptionConfig, faults=(), seed: int = 0):
+    def __init__(
+        self,
+        arm,
+        cam,
+        grid,
+        atlas,
+        config: PerceptionConfig,
+        faults=(),
+        seed: int = 0,
+        reference: bool = False,
+    ):
         self.arm = arm
         self.cam = cam
         self.grid = grid
@@ -303,7 +316,8 @@ class DepthPipeline:
         self._shapes = [o.geometry for o in arm.collision_model.geometryObjects]
         # The self-filter's own caster: the atlas's one holds Pinocchio data that
         # threads sharing the atlas (Dask's threaded workers) must not share.
-        self._arm_depth = ArmDepth(arm.model, arm.collision_model, cam)
+        caster = ArmDepth if reference else LastIntervals
+        self._arm_depth = caster(arm.model, arm.collision_model, cam)
         self.last_good: np.ndarray | None = None
         self.last_good_t: float = -math.inf
         self.captures = 0

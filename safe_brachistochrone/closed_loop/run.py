@@ -167,11 +167,13 @@ def _duration(config: ClosedLoopConfig, intrusion: Intrusion) -> float:
     return min(max(task.duration, intrusion.t_end + AFTER_WITHDRAWAL), task.max_duration)
 
 
-def _controller(spec: TrialSpec, faults) -> ClosedLoopController:
+def _controller(spec: TrialSpec, faults, reference: bool = False) -> ClosedLoopController:
     """The controller of ``spec``'s run, with its pipeline, C-force, laws and monitor."""
     config = spec.config
     arm, cam, grid, atlas = shared_atlas(config.task.arm, config.perception)
-    pipeline = DepthPipeline(arm, cam, grid, atlas, config.perception, faults, spec.seed)
+    pipeline = DepthPipeline(
+        arm, cam, grid, atlas, config.perception, faults, spec.seed, reference=reference
+    )
     n_steps = int(math.ceil(_duration(config, spec.intrusion) / config.task.control_dt))
     track = PersonTrack(spec.intrusion, config.task.control_dt, n_steps + 2)
     person = PersonMotion(spec.intrusion.human(), track)
@@ -188,6 +190,7 @@ def _controller(spec: TrialSpec, faults) -> ClosedLoopController:
         monitor=monitor,
         fallback_enabled=spec.fallback,
         n_steps=n_steps,
+        reference=reference,
     )
     return ClosedLoopController(parts)
 
@@ -258,11 +261,16 @@ def _result(spec: TrialSpec, controller: ClosedLoopController, faults, wall: flo
     )
 
 
-def run_trial(spec: TrialSpec) -> ClosedLoopResult:
-    """Run the closed loop of ``spec`` (see :func:`run_closed_loop`)."""
+def run_trial(spec: TrialSpec, reference: bool = False) -> ClosedLoopResult:
+    """Run the closed loop of ``spec`` (see :func:`run_closed_loop`).
+
+    ``reference=True`` takes the obvious paths that the default's shortcuts are
+    tested against (:class:`~safe_brachistochrone.closed_loop.controller.ControllerParts`):
+    the same run, computed the slow way.
+    """
     config = spec.config
     faults = named_fault(spec.fault, start=spec.fault_start)
-    controller = _controller(spec, faults)
+    controller = _controller(spec, faults, reference)
     sim = ArmSimulator(
         controller.parts.arm,
         joint_model=config.task.joint_model.value,
@@ -270,6 +278,7 @@ def run_trial(spec: TrialSpec) -> ClosedLoopResult:
         control_dt=config.task.control_dt,
         contacts=controller.person.contact_bodies(),
     )
+    sim.contacts.exhaustive = reference
     controller.contacts = sim.contacts
     start = time.perf_counter()
     _simulate(sim, config.task.q0, _duration(config, spec.intrusion), controller)

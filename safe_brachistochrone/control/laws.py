@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cforce.checks import all_finite
 from cforce.choices import Choice
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import load_arm
@@ -230,7 +231,7 @@ class StiffnessLaw:
                 f"{name} must have one entry per joint ({self.n_joints}) on its last axis, got "
                 f"shape {arr.shape}"
             )
-        if not np.all(np.isfinite(arr)):
+        if not all_finite(arr):
             raise InvalidInputError(f"{name} must be finite, got {arr}")
         return arr
 

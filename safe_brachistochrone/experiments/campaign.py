@@ -337,10 +337,12 @@ def _run(specs, executor, max_workers, progress, desc, header, journal, resume) 
     return run_trials(run_trial_spec, specs, executor, max_workers, progress, desc, book)
 
 
-def _fault_entry(trials: Sequence[TrialSummary], fault: str) -> dict:
+def _fault_entry(
+    trials: Sequence[TrialSummary], fault: str, fallbacks: Sequence[bool] = (True, False)
+) -> dict:
     """One fault's figures, with (``fallback``) and without (``no_fallback``) the fallback."""
     entry = {}
-    for fallback in (True, False):
+    for fallback in fallbacks:
         ts = [t for t in trials if t.fault == fault and t.fallback == fallback]
         s = summarize(ts)
         s["detection_delay_s"] = _quantiles([t.detection_delay for t in ts])
@@ -348,6 +350,18 @@ def _fault_entry(trials: Sequence[TrialSummary], fault: str) -> dict:
         s["max_peak_force_N"] = max((t.peak_force for t in ts), default=0.0)
         entry["fallback" if fallback else "no_fallback"] = s
     return entry
+
+
+def _check_fallbacks(fallbacks: Iterable[bool]) -> tuple[bool, ...]:
+    """The study's fallback arms: distinct ``True``/``False`` values, at least one."""
+    out = tuple(fallbacks)
+    if not out or len(set(out)) != len(out) or not all(isinstance(f, bool) for f in out):
+        raise InvalidInputError(
+            f"fallbacks must be distinct True/False values, at least one; got {out!r}",
+            name="fallbacks",
+            value=out,
+        )
+    return out
 
 
 def run_fault_study(
@@ -364,6 +378,7 @@ def run_fault_study(
     progress: bool = False,
     journal: str | Path | None = None,
     resume: bool = False,
+    fallbacks: Iterable[bool] = (True, False),
 ) -> dict:
     """Each sensor fault, with and without the fallback, over the same ``n`` intrusions.
 
@@ -375,9 +390,12 @@ def run_fault_study(
     is the ISO/TS 15066 transient limit for the hand (2 x 140 N)
     and ``within_hand_limit`` says whether every contact stayed below it.
     ``failures``, ``interrupted``, ``journal`` and ``resume`` are as in
-    :func:`run_campaign`.
+    :func:`run_campaign`. ``fallbacks`` chooses the arms of the study: ``(True,)``
+    runs only the trials with the fallback (half the work, for a check of the
+    fallback's claim alone), and the dictionary then has no ``"no_fallback"``.
     """
     faults = check_faults(FAULT_NAMES if faults is None else faults, fault_start)
+    fallbacks = _check_fallbacks(fallbacks)
     method, law = Method.parse(method), Law.parse(law)
     config = ClosedLoopConfig() if config is None else config
     intrusions, seeds = _intrusions_and_seeds(n, seed, config, speed_range)
@@ -394,7 +412,7 @@ def run_fault_study(
             fault_start=fault_start,
         )
         for fault in faults
-        for fallback in (True, False)
+        for fallback in fallbacks
         for k in range(n)
     ]
     header = {
@@ -408,6 +426,8 @@ def run_fault_study(
         "fault_start": fault_start,
         "config": repr(config),
     }
+    if fallbacks != (True, False):  # the journal of a full study keeps its old header
+        header["fallbacks"] = list(fallbacks)
     start = time.perf_counter()
     done = _run(specs, executor, max_workers, progress, "fault runs", header, journal, resume)
     trials = done.trials
@@ -420,7 +440,7 @@ def run_fault_study(
         "speed_range_m_s": list(speed_range),
         "iso_hand_limit_N": ISO_HAND_LIMIT_N,
         "executor": "process" if executor is None else executor_name(executor),
-        "faults": {fault: _fault_entry(trials, fault) for fault in faults},
+        "faults": {fault: _fault_entry(trials, fault, fallbacks) for fault in faults},
     }
     out["wall_time_s"] = time.perf_counter() - start
     out["interrupted"] = done.interrupted

@@ -33,6 +33,20 @@ from safe_brachistochrone.errors import InvalidInputError
 Placement = pin.SE3 | Callable[[float], pin.SE3]
 
 
+def bounding_radius(shape) -> float:
+    """Radius of a sphere about the shape's local origin that contains it, m."""
+    if isinstance(shape, coal.Capsule):
+        return float(shape.radius + shape.halfLength)
+    if isinstance(shape, coal.Cylinder):
+        return float(np.hypot(shape.radius, shape.halfLength))
+    if isinstance(shape, coal.Sphere):
+        return float(shape.radius)
+    if isinstance(shape, coal.Box):
+        return float(np.linalg.norm(shape.halfSide))
+    shape.computeLocalAABB()
+    return float(shape.aabb_radius)
+
+
 @dataclass(frozen=True, eq=False)
 class ContactBody:
     """A body the arm can touch.
@@ -159,6 +173,14 @@ class ContactSet:
         self._request = coal.DistanceRequest()
         self._result = coal.DistanceResult()
         self._h = velocity_step
+        #: :meth:`nearby`'s margin, m (the simulator sets its ``contact_margin``).
+        self.broad_margin = 0.0
+        #: :meth:`nearby` from every pair's distance, no pruning, no memory (the reference).
+        self.exhaustive = False
+        self._object_radii = np.array([bounding_radius(shape) for _, shape, _ in self.objects])
+        self._body_radii = np.array([bounding_radius(b.shape) for b in self.bodies])
+        self._last_key: tuple | None = None
+        self._last_nearby: tuple[float, list[bool]] = (math.inf, [])
 
     def __len__(self) -> int:
         return len(self.bodies)
@@ -182,6 +204,54 @@ class ContactSet:
                     coal.distance(shape, self.geom_data.oMg[gid], body.shape, placement, req, res)
                 )
         return out
+
+    def nearby(self, q: np.ndarray, t: float) -> tuple[float, list[bool]]:
+        """``(min(pair_distances(q, t)), [d <= broad_margin per pair])``, Coal asked only as needed.
+
+        Each pair's bounding spheres (:func:`bounding_radius`) give a lower bound
+        of its distance; the pairs are visited by increasing bound and Coal is
+        called only while the bound is within ``broad_margin`` (m) or below the
+        smallest distance found, so both answers are exact. The last answer is
+        remembered: asked again at the same ``t`` (s) and ``q`` (rad, bit for bit),
+        as the closed loop's ground truth and the simulator's broad phase do at
+        each control tick, nothing is computed.
+        """
+        if not self.bodies:
+            return math.inf, []
+        if self.exhaustive:
+            pairs = self.pair_distances(q, t)
+            return min(pairs), [d <= self.broad_margin for d in pairs]
+        key = (t, np.asarray(q, dtype=float).tobytes(), self.broad_margin)
+        if key != self._last_key:
+            self._last_nearby = self._nearby(q, t)
+            self._last_key = key
+        best, flags = self._last_nearby
+        return best, list(flags)
+
+    def _nearby(self, q: np.ndarray, t: float) -> tuple[float, list[bool]]:
+        """:meth:`nearby` computed (no memory)."""
+        pin.updateGeometryPlacements(self.model, self.data, self.collision_model, self.geom_data, q)
+        placements = [body.placement_at(t) for body in self.bodies]
+        arm = [self.geom_data.oMg[gid] for gid, _, _ in self.objects]
+        centres_a = np.array([p.translation for p in arm])
+        centres_b = np.array([p.translation for p in placements])
+        gap = np.linalg.norm(centres_b[:, None, :] - centres_a[None, :, :], axis=2)
+        bound = (gap - self._body_radii[:, None] - self._object_radii[None, :]).ravel()
+        n_objects = len(self.objects)
+        flags = [False] * bound.size
+        best, margin = math.inf, self.broad_margin
+        res, req = self._result, self._request
+        for k in np.argsort(bound, kind="stable").tolist():
+            if bound[k] > margin and bound[k] >= best:
+                break  # every pair left is farther than the margin and than the best
+            b, o = divmod(k, n_objects)
+            res.clear()
+            d = coal.distance(
+                self.objects[o][1], arm[o], self.bodies[b].shape, placements[b], req, res
+            )
+            flags[k] = d <= margin
+            best = min(best, d)
+        return best, flags
 
     def forces(
         self,

@@ -168,6 +168,7 @@ class ArmSimulator:
         if not math.isfinite(contact_margin) or contact_margin < 0:
             raise InvalidInputError(f"contact_margin must be >= 0 m, got {contact_margin!r}")
         self.contact_margin = float(contact_margin)
+        self.contacts.broad_margin = self.contact_margin
 
     def _vector(self, value: object, label: str, t: float) -> np.ndarray:
         if isinstance(value, np.ndarray) and value.shape == (self.nq,) and value.dtype == float:
@@ -284,7 +285,7 @@ class ArmSimulator:
             return False, None
         if self.reference:
             return True, None
-        active = [d <= self.contact_margin for d in self.contacts.pair_distances(q, t)]
+        _, active = self.contacts.nearby(q, t)  # the pairs within contact_margin, exactly
         return any(active), active
 
     def _physics_tick(
