@@ -17,6 +17,15 @@ Also the per-part cost: milliseconds per camera frame (render + sensor, and
 self-filter + C-obstacle) and microseconds per control step (C-force, law and
 torque, ground truth). The goal is ``closed_loop_rtf >= 1`` (real time on one
 core with the camera at 30 Hz).
+
+``campaign_trial``: one trial of the safety campaign (its first intrusion at
+0.05-0.2 m/s, seed 2026, the default configuration, run to its end), in CPU
+seconds, computed the default way and with
+:func:`~safe_brachistochrone.closed_loop.run.run_trial`'s ``reference=True``
+(the ground truth computed on its own, every pair of the contact model's broad
+phase asked of Coal, the arm cast anew for each use in a frame), alternately,
+best of the repeats; ``speedup`` is reference over default and ``identical``
+says whether the two runs logged the same numbers bit for bit.
 """
 
 from __future__ import annotations
@@ -34,6 +43,8 @@ from safe_brachistochrone.closed_loop import (
     run_closed_loop,
     shared_atlas,
 )
+from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
+from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial
 from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.sim.simulator import ArmSimulator
@@ -57,6 +68,38 @@ def _baseline(config: ClosedLoopConfig, intrusion, duration: float) -> float:
     start = time.perf_counter()
     sim.run(np.asarray(task.q0, dtype=float), duration, controller)
     return duration / (time.perf_counter() - start)
+
+
+#: The logs compared between the default and the reference run, bit for bit.
+_LOGS = ("t", "q", "qdot", "tau", "sigma", "F_R", "distance", "contact_force")
+
+
+def campaign_trial(quick: bool = False) -> dict:
+    """CPU seconds of one campaign trial, default against reference (module docstring)."""
+    config = ClosedLoopConfig()
+    config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
+    if quick:
+        config = replace(config, task=replace(config.task, max_duration=1.0))
+    shared_atlas(config.task.arm, config.perception)
+    intrusion = sample_intrusions(np.random.default_rng(2026), 1, config, (0.05, 0.2))[0]
+    spec = TrialSpec(config, intrusion, "md", "blended", "none", True, seed=2026)
+    cpu: dict[bool, list[float]] = {True: [], False: []}
+    runs = {}
+    for _ in range(1 if quick else 2):
+        for reference in (True, False):
+            start = time.process_time()
+            runs[reference] = run_trial(spec, reference=reference)
+            cpu[reference].append(time.process_time() - start)
+    fast, slow = runs[False], runs[True]
+    return {
+        "sim_seconds": fast.sim_time,
+        "cpu_s": min(cpu[False]),
+        "cpu_s_reference": min(cpu[True]),
+        "speedup": min(cpu[True]) / min(cpu[False]),
+        "identical": all(
+            np.array_equal(getattr(fast, name), getattr(slow, name)) for name in _LOGS
+        ),
+    }
 
 
 def run(quick: bool = False) -> dict:
@@ -93,4 +136,5 @@ def run(quick: bool = False) -> dict:
         "ground_truth_us_per_step": 1e6 * timing["truth"] / steps,
         "controller_us_per_step": 1e6 * timing["total"] / steps,
         "real_time": best.real_time_factor >= 1.0,
+        "campaign_trial": campaign_trial(quick),
     }

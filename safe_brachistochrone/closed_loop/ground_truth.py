@@ -19,11 +19,13 @@ Coal call on the moving links.
 
 from __future__ import annotations
 
+import math
+
 import coal
 import numpy as np
 import pinocchio as pin
 
-from safe_brachistochrone.sim.contact import bounding_radius
+from safe_brachistochrone.sim.contact import BOUND_SLACK, bounding_radius
 
 __all__ = ["TrueDistance", "bounding_radius"]
 
@@ -53,10 +55,11 @@ class TrueDistance:
         self._obstacle_radii: dict[int, tuple] = {}
         # The objects fixed to the world (parentJoint 0) and their world placements.
         self._fixed = [
-            (i, pin.SE3(o.placement))
+            (i, pin.SE3(o.placement), o.placement.translation.tolist())
             for i, o in enumerate(collision_model.geometryObjects)
             if o.parentJoint == 0
         ]
+        self._radii_list = self._radii.tolist()
 
     def _arm(self, q: np.ndarray) -> list[pin.SE3]:
         pin.forwardKinematics(self.model, self._data, np.asarray(q, dtype=float))
@@ -110,12 +113,11 @@ class TrueDistance:
         (``parentJoint == 0``) are computed here, pruned by the bounding spheres.
         """
         best = contacts.nearby(q, t)[0]
-        for i, Ta in self._fixed:
-            centre = Ta.translation
+        for i, Ta, centre in self._fixed:
             for shape, Tb in primitives:
-                bound = np.linalg.norm(centre - Tb.translation) - self._radii[i]
-                if bound - self._radius(shape) >= best:
-                    continue
+                gap = math.dist(centre, Tb.translation.tolist())
+                if gap - self._radii_list[i] - self._radius(shape) - BOUND_SLACK >= best:
+                    continue  # the bounding spheres are farther apart than the best distance
                 best = min(best, self._pair(self._shapes[i], Ta, shape, Tb))
         return best
 

@@ -32,6 +32,10 @@ from safe_brachistochrone.errors import InvalidInputError
 
 Placement = pin.SE3 | Callable[[float], pin.SE3]
 
+#: Taken off every bounding-sphere lower bound of a distance, m: far above the
+#: round-off of a centre distance (1e-16 m), far below any distance that matters.
+BOUND_SLACK = 1e-12
+
 
 def bounding_radius(shape) -> float:
     """Radius of a sphere about the shape's local origin that contains it, m."""
@@ -177,8 +181,8 @@ class ContactSet:
         self.broad_margin = 0.0
         #: :meth:`nearby` from every pair's distance, no pruning, no memory (the reference).
         self.exhaustive = False
-        self._object_radii = np.array([bounding_radius(shape) for _, shape, _ in self.objects])
-        self._body_radii = np.array([bounding_radius(b.shape) for b in self.bodies])
+        self._object_radii_list = [bounding_radius(shape) for _, shape, _ in self.objects]
+        self._body_radii_list = [bounding_radius(b.shape) for b in self.bodies]
         self._last_key: tuple | None = None
         self._last_nearby: tuple[float, list[bool]] = (math.inf, [])
 
@@ -229,19 +233,26 @@ class ContactSet:
         return best, list(flags)
 
     def _nearby(self, q: np.ndarray, t: float) -> tuple[float, list[bool]]:
-        """:meth:`nearby` computed (no memory)."""
+        """:meth:`nearby` computed (no memory); the bounds in Python floats (nine pairs)."""
         pin.updateGeometryPlacements(self.model, self.data, self.collision_model, self.geom_data, q)
         placements = [body.placement_at(t) for body in self.bodies]
         arm = [self.geom_data.oMg[gid] for gid, _, _ in self.objects]
-        centres_a = np.array([p.translation for p in arm])
-        centres_b = np.array([p.translation for p in placements])
-        gap = np.linalg.norm(centres_b[:, None, :] - centres_a[None, :, :], axis=2)
-        bound = (gap - self._body_radii[:, None] - self._object_radii[None, :]).ravel()
+        centres_a = [p.translation.tolist() for p in arm]
+        radii_a = self._object_radii_list
+        # Lower bounds, each made smaller by BOUND_SLACK so that round-off cannot raise one
+        # above its pair's true distance.
+        bound = [
+            math.dist(cb, ca) - rb - ra - BOUND_SLACK
+            for cb, rb in zip(
+                [p.translation.tolist() for p in placements], self._body_radii_list, strict=True
+            )
+            for ca, ra in zip(centres_a, radii_a, strict=True)
+        ]
         n_objects = len(self.objects)
-        flags = [False] * bound.size
+        flags = [False] * len(bound)
         best, margin = math.inf, self.broad_margin
         res, req = self._result, self._request
-        for k in np.argsort(bound, kind="stable").tolist():
+        for k in sorted(range(len(bound)), key=bound.__getitem__):
             if bound[k] > margin and bound[k] >= best:
                 break  # every pair left is farther than the margin and than the best
             b, o = divmod(k, n_objects)

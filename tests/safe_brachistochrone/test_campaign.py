@@ -221,8 +221,11 @@ def test_campaign_and_faults_commands_print_json(quick_config, capsys):
     assert main(["campaign", "--n", "1", "--method", "magnet"]) == 2
 
 
-# ---------------------------------------------------------------- the issue's targets (long runs)
+# ---------------------------------------------------------------- the safety claims (long runs)
+# Deselected from the default run with the slow tests; CI runs them as a step of their own
+# (``pytest -m safety_claim``, .ci/run), on two worker processes.
 @pytest.mark.slow
+@pytest.mark.safety_claim
 def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
     """Target: 200 intrusions at 0.05-0.2 m/s, each seen to its end (run-through), no contact."""
     from dataclasses import replace
@@ -238,12 +241,17 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
 
 
 @pytest.mark.slow
+@pytest.mark.safety_claim
 def test_blackout_contacts_stay_within_the_iso_hand_limit_over_50_intrusions():
-    """Target: under a sensor blackout, every contact force within 2 x 140 N (ISO/TS 15066 hand)."""
+    """Target: under a sensor blackout, every contact force within 2 x 140 N (ISO/TS 15066 hand).
+
+    The claim is the fallback's: only the runs with the fallback are made (the
+    study's ``no_fallback`` arm, the ablation, is not part of it).
+    """
     from safe_brachistochrone.experiments.campaign import run_fault_study
 
-    study = run_fault_study(50, seed=7, faults=["blackout", "blackout_invalid"])
+    study = run_fault_study(50, seed=7, faults=["blackout", "blackout_invalid"], fallbacks=(True,))
     for fault in ("blackout", "blackout_invalid"):
-        assert study["faults"][fault]["fallback"]["within_hand_limit"], study["faults"][fault][
-            "fallback"
-        ]
+        entry = study["faults"][fault]["fallback"]
+        assert entry["n_trials"] == 50, entry
+        assert entry["within_hand_limit"], entry
