@@ -198,6 +198,8 @@ class ClosedLoopController:
         self.truth = TrueDistance(arm.model, arm.collision_model)
         self.q_target = np.asarray(config.task.q_target, dtype=float)
         self.q0 = np.asarray(config.task.q0, dtype=float)
+        self._move_time = config.task.move_time
+        self._travel = self.q_target - self.q0
         M0 = pin.crba(arm.model, arm.model.createData(), self.q0)
         self.m_ref = float(np.max(np.diag(M0)))
         self.Kp = np.asarray(config.task.Kp, dtype=float)
@@ -278,8 +280,15 @@ class ClosedLoopController:
 
     # ------------------------------------------------------------------ control
     def reference(self, t: float) -> np.ndarray:
-        """The Arimoto set point at ``t`` (s), rad (:meth:`TaskConfig.reference`)."""
-        return self.config.task.reference(t)
+        """The Arimoto set point at ``t`` (s), rad: :meth:`TaskConfig.reference`'s arithmetic.
+
+        The same operations on arrays made once (the returned array is not to be changed).
+        """
+        T = self._move_time
+        if T <= 0 or t >= T:
+            return self.q_target
+        s = max(t, 0.0) / T
+        return self.q0 + s**3 * (10.0 - 15.0 * s + 6.0 * s * s) * self._travel
 
     def _c_force(self, t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """``F_R`` at ``t`` (zero before the first frame); a non-finite one raises."""

@@ -110,7 +110,7 @@ class FilterActivity:
             return
         self.active_steps += bool(result.active)
         self.stiffness_steps += result.sigma_change > self._sigma_tol
-        self.unmet_steps += not bool(np.all(result.bound_met))
+        self.unmet_steps += not all(np.ravel(result.bound_met).tolist())
         self.fallbacks += bool(result.fallback)
         self.tau_max = max(self.tau_max, result.tau_change)
         self.tau_sum += result.tau_change

@@ -256,7 +256,9 @@ class StiffnessLaw:
 
         Evaluated without dividing by zero.
         """
-        hi = np.broadcast_to(self.sigma_hi, numerator.shape)
+        hi = self.sigma_hi
+        if np.shape(hi) != numerator.shape:
+            hi = np.broadcast_to(hi, numerator.shape)
         saturated = numerator >= hi * denominator
         out = np.where(saturated & (numerator > 0), hi, 0.0)
         np.divide(numerator, denominator, out=out, where=~saturated)

@@ -24,7 +24,7 @@ from safe_brachistochrone.closed_loop.controller import PersonMotion
 from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.closed_loop.intrusion import Intrusion
 from safe_brachistochrone.closed_loop.perception import shared_atlas
-from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial
+from safe_brachistochrone.closed_loop.run import TrialSpec, _controller, run_trial
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import run_fault_study
 from safe_brachistochrone.hardware.arm import load_arm
@@ -186,3 +186,12 @@ def test_the_reference_flag_reaches_the_simulator_and_the_pipeline(quick_config,
     assert calls["at_tick"] == 0
     run_trial(spec)
     assert calls["at_tick"] > 0
+
+
+def test_the_controllers_set_point_is_the_tasks_bit_for_bit(quick_config):
+    """The controller's minimum-jerk set point (arrays made once) against the config's."""
+    spec = TrialSpec(quick_config, _hand(0.3), "md", "blended", "none", True, seed=1)
+    controller = _controller(spec, ())
+    task = quick_config.task
+    for t in np.concatenate([[-1.0, 0.0, task.move_time, 9.0], np.linspace(0, 3, 301)]):
+        assert np.array_equal(controller.reference(float(t)), task.reference(float(t))), t
