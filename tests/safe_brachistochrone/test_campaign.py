@@ -236,8 +236,15 @@ def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
     config = ClosedLoopConfig()
     config = replace(config, monitor=replace(config.monitor, stop_on_failure=False))
     result = run_campaign(200, seed=2026, config=config, speed_range=(0.05, 0.2))
-    assert result.summary["n_trials"] == 200
-    assert result.summary["collisions"] == 0, result.summary["collision_rate_by_speed"]
+    summary = result.summary
+    # The figures behind the claim, shown by ``pytest -rP`` (CI's log).
+    print(
+        f"{summary['n_trials']} intrusions, {summary['collisions']} collisions, "
+        f"least clearance {summary['min_distance_m']['q00']:.4f} m, "
+        f"outcomes {summary['outcomes']}, wall {result.wall_time_s:.0f} s"
+    )
+    assert summary["n_trials"] == 200
+    assert summary["collisions"] == 0, summary["collision_rate_by_speed"]
 
 
 @pytest.mark.slow
@@ -253,5 +260,10 @@ def test_blackout_contacts_stay_within_the_iso_hand_limit_over_50_intrusions():
     study = run_fault_study(50, seed=7, faults=["blackout", "blackout_invalid"], fallbacks=(True,))
     for fault in ("blackout", "blackout_invalid"):
         entry = study["faults"][fault]["fallback"]
+        print(
+            f"{fault}: {entry['n_trials']} intrusions, {entry['collisions']} contacts, "
+            f"largest contact force {entry['max_peak_force_N']:.1f} N "
+            f"(limit {study['iso_hand_limit_N']:.0f} N), wall {study['wall_time_s']:.0f} s"
+        )
         assert entry["n_trials"] == 50, entry
         assert entry["within_hand_limit"], entry
