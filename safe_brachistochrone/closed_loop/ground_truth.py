@@ -27,8 +27,6 @@ import pinocchio as pin
 
 from safe_brachistochrone.sim.contact import BOUND_SLACK, bounding_radius
 
-__all__ = ["TrueDistance", "bounding_radius"]
-
 
 def _transform(placement: pin.SE3) -> coal.Transform3s:
     return coal.Transform3s(placement.rotation, placement.translation)
