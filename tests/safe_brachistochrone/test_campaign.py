@@ -222,8 +222,8 @@ def test_campaign_and_faults_commands_print_json(quick_config, capsys):
 
 
 # ---------------------------------------------------------------- the safety claims (long runs)
-# Deselected from the default run with the slow tests; CI runs them as a step of their own
-# (``pytest -m safety_claim``, .ci/run), on two worker processes.
+# Deselected from the default run with the slow tests; ``pytest -m safety_claim`` runs them
+# alone (README), on two worker processes.
 @pytest.mark.slow
 @pytest.mark.safety_claim
 def test_no_collision_with_a_person_at_or_below_0_2_m_s_over_200_intrusions():
