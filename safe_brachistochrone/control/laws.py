@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cforce.checks import all_finite
 from cforce.choices import Choice
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.arm import load_arm
@@ -230,7 +231,7 @@ class StiffnessLaw:
                 f"{name} must have one entry per joint ({self.n_joints}) on its last axis, got "
                 f"shape {arr.shape}"
             )
-        if not np.all(np.isfinite(arr)):
+        if not all_finite(arr):
             raise InvalidInputError(f"{name} must be finite, got {arr}")
         return arr
 
@@ -255,7 +256,9 @@ class StiffnessLaw:
 
         Evaluated without dividing by zero.
         """
-        hi = np.broadcast_to(self.sigma_hi, numerator.shape)
+        hi = self.sigma_hi
+        if np.shape(hi) != numerator.shape:
+            hi = np.broadcast_to(hi, numerator.shape)
         saturated = numerator >= hi * denominator
         out = np.where(saturated & (numerator > 0), hi, 0.0)
         np.divide(numerator, denominator, out=out, where=~saturated)
