@@ -19,14 +19,17 @@ every node and RK4 substep. ``K_k`` is a parameter per node: the bound may be
 tightened where the motion comes near the person (:func:`person_bound`). ``rho`` is a
 small pull towards the stiffest motion among equally fast ones.
 
-The NLP is solved by IPOPT warm-started from the previous plan shifted in time
-(:meth:`MPCProblem.shifted`: the controls resampled, the states re-simulated from the
-new initial state) and its multipliers. (CasADi's ``sqpmethod`` as a real-time
-iteration was tried: with OSQP and the default convexification it stalled for tens
-of seconds in one step; with eigenvalue clipping its first QP was infeasible from the
-resampled plan, so every re-solve failed.) A solve returns a
-:class:`MPCPlan`, a frozen record that judges itself (``success``) and carries the
-solve time.
+The first (cold) solve is IPOPT's. Every re-solve starts from the previous plan shifted
+in time (:meth:`MPCProblem.shifted`: states, stiffness and torque interpolated onto
+the new horizon's nodes, the first node the measured state) and its multipliers, and
+takes at most ``sqp_iterations`` full SQP steps, each one QP whose structure is set up
+once (:class:`~safe_brachistochrone.control.mpc_sqp.SQPStepper`: the exact Hessian of
+the Lagrangian, qpOASES). A plan is accepted when every QP was solved and it meets the
+constraints to :data:`FEASIBLE`, converged or not (a real-time iteration). (IPOPT
+warm-started took 16-27 iterations per re-solve; CasADi's ``sqpmethod`` with OSQP
+stalled, and with a convexified Hessian it crept towards the optimum over tens of
+steps.) A solve returns an :class:`MPCPlan`, a frozen record that judges itself
+(``success``) and carries the solve time.
 """
 
 from __future__ import annotations
@@ -37,15 +40,26 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from safe_brachistochrone.control.mpc_sqp import SQPStepper
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 
-__all__ = ["FEASIBLE", "MPCPlan", "MPCProblem", "person_bound"]
+__all__ = ["FEASIBLE", "TERMINAL", "MPCPlan", "MPCProblem", "person_bound"]
 
 FEASIBLE = 1e-3
-"""Largest constraint violation of an accepted plan, relative to each constraint's scale
-(state scales for the dynamics, ``K_k`` for the injury bound, ``torque_max`` for the
+"""Largest violation of an accepted plan's injury, torque and stiffness-rate constraints,
+relative to each one's scale (``K_k`` for the injury bound, ``torque_max`` for the
 torque): the applied stiffness is re-checked against the measured speed in any case."""
+
+TERMINAL_WEIGHT = 100.0
+"""Weight of the miss of rest at ``qf`` (an exact L1 penalty, s per scaled unit: larger than
+the end constraint's multiplier, so the penalty's minimum is the constrained one whenever
+that is feasible, and the QP of a re-solve is always feasible)."""
+
+TERMINAL = 1e-2
+"""Largest miss of rest at ``qf`` at the end of an accepted plan, scaled (rad for the
+angles, ``v_scale`` rad/s for the speeds): the end lies a horizon ahead and the next
+re-solves go on correcting it, so a real-time iteration may leave it short of converged."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +78,9 @@ class MPCPlan:
         cpu_time_s: the process's CPU time in the solver call, s: its time on one core
             when the machine is shared (one thread: ``OMP_NUM_THREADS=1``).
         z, lam_x, lam_g: the primal-dual point, for the next warm start.
+        iterations: the solver's iterations (SQP steps of a re-solve).
+        terminal_error: the largest scaled miss of rest at ``qf`` at the plan's end (rad,
+            and ``v_scale`` rad/s for the speeds).
     """
 
     t0: float
@@ -78,6 +95,8 @@ class MPCPlan:
     z: np.ndarray
     lam_x: np.ndarray
     lam_g: np.ndarray
+    iterations: int = 0
+    terminal_error: float = 0.0
 
     @property
     def N(self) -> int:
@@ -141,21 +160,10 @@ def _joint_ode(joint: VSAJoint) -> ca.Function:
     return ca.Function("ode", [x, u, s], [xdot])
 
 
-def _ipopt_options(warm: bool) -> dict:
-    """IPOPT's options: a cold start (adaptive barrier), or a warm start from the previous
-    plan's primal-dual point (small barrier, at most 40 iterations)."""
+def _ipopt_options() -> dict:
+    """IPOPT's options for the cold solve (adaptive barrier, tolerance 1e-6)."""
     ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-6, "max_iter": 200}
-    if warm:
-        ipopt |= {
-            "warm_start_init_point": "yes",
-            "mu_strategy": "monotone",
-            "mu_init": 1e-3,
-            "warm_start_bound_push": 1e-6,
-            "warm_start_mult_bound_push": 1e-6,
-            "max_iter": 40,
-        }
-    else:
-        ipopt["mu_strategy"] = "adaptive"
+    ipopt["mu_strategy"] = "adaptive"
     return {"print_time": False, "expand": True, "ipopt": ipopt}
 
 
@@ -169,6 +177,7 @@ class MPCProblem:
         substeps: RK4 substeps per interval; the injury bound holds at each.
         period: the control period ``h``, s (the first stiffness's rate allowance).
         regularization: ``rho``.
+        sqp_iterations: most SQP steps of a warm re-solve.
     """
 
     def __init__(
@@ -179,12 +188,15 @@ class MPCProblem:
         substeps: int = 3,
         period: float = 0.02,
         regularization: float = 1e-3,
+        sqp_iterations: int = 3,
     ) -> None:
-        if N < 2 or substeps < 1 or not period > 0:
+        if N < 2 or substeps < 1 or not period > 0 or sqp_iterations < 1:
             raise InvalidInputError(
-                f"need N >= 2, substeps >= 1 and period > 0, got N = {N}, substeps = "
-                f"{substeps}, period = {period} s"
+                f"need N >= 2, substeps >= 1, period > 0 and sqp_iterations >= 1, got N = "
+                f"{N}, substeps = {substeps}, period = {period} s, sqp_iterations = "
+                f"{sqp_iterations}"
             )
+        self.sqp_iterations = int(sqp_iterations)
         self.joint, self.qf, self.N, self.m, self.period = joint, float(qf), N, substeps, period
         self.rho = regularization
         self._build()
@@ -202,16 +214,16 @@ class MPCProblem:
         return ca.Function("interval", [xk, u1, s0k, s1k, dts], [subs[-1], ca.horzcat(*ratios)])
 
     def _build(self) -> None:
-        """The scaled NLP (module docstring) and its cold and warm IPOPT solvers."""
+        """The scaled NLP (module docstring), its cold IPOPT solver and its warm SQP."""
         j, N = self.joint, self.N
         self.v_scale = 10.0 * max(1.0, abs(self.qf))
         self.u_scale = j.torque_max
         xs = ca.DM([1.0, self.v_scale, 1.0, self.v_scale])
-        z = ca.MX.sym("z", 1 + 5 * (N + 1) + N)
+        z = ca.MX.sym("z", 1 + (N + 1) + N + 4)
         T = z[0]
-        X = ca.diag(xs) @ ca.reshape(z[1 : 1 + 4 * (N + 1)], 4, N + 1)
-        S = z[1 + 4 * (N + 1) : 1 + 5 * (N + 1)].T * j.sigma_max
-        U = z[1 + 5 * (N + 1) :].T * self.u_scale
+        S = z[1 : 2 + N].T * j.sigma_max
+        U = z[2 + N : 2 + 2 * N].T * self.u_scale
+        slack = z[2 + 2 * N :]
         p = ca.MX.sym("p", 4 + 1 + (N + 1) + 1)  # x0, sigma0, K_k, T_ref
         x0, s0, Kn, T_ref = p[:4], p[4], p[5 : 6 + N].T, p[6 + N]
         g: list = []
@@ -220,14 +232,12 @@ class MPCProblem:
             expr = ca.vec(expr)
             g.append((expr, np.full(expr.size1(), lo), np.full(expr.size1(), hi)))
 
-        add((X[:, 0] - x0) / xs, 0.0, 0.0)
         dt = T / N
-        X_end, R = self._interval().map(N, "serial")(
-            X[:, :-1], U, S[:, :-1], S[:, 1:], ca.repmat(dt, 1, N)
+        X_end, R = self._interval().mapaccum("horizon", N)(
+            x0, U, S[:, :-1], S[:, 1:], ca.repmat(dt, 1, N)
         )
-        add((X_end - X[:, 1:]) / ca.repmat(xs, 1, N), 0.0, 0.0)
         # sigma qdot / K_k at node 0 and at every substep (each interval's bound: its end node's)
-        add(S[0] * X[1, 0] / Kn[0], -1.0, 1.0)
+        add(S[0] * x0[1] / Kn[0], -1.0, 1.0)
         add(R / ca.reshape(ca.repmat(Kn[1:], self.m, 1), 1, self.m * N), -1.0, 1.0)
         if j.torque_per_stiffness is not None:
             c = j.torque_per_stiffness
@@ -239,70 +249,56 @@ class MPCProblem:
             add((S[1:] - S[:-1] - r * dt) / j.sigma_max, -np.inf, 0.0)
             add((S[:-1] - S[1:] - r * dt) / j.sigma_max, -np.inf, 0.0)
             add((S[0] - s0) / (r * self.period), -1.0, 1.0)
-        add((X[:, N] - ca.DM([self.qf, 0.0, self.qf, 0.0])) / xs, 0.0, 0.0)
+        miss = (X_end[:, N - 1] - ca.DM([self.qf, 0.0, self.qf, 0.0])) / xs
+        add(miss - slack, -np.inf, 0.0)
+        add(miss + slack, 0.0, np.inf)
         span = max(j.sigma_max - j.sigma_min, 1e-12)
         f = T + self.rho * T_ref * ca.sumsqr((j.sigma_max - S) / span) / (N + 1)
+        f = f + TERMINAL_WEIGHT * ca.sum1(slack)
         self.lbg = np.concatenate([lo for _, lo, _ in g])
         self.ubg = np.concatenate([hi for _, _, hi in g])
         self.lbx = np.concatenate(
-            [[1e-3], np.full(4 * (N + 1), -np.inf), np.full(N + 1, j.sigma_min / j.sigma_max),
-             np.full(N, -1.0)]
-        )  # fmt: skip
-        self.ubx = np.concatenate(
-            [[60.0], np.full(4 * (N + 1), np.inf), np.ones(N + 1), np.ones(N)]
+            [[1e-3], np.full(N + 1, j.sigma_min / j.sigma_max), -np.ones(N), np.zeros(4)]
         )
+        self.ubx = np.concatenate([[60.0], np.ones(N + 1), np.ones(N), np.full(4, np.inf)])
         nlp = {"x": z, "p": p, "f": f, "g": ca.vertcat(*[e for e, _, _ in g])}
-        self._cold = ca.nlpsol("mpc_cold", "ipopt", nlp, _ipopt_options(warm=False))
-        self._warm = ca.nlpsol("mpc_warm", "ipopt", nlp, _ipopt_options(warm=True))
+        self._cold = ca.nlpsol("mpc_cold", "ipopt", nlp, _ipopt_options())
+        self._sqp = SQPStepper(nlp, self.lbx, self.ubx, self.lbg, self.ubg)
 
     # -- the decision vector ----------------------------------------------------------
-    def pack(self, T: float, x: np.ndarray, sigma: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The scaled decision vector of a physical plan."""
-        xs = np.array([1.0, self.v_scale, 1.0, self.v_scale])[:, None]
-        return np.concatenate(
-            [[T], (x / xs).T.ravel(), sigma / self.joint.sigma_max,
-             u / self.u_scale]
-        )  # fmt: skip
+    def pack(self, T: float, sigma: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The scaled decision vector ``(T, sigma / sigma_max, u / torque_max)`` of a plan."""
+        return np.concatenate([[T], sigma / self.joint.sigma_max, u / self.u_scale, np.zeros(4)])
 
-    def unpack(self, z: np.ndarray):
-        """``(T (s), x (4, N + 1), sigma (N + 1), u (N))`` of a scaled decision vector."""
+    def unpack(self, z: np.ndarray, x0: np.ndarray):
+        """``(T (s), x (4, N + 1), sigma (N + 1), u (N))`` of a scaled decision vector, the
+        states simulated from ``x0`` by the horizon's own RK4."""
         N = self.N
-        xs = np.array([1.0, self.v_scale, 1.0, self.v_scale])[:, None]
-        x = z[1 : 1 + 4 * (N + 1)].reshape(N + 1, 4).T * xs
-        sigma = z[1 + 4 * (N + 1) : 1 + 5 * (N + 1)] * self.joint.sigma_max
-        u = z[1 + 5 * (N + 1) :] * self.u_scale
-        return float(z[0]), x, sigma, u
+        T, sigma = float(z[0]), z[1 : 2 + N] * self.joint.sigma_max
+        u = z[2 + N : 2 + 2 * N] * self.u_scale
+        dt = np.full((1, N), T / N)
+        ends = np.asarray(self._roll(x0, u[None, :], sigma[None, :-1], sigma[None, 1:], dt))
+        return T, np.concatenate([np.asarray(x0, float)[:, None], ends], axis=1), sigma, u
 
     def guess(self, x0: np.ndarray) -> np.ndarray:
-        """A cold guess from ``x0``: a straight line to ``qf`` at the softest stiffness's speed."""
+        """A cold guess from ``x0``: the time of a bang-bang motion at full torque, the
+        softest stiffness and no torque."""
         j, N = self.joint, self.N
-        q0 = float(x0[0])
         a = j.torque_max / j.total_inertia
-        dq = abs(self.qf - q0)
+        dq = abs(self.qf - float(x0[0]))
         T = max(2.0 * np.sqrt(max(dq, 1e-6) / a), 1e-2)
-        s = np.linspace(0.0, 1.0, N + 1)
-        q = q0 + (self.qf - q0) * s
-        v = np.full(N + 1, (self.qf - q0) / T)
-        x = np.vstack([q, v, q, v])
-        return self.pack(T, x, np.full(N + 1, j.sigma_min), np.zeros(N))
+        return self.pack(T, np.full(N + 1, j.sigma_min), np.zeros(N))
 
-    def shifted(self, plan: MPCPlan, t0: float, x0: np.ndarray | None = None) -> np.ndarray:
-        """``plan`` from time ``t0`` (s) on, resampled on the horizon's ``N`` intervals; with
-        ``x0`` the states re-simulated from it under the resampled controls (the guess then
-        meets the dynamics, and only the end's drift is left to correct)."""
+    def shifted(self, plan: MPCPlan, t0: float) -> np.ndarray:
+        """``plan`` from time ``t0`` (s) on, its stiffness and torque resampled on the
+        horizon's ``N`` intervals (the states follow from the new initial state)."""
         T_new = max(plan.T - (t0 - plan.t0), 2e-3)
         nodes = np.linspace(0.0, plan.T, plan.N + 1)
         t_new = (t0 - plan.t0) + np.linspace(0.0, T_new, self.N + 1)
-        x = np.array([np.interp(t_new, nodes, row) for row in plan.x])
         sigma = np.interp(t_new, nodes, plan.sigma)
         mids = 0.5 * (t_new[:-1] + t_new[1:])
         k = np.clip((mids / plan.T * plan.N).astype(int), 0, plan.N - 1)
-        u = plan.u[k]
-        if x0 is not None:
-            dt = np.full((1, self.N), T_new / self.N)
-            ends = np.asarray(self._roll(x0, u[None, :], sigma[None, :-1], sigma[None, 1:], dt))
-            x = np.concatenate([np.asarray(x0, dtype=float)[:, None], ends], axis=1)
-        return self.pack(T_new, x, sigma, u)
+        return self.pack(T_new, sigma, plan.u[k])
 
     def solve(
         self,
@@ -320,31 +316,34 @@ class MPCProblem:
         if not (np.all(np.isfinite(x0)) and np.all(K > 0)):
             raise InvalidInputError(f"x0 must be finite and K positive, got {x0} and {K}")
         sigma0 = float(np.clip(sigma0, self.joint.sigma_min, self.joint.sigma_max))
-        args = {"lbx": self.lbx, "ubx": self.ubx, "lbg": self.lbg, "ubg": self.ubg}
-        if warm is None:
-            z0 = self.guess(x0)
-            solver = self._cold
-        else:
-            z0 = self.shifted(warm, t0, x0)
-            args |= {"lam_x0": warm.lam_x, "lam_g0": warm.lam_g}
-            solver = self._warm
-        z0[1:5] = x0 / np.array([1.0, self.v_scale, 1.0, self.v_scale])
-        T_ref = float(z0[0])
-        args["x0"] = np.clip(z0, self.lbx, self.ubx)
-        args["p"] = np.concatenate([x0, [sigma0], K, [T_ref]])
+        z0 = self.guess(x0) if warm is None else self.shifted(warm, t0)
+        z0 = np.clip(z0, self.lbx, self.ubx)
+        p = np.concatenate([x0, [sigma0], K, [float(z0[0])]])
         start, cpu = time.perf_counter(), time.process_time()
-        out = solver(**args)
+        if warm is None:
+            out = self._cold(x0=z0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+            stats = self._cold.stats()
+            converged = bool(stats.get("success", False))
+            status, iterations = str(stats.get("return_status", "unknown")), stats["iter_count"]
+            z, g = (np.asarray(out[k]).ravel() for k in ("x", "g"))
+            lam_x, lam_g = (np.asarray(out[k]).ravel() for k in ("lam_x", "lam_g"))
+        else:
+            res = self._sqp.run(z0, p, warm.lam_g, self.sqp_iterations, step_tol=1e-6)
+            converged, iterations = res.qp_ok, res.iterations
+            status = "converged" if res.converged else ("qp failed" if not res.qp_ok else
+                                                        "iteration budget")  # fmt: skip
+            z, g, lam_x, lam_g = res.z, res.g, res.lam_x, res.lam_g
         elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
-        stats = solver.stats()
-        z = np.asarray(out["x"]).ravel()
-        g = np.asarray(out["g"]).ravel()
-        excess = float(np.max(np.maximum(g - self.ubg, self.lbg - g), initial=0.0))
-        converged = bool(stats.get("success", False))
-        success = converged and bool(np.all(np.isfinite(z))) and excess <= FEASIBLE
-        T, x, sigma, u = self.unpack(z)
+        violation = np.maximum(g - self.ubg, self.lbg - g)
+        excess = float(np.max(violation[:-8], initial=0.0))
+        terminal = float(np.max(np.abs(g[-8:-4] + g[-4:]))) / 2  # the rows are miss -+ slack
+        success = (
+            converged and bool(np.all(np.isfinite(z))) and excess <= FEASIBLE
+            and terminal <= TERMINAL
+        )  # fmt: skip
+        T, x, sigma, u = self.unpack(z, x0)
         return MPCPlan(
-            t0=float(t0), T=T, x=x, sigma=sigma, u=u, success=success,
-            status=str(stats.get("return_status", "unknown")), solve_time_s=elapsed,
-            cpu_time_s=cpu, z=z,
-            lam_x=np.asarray(out["lam_x"]).ravel(), lam_g=np.asarray(out["lam_g"]).ravel(),
+            t0=float(t0), T=T, x=x, sigma=sigma, u=u, success=success, status=status,
+            solve_time_s=elapsed, cpu_time_s=cpu, z=z, lam_x=lam_x, lam_g=lam_g,
+            iterations=int(iterations), terminal_error=terminal,
         )  # fmt: skip

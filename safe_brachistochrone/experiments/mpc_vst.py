@@ -69,17 +69,20 @@ class MPCSettings:
         near, near_fraction: the bound falls to ``near_fraction K`` within ``near`` rad
             of the person (:func:`~safe_brachistochrone.control.mpc.person_bound`).
         stop_horizon: no re-solve once the plan has less than this left, s.
+        sqp_iterations: most SQP steps per re-solve
+            (:class:`~safe_brachistochrone.control.mpc.MPCProblem`).
     """
 
     period: float = 0.02
     N: int = 16
     substeps: int = 3
-    margin: float = 0.98
+    margin: float = 0.995
     deadline: float | None = None
     person: tuple[float, float] | None = None
     near: float = 0.35
     near_fraction: float = 0.5
     stop_horizon: float = 0.04
+    sqp_iterations: int = 2
 
     def __post_init__(self) -> None:
         if not (self.period > 0 and 0 < self.margin <= 1 and 0 < self.near_fraction <= 1):
@@ -203,7 +206,9 @@ def simulate_mpc(
     st = MPCSettings() if settings is None else settings
     s, joint = setup.scenario, setup.joint
     if problem is None:
-        problem = MPCProblem(joint, s.qf, st.N, st.substeps, st.period)
+        problem = MPCProblem(
+            joint, s.qf, st.N, st.substeps, st.period, sqp_iterations=st.sqp_iterations
+        )
     ctrl = _Controller(setup, st, problem)
     deadline = st.period if st.deadline is None else st.deadline
     x = np.array([s.q0, 0.0, s.q0, 0.0])
@@ -217,6 +222,7 @@ def simulate_mpc(
     steps = int(round(s.duration / s.control_dt))
     log = np.zeros((steps + 1, 6))
     times, fallback, pending, counts = [], False, None, {"failures": 0, "late": 0}
+    latest = plan  # the newest iterate: the next re-solve goes on from it
     for k in range(steps + 1):
         t = k * s.control_dt
         if k % per == 0 and k > 0 and pending is not None:
@@ -225,7 +231,9 @@ def simulate_mpc(
             t_next = t + per * s.control_dt
             x_pred = _predict(ctrl, x.copy(), t, plan, fallback, per, h, sub)
             new = problem.solve(x_pred, plan.controls_at(t_next)[1], t_next,
-                                K_plan(plan.x[0]), warm=plan)  # fmt: skip
+                                K_plan(plan.x[0]), warm=latest)  # fmt: skip
+            if np.all(np.isfinite(new.z)) and new.status != "qp failed":
+                latest = new
             times.append((1e3 * new.cpu_time_s, 1e3 * new.solve_time_s))
             late = new.cpu_time_s > deadline
             counts["failures"] += not new.success

@@ -1,11 +1,13 @@
-"""MPC-VST: its injury bound, its fallback, and its warm re-solve against a cold one."""
+"""MPC-VST: its injury bound, its fallbacks, and its SQP re-solve against a cold solve."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from safe_brachistochrone.control.mpc import MPCProblem, person_bound
+from safe_brachistochrone.control.mpc import FEASIBLE, MPCProblem, person_bound
 from safe_brachistochrone.experiments.mpc_vst import MPCSettings, simulate_mpc, time_in_band
 from safe_brachistochrone.experiments.one_joint import CompareScenario, OneJointSetup
 from safe_brachistochrone.hardware.arm import load_arm
@@ -53,24 +55,54 @@ def test_person_bound_tightens_within_near_of_the_person():
     assert np.all(person_bound(np.array([1.4]), 6.0, None, 0.35, 0.5) == 6.0)
 
 
-def test_warm_resolve_matches_a_cold_solve_from_the_same_state(arm):
-    """From a state 1 % slower than the plan's at 40 ms, the warm IPOPT re-solve and a cold
-    one reach the same remaining time: IPOPT's tolerance is 1e-6, but the two start from
-    different points of a problem with local minima of the stiffness profile, so they are
-    held to 0.5 % of T (measured: below 0.1 %)."""
+# The SQP re-solve against IPOPT's cold solve of the same problem from the same state: both
+# stop at tolerance 1e-6 (IPOPT's tol, the SQP's step), but the cost is nearly flat in the
+# stiffness where the injury bound is not active (its only pull is rho = 1e-3), so the
+# first stiffness and torque are held to 1e-3 of their ranges and T to 1e-3 of itself
+# (measured: below 1e-4 each).
+AGREE = 1e-3
+
+
+@pytest.mark.parametrize(("t0", "slower"), [(0.02, 0.0), (0.04, 0.01)])
+def test_sqp_resolve_applies_the_first_controls_of_a_cold_solve(arm, t0, slower):
+    """From the plan's state at ``t0`` (on it, and with link and rotor 1 % slower), the
+    warm re-solve with the controller's budget of two SQP steps gives the first stiffness
+    and torque of a full cold IPOPT solve from the same state, and meets the bound."""
     joint = arm.vsa_joint(0)
-    problem = MPCProblem(joint, 1.2, N=10)
+    problem = MPCProblem(joint, 1.2, N=16, sqp_iterations=MPCSettings().sqp_iterations)
     plan = problem.solve(np.zeros(4), joint.sigma_max, 0.0, 6.0)
     assert plan.success
     nodes = plan.t0 + np.linspace(0.0, plan.T, plan.N + 1)
-    x = np.array([np.interp(0.04, nodes, row) for row in plan.x]) * [1, 0.99, 1, 0.99]
-    sigma = plan.controls_at(0.04)[1]
-    warm = problem.solve(x, sigma, 0.04, 6.0, warm=plan)
-    cold = problem.solve(x, sigma, 0.04, 6.0)
+    scale = np.array([1.0, 1.0 - slower, 1.0, 1.0 - slower])
+    x = np.array([np.interp(t0, nodes, row) for row in plan.x]) * scale
+    sigma = plan.controls_at(t0)[1]
+    warm = problem.solve(x, sigma, t0, 6.0, warm=plan)
+    cold = problem.solve(x, sigma, t0, 6.0)
     assert warm.success and cold.success
-    assert abs(warm.T - cold.T) <= 5e-3 * cold.T
+    assert warm.iterations <= 2
+    assert abs(warm.T - cold.T) <= AGREE * cold.T
+    assert abs(warm.sigma[0] - cold.sigma[0]) <= AGREE * joint.sigma_max
+    assert abs(warm.u[0] - cold.u[0]) <= AGREE * joint.torque_max
     # the plan meets the injury bound at its nodes (K = 6 N m/s, to the solver's FEASIBLE)
-    assert np.max(np.abs(warm.sigma * warm.x[1])) <= 6.0 * (1 + 1e-3)
+    assert np.max(np.abs(warm.sigma * warm.x[1])) <= 6.0 * (1 + FEASIBLE)
+
+
+class _FailingResolves(MPCProblem):
+    """Every warm re-solve reports failure (a forced failure: the plan is kept, unused)."""
+
+    def solve(self, x0, sigma0, t0=0.0, K=1.0, warm=None):
+        plan = super().solve(x0, sigma0, t0, K, warm)
+        return plan if warm is None else replace(plan, success=False, status="forced")
+
+
+def test_forced_failures_fall_back_to_v_vst_keep_the_bound_and_are_counted(arm):
+    setup = _setup(arm, 1.2, 6.0)
+    st = MPCSettings(N=10, deadline=1e9)
+    problem = _FailingResolves(setup.joint, 1.2, st.N, st.substeps, st.period)
+    run = simulate_mpc(setup, st, problem)
+    assert run.failures == run.fallbacks == run.resolve_ms.size > 0
+    assert run.late == 0
+    assert np.max(run.injury) <= 1.0 + ROUNDING
 
 
 def test_time_in_band_is_the_entry_into_the_band_it_stays_in():

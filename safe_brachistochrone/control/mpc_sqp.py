@@ -1,0 +1,130 @@
+"""The MPC's warm re-solve: a full-step SQP whose QP is built once (real-time iteration).
+
+Each step linearises the NLP ``min f(z) s.t. lbg <= g(z, p) <= ubg, lbx <= z <= ubx`` at
+the current point ``z_k`` with multipliers ``lambda_k`` and solves the QP
+
+.. math::
+    \\min_{\\Delta} \\; \\tfrac12 \\Delta^T (\\nabla^2_z L(z_k, \\lambda_k) + \\delta I) \\Delta
+        + \\nabla f(z_k)^T \\Delta
+    \\quad \\text{s.t.} \\quad lbg - g(z_k) \\le \\nabla g(z_k) \\Delta \\le ubg - g(z_k),
+    \\; lbx - z_k \\le \\Delta \\le ubx - z_k,
+
+then takes the full step ``z_{k+1} = z_k + Delta`` and the QP's multipliers as
+``lambda_{k+1}``: Newton's method on the KKT conditions, quadratically convergent near a
+solution whose reduced Hessian is positive definite (Nocedal and Wright, *Numerical
+Optimization*, 2nd ed., Theorem 18.4). Started from the previous plan and its
+multipliers, one to a few steps per control period suffice; one step per period is
+Diehl's real-time iteration (Diehl, Bock and Schloeder, "A real-time iteration scheme for
+nonlinear optimization in optimal feedback control", SIAM J. Control Optim. 43(5), 2005).
+
+``L = f + lambda^T g`` is the exact Lagrangian (its Hessian may be indefinite away
+from the solution: qpOASES's active-set method needs only the reduced Hessian on the
+active constraints' null space to be positive definite, and ``delta`` is a small
+regularisation, not a convexification). The QP's sparsity is fixed, so qpOASES
+(Ferreau et al., "qpOASES: a parametric active-set algorithm for quadratic
+programming", Math. Prog. Comp. 6, 2014) is set up once and its matrices are
+re-evaluated from one expanded CasADi function per step.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["SQPResult", "SQPStepper"]
+
+
+@dataclass(frozen=True)
+class SQPResult:
+    """The end of a run of full SQP steps.
+
+    Attributes:
+        z, lam_x, lam_g: the primal-dual point reached.
+        g: the constraints at ``z``.
+        iterations: QP steps taken.
+        converged: the last step's largest component was below the step tolerance.
+        qp_ok: every QP was solved.
+    """
+
+    z: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    g: np.ndarray
+    iterations: int
+    converged: bool
+    qp_ok: bool
+
+
+def _quiet(call):
+    """``call()`` with the C library's standard output sent to standard error (qpOASES
+    prints a licence banner when set up and its errors whatever its print level, and
+    ``--json`` output goes to standard output)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        return call()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class SQPStepper:
+    """Full SQP steps on ``nlp`` (a CasADi NLP dict with ``x``, ``p``, ``f``, ``g``).
+
+    Args:
+        nlp: the problem (its MX graph is expanded to SX before it is differentiated).
+        lbx, ubx, lbg, ubg: its bounds.
+        regularization: ``delta``, added to the Hessian's diagonal.
+    """
+
+    def __init__(self, nlp: dict, lbx, ubx, lbg, ubg, regularization: float = 1e-4) -> None:
+        expanded = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).expand()
+        z, p = ca.SX.sym("z", nlp["x"].size1()), ca.SX.sym("p", nlp["p"].size1())
+        f, g = expanded(z, p)
+        lam = ca.SX.sym("lam", g.size1())
+        hess = ca.hessian(f + ca.dot(lam, g), z)[0]
+        jac = ca.jacobian(g, z)
+        self._data = ca.Function("qp_data", [z, p, lam], [ca.gradient(f, z), g, jac, hess])
+        self._g = ca.Function("g", [z, p], [g])
+        n = z.size1()
+        self._eye = regularization * ca.DM.eye(n)
+        h_sparsity = (ca.DM(hess.sparsity(), 1.0) + ca.DM.eye(n)).sparsity()
+        options = {"printLevel": "none", "sparse": False, "error_on_fail": False}
+        self._qp = _quiet(
+            lambda: ca.conic("mpc_qp", "qpoases", {"h": h_sparsity, "a": jac.sparsity()}, options)
+        )
+        self.lbx, self.ubx = np.asarray(lbx, float), np.asarray(ubx, float)
+        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+
+    def run(
+        self, z: np.ndarray, p: np.ndarray, lam_g: np.ndarray, iterations: int, step_tol: float
+    ) -> SQPResult:
+        """At most ``iterations`` full steps from ``(z, lam_g)``; stops once a step's
+        largest component is below ``step_tol`` (in the scaled variables)."""
+        z = np.clip(np.asarray(z, float), self.lbx, self.ubx)
+        lam_g = np.asarray(lam_g, float)
+        lam_x = np.zeros_like(z)
+        converged, qp_ok, k = False, True, 0
+        for k in range(1, iterations + 1):  # noqa: B007 (k is the count taken)
+            grad, g, jac, hess = self._data(z, p, lam_g)
+            g = np.asarray(g).ravel()
+            args = {"h": hess + self._eye, "g": grad, "a": jac, "lba": self.lbg - g,
+                    "uba": self.ubg - g, "lbx": self.lbx - z, "ubx": self.ubx - z}  # fmt: skip
+            out = _quiet(lambda a=args: self._qp(**a))
+            if not self._qp.stats().get("success", False):
+                qp_ok = False
+                break
+            step = np.asarray(out["x"]).ravel()
+            z = np.clip(z + step, self.lbx, self.ubx)
+            lam_g = np.asarray(out["lam_a"]).ravel()
+            lam_x = np.asarray(out["lam_x"]).ravel()
+            if float(np.max(np.abs(step))) < step_tol:
+                converged = True
+                break
+        g = np.asarray(self._g(z, p)).ravel()
+        return SQPResult(z, lam_x, lam_g, g, k, converged, qp_ok)
