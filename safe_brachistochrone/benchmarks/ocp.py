@@ -9,9 +9,11 @@ warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 warm re-solve off the plan (the perturbed state below) against a cold IPOPT re-solve
 from that state, and its T against IPOPT's; ``warm_on_plan_*`` the re-solve from node
 N / 10 of the cold solution itself (0 SQP steps: the rest of the plan is optimal).
-``mpc_*``: MPC-VST's own horizon (N = 16), its warm IPOPT re-solve from a state 1 %
-slower than its plan against a cold solve from that state, in CPU ms (one core) and
-wall ms, beside a fixed reference computation (``mpc_reference_ms``) of the same run.
+``mpc_*``: MPC-VST's own horizon (N = 16), its warm SQP re-solve (at most the
+controller's two steps) one period into its plan from a state 0.01 % (``near``) and
+1 % (``perturbed``) slower, against a cold IPOPT solve from that state, in CPU ms (one
+core) and wall ms, with their ratio, beside a fixed reference computation
+(``mpc_reference_ms``) of the same run.
 The ``resolve_perturbed_*`` figures repeat the re-solve from node N / 10 with link and
 rotor 1 % slower than planned, off the previous optimum (1 % is a stated size, not yet
 derived from the closed loop's measurement and model errors), and the
@@ -37,7 +39,7 @@ import numpy as np
 
 from cforce.benchmarks.kit import median_time
 from safe_brachistochrone.control.mpc import MPCProblem
-from safe_brachistochrone.experiments.mpc_vst import reference_ms
+from safe_brachistochrone.experiments.mpc_vst import MPCSettings, reference_ms
 from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import ISO15066Safety, LinearSafety
@@ -117,24 +119,38 @@ def _joint(quick: bool) -> dict:
 
 def _mpc(quick: bool) -> dict:
     """MPC-VST's horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`, N = 16, the
-    comparison's joint and bound): the warm re-solve from 40 ms into its plan with link and
-    rotor 1 % slower, beside a cold solve from the same state; CPU (one core) and wall ms."""
+    comparison's joint and bound, the controller's budget of SQP steps): the warm re-solve
+    one period (20 ms) into its plan, with link and rotor 0.01 % (near) and 1 % slower
+    (perturbed), beside a cold IPOPT solve from the same state; CPU (one core) and wall ms."""
     joint = load_arm().vsa_joint(0)
-    problem = MPCProblem(joint, 1.2, N=16)
+    problem = MPCProblem(joint, 1.2, N=16, sqp_iterations=MPCSettings().sqp_iterations)
     plan = problem.solve(np.zeros(4), joint.sigma_max, 0.0, 6.0)
     nodes = np.linspace(0.0, plan.T, plan.N + 1)
-    x = np.array([np.interp(0.04, nodes, row) for row in plan.x]) * [1.0, 0.99, 1.0, 0.99]
-    sigma = plan.controls_at(0.04)[1]
-    runs = {"warm": [], "cold": []}
-    for _ in range(2 if quick else 7):
-        runs["warm"].append(problem.solve(x, sigma, 0.04, 6.0, warm=plan))
-        runs["cold"].append(problem.solve(x, sigma, 0.04, 6.0))
-    out = {"mpc_N": problem.N, "mpc_resolve_success": all(r.success for r in runs["warm"])}
-    for kind, sols in runs.items():
-        out[f"mpc_{kind}_cpu_ms"] = float(np.median([1e3 * r.cpu_time_s for r in sols]))
-        out[f"mpc_{kind}_wall_ms"] = float(np.median([1e3 * r.solve_time_s for r in sols]))
-    out["mpc_warm_speedup_vs_cold"] = out["mpc_cold_cpu_ms"] / out["mpc_warm_cpu_ms"]
+    t0, sigma = 0.02, plan.controls_at(0.02)[1]
+    on_plan = np.array([np.interp(t0, nodes, row) for row in plan.x])
+    out: dict = {"mpc_N": problem.N, "mpc_sqp_iterations": problem.sqp_iterations}
+    for label, eps in (("near", 1e-4), ("perturbed", 1e-2)):
+        x = on_plan * [1.0, 1.0 - eps, 1.0, 1.0 - eps]
+        runs: dict = {"warm": [], "cold": []}
+        for _ in range(2 if quick else 9):
+            runs["warm"].append(problem.solve(x, sigma, t0, 6.0, warm=plan))
+            runs["cold"].append(problem.solve(x, sigma, t0, 6.0))
+        out[f"mpc_{label}_resolve_success"] = all(r.success for r in runs["warm"])
+        for kind, sols in runs.items():
+            out[f"mpc_{label}_{kind}_cpu_ms"] = float(np.median([1e3 * r.cpu_time_s for r in sols]))
+            out[f"mpc_{label}_{kind}_wall_ms"] = float(
+                np.median([1e3 * r.solve_time_s for r in sols])
+            )
+        cold, warm = out[f"mpc_{label}_cold_cpu_ms"], out[f"mpc_{label}_warm_cpu_ms"]
+        out[f"mpc_{label}_warm_speedup_vs_cold"] = cold / warm
+        out[f"mpc_{label}_T_rel_diff_vs_cold"] = abs(runs["warm"][0].T - runs["cold"][0].T) / (
+            runs["cold"][0].T
+        )
+    out["mpc_warm_speedup_vs_cold"] = out["mpc_perturbed_warm_speedup_vs_cold"]
     out["mpc_reference_ms"] = reference_ms()
+    out["mpc_perturbed_warm_vs_reference"] = (
+        out["mpc_perturbed_warm_cpu_ms"] / (out["mpc_reference_ms"])
+    )
     return out
 
 

@@ -20,3 +20,9 @@ def test_quick_benchmark_reports_agreeing_solves():
     # On the previous optimum its rest passes sqpmethod's convergence test as it is.
     assert out["resolve_sqp_iterations"] == 0
     assert "arm_solve_s" not in out  # the arm is left out of the quick run
+    # MPC-VST's horizon: the warm SQP re-solve off its plan reaches the cold solve's T
+    # (both to 1e-6; held to 1e-4 as the re-solves above, measured below 1e-5).
+    for label in ("near", "perturbed"):
+        assert out[f"mpc_{label}_resolve_success"]
+        assert out[f"mpc_{label}_T_rel_diff_vs_cold"] < 1e-4
+        assert out[f"mpc_{label}_warm_speedup_vs_cold"] > 0
