@@ -9,7 +9,7 @@ warm re-solve >= 10 times faster than cold, the arm <= 10 s.
 warm re-solve off the plan (the perturbed state below) against a cold IPOPT re-solve
 from that state, and its T against IPOPT's; ``warm_on_plan_*`` the re-solve from node
 N / 10 of the cold solution itself (0 SQP steps: the rest of the plan is optimal).
-``mpc_*``: MPC-VST's own horizon (N = 16), its warm SQP re-solve (at most the
+``mpc_*``: MPC-VST's own horizon (its settings: N = 20), its warm SQP re-solve (at most the
 controller's two steps) one period into its plan from a state 0.01 % (``near``) and
 1 % (``perturbed``) slower, against a cold IPOPT solve from that state, in CPU ms (one
 core) and wall ms, with their ratio, beside a fixed reference computation
@@ -118,12 +118,14 @@ def _joint(quick: bool) -> dict:
 
 
 def _mpc(quick: bool) -> dict:
-    """MPC-VST's horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`, N = 16, the
-    comparison's joint and bound, the controller's budget of SQP steps): the warm re-solve
-    one period (20 ms) into its plan, with link and rotor 0.01 % (near) and 1 % slower
-    (perturbed), beside a cold IPOPT solve from the same state; CPU (one core) and wall ms."""
+    """MPC-VST's horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`) with the
+    controller's :class:`~safe_brachistochrone.experiments.mpc_vst.MPCSettings`, on the
+    comparison's joint and bound: the warm re-solve one period (20 ms) into its plan, with
+    link and rotor 0.01 % (near) and 1 % slower (perturbed), beside a cold IPOPT solve from
+    the same state; CPU (one core) and wall ms."""
     joint = load_arm().vsa_joint(0)
-    problem = MPCProblem(joint, 1.2, N=16, sqp_iterations=MPCSettings().sqp_iterations)
+    st = MPCSettings()
+    problem = MPCProblem(joint, 1.2, st.N, st.substeps, st.period, sqp_iterations=st.sqp_iterations)
     plan = problem.solve(np.zeros(4), joint.sigma_max, 0.0, 6.0)
     nodes = np.linspace(0.0, plan.T, plan.N + 1)
     t0, sigma = 0.02, plan.controls_at(0.02)[1]

@@ -210,7 +210,7 @@ class MPCProblem:
         subs = _rk4(ode, xk, u1, s0k, s1k, dts, self.m)
         ratios = [(s0k + (i + 1) / self.m * (s1k - s0k)) * subs[i][1] for i in range(self.m)]
         end = ca.Function("end", [xk, u1, s0k, s1k, dts], [subs[-1]])
-        self._roll = end.mapaccum("roll", self.N)
+        self._roll = end.mapaccum("roll", self.N).expand()
         return ca.Function("interval", [xk, u1, s0k, s1k, dts], [subs[-1], ca.horzcat(*ratios)])
 
     def _build(self) -> None:
@@ -321,7 +321,10 @@ class MPCProblem:
         p = np.concatenate([x0, [sigma0], K, [float(z0[0])]])
         start, cpu = time.perf_counter(), time.process_time()
         if warm is None:
-            out = self._cold(x0=z0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+            # the cold solve holds the end at rest exactly (slacks fixed at 0): from a poor
+            # guess the penalty alone has local minima short of the goal
+            ubx = np.concatenate([self.ubx[:-4], np.zeros(4)])
+            out = self._cold(x0=z0, p=p, lbx=self.lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             stats = self._cold.stats()
             converged = bool(stats.get("success", False))
             status, iterations = str(stats.get("return_status", "unknown")), stats["iter_count"]

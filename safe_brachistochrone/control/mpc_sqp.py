@@ -90,6 +90,7 @@ class SQPStepper:
         hess = ca.hessian(f + ca.dot(lam, g), z)[0]
         jac = ca.jacobian(g, z)
         self._data = ca.Function("qp_data", [z, p, lam], [ca.gradient(f, z), g, jac, hess])
+        self._lin = ca.Function("qp_lin", [z, p], [ca.gradient(f, z), g, jac])
         self._g = ca.Function("g", [z, p], [g])
         n = z.size1()
         self._eye = regularization * ca.DM.eye(n)
@@ -100,6 +101,9 @@ class SQPStepper:
         )
         self.lbx, self.ubx = np.asarray(lbx, float), np.asarray(ubx, float)
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+        # One run at a dummy point sets up the functions' and the QP's work memory, so
+        # that the first re-solve of a controller is timed as the later ones.
+        self.run(np.zeros(n), np.ones(p.size1()), np.zeros(g.size1()), 2, step_tol=0.0)
 
     def run(
         self, z: np.ndarray, p: np.ndarray, lam_g: np.ndarray, iterations: int, step_tol: float
@@ -111,7 +115,10 @@ class SQPStepper:
         lam_x = np.zeros_like(z)
         converged, qp_ok, k = False, True, 0
         for k in range(1, iterations + 1):  # noqa: B007 (k is the count taken)
-            grad, g, jac, hess = self._data(z, p, lam_g)
+            if k == 1:  # the Hessian of the first step serves the later ones of this run
+                grad, g, jac, hess = self._data(z, p, lam_g)
+            else:
+                grad, g, jac = self._lin(z, p)
             g = np.asarray(g).ravel()
             args = {"h": hess + self._eye, "g": grad, "a": jac, "lba": self.lbg - g,
                     "uba": self.ubg - g, "lbx": self.lbx - z, "ubx": self.ubx - z}  # fmt: skip

@@ -74,8 +74,8 @@ class MPCSettings:
     """
 
     period: float = 0.02
-    N: int = 16
-    substeps: int = 3
+    N: int = 20
+    substeps: int = 2
     margin: float = 0.995
     deadline: float | None = None
     person: tuple[float, float] | None = None

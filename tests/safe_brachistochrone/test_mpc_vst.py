@@ -69,7 +69,8 @@ def test_sqp_resolve_applies_the_first_controls_of_a_cold_solve(arm, t0, slower)
     warm re-solve with the controller's budget of two SQP steps gives the first stiffness
     and torque of a full cold IPOPT solve from the same state, and meets the bound."""
     joint = arm.vsa_joint(0)
-    problem = MPCProblem(joint, 1.2, N=16, sqp_iterations=MPCSettings().sqp_iterations)
+    st = MPCSettings()  # the controller's horizon and budget of SQP steps
+    problem = MPCProblem(joint, 1.2, st.N, st.substeps, st.period, sqp_iterations=st.sqp_iterations)
     plan = problem.solve(np.zeros(4), joint.sigma_max, 0.0, 6.0)
     assert plan.success
     nodes = plan.t0 + np.linspace(0.0, plan.T, plan.N + 1)
