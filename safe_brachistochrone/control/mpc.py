@@ -7,29 +7,32 @@ the stiffness ``sigma0`` applied now to rest at ``qf``:
     \\min_{T, x, \\sigma, u} \\; T + \\rho \\, T_{ref} \\,
         \\mathrm{mean}\\big((\\sigma_{max} - \\sigma_k)^2 / (\\sigma_{max} - \\sigma_{min})^2\\big)
 
-subject to ``x_0 = x0`` (the measured state, a parameter of the NLP, not a bound), the
-joint's dynamics ``J_l qdd = sigma (theta - q) - D qd``, ``J_r thetadd = u - sigma
-(theta - q)`` by RK4 on ``N`` equal intervals of ``T / N`` (``u`` constant and
-``sigma`` linear on each), ``sigma_min <= sigma_k <= sigma_max``, ``|u_k| <=
-torque_max`` and the McKibben capacity ``|u_k| <= c sigma`` at both ends of each
-interval, the stiffness-rate bound ``|sigma_{k+1} - sigma_k| <= r T / N`` and
-``|sigma_0 - sigma0| <= r h`` (``h`` the control period), rest at ``qf`` at the end,
-and the injury bound ``sigma |qdot| <= K_k`` (Eq. 1 of the paper, the linear rule) at
-every node and RK4 substep. ``K_k`` is a parameter per node: the bound may be
-tightened where the motion comes near the person (:func:`person_bound`). ``rho`` is a
-small pull towards the stiffest motion among equally fast ones.
+subject to the joint's dynamics ``J_l qdd = sigma (theta - q) - D qd``, ``J_r thetadd =
+u - sigma (theta - q)`` by RK4 on ``N`` equal intervals of ``T / N`` (``u`` constant
+and ``sigma`` linear on each) from ``x0`` (single shooting: the states are not
+unknowns, and ``x0`` is a parameter of the NLP), ``sigma_min <= sigma_k <= sigma_max``,
+``|u_k| <= torque_max`` and the McKibben capacity ``|u_k| <= c sigma`` at both ends of
+each interval, the stiffness-rate bound ``|sigma_{k+1} - sigma_k| <= r T / N`` and
+``|sigma_0 - sigma0| <= r h`` (``h`` the control period), and the injury bound
+``sigma |qdot| <= K_k`` (Eq. 1 of the paper, the linear rule) at every node and RK4
+substep. Rest at ``qf`` at the end is an exact L1 penalty (:data:`TERMINAL_WEIGHT`
+times the slacks ``e >= |x_N - x_f|``, scaled), so that every QP of a re-solve is
+feasible; the cold solve holds it exactly. ``K_k`` is a parameter per node: the bound
+may be tightened where the motion comes near the person (:func:`person_bound`).
+``rho`` is a small pull towards the stiffest motion among equally fast ones.
 
 The first (cold) solve is IPOPT's. Every re-solve starts from the previous plan shifted
-in time (:meth:`MPCProblem.shifted`: states, stiffness and torque interpolated onto
-the new horizon's nodes, the first node the measured state) and its multipliers, and
-takes at most ``sqp_iterations`` full SQP steps, each one QP whose structure is set up
-once (:class:`~safe_brachistochrone.control.mpc_sqp.SQPStepper`: the exact Hessian of
-the Lagrangian, qpOASES). A plan is accepted when every QP was solved and it meets the
-constraints to :data:`FEASIBLE`, converged or not (a real-time iteration). (IPOPT
-warm-started took 16-27 iterations per re-solve; CasADi's ``sqpmethod`` with OSQP
-stalled, and with a convexified Hessian it crept towards the optimum over tens of
-steps.) A solve returns an :class:`MPCPlan`, a frozen record that judges itself
-(``success``) and carries the solve time.
+in time (:meth:`MPCProblem.shifted`: stiffness and torque resampled onto the new
+horizon's nodes) and its multipliers, and takes at most ``sqp_iterations`` full SQP
+steps, each one QP whose structure is set up once
+(:class:`~safe_brachistochrone.control.mpc_sqp.SQPStepper`: the exact Hessian of the
+Lagrangian, qpOASES). A plan is accepted when every QP was solved, its injury, torque
+and rate constraints hold to :data:`FEASIBLE` and it misses rest at ``qf`` by at most
+:data:`TERMINAL`, converged or not (a real-time iteration). (IPOPT warm-started took
+16-27 iterations per re-solve; CasADi's ``sqpmethod`` with OSQP stalled, and with a
+convexified Hessian it crept towards the optimum over tens of steps.) A solve returns
+an :class:`MPCPlan`, a frozen record that judges itself (``success``) and carries the
+solve time.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from safe_brachistochrone.control.mpc_sqp import SQPStepper
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
 
-__all__ = ["FEASIBLE", "TERMINAL", "MPCPlan", "MPCProblem", "person_bound"]
+__all__ = ["FEASIBLE", "TERMINAL", "TERMINAL_WEIGHT", "MPCPlan", "MPCProblem", "person_bound"]
 
 FEASIBLE = 1e-3
 """Largest violation of an accepted plan's injury, torque and stiffness-rate constraints,

@@ -3,14 +3,15 @@
 The loop (all SI units): every ``period`` s (50 Hz by default) the controller measures
 the joint's state, predicts it one period ahead under the plan being applied, and
 re-solves the horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`) from the
-predicted state, warm-started from that plan; the new plan takes over at the next
-period, so the solve has one period to finish. Between updates the plan's torque and
+predicted state, warm-started from the newest plan (the last re-solve's, accepted or
+not, unless its QP failed); the new plan takes over at the next period, so the solve
+has one period to finish. Between updates the plan's torque and
 stiffness are applied at the scenario's ``control_dt`` (zero-order hold) and the joint
 is integrated by RK4 at ``physics_dt``, the model of
 :func:`~safe_brachistochrone.experiments.one_joint.simulate_law`.
 
 *Fallback*: when a re-solve fails or takes longer than ``deadline`` (the period by
-default), the last plan's torque goes on being applied with the stiffness of V-VST,
+default), the last accepted plan's torque goes on being applied with the stiffness of V-VST,
 ``sigma = clip(K / v)`` over the actuator's range; the fallbacks are counted.
 
 *The stiffness applied* is ``min(sigma_plan, K_k / v)`` (at least ``sigma_min``) at

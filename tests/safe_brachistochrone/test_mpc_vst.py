@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from safe_brachistochrone.control.mpc import FEASIBLE, MPCProblem, person_bound
+from safe_brachistochrone.experiments.compare import full_range, solve_optimum
 from safe_brachistochrone.experiments.mpc_vst import MPCSettings, simulate_mpc, time_in_band
 from safe_brachistochrone.experiments.one_joint import CompareScenario, OneJointSetup
 from safe_brachistochrone.hardware.arm import load_arm
@@ -113,3 +114,18 @@ def test_time_in_band_is_the_entry_into_the_band_it_stays_in():
     qd = np.zeros(6)
     assert time_in_band(t, q, qd, 1.2, s) == pytest.approx(0.3)
     assert np.isnan(time_in_band(t, q[::-1], qd, 1.2, s))
+
+
+@pytest.mark.slow  # about 10 s alone: the optimum's guarded solve at N = 80 and its run
+def test_free_motion_is_within_5_percent_of_its_like_for_like_optimum(arm):
+    """The comparison's motion (0 to 1.2 rad, K = 6 N m/s) against the optimum of the same
+    joint, range, capacity, rate bound and K run through the same simulator and clock
+    (``compare``'s own): T / T_opt <= 1.05, the goal. The deadline is lifted so that the
+    figure does not depend on the machine's load (with it, the fallbacks of late
+    re-solves are counted in ``compare``)."""
+    setup = OneJointSetup(CompareScenario(), arm)
+    own = solve_optimum(setup, full_range(setup, ideal=False))
+    run = simulate_mpc(setup, MPCSettings(deadline=1e9))
+    assert run.failures <= 2  # measured: 0-1 of 19-20 re-solves
+    assert run.T / own.T <= 1.05  # measured: 1.034
+    assert run.max_injury_ratio <= 1.0 + ROUNDING
