@@ -304,12 +304,17 @@ class DiscreteProblem:
         sddot = np.where(t < ta, A, np.where(t > T - ta, -A, 0.0))
         return T, s, sdot, sddot
 
-    def initial_guess(self, q0=None, qf=None) -> np.ndarray:
-        """The physical decision vector of the trapezoid guess (stiffest safe ``sigma``)."""
+    def initial_guess(self, q0=None, qf=None, slowdown: float = 1.0) -> np.ndarray:
+        """The physical decision vector of the trapezoid guess (stiffest safe ``sigma``),
+        time-scaled by ``slowdown`` (``T`` times it, speeds divided by it, accelerations
+        by its square: the same path, slower)."""
         p = self.plant
         q0 = self.q0 if q0 is None else q0
         qf = self.qf if qf is None else qf
+        if not (slowdown >= 1.0 and math.isfinite(slowdown)):
+            raise InvalidInputError(f"slowdown must be a finite factor >= 1, got {slowdown!r}")
         T, s, sdot, sddot = self.guess_profile(q0, qf)
+        T, sdot, sddot = T * slowdown, sdot / slowdown, sddot / slowdown**2
         dq = qf - q0
         Q = q0[:, None] + dq[:, None] * s[None, :]
         Qd, Qdd = dq[:, None] * sdot[None, :], dq[:, None] * sddot[None, :]

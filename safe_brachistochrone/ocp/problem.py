@@ -36,7 +36,7 @@ from safe_brachistochrone.hardware.vsa import VSAJoint
 from safe_brachistochrone.injury.safety import Safety
 from safe_brachistochrone.ocp.arm import DEFAULT_IMPACT_FRAMES, arm_plant
 from safe_brachistochrone.ocp.discrete import DiscreteProblem, check_settings
-from safe_brachistochrone.ocp.modes import Scheme, Solver
+from safe_brachistochrone.ocp.modes import Solver
 from safe_brachistochrone.ocp.plant import Plant, joint_plant
 from safe_brachistochrone.ocp.recheck import simulate
 from safe_brachistochrone.ocp.resolve import resolve as resolve_from_state
@@ -173,9 +173,11 @@ class SafeBrachistochrone(DiscreteProblem):
         """Solve from rest at ``q0`` to rest at ``qf`` (cold start from :meth:`initial_guess`,
         or from ``guess``, a physical decision vector), guarded against local minima
         (:func:`~safe_brachistochrone.ocp.solve.solve_cold`). ``expand`` builds the solver
-        on the SX graph (faster evaluations, slower to build); ``None`` expands the
-        collocation of the arm and keeps the one joint's mapped intervals (built in
-        milliseconds, their derivatives once for one interval). ``guard=False`` runs one
+        on the SX graph (faster evaluations, slower to build); ``None`` keeps the mapped
+        functions of the one joint's intervals and of the arm's collocation points (built
+        in about a second, their derivatives once for one interval or point; expanding
+        the arm's collocation at ``N = 100`` took 13 s to build, more than its whole
+        unexpanded solve of a seeded motion, 11 s). ``guard=False`` runs one
         solve from the guess, without the certificate or the second start.
 
         Raises:
@@ -184,7 +186,7 @@ class SafeBrachistochrone(DiscreteProblem):
             InvalidInputError: an unknown solver.
         """
         if expand is None:
-            expand = self.plant.scheme is Scheme.HERMITE_SIMPSON
+            expand = False
         return solve_cold(self, Solver.parse(solver), expand, guess, guard)
 
     def with_intervals(self, N: int) -> SafeBrachistochrone:

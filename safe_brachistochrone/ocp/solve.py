@@ -126,11 +126,59 @@ def _finer_segments(segments: int, violations: dict) -> int:
     return min(4 * segments, max(segments + 1, math.ceil(segments * factor)))
 
 
+SLOWER_STARTS = (1.5, 2.0)
+"""Time scalings of the straight-line guess the collocation's cold solve restarts from when
+IPOPT reports the problem locally infeasible or its restoration phase fails: IPOPT's
+infeasibility is local (a stationary point of the constraint violation, not a proof), and
+was seen on a seeded motion of the arm whose solve from a slower guess succeeded."""
+
+RETRY_STATUSES = ("Restoration_Failed", "Error_In_Step_Computation")
+"""IPOPT's statuses, besides an infeasibility report, after which a slower start is tried."""
+
+
+def _attempt(problem, profile, expand, z0, bounds, params, label) -> tuple[Solution | None, str]:
+    """One solve from ``z0`` (scaled): ``(solution, "")``, or ``(None or the failed
+    solution, what went wrong)`` when IPOPT reports infeasibility or a retry status."""
+    try:
+        sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    except InfeasibleProblem as exc:
+        return None, f"from {label}: {exc}"
+    if sol.status in RETRY_STATUSES:
+        return sol, f"from {label}: ipopt stopped with {sol.status}"
+    return sol, ""
+
+
+def _first_solve(problem: DiscreteProblem, profile, expand, z0, bounds, params) -> Solution:
+    """The solve from ``z0`` (scaled) and, when IPOPT reports the problem locally
+    infeasible or fails its restoration, from the guess time-scaled by each of
+    :data:`SLOWER_STARTS`; the solution records the starts that failed in its ``guard``.
+
+    Raises:
+        InfeasibleProblem: every start was reported infeasible (the message names each).
+    """
+    scale = problem.nlp(StartKind.REST).scale
+    tried: list[str] = []
+    last = None
+    starts = [(None, "the guess")] + [(f, f"the guess slowed to T x {f:g}") for f in SLOWER_STARTS]
+    for factor, label in starts:
+        z = z0 if factor is None else problem.initial_guess(slowdown=factor) / scale
+        sol, why = _attempt(problem, profile, expand, z, bounds, params, label)
+        if not why:
+            return replace(sol, guard=f"started {label} after: {'; '.join(tried)}" if tried else "")
+        tried.append(why)
+        last = sol if sol is not None else last
+    if last is not None:
+        return replace(last, guard=f"every start failed: {'; '.join(tried)}")
+    raise InfeasibleProblem(f"{len(tried)} starts were reported infeasible: {'; '.join(tried)}")
+
+
 def _solve_collocation(problem: DiscreteProblem, profile, expand, z0, bounds, params) -> Solution:
-    """The collocation's cold solve, its mesh refined while a converged solve fails the
-    re-check on the dynamics or the injury bound (from the coarser solve's nodes)."""
+    """The collocation's cold solve (:func:`_first_solve`), its mesh refined while a
+    converged solve fails the re-check on the dynamics or the injury bound (from the
+    coarser solve's nodes)."""
     t_start = time.perf_counter()
-    sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
+    sol = _first_solve(problem, profile, expand, z0, bounds, params)
+    guard = sol.guard
     iterations = sol.iterations
     for _ in range(SEGMENT_ROUNDS):
         converged = sol.status == "Solve_Succeeded"
@@ -144,7 +192,9 @@ def _solve_collocation(problem: DiscreteProblem, profile, expand, z0, bounds, pa
         bounds = problem.bounds(StartKind.REST)
         sol = run_solver(problem, StartKind.REST, profile, expand, z_fine, bounds, params)
         iterations += sol.iterations
-    return replace(sol, iterations=iterations, solve_time_s=time.perf_counter() - t_start)
+    return replace(
+        sol, iterations=iterations, solve_time_s=time.perf_counter() - t_start, guard=guard
+    )
 
 
 CERTIFICATE_MARGIN = 0.005

@@ -7,12 +7,15 @@ collocation mesh: Hermite-Simpson's error falls as ``h^4``, so the two must agre
 ``T`` to the re-check's tolerance.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from safe_brachistochrone import HICSafety, ISO15066Safety, LinearSafety, SafeBrachistochrone
-from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.ocp.solve import _finer_segments
+from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
+from safe_brachistochrone.ocp import solve as solve_module
+from safe_brachistochrone.ocp.solve import SLOWER_STARTS, _finer_segments, at_rest
 
 SAFETIES = {
     "linear": lambda: LinearSafety(K_sigma=6.0),
@@ -87,3 +90,86 @@ def test_nine_of_ten_random_motions_succeed(arm, bound, floor):
         ).solve()
         outcomes.append((sol.success, sol.failure))
     assert sum(ok for ok, _ in outcomes) >= 9, outcomes
+
+
+class _ScriptedSolver:
+    """Stands in for ``run_solver``: each call records the final time of its start (s)
+    and plays the next outcome: an infeasibility report, a solution with a status, or
+    the rest solution (a success)."""
+
+    def __init__(self, problem, outcomes):
+        self.problem, self.outcomes, self.start_T = problem, list(outcomes), []
+
+    def __call__(self, problem, start, profile, expand, z0, *args, **kwargs):
+        self.start_T.append(float(z0[0] * problem.nlp(start).scale[0]))
+        outcome = self.outcomes.pop(0)
+        if outcome == "infeasible":
+            raise InfeasibleProblem("ipopt reports the problem infeasible (scripted)")
+        return replace(at_rest(problem), status=outcome)
+
+
+def _linear_problem(arm):
+    q0, qf = random_motions(arm, 1)[0]
+    return SafeBrachistochrone.for_arm(arm, LinearSafety(K_sigma=6.0), q0, qf, N=10, segments=1)
+
+
+def test_a_local_infeasibility_is_retried_from_slower_guesses(arm, monkeypatch):
+    problem = _linear_problem(arm)
+    T_guess = problem.guess_profile(problem.q0, problem.qf)[0]
+    scripted = _ScriptedSolver(problem, ["infeasible", "Restoration_Failed", "Solve_Succeeded"])
+    monkeypatch.setattr(solve_module, "run_solver", scripted)
+    sol = problem.solve()
+    assert sol.success
+    # The guess, then the guess slowed to T x 1.5 and x 2 (the same path, slower);
+    # 1e-12 relative: the scaling and unscaling of T in floating point.
+    assert scripted.start_T == pytest.approx(
+        [T_guess, *(f * T_guess for f in SLOWER_STARTS)], rel=1e-12
+    )
+    assert "slowed to T x 2" in sol.guard
+    assert "infeasible (scripted)" in sol.guard and "Restoration_Failed" in sol.guard
+
+
+def test_infeasible_only_after_every_start_and_naming_them(arm, monkeypatch):
+    problem = _linear_problem(arm)
+    scripted = _ScriptedSolver(problem, ["infeasible"] * (1 + len(SLOWER_STARTS)))
+    monkeypatch.setattr(solve_module, "run_solver", scripted)
+    with pytest.raises(InfeasibleProblem, match="3 starts") as info:
+        problem.solve()
+    assert len(scripted.start_T) == 3
+    for label in ("from the guess:", "T x 1.5", "T x 2"):
+        assert label in str(info.value)
+
+
+def test_a_first_solve_that_stops_converged_is_not_retried(arm, monkeypatch):
+    problem = _linear_problem(arm)
+    scripted = _ScriptedSolver(problem, ["Solve_Succeeded"])
+    monkeypatch.setattr(solve_module, "run_solver", scripted)
+    sol = problem.solve()
+    assert len(scripted.start_T) == 1 and sol.guard == ""
+
+
+def test_the_slowed_guess_is_the_same_path_in_more_time(arm):
+    problem = _linear_problem(arm)
+    lay = problem.nlp("rest").layout
+    T1, X1, S1, U1 = lay.split(problem.initial_guess())
+    T2, X2, S2, U2 = lay.split(problem.initial_guess(slowdown=2.0))
+    n = arm.nq
+    # 1e-12: floating-point rounding of the same products.
+    assert T2 == pytest.approx(2 * T1, rel=1e-12)
+    assert np.allclose(X2[:n], X1[:n], rtol=0, atol=1e-12)  # the same angles
+    assert np.allclose(X2[n : 2 * n], X1[n : 2 * n] / 2, rtol=0, atol=1e-12)  # half the speeds
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(InvalidInputError, match="slowdown"):
+            problem.initial_guess(slowdown=bad)
+
+
+@pytest.mark.slow
+def test_the_motion_once_reported_infeasible_is_solved(arm):
+    # ISO/TS 15066 at full stiffness, the ninth seeded motion: IPOPT reported local
+    # infeasibility from the straight-line guess on a problem that has a solution.
+    q0, qf = random_motions(arm, 10)[8]
+    problem = SafeBrachistochrone.for_arm(
+        arm, ISO15066Safety("chest"), q0, qf, N=100, sigma_floor=1.0
+    )
+    sol = problem.solve()
+    assert sol.success, (sol.failure, sol.guard)
