@@ -186,11 +186,17 @@ def _solve_collocation(problem: DiscreteProblem, profile, expand, z0, bounds, pa
         if sol.success or not converged or within:
             break
         T, X, S, U = problem.nlp(StartKind.REST).layout.split(sol.warm.z)
-        problem.set_segments(_finer_segments(problem.segments, sol.violations))
+        coarser = problem.segments
+        problem.set_segments(_finer_segments(coarser, sol.violations))
         nlp = problem.nlp(StartKind.REST)
         z_fine = problem.join(nlp.layout, float(T), X, S, U) / nlp.scale
         bounds = problem.bounds(StartKind.REST)
-        sol = run_solver(problem, StartKind.REST, profile, expand, z_fine, bounds, params)
+        try:
+            sol = run_solver(problem, StartKind.REST, profile, expand, z_fine, bounds, params)
+        except InfeasibleProblem as exc:  # keep the coarser solve, which failed its re-check
+            sol = replace(sol, failure=f"{sol.failure}; on {problem.segments} segments: {exc}")
+            problem.set_segments(coarser)  # the mesh of the solution returned
+            break
         iterations += sol.iterations
     return replace(
         sol, iterations=iterations, solve_time_s=time.perf_counter() - t_start, guard=guard

@@ -15,6 +15,8 @@ import pytest
 from safe_brachistochrone import HICSafety, ISO15066Safety, LinearSafety, SafeBrachistochrone
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.ocp import solve as solve_module
+from safe_brachistochrone.ocp.modes import StartKind
+from safe_brachistochrone.ocp.solution import WarmStart
 from safe_brachistochrone.ocp.solve import SLOWER_STARTS, _finer_segments, at_rest
 
 SAFETIES = {
@@ -105,6 +107,14 @@ class _ScriptedSolver:
         outcome = self.outcomes.pop(0)
         if outcome == "infeasible":
             raise InfeasibleProblem("ipopt reports the problem infeasible (scripted)")
+        if outcome == "unresolved":  # converged, its nodes 2e-3 off the finer integration
+            rest = at_rest(problem)
+            warm = WarmStart(StartKind.REST, problem.initial_guess(), np.zeros(1), 0, None, None)
+            violations = {**rest.violations, "dynamics": 2e-3}
+            return replace(
+                rest, status="Solve_Succeeded", success=False, violations=violations,
+                failure="dynamics: 0.2 % over", warm=warm,
+            )  # fmt: skip
         return replace(at_rest(problem), status=outcome)
 
 
@@ -146,6 +156,16 @@ def test_a_first_solve_that_stops_converged_is_not_retried(arm, monkeypatch):
     monkeypatch.setattr(solve_module, "run_solver", scripted)
     sol = problem.solve()
     assert len(scripted.start_T) == 1 and sol.guard == ""
+
+
+def test_a_refinement_reported_infeasible_keeps_the_coarser_solve(arm, monkeypatch):
+    problem = _linear_problem(arm)
+    scripted = _ScriptedSolver(problem, ["unresolved", "infeasible"])
+    monkeypatch.setattr(solve_module, "run_solver", scripted)
+    sol = problem.solve()
+    assert not sol.success and len(scripted.start_T) == 2
+    assert "on 2 segments: ipopt reports the problem infeasible" in sol.failure
+    assert problem.segments == 1  # back on the mesh of the solution returned
 
 
 def test_the_slowed_guess_is_the_same_path_in_more_time(arm):
