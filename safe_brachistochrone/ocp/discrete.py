@@ -340,6 +340,40 @@ class DiscreteProblem:
         AM = np.concatenate([(1 - f) * A[:, :-1] + f * A[:, 1:] for f in frac])
         return lay.join(T, X, S, U, A, XM, AM)
 
+    def remesh(self, coarse: Layout, z: np.ndarray) -> np.ndarray:
+        """The physical decision vector ``z`` of the collocation on ``coarse`` carried onto
+        the current mesh: nodes kept, the states at the new inner points from each coarse
+        segment's Hermite cubic (the polynomial the collocation enforces), the link
+        accelerations from its quadratic (Simpson's rule)."""
+        n, N, Mc = self.plant.n, self.N, coarse.segments
+        T, X, S, U = coarse.split(z)
+        A, XM, AM = coarse.extras(z)
+        width = 2 * Mc + 1
+        pts = np.stack([X[:, :-1], *np.split(XM, coarse.inner), X[:, 1:]])  # (width, 4n, N)
+        acc = np.stack([A[:, :-1], *np.split(AM, coarse.inner), A[:, 1:]])
+        frac = (np.arange(width) / (2 * Mc))[:, None, None]
+        sig = S[None, :, :-1] + frac * (S[None, :, 1:] - S[None, :, :-1])
+        q, th, thd = pts[:, :n], pts[:, 2 * n : 3 * n], pts[:, 3 * n :]
+        spring = (U[None] - sig * (th - q)) / self.plant.rotor_inertia[None, :, None]
+        f = np.concatenate([pts[:, n : 2 * n], acc, thd, spring], axis=1)
+        h = T / N / Mc  # a coarse segment's length, s
+        lay = self.nlp(StartKind.REST).layout
+        XM_f, AM_f = [], []
+        for i in range(1, lay.inner + 1):
+            phi = i / (2 * lay.segments) * Mc
+            j = min(int(phi), Mc - 1)
+            t = phi - j
+            L, C, R = 2 * j, 2 * j + 1, 2 * j + 2
+            XM_f.append(
+                (2 * t**3 - 3 * t**2 + 1) * pts[L]
+                + (t**3 - 2 * t**2 + t) * h * f[L]
+                + (3 * t**2 - 2 * t**3) * pts[R]
+                + (t**3 - t**2) * h * f[R]
+            )
+            weights = (2 * (t - 0.5) * (t - 1), -4 * t * (t - 1), 2 * t * (t - 0.5))
+            AM_f.append(sum(w * acc[k] for w, k in zip(weights, (L, C, R), strict=True)))
+        return lay.join(T, X, S, U, A, np.concatenate(XM_f), np.concatenate(AM_f))
+
     # -- bounds and parameters --------------------------------------------------------
     def _box(self):
         """Variable bounds of ``X``, ``S``, ``U`` before the end conditions: ``(lo, hi)`` each."""

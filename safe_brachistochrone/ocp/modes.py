@@ -49,6 +49,9 @@ class SolverProfile(Choice):
     """IPOPT from a primal guess, adaptive barrier: the cold solve."""
     IPOPT_WARM = "ipopt-warm"
     """IPOPT from a given primal point with a small initial barrier: the warm re-solve."""
+    IPOPT_PRIMAL = "ipopt-primal"
+    """IPOPT from a primal point near the optimum without its multipliers (the re-solve on
+    a finer collocation mesh): a small initial barrier, the point kept near its bounds."""
     SQP = "sqpmethod"
     """SQP with OSQP, up to 20 steps, OSQP's polishing on: the robust re-solve."""
     SQP_FAST = "sqpmethod-fast"
@@ -57,7 +60,7 @@ class SolverProfile(Choice):
     @property
     def solver(self) -> Solver:
         """The solver this profile configures."""
-        if self in (SolverProfile.IPOPT, SolverProfile.IPOPT_WARM):
+        if self in (SolverProfile.IPOPT, SolverProfile.IPOPT_WARM, SolverProfile.IPOPT_PRIMAL):
             return Solver.IPOPT
         return Solver.SQPMETHOD
 

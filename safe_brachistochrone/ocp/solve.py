@@ -172,10 +172,15 @@ def _first_solve(problem: DiscreteProblem, profile, expand, z0, bounds, params) 
     raise InfeasibleProblem(f"{len(tried)} starts were reported infeasible: {'; '.join(tried)}")
 
 
+PRIMAL = SolverProfile.IPOPT_PRIMAL
+"""The profile of a re-solve on a finer mesh, from the coarser solve's motion."""
+
+
 def _solve_collocation(problem: DiscreteProblem, profile, expand, z0, bounds, params) -> Solution:
     """The collocation's cold solve (:func:`_first_solve`), its mesh refined while a
-    converged solve fails the re-check on the dynamics or the injury bound (from the
-    coarser solve's nodes)."""
+    converged solve fails the re-check on the dynamics or the injury bound, each re-solve
+    from the coarser solve's motion (:meth:`~.discrete.DiscreteProblem.remesh`) with a
+    small initial barrier (:attr:`~.modes.SolverProfile.IPOPT_PRIMAL`)."""
     t_start = time.perf_counter()
     sol = _first_solve(problem, profile, expand, z0, bounds, params)
     guard = sol.guard
@@ -185,14 +190,12 @@ def _solve_collocation(problem: DiscreteProblem, profile, expand, z0, bounds, pa
         within = all(sol.violations[k] <= CHECK_TOLERANCES[k] for k in ("dynamics", "injury"))
         if sol.success or not converged or within:
             break
-        T, X, S, U = problem.nlp(StartKind.REST).layout.split(sol.warm.z)
-        coarser = problem.segments
+        coarse, coarser = problem.nlp(StartKind.REST).layout, problem.segments
         problem.set_segments(_finer_segments(coarser, sol.violations))
-        nlp = problem.nlp(StartKind.REST)
-        z_fine = problem.join(nlp.layout, float(T), X, S, U) / nlp.scale
+        z_fine = problem.remesh(coarse, sol.warm.z) / problem.nlp(StartKind.REST).scale
         bounds = problem.bounds(StartKind.REST)
         try:
-            sol = run_solver(problem, StartKind.REST, profile, expand, z_fine, bounds, params)
+            sol = run_solver(problem, StartKind.REST, PRIMAL, expand, z_fine, bounds, params)
         except InfeasibleProblem as exc:  # keep the coarser solve, which failed its re-check
             sol = replace(sol, failure=f"{sol.failure}; on {problem.segments} segments: {exc}")
             problem.set_segments(coarser)  # the mesh of the solution returned

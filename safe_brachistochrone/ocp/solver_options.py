@@ -13,10 +13,10 @@ from safe_brachistochrone.ocp.modes import SolverProfile
 def ipopt_options(
     profile: SolverProfile, tol: float, pivtol: float | None = None, monotone: bool = False
 ) -> dict:
-    """IPOPT's options for a cold (``IPOPT``) or warm (``IPOPT_WARM``) start, tolerance ``tol``,
-    MUMPS's pivot tolerance ``pivtol`` (``None``: MUMPS's default, 1e-6); ``monotone``: the
-    cold start's barrier parameter decreases monotonically (Fiacco-McCormick) instead of
-    adaptively."""
+    """IPOPT's options for a cold (``IPOPT``), warm (``IPOPT_WARM``) or primal
+    (``IPOPT_PRIMAL``) start, tolerance ``tol``, MUMPS's pivot tolerance ``pivtol``
+    (``None``: MUMPS's default, 1e-6); ``monotone``: the barrier parameter of a cold or
+    primal start decreases monotonically (Fiacco-McCormick) instead of adaptively."""
     ipopt = {
         "print_level": 0,
         "sb": "yes",
@@ -26,9 +26,14 @@ def ipopt_options(
     }
     if pivtol is not None:
         ipopt["mumps_pivtol"] = pivtol
-    if profile is SolverProfile.IPOPT:
+    if profile is not SolverProfile.IPOPT_WARM:
         ipopt["mu_strategy"] = "monotone" if monotone else "adaptive"
-    else:  # start from the given primal-dual point, barrier already small
+    if profile is SolverProfile.IPOPT_PRIMAL:
+        # From a converged coarser mesh the default start (barrier 0.1, the point pushed
+        # 1 % into its bounds) undid the solution: 152 iterations on the finer mesh of a
+        # seeded arm motion where these took 49, to the same T within 1e-5.
+        ipopt |= {"mu_init": 1e-5, "bound_push": 1e-6, "bound_frac": 1e-6}
+    elif profile is SolverProfile.IPOPT_WARM:  # from the given primal-dual point
         ipopt |= {
             "warm_start_init_point": "yes",
             "mu_init": 1e-6,

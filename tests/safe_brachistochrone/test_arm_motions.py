@@ -193,3 +193,51 @@ def test_the_motion_once_reported_infeasible_is_solved(arm):
     )
     sol = problem.solve()
     assert sol.success, (sol.failure, sol.guard)
+
+
+def _hermite_simpson_midpoints(problem, z):
+    """The midpoint of each one-segment interval that the collocation enforces,
+    ``(x_L + x_R) / 2 + h / 8 (f_L - f_R)``, written out from the plant's equations."""
+    n, N = problem.plant.n, problem.N
+    lay = problem.nlp("rest").layout
+    T, X, S, U = lay.split(z)
+    A = lay.extras(z)[0]
+    q, qd, th, thd = (X[i * n : (i + 1) * n] for i in range(4))
+    f = np.concatenate(
+        [
+            qd,
+            A,
+            thd,
+            (np.hstack([U, U[:, -1:]]) - S * (th - q)) / problem.plant.rotor_inertia[:, None],
+        ]
+    )
+    f_left = f[:, :-1]
+    # The right node's spring acts with the interval's torque, not the next one's.
+    f_right = f[:, 1:].copy()
+    f_right[3 * n :] = (U - S[:, 1:] * (th[:, 1:] - q[:, 1:])) / problem.plant.rotor_inertia[
+        :, None
+    ]
+    return 0.5 * (X[:, :-1] + X[:, 1:]) + T / N / 8 * (f_left - f_right)
+
+
+def test_remesh_keeps_the_nodes_and_follows_the_collocation_polynomial(arm):
+    problem = _linear_problem(arm)  # one segment per interval
+    coarse = problem.nlp("rest").layout
+    z = problem.initial_guess()
+    A, XM, AM = coarse.extras(z)
+    # A coarse motion whose midpoints satisfy the collocation (from its nodes).
+    XC = _hermite_simpson_midpoints(problem, z)
+    z = coarse.join(*coarse.split(z), A, XC, AM)
+    # On the same mesh the midpoints come back (1e-12: rounding of the same sums).
+    assert np.allclose(problem.remesh(coarse, z), z, rtol=0, atol=1e-12)
+    problem.set_segments(2)
+    fine = problem.nlp("rest").layout
+    z_fine = problem.remesh(coarse, z)
+    T, X, S, U = fine.split(z_fine)
+    for a, b in zip((T, X, S, U), coarse.split(z), strict=True):
+        assert np.array_equal(a, b)  # the nodes, stiffnesses and torques are kept
+    # Two segments: inner points at 1/4, 1/2, 3/4 of each interval; the middle one is
+    # the coarse midpoint (1e-12 as above).
+    XM_fine = fine.extras(z_fine)[1]
+    rows = 4 * arm.nq
+    assert np.allclose(XM_fine[rows : 2 * rows], XC, rtol=0, atol=1e-12)
