@@ -16,6 +16,7 @@ from safe_brachistochrone import HICSafety, ISO15066Safety, LinearSafety, SafeBr
 from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.ocp import solve as solve_module
 from safe_brachistochrone.ocp.modes import StartKind
+from safe_brachistochrone.ocp.recheck import CHECK_TOLERANCES
 from safe_brachistochrone.ocp.solution import WarmStart
 from safe_brachistochrone.ocp.solve import SLOWER_STARTS, _finer_segments, at_rest
 
@@ -80,6 +81,17 @@ def test_a_random_motion_that_failed_at_one_segment_succeeds_and_is_converged(ar
     assert abs(sol.T - finer.T) <= 1e-3 * finer.T
 
 
+def test_a_random_motion_under_iso_with_variable_stiffness_keeps_its_bound(arm):
+    # The first seeded motion under ISO/TS 15066 (chest) with the stiffness free: its
+    # re-check (a 16 times finer RK4, the bound at every fine substep) passes, so the
+    # motion keeps the impact points below the standard's speed within 1 %.
+    q0, qf = random_motions(arm, 1)[0]
+    problem = SafeBrachistochrone.for_arm(arm, ISO15066Safety("chest"), q0, qf, N=100)
+    sol = problem.solve()
+    assert sol.success, (sol.failure, sol.guard)
+    assert sol.violations["injury"] <= CHECK_TOLERANCES["injury"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("floor", [1.0, None], ids=["fixed", "variable"])
 @pytest.mark.parametrize("bound", sorted(SAFETIES))
@@ -87,10 +99,16 @@ def test_nine_of_ten_random_motions_succeed(arm, bound, floor):
     motions = random_motions(arm, 10)
     outcomes = []
     for q0, qf in motions:
-        sol = SafeBrachistochrone.for_arm(
+        problem = SafeBrachistochrone.for_arm(
             arm, SAFETIES[bound](), q0, qf, N=100, sigma_floor=floor
-        ).solve()
+        )
+        try:
+            sol = problem.solve()
+        except InfeasibleProblem as exc:  # reported after every start: counts as a failure
+            outcomes.append((False, str(exc)))
+            continue
         outcomes.append((sol.success, sol.failure))
+    # Nine of ten with the re-check: a solve may fail, but not more than one of ten.
     assert sum(ok for ok, _ in outcomes) >= 9, outcomes
 
 
