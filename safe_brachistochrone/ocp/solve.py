@@ -164,7 +164,9 @@ def _first_solve(problem: DiscreteProblem, profile, expand, z0, bounds, params) 
         z = z0 if factor is None else problem.initial_guess(slowdown=factor) / scale
         sol, why = _attempt(problem, profile, expand, z, bounds, params, label)
         if not why:
-            return replace(sol, guard=f"started {label} after: {'; '.join(tried)}" if tried else "")
+            return replace(
+                sol, guard=f"started from {label} after: {'; '.join(tried)}" if tried else ""
+            )
         tried.append(why)
         last = sol if sol is not None else last
     if last is not None:
