@@ -140,6 +140,19 @@ class CGrid:
         idx = np.clip(idx, 0, np.array(self.shape) - 1)
         return tuple(int(i) for i in idx)
 
+    def indices_of(self, Q: ArrayLike) -> NDArray[np.intp]:
+        """Multi-indices of the cells containing the rows of ``Q`` (shape ``(m, N)``,
+        clipped onto the grid), shape ``(m, N)``: :meth:`index_of` for many at once."""
+        QQ = np.atleast_2d(np.asarray(Q, dtype=float))
+        if QQ.ndim != 2 or QQ.shape[1] != self.ndim or not np.all(np.isfinite(QQ)):
+            raise InvalidInputError(
+                f"Q must be finite configurations of shape (m, {self.ndim}), got shape {QQ.shape}",
+                name="Q",
+                value=Q,
+            )
+        idx = np.floor((QQ - self.lower) / self.cell_size).astype(np.intp)
+        return np.clip(idx, 0, np.array(self.shape) - 1)
+
     def contains(self, q: ArrayLike) -> bool:
         """Whether ``q`` lies inside the grid's box (boundary included)."""
         qq = self._check_q(q)

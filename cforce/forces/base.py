@@ -33,7 +33,10 @@ Speed. Neighbourhood offsets (integer cell offsets and their C-space vectors)
 are computed once per grid and radius. :meth:`CForce.observe` stores the frame
 in a zero-padded flat boolean array, so :meth:`CForce.force` is one gather of
 the neighbouring cells' occupancy, then arithmetic on the few occupied ones;
-no bounds checks and no work proportional to the whole grid.
+no bounds checks and no work proportional to the whole grid. The gather is
+remembered per frame and base cell of ``q``: at control rate ``q`` stays in
+one cell for many calls between two frames, and only the distances to the
+few occupied cells are computed anew.
 """
 
 from __future__ import annotations
@@ -164,6 +167,10 @@ class CForce(ABC):
         self._frame: NDArray[np.bool_] | None = None
         self._occupied: NDArray[np.bool_] | None = None
         self._t: float | None = None
+        #: Remember each read-only frame's occupied cells around the last base cell
+        #: (:meth:`neighbours`); ``False`` gathers anew at every call (the obvious path).
+        self.remember_neighbours = True
+        self._gathered: dict[int, tuple] = {}
 
     # ------------------------------------------------------------------ frames
     @property
@@ -202,6 +209,8 @@ class CForce(ABC):
                 f"frames must come in time order: t={tt} is not after the last frame t={self._t}"
             )
         frame = self.pad(occ)
+        frame.setflags(write=False)  # frames are never changed: neighbours() may remember them
+        self._gathered.clear()
         self._on_frame(occ, frame, tt)
         self._occupied = occ.copy()
         self._frame = frame
@@ -238,27 +247,44 @@ class CForce(ABC):
         Keeps the cells whose centres lie within ``radius`` of ``q`` and not
         exactly on it (such a cell has no direction ``U_i``). ``frame`` is a
         flat array in the layout of :meth:`pad`; its values at the kept cells
-        are returned as ``Neighbours.values``.
+        are returned as ``Neighbours.values``. The gather depends only on the
+        frame and on ``q``'s base cell: for a read-only frame (the object's own
+        frames are) it is remembered, until the next :meth:`observe`, and
+        reused while ``q`` stays in the same cell.
         """
         if frame is None:
             frame = self._require_frame()
         rel = (q - self._lower) * self._inv_cell
         base = np.floor(rel)
+        key = base.tolist()
         # Compared as floats before the integer cast, so that a huge q cannot overflow.
-        for v, lo, hi in zip(base.tolist(), self._base_low, self._base_high, strict=True):
+        for v, lo, hi in zip(key, self._base_low, self._base_high, strict=True):
             if v < lo or v >= hi:  # every cell is farther than radius
                 return _empty(self.grid.ndim)
+        hit = self._gathered.get(id(frame))
+        if hit is not None and hit[0] is frame and hit[1] == key:
+            centre, offsets, values = hit[2]
+        else:
+            centre, offsets, values = self._gather(base, frame)
+            if self.remember_neighbours and not frame.flags.writeable:
+                self._gathered[id(frame)] = (frame, key, (centre, offsets, values))
+        if values.size == 0:
+            return _empty(self.grid.ndim)
+        diff = (q - centre) - offsets
+        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        keep = (dist <= self.radius) & (dist > 0.0)
+        return Neighbours(diff[keep], dist[keep], values[keep])
+
+    def _gather(self, base: NDArray[np.float64], frame: NDArray) -> tuple:
+        """Base cell ``base``'s centre (rad), the C-space offsets (rad) of the cells of its
+        neighbourhood where ``frame`` is non-zero, and ``frame``'s values there."""
         pb = base.astype(np.intp) + self._pad
         values = frame[pb @ self._strides + self._flat_offsets]
         sel = np.flatnonzero(values)
-        if sel.size == 0:
-            return _empty(self.grid.ndim)
-        # q - C_i with the base cell's centre computed as CGrid.center does, so that
-        # q placed on a centre gives an exact zero there.
-        diff = (q - (self._lower + (base + 0.5) * self._cell)) - self._offset_vectors[sel]
-        dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-        keep = (dist <= self.radius) & (dist > 0.0)
-        return Neighbours(diff[keep], dist[keep], values[sel[keep]])
+        # The base cell's centre computed as CGrid.center does, so that q placed on a
+        # centre gives an exact zero there.
+        centre = self._lower + (base + 0.5) * self._cell
+        return centre, self._offset_vectors[sel], values[sel]
 
     def static_term(
         self, nb: Neighbours, weights: NDArray[np.float64] | None = None

@@ -194,6 +194,7 @@ class COGCForce(CForce):
                 self._next_id += 1
         self.tracks = new  # type: ignore[assignment]
         self._labels = self.pad(labels, np.int32)
+        self._labels.setflags(write=False)
         self._cog = np.vstack([np.zeros((1, self.grid.ndim)), cogs])
         self._vel = np.vstack(
             [np.zeros((1, self.grid.ndim))] + [tr.velocity[None, :] for tr in self.tracks]

@@ -81,6 +81,7 @@ class MDCForce(CForce):
             self._previous = self._frame
             self._dt = t - self._t
             codes |= self._frame.astype(np.uint8) << 1
+        codes.setflags(write=False)
         self._codes = codes
 
     def direction(self, q: NDArray[np.float64]) -> NDArray[np.float64]:

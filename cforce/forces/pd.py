@@ -77,12 +77,14 @@ class PDCForce(CForce):
     def _on_frame(self, occupied: NDArray[np.bool_], frame: NDArray[np.bool_], t: float) -> None:
         if self._frame is None:
             self._weights = frame.astype(float)
+            self._weights.setflags(write=False)
             return
         prev = self._frame
         self._previous = prev
         self._dt = max(t - self._t, self.min_interval)
         c = self.K / self._dt
         self._weights = np.where(frame & prev, 1.0, frame * (1.0 + c) - prev * c)
+        self._weights.setflags(write=False)
 
     def derivative(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(F_RS(q, t) - F_RS(q, t - Delta t)) / max(Delta t, min_interval)`` (force units

@@ -13,19 +13,21 @@ Measured on one core, sequentially, in the same run:
 * ``ratio``: ``closed_loop_rtf / baseline_rtf``, the share of the baseline's
   speed the full system keeps.
 
-Also the per-part cost: milliseconds per camera frame (render + sensor, and
-self-filter + C-obstacle) and microseconds per control step (C-force, law and
-torque, ground truth). The goal is ``closed_loop_rtf >= 1`` (real time on one
-core with the camera at 30 Hz).
+Also the per-part cost: milliseconds per camera frame (render of the person
+and the arm's cast + sensor, and self-filter + C-obstacle) and microseconds per
+control step (C-force, law and torque, ground truth). The goal is
+``closed_loop_rtf >= 1`` (real time on one core with the camera at 30 Hz).
 
 ``campaign_trial``: one trial of the safety campaign (its first intrusion at
 0.05-0.2 m/s, seed 2026, the default configuration, run to its end), in CPU
 seconds, computed the default way and with
 :func:`~safe_brachistochrone.closed_loop.run.run_trial`'s ``reference=True``
 (the ground truth computed on its own, every pair of the contact model's broad
-phase asked of Coal, the arm cast anew for each use in a frame), alternately,
-best of the repeats; ``speedup`` is reference over default and ``identical``
-says whether the two runs logged the same numbers bit for bit.
+phase asked of Coal, the arm rendered with the person and cast anew for each
+use in a frame, the C-force's neighbourhood gathered at every step, the
+stiffness laws through NumPy), alternately, best of the repeats; ``speedup`` is
+reference over default and ``identical`` says whether the two runs logged the
+same numbers bit for bit.
 """
 
 from __future__ import annotations

@@ -282,8 +282,8 @@ class DepthPipeline:
         config: the :class:`PerceptionConfig`.
         faults: faults to inject (see :mod:`safe_brachistochrone.closed_loop.faults`).
         seed: seed of the sensor noise and the faults' randomness.
-        reference: cast the arm anew for each use in a frame (the obvious path the
-            tests and the benchmark compare the default against).
+        reference: cast the arm anew for each use in a frame, and render it with the
+            person (the obvious path the tests and the benchmark compare the default against).
     """
 
     def __init__(
@@ -317,6 +317,7 @@ class DepthPipeline:
         # The self-filter's own caster: the atlas's one holds Pinocchio data that
         # threads sharing the atlas (Dask's threaded workers) must not share.
         caster = ArmDepth if reference else LastIntervals
+        self.reference = bool(reference)
         self._arm_depth = caster(arm.model, arm.collision_model, cam)
         self.last_good: np.ndarray | None = None
         self.last_good_t: float = -math.inf
@@ -339,8 +340,11 @@ class DepthPipeline:
     def capture(self, t: float, q: np.ndarray, person) -> None:
         """Image the scene at ``t`` (s): the person's primitives and the arm at ``q`` (rad)."""
         start = time.perf_counter()
-        scene = list(person.primitives(t)) + self.arm_primitives(q)
-        clean = render_depth(self.cam, scene)
+        if self.reference:
+            clean = render_depth(self.cam, list(person.primitives(t)) + self.arm_primitives(q))
+        else:  # the arm's near depth: the self-filter's cast at q (render_depth's arithmetic)
+            clean = render_depth(self.cam, person.primitives(t))
+            np.minimum(clean, self._arm_depth.intervals(q)[0], out=clean)
         measured = self.sensor.measure(clean)
         self.render_seconds += time.perf_counter() - start
         self.captures += 1

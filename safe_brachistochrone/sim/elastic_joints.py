@@ -169,9 +169,9 @@ class VSAJoints:
         stiffness_time_constant: first-order lag of the stiffness, s (default:
             each actuator's ``pressure_time_constant``, the same physics).
         sigma_rate_max: bound on ``|d sigma / dt|``, N m/(rad s), or None.
-        vectorised: step the rotors with numpy arrays instead of the float
-            loop: the slow, obvious reference the fast path is checked and
-            benchmarked against.
+        vectorised: step the rotors and take the commands with numpy arrays
+            instead of the float loops: the slow, obvious reference the fast
+            path is checked and benchmarked against.
     """
 
     name = JointModel.VSA
@@ -241,6 +241,11 @@ class VSAJoints:
         )
         self._state = np.zeros((3, n))
         self._tau = np.zeros(n)
+        self._range = (
+            self.sigma_min.tolist(),
+            self.sigma_max.tolist(),
+            self.torque_per_stiffness.tolist(),
+        )
 
     def link_model(self, model: pin.Model) -> pin.Model:
         """The link model as is: the rotor is a separate body behind the spring."""
@@ -285,15 +290,26 @@ class VSAJoints:
         self, tau: np.ndarray, sigma: np.ndarray, q: np.ndarray, v: np.ndarray
     ) -> np.ndarray:
         """Take a new torque and stiffness command; return saturation flags."""
-        lo, hi = self.sigma_min, self.sigma_max
-        self._s_cmd = np.minimum(np.maximum(sigma, lo), hi).tolist()
         frac = min(1.0, self._ramp_k / self._ramp_steps)
         self._tau_from = [
             f + (c - f) * frac for f, c in zip(self._tau_from, self._tau_cmd, strict=True)
         ]
         self._tau_cmd = tau.tolist()
         self._ramp_k = 0
-        return self._saturation(tau, sigma)
+        if self.vectorised:
+            self._s_cmd = np.minimum(np.maximum(sigma, self.sigma_min), self.sigma_max).tolist()
+            return self._saturation(tau, sigma)
+        # The same clamp and comparison as _saturation, on floats.
+        self._s_cmd = [
+            min(max(s, lo), hi)
+            for s, lo, hi in zip(sigma.tolist(), self._range[0], self._range[1], strict=True)
+        ]
+        return np.array(
+            [
+                abs(t) > tps * s
+                for t, tps, s in zip(self._tau_cmd, self._range[2], self._s_cmd, strict=True)
+            ]
+        )
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Elastic torque ``sigma (theta - q)`` on the link, N m."""

@@ -403,3 +403,42 @@ def test_gains_refuse_booleans_and_radii_past_the_size_limit(grid2):
         StaticCForce(grid2, K_S=True, radius=0.5)
     with pytest.raises(InvalidInputError, match=r"radius = 1e\+09 rad reaches .* the limit 1e\+08"):
         StaticCForce(grid2, K_S=0.02, radius=1e9)
+
+
+@pytest.mark.parametrize("cls", [StaticCForce, MDCForce, PDCForce, COGCForce])
+def test_remembered_neighbourhoods_give_the_same_forces_bit_for_bit(grid3, cls):
+    """The gather remembered per frame and base cell against a gather at every call.
+
+    A walk of small steps (many calls per cell, as at control rate between two
+    frames) over moving obstacles: every force equal, bit for bit (the same
+    operations on the same numbers), and the memory used.
+    """
+    rng = np.random.default_rng(11)
+    gains = {} if cls is StaticCForce else {"K": 0.5}
+    forces = [cls(grid3, K_S=0.4, radius=0.9, **gains) for _ in range(2)]
+    forces[1].remember_neighbours = False
+    q, qdot, hits = np.array([0.1, -0.2, 0.3]), np.array([0.3, -0.1, 0.2]), 0
+    for frame in range(6):
+        occ = ellipsoid(grid3, [0.6 + 0.1 * frame, 0.0, 0.4], [0.5, 0.7, 0.4])
+        for f in forces:
+            f.observe(occ, 0.03 * frame)
+        for k in range(60):
+            q = q + rng.normal(scale=0.01, size=3)
+            t = 0.03 * frame + 1e-4 * k
+            got, want = (f.force(q, qdot, t) for f in forces)
+            assert np.array_equal(got, want), (frame, k)
+            hits += len(forces[0]._gathered) > 0
+    assert np.any(forces[0].force(q, qdot) != 0)  # the obstacles were in reach
+    assert hits > 0 and not forces[1]._gathered
+
+
+def test_a_frame_that_may_change_is_gathered_anew(grid3):
+    """Only read-only frames are remembered: a caller's writeable array is read every time."""
+    force = StaticCForce(grid3, K_S=1.0, radius=0.9)
+    occ, centre = single_cell(grid3, (16, 16, 16))
+    force.observe(occ, 0.0)
+    frame = force.pad(single_cell(grid3, (16, 16, 17))[0])
+    q = centre + 0.01
+    before = force.neighbours(q, frame)
+    frame[:] = False
+    assert before.dist.size == 1 and force.neighbours(q, frame).dist.size == 0

@@ -20,6 +20,16 @@ def test_centres_and_indices():
     assert g.contains([1.0, 1.0]) and not g.contains([1.01, 0.5])
 
 
+def test_indices_of_is_index_of_for_many():
+    g = CGrid([-1.0, 0.0], [1.0, 1.0], (4, 2))
+    Q = np.vstack([g.centers, [[5.0, -3.0], [-1.0, 1.0]]])
+    np.testing.assert_array_equal(g.indices_of(Q), [g.index_of(q) for q in Q])
+    with pytest.raises(InvalidInputError, match="shape"):
+        g.indices_of([[0.0, 0.5, 1.0]])
+    with pytest.raises(InvalidInputError, match="finite"):
+        g.indices_of([[np.nan, 0.5]])
+
+
 def test_neighborhood_offsets_cover_the_ball():
     g = CGrid([0, 0, 0], [1, 1, 1], (10, 10, 10))
     offs = g.neighborhood_offsets(0.25)

@@ -18,6 +18,7 @@ import pytest
 
 from cforce.checks import all_finite
 from cforce.geometry.armdepth import ArmDepth
+from cforce.geometry.render import render_depth
 from safe_brachistochrone.closed_loop.arm_intervals import LastIntervals
 from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.controller import PersonMotion
@@ -31,7 +32,19 @@ from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.sim.contact import ContactBody, ContactSet
 
 #: The fields of a run's log: all must be equal bit for bit between the two paths.
-LOGS = ("t", "q", "qdot", "tau_C", "F_R", "tau", "sigma", "distance", "contact_force")
+LOGS = (
+    "t",
+    "q",
+    "qdot",
+    "tau_C",
+    "F_R",
+    "tau",
+    "sigma",
+    "distance",
+    "contact_force",
+    "degraded",
+    "fallback",
+)
 
 
 def _hand(speed: float, target=(0.5, 0.0, 0.36), hold: float = 0.6) -> Intrusion:
@@ -46,19 +59,29 @@ def quick_config():
     return replace(config, monitor=monitor)
 
 
-@pytest.mark.parametrize("fault", ["none", "blackout"])
-def test_a_run_is_the_same_with_and_without_the_shortcuts(quick_config, fault):
+@pytest.mark.parametrize(
+    ("fault", "fallback", "law"),
+    [
+        ("none", True, "blended"),
+        ("blackout", False, "blended"),
+        ("blackout", True, "blended"),
+        ("none", True, "V-VST"),
+    ],
+)
+def test_a_run_is_the_same_with_and_without_the_shortcuts(quick_config, fault, fallback, law):
     """The whole closed loop, fast against reference: every log, the outcome and the figures.
 
-    Without a fault the arm keeps clear of a hand at 0.2 m/s; blinded from 0.3 s
-    with no fallback it sweeps into a hand waiting on its path (the contact path).
+    Without a fault the arm keeps clear of a hand at 0.2 m/s (under the
+    campaign's blended law and under V-VST); blinded from 0.3 s with no fallback
+    it sweeps into a hand waiting on its path (the contact path); with the
+    fallback, the fault study's claim run: the fallback's law and gains.
     """
     if fault == "none":
         config = replace(quick_config, task=replace(quick_config.task, max_duration=1.0))
-        spec = TrialSpec(config, _hand(0.2), "md", "blended", "none", True, seed=3)
+        spec = TrialSpec(config, _hand(0.2), "md", law, "none", fallback, seed=3)
     else:
         hand = _hand(1.0, target=(0.58, 0.0, 0.33), hold=1.5)
-        spec = TrialSpec(quick_config, hand, "md", "blended", "blackout", False, seed=3)
+        spec = TrialSpec(quick_config, hand, "md", law, "blackout", fallback, seed=3)
     fast = run_trial(spec)
     slow = run_trial(spec, reference=True)
     for name in LOGS:
@@ -67,8 +90,10 @@ def test_a_run_is_the_same_with_and_without_the_shortcuts(quick_config, fault):
     assert fast.min_distance == slow.min_distance and fast.peak_force == slow.peak_force
     summaries = [r.summary(0).to_dict() | {"wall_time_s": 0} for r in (fast, slow)]
     assert summaries[0] == summaries[1]
-    if fault == "blackout":  # the contact path ran on both sides
+    if fault == "blackout" and not fallback:  # the contact path ran on both sides
         assert fast.peak_force > 0 and fast.min_distance < 0
+    elif fault == "blackout":  # the fallback acted
+        assert fast.fallback.any()
     else:
         assert fast.min_distance > 0
 
@@ -195,3 +220,25 @@ def test_the_controllers_set_point_is_the_tasks_bit_for_bit(quick_config):
     task = quick_config.task
     for t in np.concatenate([[-1.0, 0.0, task.move_time, 9.0], np.linspace(0, 3, 301)]):
         assert np.array_equal(controller.reference(float(t)), task.reference(float(t))), t
+
+
+def test_the_arm_rendered_from_its_self_filter_cast_is_the_arm_rendered(quick_config):
+    """A frame's image with the arm's near depth from its cast (``LastIntervals``), against
+    the arm rendered with the person: equal bit for bit, the arm in front and behind."""
+    arm, cam, _, _ = shared_atlas("softarm", quick_config.perception)
+    caster = LastIntervals(arm.model, arm.collision_model, cam)
+    spec = TrialSpec(quick_config, _hand(0.3), "md", "blended", "none", True, seed=1)
+    pipeline = _controller(spec, ()).pipeline
+    person = PersonMotion(_hand(0.3).human())
+    rng = np.random.default_rng(4)
+    lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    both = 0
+    for k in range(40):
+        q, t = rng.uniform(lo, hi), float(rng.uniform(0.0, 2.0))
+        full = render_depth(cam, list(person.primitives(t)) + pipeline.arm_primitives(q))
+        image = render_depth(cam, person.primitives(t))
+        hand = np.isfinite(image)
+        np.minimum(image, caster.intervals(q)[0], out=image)
+        assert np.array_equal(image, full), k
+        both += bool(np.any(hand & np.isfinite(caster.intervals(q)[0])))
+    assert both > 0  # the arm and the hand met on some pixels

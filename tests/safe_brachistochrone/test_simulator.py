@@ -13,7 +13,7 @@ from safe_brachistochrone.control.free_motion import ArimotoController
 from safe_brachistochrone.errors import InvalidInputError, NonFiniteStateError
 from safe_brachistochrone.hardware.mckibben import McKibbenBank
 from safe_brachistochrone.sim.contact import ContactBody, ForceSensor
-from safe_brachistochrone.sim.elastic_joints import McKibbenJoints
+from safe_brachistochrone.sim.elastic_joints import McKibbenJoints, VSAJoints
 from safe_brachistochrone.sim.simulator import ArmSimulator, Command
 from safe_brachistochrone.sim.trajectory import Trajectory
 
@@ -406,3 +406,26 @@ def test_contact_body_validation():
     sensor = ForceSensor([0.5, 0.0, 0.1])
     assert not sensor.moving and isinstance(sensor.shape, coal.Box)
     assert np.allclose(sensor.placement_at(3.0).translation, [0.5, 0.0, 0.1])
+
+
+def test_vsa_commands_on_floats_are_the_vectorised_ones_bit_for_bit(arm):
+    """The VSA joints' float-by-float command (clamp, saturation flags) and the rotor steps
+    after it, against the NumPy path: the same operations, equal bit for bit."""
+    fast, slow = (VSAJoints(arm.actuators, 5e-4, 1e-3, vectorised=v) for v in (False, True))
+    rng = np.random.default_rng(12)
+    q = np.zeros(3)
+    for joints in (fast, slow):
+        joints.reset(q, np.zeros(3), arm.sigma_max, False)
+    saturated = 0
+    for k in range(200):
+        tau = rng.uniform(-15.0, 15.0, 3)
+        sigma = rng.uniform(-0.2, 1.3, 3) * arm.sigma_max  # beyond the range both ways
+        v = rng.normal(size=3)
+        flags = [joints.command(tau, sigma, q, v) for joints in (fast, slow)]
+        assert flags[0].dtype == flags[1].dtype == bool and np.array_equal(*flags), k
+        saturated += flags[0].any()
+        for joints in (fast, slow):
+            joints.advance(5e-4, q, v)
+        assert np.array_equal(fast.state(), slow.state()), k
+        assert np.array_equal(fast.torque(q, v), slow.torque(q, v)), k
+    assert 0 < saturated < 200  # both answers of the saturation test were met
