@@ -27,11 +27,22 @@ oscillation periods, N from 25 to 400), each solved from nothing (the build incl
 with the guarded solve and with the plain one (one IPOPT run from the guess): median and
 worst time, successes, and how often the plain solve stopped more than 1 % above the
 guarded one (a local minimum).
-All times are wall-clock seconds (keys ending in ``_s``).
+``issue_*`` and ``formulation_*``: the cold solve (build included, CPU seconds of this
+process, :func:`time.process_time`) of the current formulation (one copy of ``T`` per
+interval, the variable-stiffness guard's third solve only when needed) beside the plain,
+previous one (a single ``T``, three solves always) in the same run, as ratios
+``plain / current``, with the largest relative difference of their ``T``: ``issue_*`` the
+issue's joint (0.05, 0.05 kg m^2, 10 N m, ``sigma_max`` 200 N m/rad, ``K`` 60 N m/s, 1 rad)
+at fixed (200) and variable stiffness (5-200 N m/rad) and ``N`` = 50, 200, 400;
+``formulation_*`` the first problems of :func:`family_problems` solved at each of those
+``N``: median and worst; ``arm_cold_cpu_s`` and ``arm_plain_formulation_cpu_s`` the arm's
+(below) built and solved cold in both formulations.
+All other times are wall-clock seconds (keys ending in ``_s``).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -161,8 +172,17 @@ def _arm() -> dict:
     out: dict = {}
     arm = load_arm()
     q0, qf = np.array([0.0, 0.2, 0.5]), np.array([1.0, -0.3, 1.2])
-    arm_problem = SafeBrachistochrone.for_arm(arm, ISO15066Safety("chest"), q0, qf, N=100)
+    make = lambda: SafeBrachistochrone.for_arm(  # noqa: E731
+        arm, ISO15066Safety("chest"), q0, qf, N=100
+    )
+    start = time.process_time()
+    arm_problem = make()
     arm_sol = arm_problem.solve()
+    out["arm_cold_cpu_s"] = time.process_time() - start
+    plain_s, plain_sol = _cold_cpu(make, True)
+    out["arm_plain_formulation_cpu_s"] = plain_s
+    out["arm_speedup_vs_plain_formulation"] = plain_s / out["arm_cold_cpu_s"]
+    out["arm_T_rel_diff_vs_plain_formulation"] = abs(arm_sol.T / plain_sol.T - 1.0)
     out["arm_N"] = 100
     out["arm_T_s"] = arm_sol.T
     out["arm_success"] = arm_sol.success
@@ -243,9 +263,71 @@ def _family(quick: bool) -> dict:
     }
 
 
+def plain_formulation(problem: SafeBrachistochrone) -> SafeBrachistochrone:
+    """``problem`` set to the previous formulation: one ``T``, the guard's three solves."""
+    problem.set_time_lifting(False)
+    problem.plain_guard = True
+    return problem
+
+
+def _cold_cpu(make, plain: bool):
+    """``(CPU s, solution)`` of building ``make()`` and its cold solve, current or plain."""
+    start = time.process_time()
+    problem = make()
+    sol = (plain_formulation(problem) if plain else problem).solve()
+    return time.process_time() - start, sol
+
+
+def _pair(make) -> tuple[float, float, float, bool]:
+    """``(current CPU s, plain CPU s, |T / T_plain - 1|, both succeeded)`` of ``make``."""
+    (new_s, new), (old_s, old) = _cold_cpu(make, False), _cold_cpu(make, True)
+    return new_s, old_s, abs(new.T / old.T - 1.0), bool(new.success and old.success)
+
+
+def _formulations(quick: bool) -> dict:
+    """The issue's joint and the family at several ``N``, current and plain (docstring)."""
+    out: dict = {}
+    cases = (("variable", 5.0),) if quick else (("fixed", 200.0), ("variable", 5.0))
+    grid = (50,) if quick else (50, 200, 400)
+    for kind, sigma_min in cases:
+        joint = VSAJoint(0.05, 0.05, 10.0, sigma_min, 200.0)
+        for N in grid:
+            make = lambda j=joint, n=N: SafeBrachistochrone(  # noqa: E731
+                j, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=n
+            )
+            new_s, old_s, diff, ok = _pair(make)
+            key = f"issue_{kind}_N{N}"
+            out |= {f"{key}_cpu_s": new_s, f"{key}_plain_cpu_s": old_s}
+            out |= {f"{key}_speedup_vs_plain": old_s / new_s, f"{key}_T_rel_diff": diff}
+            out[f"{key}_success"] = ok
+    rows = []
+    for joint, K, dq, _ in family_problems(2026, 2 if quick else 6):
+        for N in (25,) if quick else grid:
+            rows.append(
+                _pair(
+                    lambda j=joint, k=K, d=dq, n=N: SafeBrachistochrone(
+                        j, LinearSafety(K_sigma=k), 0.0, d, N=n
+                    )
+                )  # fmt: skip
+            )
+    new, old, diff, ok = (np.array(c) for c in zip(*rows, strict=True))
+    out |= {
+        "formulation_solves": len(rows),
+        "formulation_successes": int(ok.sum()),
+        "formulation_median_cpu_s": float(np.median(new)),
+        "formulation_worst_cpu_s": float(np.max(new)),
+        "formulation_plain_median_cpu_s": float(np.median(old)),
+        "formulation_plain_worst_cpu_s": float(np.max(old)),
+        "formulation_median_speedup_vs_plain": float(np.median(old) / np.median(new)),
+        "formulation_worst_speedup_vs_plain": float(np.max(old) / np.max(new)),
+        "formulation_T_rel_diff_max": float(np.max(diff[ok])) if ok.any() else math.nan,
+    }
+    return out
+
+
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring (the arm left out when ``quick``)."""
-    out = _joint(quick) | _family(quick) | _mpc(quick)
+    out = _joint(quick) | _formulations(quick) | _family(quick) | _mpc(quick)
     if not quick:
         out |= _arm()
     return out

@@ -88,6 +88,13 @@ class DiscreteProblem:
         regularization: ``rho`` of the stiffness regularisation.
         T_max: longest acceptable motion, s.
         tol: IPOPT's tolerance.
+
+    Attributes:
+        lift_time: the solve from rest carries one copy of ``T`` per interval
+            (:meth:`set_time_lifting`; default ``True``).
+        plain_guard: the variable-stiffness guard always runs its third solve, from the
+            optimum at ``sigma_min`` (default ``False``: only when the solve from the
+            guess failed or was slower than that optimum; :func:`~.solve.solve_cold`).
     """
 
     ON_PATH = 1e-4
@@ -111,6 +118,8 @@ class DiscreteProblem:
         self._solvers: dict[tuple[StartKind, SolverProfile, bool], ca.Function] = {}
         self._fine = None
         self._guess_step = None
+        self.lift_time = True
+        self.plain_guard = False
 
     def _pick_substeps(self) -> int:
         """The smallest even count with ``omega_max h <= 0.25`` on the guess's grid, and at
@@ -143,6 +152,14 @@ class DiscreteProblem:
     def set_segments(self, segments: int) -> None:
         """Re-mesh the collocation with ``segments`` per interval (the NLPs are rebuilt)."""
         self.segments = _count(segments)
+        self._nlps.clear()
+        self._solvers.clear()
+
+    def set_time_lifting(self, on: bool) -> None:
+        """Whether the solve from rest carries one copy of ``T`` per interval (the default;
+        :mod:`~safe_brachistochrone.ocp.transcription`) or the single ``T`` of the plain
+        formulation (the NLPs are rebuilt)."""
+        self.lift_time = bool(on)
         self._nlps.clear()
         self._solvers.clear()
 
@@ -216,6 +233,7 @@ class DiscreteProblem:
                     T_scale,
                     n_params,
                     self.segments,
+                    lift_time=self.lift_time and start is StartKind.REST,
                 )
         return self._nlps[start]
 

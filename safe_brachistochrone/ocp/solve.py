@@ -68,10 +68,14 @@ def run_solver(
     nlp = problem.nlp(start)
     solver = problem.solver_function(start, profile, expand)
     lbx, ubx = x_bounds
-    lbg, ubg = (nlp.lbg, nlp.ubg) if g_bounds is None else g_bounds
-    args = {"x0": z0, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": p}
+    lbg, ubg = (nlp.lbg, nlp.ubg) if g_bounds is None else (nlp.lift_g(b) for b in g_bounds)
+    lift = nlp.lift
+    args = {"x0": lift(z0), "lbx": lift(lbx, -np.inf), "ubx": lift(ubx, np.inf)}
+    args |= {"lbg": lbg, "ubg": ubg, "p": p}
     if lams is not None and lams[0] is not None:
-        args["lam_x0"], args["lam_g0"] = lams
+        zeros = np.zeros(nlp.lifted)
+        args["lam_x0"] = np.concatenate([np.asarray(lams[0], float).ravel(), zeros])
+        args["lam_g0"] = nlp.lift_g(np.asarray(lams[1], float).ravel())
     t_start = time.perf_counter()
     try:
         out = solver(**args)
@@ -81,7 +85,8 @@ def run_solver(
     elapsed_s = time.perf_counter() - t_start
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
-    z = np.asarray(out["x"]).ravel()
+    n_z, n_g = nlp.layout.size, nlp.lbg.size - nlp.lifted  # the lifted copies cut off
+    z = np.asarray(out["x"]).ravel()[:n_z]
     if profile.solver is Solver.SQPMETHOD:
         # OSQP meets the simple bounds to its eps (1e-5) only: the iterate is put back
         # in its box (the re-check below measures what this does to the dynamics).
@@ -96,8 +101,8 @@ def run_solver(
         z=z * nlp.scale,
         p=np.array(p, dtype=float),
         collapsed=collapsed_count(p[1 : 1 + problem.N]),
-        lam_x=np.asarray(out["lam_x"]).ravel(),
-        lam_g=np.asarray(out["lam_g"]).ravel(),
+        lam_x=np.asarray(out["lam_x"]).ravel()[:n_z],
+        lam_g=np.asarray(out["lam_g"]).ravel()[:n_g],
     )
     return replace(
         sol,
@@ -248,11 +253,13 @@ def lp_motion(problem, profile, expand, z, T, bounds, params):
     lbx, ubx = _fixed(problem, bounds, T=T)
     z0 = np.clip(_timescaled(problem, z, T) / nlp.scale, lbx, ubx)
     jac = problem.solver_function(StartKind.REST, profile, expand).get_function("nlp_jac_g")
-    out = jac(x=z0, p=params)
-    g0 = np.asarray(out["g"]).ravel()
-    J = out["jac_g_x"].sparse().tocsr()
-    lo, hi = nlp.lbg - g0 + J @ z0, nlp.ubg - g0 + J @ z0
-    eq = nlp.lbg == nlp.ubg
+    out = jac(x=nlp.lift(z0), p=params)  # the copies of T at T, then left out with T
+    n_z, n_g = z0.size, nlp.lbg.size - nlp.lifted
+    g0 = np.asarray(out["g"]).ravel()[:n_g]
+    J = out["jac_g_x"].sparse().tocsr()[:n_g, :n_z]
+    lbg, ubg = nlp.lbg[:n_g], nlp.ubg[:n_g]
+    lo, hi = lbg - g0 + J @ z0, ubg - g0 + J @ z0
+    eq = lbg == ubg
     up, down = ~eq & np.isfinite(hi), ~eq & np.isfinite(lo)
     A_ub = sparse.vstack([J[up], -J[down]]).tocsc()
     res = linprog(
@@ -351,25 +358,42 @@ def at_rest(problem: DiscreteProblem) -> Solution:
 
 def _solve_variable_stiffness(problem, profile, expand, z0, bounds, params):
     """The faster success of the solve from ``z0``, the certified optimum at ``sigma_min``
-    (a motion of the variable-stiffness problem too) and the solve started from it.
-    Returns ``(solution, guard)``."""
+    (a motion of the variable-stiffness problem too) and the solve started from it; the
+    last is skipped when the first succeeded no slower than the certified optimum (unless
+    ``problem.plain_guard``). Returns ``(solution, guard)``."""
     nlp = problem.nlp(StartKind.REST)
     free = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
     soft, soft_how = _solve_fixed_stiffness(
         problem, profile, expand, z0, bounds, params, sigma=problem.plant.sigma_min
     )
-    candidates = [free]
-    if soft.success:
+    candidates, third = [free], ""
+    beaten = free.success and soft.success and free.T <= soft.T
+    if soft.success and (problem.plain_guard or not beaten):
         z_soft = soft.warm.z / nlp.scale
         candidates += [run_solver(problem, StartKind.REST, profile, expand, z_soft, bounds, params)]
-        candidates += [soft]
+        third = f"; from that optimum: {candidates[-1].T:.6g} s"
+    elif beaten:
+        third = "; no solve from it: the first is no slower"
     ok = [c for c in candidates if c.success]
-    best = min(ok, key=lambda c: c.T) if ok else free
     how = (
         f"best of the solve from the guess ({free.T:.6g} s) and from the optimum at "
-        f"sigma_min ({soft.T:.6g} s, {soft_how})"
+        f"sigma_min ({soft.T:.6g} s, {soft_how}{third})"
     )
-    return best, how
+    if ok:
+        best = min(ok, key=lambda c: c.T)
+        return (soft if soft.success and soft.T < best.T else best), how
+    if soft.success:  # a motion of the problem, but only an upper bound on its optimum
+        return replace(soft, success=False, failure=_only_the_bound(candidates)), how
+    return free, how
+
+
+def _only_the_bound(failed: list[Solution]) -> str:
+    """Why the certified optimum at ``sigma_min`` is no success (its T only bounds the optimum)."""
+    reasons = "; ".join(c.failure or c.status for c in failed)
+    return (
+        f"no variable-stiffness solve passed its re-check ({reasons}): the motion returned is "
+        "the certified optimum at fixed sigma_min, feasible, its T only an upper bound"
+    )
 
 
 def solve_cold(
@@ -388,9 +412,11 @@ def solve_cold(
       states and torques once ``T`` is fixed, so the solve is certified global (up to
       :data:`CERTIFICATE_MARGIN`) by proving ``(1 - margin) T`` infeasible, and re-solved
       from the faster motion when it is not;
-    - with variable stiffness, the solve from the guess is compared with one started
-      from the certified optimum at ``sigma_min`` (a variable-stiffness motion can be
-      no slower than a fixed-stiffness one), and the faster success is returned.
+    - with variable stiffness, the solve from the guess is compared with the certified
+      optimum at ``sigma_min`` (a variable-stiffness motion can be no slower than a
+      fixed-stiffness one) and, unless it succeeded no slower than that optimum, with a
+      solve started from it; the fastest success is returned, never slower than the
+      certified optimum at ``sigma_min`` when that succeeded.
 
     The arm's collocation is solved from the guess, and its mesh refined (more
     Hermite-Simpson segments per interval, up to :data:`SEGMENT_ROUNDS` times, each

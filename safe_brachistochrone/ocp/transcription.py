@@ -35,6 +35,14 @@ and the injury bound as relative constraints ``c(x, sigma, p) <= 0``. The transc
 
 Variables are scaled to order one (angles by the motion, speeds by the cap,
 stiffness by ``sigma_max``, torques by their bound, ``T`` by its guess).
+
+With ``lift_time`` the solver's vector carries, after the layout's, one copy ``T_k`` of
+``T`` per interval, tied to it by ``T_k - T = 0`` (the last rows of ``g``), and interval
+``k`` steps ``T_k w_k``. The problem is the same; only ``T``'s column in the constraint
+Jacobian shrinks from every dynamics and injury row to the ``N`` linking rows. That
+column made the KKT matrix's factorisation fill in: IPOPT spent 94 ms per iteration in
+MUMPS on a one-joint problem of 1850 rows (``N = 50``, 28 substeps) whose iterations take
+9 ms with ``T`` held fixed (measured).
 """
 
 from __future__ import annotations
@@ -177,6 +185,25 @@ class NLP:
     lbg: np.ndarray
     ubg: np.ndarray
     substeps: int
+    lifted: int = 0  # copies of T appended to the solver's vector (module docstring)
+
+    def lift(self, z: np.ndarray, fill: float | None = None) -> np.ndarray:
+        """A scaled vector of the layout with the copies of ``T`` appended: the solver's
+        vector (``z`` itself when nothing is lifted). The copies are ``z[0]``, or ``fill``
+        where given: a bound of the copies is infinite (``T``'s own bound and the linking
+        rows bound them), so that IPOPT's barrier is the plain formulation's, one term
+        for ``T``; with ``N + 1`` of them, its path was seen to take 94 iterations where
+        the plain one took 26 (a variable-stiffness joint at ``N = 400``)."""
+        z = np.asarray(z, dtype=float)
+        if not self.lifted:
+            return z
+        return np.concatenate([z, np.full(self.lifted, z[0] if fill is None else fill)])
+
+    def lift_g(self, v: np.ndarray) -> np.ndarray:
+        """A vector over the layout's constraints (bounds, multipliers) with the linking
+        rows' zeros appended."""
+        v = np.asarray(v, dtype=float)
+        return np.concatenate([v, np.zeros(self.lifted)]) if self.lifted else v
 
     def blocks(self, kind: str) -> list[tuple[int, int]]:
         """The ``(start, stop)`` slices of ``g`` of one kind, in order."""
@@ -349,6 +376,7 @@ def transcribe(
     T_scale: float,
     n_params: int,
     segments: int = 1,
+    lift_time: bool = False,
 ) -> NLP:
     """Build the scaled NLP (MX graph with mapped SX integrator and constraints).
 
@@ -356,8 +384,9 @@ def transcribe(
     ends) or :attr:`StartKind.STATE` (the whole initial state fixed by bounds). The
     scheme is ``plant.scheme``. ``x_scale`` (4n) and ``T_scale`` (s) scale the state and
     the time. ``segments`` Hermite-Simpson segments share each interval's torque
-    (collocation only). The NLP's parameter vector is ``[T_ref (s), w (N interval weights, summing
-    to one), vec(safety params (n_params, N+1))]``.
+    (collocation only). ``lift_time`` carries one copy of ``T`` per interval (module
+    docstring). The NLP's parameter vector is ``[T_ref (s),
+    w (N interval weights, summing to one), vec(safety params (n_params, N+1))]``.
     """
     n = plant.n
     if plant.scheme is Scheme.HERMITE_SIMPSON and plant.link_residual is None:
@@ -365,11 +394,14 @@ def transcribe(
     rest_nodes = _rest_nodes(start, N)
     lay = Layout(n, N, plant.scheme, segments if plant.scheme is Scheme.HERMITE_SIMPSON else 1)
     scale = _scale(plant, lay, x_scale, T_scale)
-    z = ca.MX.sym("z", lay.size)
+    lifted = N if lift_time else 0
+    z_all = ca.MX.sym("z", lay.size + lifted)
+    z = z_all[: lay.size]
     p = ca.MX.sym("p", 1 + N + n_params * (N + 1))
     T, X, S, U = lay.split(z * scale)
     T_ref = p[0]
-    dt = T * p[1 : 1 + N].T  # (1, N) interval lengths
+    T_k = z_all[lay.size :].T * T_scale if lifted else T
+    dt = T_k * p[1 : 1 + N].T  # (1, N) interval lengths
     P = ca.reshape(p[1 + N :], n_params, N + 1)
     g = _Constraints()
     xs = ca.repmat(ca.DM(x_scale), 1, N)
@@ -386,8 +418,10 @@ def transcribe(
             hold = hold - plant.gravity(q)
         g.add("rest", hold / ca.DM(plant.torque_scale), 0.0, 0.0)
     objective = _objective(plant, N, rho, T, T_ref, S)
-    nlp = {"x": z, "p": p, "f": objective, "g": ca.vertcat(*g.parts)}
-    return NLP(lay, scale, nlp, g.kinds, np.concatenate(g.lbg), np.concatenate(g.ubg), substeps)
+    link = [z_all[lay.size :] - z[0]] if lifted else []  # scaled T_k - T
+    nlp = {"x": z_all, "p": p, "f": objective, "g": ca.vertcat(*g.parts, *link)}
+    lbg, ubg = (np.concatenate(b + [np.zeros(lifted)]) for b in (g.lbg, g.ubg))
+    return NLP(lay, scale, nlp, g.kinds, lbg, ubg, substeps, lifted)
 
 
 def collapsed_count(weights: np.ndarray) -> int:

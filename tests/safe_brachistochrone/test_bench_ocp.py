@@ -20,6 +20,12 @@ def test_quick_benchmark_reports_agreeing_solves():
     # On the previous optimum its rest passes sqpmethod's convergence test as it is.
     assert out["resolve_sqp_iterations"] == 0
     assert "arm_solve_s" not in out  # the arm is left out of the quick run
+    # The current formulation against the plain one, same problems in the same run: the
+    # same T (both to IPOPT's tol 1e-9; 1e-4 relative is the brief's bar, measured 5e-8).
+    assert out["issue_variable_N50_success"] and out["issue_variable_N50_T_rel_diff"] < 1e-4
+    assert out["formulation_successes"] == out["formulation_solves"] == 2
+    assert out["formulation_T_rel_diff_max"] < 1e-4
+    assert out["formulation_median_speedup_vs_plain"] > 0
     # MPC-VST's horizon: the warm SQP re-solve off its plan reaches the cold solve's T
     # (both to 1e-6; held to 1e-4 as the re-solves above, measured below 1e-5).
     for label in ("near", "perturbed"):

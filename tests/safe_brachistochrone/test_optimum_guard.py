@@ -4,17 +4,21 @@ The reference optima of seeded families are in ``test_optimum_families.py``; her
 parts the guard is made of, each against an independent computation.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
 from safe_brachistochrone import LinearSafety, SafeBrachistochrone, VSAJoint
+from safe_brachistochrone.benchmarks.ocp import plain_formulation
 from safe_brachistochrone.errors import InvalidInputError, ModelError
 from safe_brachistochrone.ocp.modes import SolverProfile, StartKind
 from safe_brachistochrone.ocp.plant import joint_flow
 from safe_brachistochrone.ocp.recheck import CHECK_TOLERANCES, describe_failure
 from safe_brachistochrone.ocp.solve import lp_motion
+from tests.reference_ocp import Family, problem_family
 
 FIXED = VSAJoint(
     link_inertia=0.05, rotor_inertia=0.05, torque_max=10.0, sigma_min=200.0, sigma_max=200.0
@@ -58,11 +62,14 @@ def test_the_damped_flow_is_second_order():
 
 
 def test_a_local_minimum_is_caught_by_the_linear_program():
-    # At N = 400 IPOPT from the trapezoid guess stops at a local minimum of 14.05 s (4.2
-    # times the lower bound; measured). The certificate's LP finds faster motions, the
-    # bisection and the re-solve reach 3.3583 s. The converged optimum is 3.3565 s (an
-    # independent multiple-shooting solve at N = 800): within 0.1 %.
-    sol = SafeBrachistochrone(FIXED, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=400).solve()
+    # At N = 400 IPOPT on the plain formulation (one T) from the trapezoid guess stops at
+    # a local minimum of 14.05 s (4.2 times the lower bound; measured). The certificate's
+    # LP finds faster motions, the bisection and the re-solve reach 3.3583 s. The
+    # converged optimum is 3.3565 s (an independent multiple-shooting solve at N = 800):
+    # within 0.1 %.
+    problem = SafeBrachistochrone(FIXED, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=400)
+    problem.set_time_lifting(False)
+    sol = problem.solve()
     assert sol.success, sol.failure
     assert sol.T == pytest.approx(3.3565, rel=1e-3)
     assert "LP" in sol.guard and "local minima at 14.0" in sol.guard
@@ -141,3 +148,67 @@ def test_refine_reaches_the_converged_optimum():
     sol = SafeBrachistochrone(FIXED, LinearSafety(K_sigma=60.0), 0.0, 1.0, N=50).refine(0.01)
     assert sol.T == pytest.approx(3.3565, rel=1e-2)
     assert sol.T_error_s is not None and sol.T - 3.3565 <= 1.5 * sol.T_error_s
+
+
+def _seeded(kind, count):
+    """The first ``count`` problems of ``kind`` of the fast family's seed, ``N`` 25-40."""
+    return [p for p in problem_family(20131, 12, Family.MIXED, (25, 40)) if p.fixed == kind][:count]
+
+
+# The first fixed and the first and third variable problems: the second variable one
+# took 35 s of wall time at a load of 5-7 (over the default run's budget; the slow
+# family tests judge many more against the independent references).
+CASES = _seeded(True, 1) + _seeded(False, 3)[::2]
+
+
+@pytest.mark.parametrize("p", CASES, ids=lambda p: p.label)
+def test_the_lifted_time_and_the_short_guard_match_the_plain_solve(p):
+    # The current formulation (one copy of T per interval, the third solve skipped once
+    # the first beats the certified optimum at sigma_min) and the plain one (one T, three
+    # solves) solve the same discretised problem: both converge to IPOPT's tol (1e-9), so
+    # their T agree to 1e-4 relative (measured: below 1e-9) and both succeed.
+    make = lambda: SafeBrachistochrone(p.joint, p.safety, p.q0, p.qf, p.N)  # noqa: E731
+    new = make().solve()
+    old = plain_formulation(make()).solve()
+    assert new.success and old.success, (new.failure, old.failure)
+    assert new.T == pytest.approx(old.T, rel=1e-4)
+    if not p.fixed:
+        first, soft = (
+            float(new.guard.split(f"{where} (")[1].split(" s")[0])
+            for where in ("from the guess", "sigma_min")
+        )
+        # The guard prints T to 6 digits: 5e-6 relative is its rounding.
+        assert new.T <= soft * (1 + 5e-6)  # never slower than the certified optimum
+        if "no solve from it" in new.guard:  # skipped only behind a faster first solve
+            assert first <= soft and new.T == pytest.approx(first, rel=5e-6)
+
+
+def test_the_certified_bound_alone_is_returned_as_no_success(monkeypatch):
+    """When no variable-stiffness solve passes its re-check, the certified optimum at
+    ``sigma_min`` is still a motion of the problem, but its T only bounds the optimum
+    from above (the issue's joints: up to 8 % slower): it is returned with
+    ``success=False`` and a failure that says so and why the others failed."""
+    import safe_brachistochrone.ocp.solve as ocp_solve
+
+    real_run, real_fixed = ocp_solve.run_solver, ocp_solve._solve_fixed_stiffness
+    inside_fixed = []
+
+    def run(*args, **kwargs):  # every variable-stiffness solve fails its re-check
+        sol = real_run(*args, **kwargs)
+        return sol if inside_fixed else replace(sol, success=False, failure="scripted failure")
+
+    def fixed(*args, **kwargs):
+        inside_fixed.append(True)
+        try:
+            return real_fixed(*args, **kwargs)
+        finally:
+            inside_fixed.pop()
+
+    monkeypatch.setattr(ocp_solve, "run_solver", run)
+    monkeypatch.setattr(ocp_solve, "_solve_fixed_stiffness", fixed)
+    p = CASES[1]  # a variable-stiffness problem
+    sol = SafeBrachistochrone(p.joint, p.safety, p.q0, p.qf, p.N).solve()
+    assert not sol.success
+    assert "scripted failure" in sol.failure and "upper bound" in sol.failure
+    soft = float(sol.guard.split("sigma_min (")[1].split(" s")[0])
+    assert sol.T == pytest.approx(soft, rel=5e-6)  # the guard prints T to 6 digits
