@@ -9,7 +9,7 @@ def test_library_example_runs(pytestconfig, tmp_path):
     text = (pytestconfig.rootpath / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "the README should hold a library example"
-    env_code = "import os; os.environ['CFORCE_CACHE_DIR'] = %r\n" % str(tmp_path / "cache")
+    env_code = f"import os; os.environ['CFORCE_CACHE_DIR'] = {str(tmp_path / 'cache')!r}\n"
     res = subprocess.run(
         [sys.executable, "-c", env_code + "\n".join(blocks)],
         cwd=tmp_path,

@@ -54,13 +54,14 @@ def test_installed_wheel_loads_the_arm_from_anywhere(wheel, tmp_path):
         check=True,
         capture_output=True,
     )
+    where = repr(str(target))
     code = (
         "import safe_brachistochrone, cforce.resources as r;"
         "arm = safe_brachistochrone.load_arm();"
-        "assert safe_brachistochrone.__file__.startswith(%r), safe_brachistochrone.__file__;"
-        "assert str(r.models_dir()).startswith(%r);"
+        f"assert safe_brachistochrone.__file__.startswith({where}), safe_brachistochrone.__file__;"
+        f"assert str(r.models_dir()).startswith({where});"
         "print(arm.model.nq, len(arm.collision_model.geometryObjects))"
-    ) % (str(target), str(target))
+    )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     res = subprocess.run(

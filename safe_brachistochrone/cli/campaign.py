@@ -56,7 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--law",
         nargs="+",
         default=["blended", "MAX"],
-        help="stiffness laws: MAX MIN V-VST CF-VSTa CF-VSTb blended (default blended MAX)",
+        help="stiffness laws: MAX MIN V-VST CF-VSTa CF-VSTb blended MPC-VST (default blended MAX)",
     )
     parser.add_argument(
         "--speed",

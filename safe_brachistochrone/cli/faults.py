@@ -37,7 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"faults to run (default all: {' '.join(FAULT_NAMES)})",
     )
     parser.add_argument("--method", default="md", help="C-force method (default md)")
-    parser.add_argument("--law", default="blended", help="stiffness law (default blended)")
+    parser.add_argument(
+        "--law", default="blended", help="stiffness law, as campaign's --law (default blended)"
+    )
     parser.add_argument(
         "--speed",
         nargs=2,

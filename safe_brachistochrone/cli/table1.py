@@ -12,8 +12,8 @@ from safe_brachistochrone.experiments.table_i import (
     PAPER_TABLE_I,
     Table1Setup,
     ratios_to_max,
-    table1,
 )
+from safe_brachistochrone.experiments.table_i_mpc import MPC_COLUMN, mpc_figures, table1_with_mpc
 from safe_brachistochrone.plotting.table1 import plot_table1
 
 
@@ -26,8 +26,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "beside the paper's, and the paper's pattern claim by claim",
         "  safe-brachistochrone table1\n"
         "  safe-brachistochrone table1 --json --plot figures/\n"
-        "  safe-brachistochrone table1 --free-duration 2 --json\n",
+        "  safe-brachistochrone table1 --free-duration 2 --json\n"
+        "  safe-brachistochrone table1 --laws MAX V-VST MPC-VST --json\n",
         run,
+    )
+    parser.add_argument(
+        "--laws",
+        nargs="+",
+        default=list(COLUMNS),
+        choices=[*COLUMNS, MPC_COLUMN],
+        metavar="LAW",
+        help=f"columns, in order (default the paper's: {' '.join(COLUMNS)}; {MPC_COLUMN} is "
+        "opt-in)",
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     add_quiet(parser)
@@ -69,6 +79,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 PAPER_RATIOS = ratios_to_max(PAPER_TABLE_I)
 
 
+def paper_value(table: dict, key: str, column: str, fmt: str) -> str:
+    """The paper's figure of ``column`` formatted, or a dash for a column not in the paper."""
+    return fmt.format(table[key][column]) if column in table[key] else f"{'-':>8s}"
+
+
 def run(args: argparse.Namespace) -> None:
     setup = replace(
         Table1Setup(),
@@ -77,8 +92,10 @@ def run(args: argparse.Namespace) -> None:
         physics_dt=args.physics_dt,
         safety_filter=FilterSettings(enabled=args.filter),
     )
-    result = table1(setup, progress=not args.quiet)
+    result = table1_with_mpc(setup, columns=args.laws, progress=not args.quiet)
     out = result.to_json(with_paper=not args.no_paper)
+    if MPC_COLUMN in result.columns:
+        out["mpc"] = mpc_figures(result)
     if args.plot:
         out["plots"] = [str(p) for p in plot_table1(result, args.plot)]
     if args.json:
@@ -90,16 +107,22 @@ def run(args: argparse.Namespace) -> None:
         ("Peak force (N)", "peak_force_N", "{:8.1f}"),
         ("Impulse 3 s (N s)", "impulse_3s_Ns", "{:8.2f}"),
     ]
-    print(f"{'simulated':18s}" + "".join(f"{c:>9s}" for c in COLUMNS))
+    columns = out["columns"]
+    print(f"{'simulated':18s}" + "".join(f"{c:>9s}" for c in columns))
     for label, key, fmt in rows:
-        print(f"{label:18s}" + "".join(" " + fmt.format(out[key][c]) for c in COLUMNS))
+        print(f"{label:18s}" + "".join(" " + fmt.format(out[key][c]) for c in columns))
     print(f"{'paper (real arm)':18s}")
     for label, key, fmt in rows:
-        print(f"{label:18s}" + "".join(" " + fmt.format(PAPER_TABLE_I[key][c]) for c in COLUMNS))
-    ratios, paper = out["ratio_to_MAX"], PAPER_RATIOS
+        print(
+            f"{label:18s}" + "".join(" " + paper_value(PAPER_TABLE_I, key, c, fmt) for c in columns)
+        )
+    ratios = out.get("ratio_to_MAX", {})
     for label, key in (("Peak force / MAX", "peak_force_N"), ("Impulse / MAX", "impulse_3s_Ns")):
-        print(f"{label:18s}" + "".join(f" {ratios[key][c]:8.3f}" for c in COLUMNS) + "  simulated")
-        print(f"{'':18s}" + "".join(f" {paper[key][c]:8.3f}" for c in COLUMNS) + "  paper")
+        if key not in ratios:
+            continue
+        print(f"{label:18s}" + "".join(f" {ratios[key][c]:8.3f}" for c in columns) + "  simulated")
+        paper = "".join(" " + paper_value(PAPER_RATIOS, key, c, "{:8.3f}") for c in columns)
+        print(f"{'':18s}" + paper + "  paper")
     for claim in out["pattern"]:
         print(f"- {claim['sentence']}")
     for path in out.get("plots", []):

@@ -32,6 +32,7 @@ from cforce.forces.method import Method
 from safe_brachistochrone.closed_loop.perception import PerceptionConfig
 from safe_brachistochrone.control.filter_activity import FilterSettings
 from safe_brachistochrone.control.laws import Law
+from safe_brachistochrone.control.mpc_arm import MPCArmSettings
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.sim.elastic_joints import JointModel
 
@@ -174,11 +175,14 @@ class LawConfig:
             N m/s, one per joint.
         gamma_F0: the blended law's allowance reaches zero at ``|F_R| = gamma_F0`` (N m).
         cf_F0: CF-VST starts softening at ``|F_R| = cf_F0`` (N m).
+        mpc: MPC-VST's settings
+            (:class:`~safe_brachistochrone.control.mpc_arm.MPCArmSettings`).
     """
 
     K_sigma: tuple[float, ...] = (5.0, 8.0, 5.0)
     gamma_F0: float = 8.0
     cf_F0: float = 2.0
+    mpc: MPCArmSettings = field(default_factory=MPCArmSettings)
 
     def __post_init__(self) -> None:
         _joint_vector("K_sigma", self.K_sigma)

@@ -26,6 +26,8 @@ from safe_brachistochrone.closed_loop.outcome import OutcomeMonitor
 from safe_brachistochrone.closed_loop.perception import DepthPipeline
 from safe_brachistochrone.closed_loop.person_track import PersonTrack
 from safe_brachistochrone.control.filter_activity import FilterStage
+from safe_brachistochrone.control.law_step import JointStiffness
+from safe_brachistochrone.control.mpc_arm import MPCArmLaw
 from safe_brachistochrone.errors import NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody
@@ -105,7 +107,8 @@ class ControllerParts:
         fallback_enabled: whether the degraded-perception fallback may act.
         n_steps: control steps of the longest run (sizes the log).
         reference: the obvious paths (the ground truth computed on its own, the arm
-            cast anew for each use in a frame) that tests and the benchmark compare with.
+            cast anew for each use in a frame, the laws through NumPy) that tests and
+            the benchmark compare with.
     """
 
     config: ClosedLoopConfig
@@ -220,6 +223,11 @@ class ClosedLoopController:
         self.seconds = {"perception": 0.0, "force": 0.0, "law": 0.0, "truth": 0.0, "total": 0.0}
         # Between the law and the actuators: the injury bound and the torque capacity.
         self.safety = FilterStage.for_arm(arm, config.law.K_sigma, config.safety_filter)
+        # The laws on Python floats (the same numbers); the reference asks the laws themselves.
+        laws = (parts.law, parts.fallback_law)
+        self._stiffness, self._fallback_stiffness = (
+            law.stiffness if parts.reference else JointStiffness(law) for law in laws
+        )
 
     # ------------------------------------------------------------------ vision
     def _observe(self, occupied: np.ndarray, stamp: float) -> None:
@@ -311,9 +319,11 @@ class ClosedLoopController:
             tau_pd = tau_pd - fb.damping * qdot
         tau_C = tau_pd + gravity
         if fallback:
-            sigma = self.parts.fallback_law.stiffness(qdot, np.abs(F_R) + fb.F_blind)
+            sigma = self._fallback_stiffness(qdot, np.abs(F_R) + fb.F_blind)
+        elif isinstance(self.parts.law, MPCArmLaw):
+            sigma = self.parts.law.stiffness_at(t, q, qdot, self.force.occupied)
         else:
-            sigma = self.parts.law.stiffness(qdot, F_R)
+            sigma = self._stiffness(qdot, F_R)
         if self.config.force.metric is ForceMetric.INERTIA:
             M = pin.crba(self._model, self._data, q)  # the upper triangle is filled
             M[self._lower] = M.T[self._lower]
@@ -383,6 +393,11 @@ class ClosedLoopController:
         if outcome is not None:
             raise StopRun(outcome.value)
         return Command(tau=step.tau, sigma=step.sigma)
+
+    def mpc_figures(self) -> dict:
+        """MPC-VST's figures (:meth:`MPCArmLaw.figures`), or ``{}`` for another law."""
+        law = self.parts.law
+        return law.figures() if isinstance(law, MPCArmLaw) else {}
 
     def logged(self) -> dict[str, np.ndarray]:
         """The logs of the steps run so far (:meth:`ControlLog.logged`)."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from cforce.forces import COGCForce, MDCForce, PDCForce, StaticCForce
 from cforce.forces.method import Method
-from safe_brachistochrone.closed_loop.config import ForceConfig, LawConfig
+from safe_brachistochrone.closed_loop.config import ForceConfig, LawConfig, TaskConfig
 from safe_brachistochrone.control.laws import (
     BlendedVST,
     CForceVST,
@@ -22,16 +22,28 @@ from safe_brachistochrone.control.laws import (
     MinStiffness,
     VelocityVST,
 )
+from safe_brachistochrone.control.mpc_arm import MPCArmLaw
+from safe_brachistochrone.errors import InvalidInputError
 
 
-def make_law(law: Law | str, arm, config: LawConfig):
+def make_law(law: Law | str, arm, config: LawConfig, task: TaskConfig | None = None, grid=None):
     """The stiffness law ``law`` set up for ``arm``.
+
+    MPC-VST (:class:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw`) plans each joint
+    from ``task.q0`` to ``task.q_target`` under ``K_sigma``, tightened near the
+    C-obstacles perceived on ``grid`` (a :class:`cforce.CGrid`), with ``config.mpc``'s
+    settings and V-VST's softest stiffness (``levels["min"]``); it needs ``task``.
 
     ``K1 = K_sigma / spp`` (Pa rad/s: ``sigma |qdot| = spp K1 = K_sigma``) and
     ``K2 = sigma_max / spp * cf_F0`` (Pa N m: softening from ``|F_R| = cf_F0`` on),
     ``spp`` the actuators' stiffness per pressure.
     """
     law = Law.parse(law)
+    if law is Law.MPC_VST:
+        if task is None:
+            raise InvalidInputError("MPC-VST needs the task (its start and goals)", name="task")
+        lo = arm.levels["min"]  # V-VST's: the plans' softest stiffness and the fallback's
+        return MPCArmLaw(arm, task.q0, task.q_target, config.K_sigma, config.mpc, grid, lo)
     spp = np.array([a.stiffness_per_pressure for a in arm.actuators])
     K1 = np.asarray(config.K_sigma) / spp
     K2 = arm.sigma_max / spp * config.cf_F0

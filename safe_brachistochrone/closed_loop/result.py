@@ -58,6 +58,9 @@ class TrialSummary:
             torque change over the joints of a step, maximum and mean over the
             steps, N m.
         filter_stiffness_change_max: its largest stiffness change, N m/rad.
+        mpc_resolves, mpc_fallbacks: MPC-VST's re-solves and those that left their joint
+            on V-VST, failed or late (0 for the other laws).
+        mpc_resolve_ms_median, mpc_resolve_ms_p99: their CPU time, ms (``nan`` without).
     """
 
     index: int
@@ -84,6 +87,10 @@ class TrialSummary:
     filter_torque_change_max: float = math.nan
     filter_torque_change_mean: float = math.nan
     filter_stiffness_change_max: float = math.nan
+    mpc_resolves: int = 0
+    mpc_fallbacks: int = 0
+    mpc_resolve_ms_median: float = math.nan
+    mpc_resolve_ms_p99: float = math.nan
 
     def to_dict(self) -> dict:
         """The summary as a JSON-ready dictionary (field name to value)."""
@@ -107,6 +114,8 @@ class ClosedLoopResult:
     sent to the actuators, after the safety filter, whose activity over the
     run is ``filter_activity``
     (:meth:`~safe_brachistochrone.control.filter_activity.FilterActivity.as_dict`).
+    ``mpc`` holds MPC-VST's figures when it ran
+    (:meth:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw.figures`), else it is empty.
     """
 
     method: Method
@@ -141,6 +150,7 @@ class ClosedLoopResult:
     occupied_snapshots: list = field(default_factory=list)
     timing: dict = field(default_factory=dict)
     filter_activity: dict = field(default_factory=dict)
+    mpc: dict = field(default_factory=dict)
 
     def occupied_at(self, t: float) -> np.ndarray | None:
         """The C-obstacle (bool, grid shape) of the last frame captured at or before ``t`` (s)."""
@@ -195,7 +205,18 @@ class ClosedLoopResult:
             max_sigma_speed=float(sigma_speed.max()) if sigma_speed.size else math.nan,
             failure=Outcome(self.failure).value if self.failure else "",
             **self._filter_summary(),
+            **self._mpc_summary(),
         )
+
+    def _mpc_summary(self) -> dict:
+        """MPC-VST's figures of :class:`TrialSummary` (zero and nan when it did not run)."""
+        m = self.mpc
+        return {
+            "mpc_resolves": int(m.get("resolves", 0)),
+            "mpc_fallbacks": int(m.get("fallbacks", 0)),
+            "mpc_resolve_ms_median": float(m.get("resolve_ms_median", math.nan)),
+            "mpc_resolve_ms_p99": float(m.get("resolve_ms_p99", math.nan)),
+        }
 
     def _filter_summary(self) -> dict:
         """The safety filter's figures of :class:`TrialSummary` (nan without a record)."""
@@ -223,6 +244,22 @@ def filter_figures(trials: Sequence[TrialSummary]) -> dict:
         if on
         else None,
         "torque_change_max_Nm": max(t.filter_torque_change_max for t in on) if on else None,
+    }
+
+
+def mpc_figures(trials: Sequence[TrialSummary]) -> dict:
+    """MPC-VST over ``trials``: the runs it drove, their re-solves and fallbacks (failed or
+    late re-solves), and the median and largest of their median and p99 re-solve CPU
+    times, ms (``None`` without an MPC-VST run)."""
+    runs = [t for t in trials if t.law == Law.MPC_VST.value]
+    med = [t.mpc_resolve_ms_median for t in runs]
+    p99 = [t.mpc_resolve_ms_p99 for t in runs]
+    return {
+        "runs": len(runs),
+        "resolves": sum(t.mpc_resolves for t in runs),
+        "fallbacks": sum(t.mpc_fallbacks for t in runs),
+        "resolve_ms_median": float(np.median(med)) if runs else None,
+        "resolve_ms_p99_max": max(p99) if runs else None,
     }
 
 

@@ -21,7 +21,10 @@ One control step (every ``control_dt = 1 ms``,
    proportionally less). A campaign of both found no gain in the second
    (:mod:`safe_brachistochrone.experiments.torque_mapping`).
 3. **Passive compliance**: the stiffness law (MAX, MIN, V-VST, CF-VST a/b or
-   blended, Section IV) maps ``qdot`` and ``|F_R|`` to the joint stiffness.
+   blended, Section IV) maps ``qdot`` and ``|F_R|`` to the joint stiffness; MPC-VST
+   (:mod:`safe_brachistochrone.control.mpc_arm`) gives it from each joint's plan,
+   re-solved at 50 Hz from the measured state, its bound tightened near the perceived
+   C-obstacle.
 4. **Fallback** (when the watchdog declares perception degraded and the
    fallback is enabled): the conservative C-obstacle of the perception
    module, and the blended law ``P_t = (K1 - gamma |F_R|)/|qdot|`` fed with
@@ -178,13 +181,15 @@ def _controller(spec: TrialSpec, faults, reference: bool = False) -> ClosedLoopC
     track = PersonTrack(spec.intrusion, config.task.control_dt, n_steps + 2)
     person = PersonMotion(spec.intrusion.human(), track)
     q_target = np.asarray(config.task.q_target, dtype=float)
+    force = make_force(spec.method, grid, config.force)
+    force.remember_neighbours = not reference
     monitor = OutcomeMonitor(config.monitor, q_target, spec.intrusion.t_end)
     parts = ControllerParts(
         config=config,
         arm=arm,
         pipeline=pipeline,
-        force=make_force(spec.method, grid, config.force),
-        law=make_law(spec.law, arm, config.law),
+        force=force,
+        law=make_law(spec.law, arm, config.law, config.task, grid),
         fallback_law=make_law(Law.BLENDED, arm, config.law),
         person=person,
         monitor=monitor,
@@ -251,6 +256,7 @@ def _result(spec: TrialSpec, controller: ClosedLoopController, faults, wall: flo
         failure_at=monitor.failure_at,
         occupied_snapshots=controller.snapshots,
         filter_activity=controller.safety.activity.as_dict(),
+        mpc=controller.mpc_figures(),
         timing=dict(
             controller.seconds,
             render=pipeline.render_seconds,

@@ -58,6 +58,10 @@ class Law(Choice):
     CF_VST_A = "CF-VSTa"
     CF_VST_B = "CF-VSTb"
     BLENDED = "blended"
+    #: MPC-VST (:class:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw`): not a map of
+    #: ``(qdot, F_R)`` but a plan re-solved from the state; in the closed loop, the
+    #: campaign, the faults and (opt-in) Table I.
+    MPC_VST = "MPC-VST"
 
     @classmethod
     def what(cls) -> str:

@@ -37,6 +37,7 @@ solve time.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -46,8 +47,19 @@ import numpy as np
 from safe_brachistochrone.control.mpc_sqp import SQPStepper
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.hardware.vsa import VSAJoint
+from safe_brachistochrone.injury.safety import SpeedLimit
+from safe_brachistochrone.ocp.plant import joint_plant
+from safe_brachistochrone.ocp.transcription import rk4_function
 
-__all__ = ["FEASIBLE", "TERMINAL", "TERMINAL_WEIGHT", "MPCPlan", "MPCProblem", "person_bound"]
+__all__ = [
+    "FEASIBLE",
+    "TERMINAL",
+    "TERMINAL_WEIGHT",
+    "MPCPlan",
+    "MPCProblem",
+    "distance_bound",
+    "person_bound",
+]
 
 FEASIBLE = 1e-3
 """Largest violation of an accepted plan's injury, torque and stiffness-rate constraints,
@@ -130,37 +142,16 @@ def person_bound(
     if person is None:
         return np.full(q_nodes.shape, float(K))
     lo, hi = person
-    d = np.maximum(np.maximum(lo - q_nodes, q_nodes - hi), 0.0)
-    return K * (fraction + (1.0 - fraction) * np.clip(d / near, 0.0, 1.0))
-
-
-def _rk4(ode: ca.Function, x, u, s0, s1, dt, m: int):
-    """``m`` RK4 substeps of ``ode`` over ``dt`` with ``sigma`` linear from ``s0`` to ``s1``;
-    the states at the substeps."""
-    h = dt / m
-    out = []
-    for i in range(m):
-        sa, sm, sb = (s0 + (i + f) / m * (s1 - s0) for f in (0.0, 0.5, 1.0))
-        k1 = ode(x, u, sa)
-        k2 = ode(x + 0.5 * h * k1, u, sm)
-        k3 = ode(x + 0.5 * h * k2, u, sm)
-        k4 = ode(x + h * k3, u, sb)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out.append(x)
-    return out
-
-
-def _joint_ode(joint: VSAJoint) -> ca.Function:
-    """``(x, u, sigma) -> xdot`` of the rotor-spring-link joint with link damping."""
-    x, u, s = ca.SX.sym("x", 4), ca.SX.sym("u"), ca.SX.sym("s")
-    tau = s * (x[2] - x[0])
-    xdot = ca.vertcat(
-        x[1],
-        (tau - joint.damping * x[1]) / joint.link_inertia,
-        x[3],
-        (u - tau) / joint.rotor_inertia,
+    return distance_bound(
+        np.maximum(np.maximum(lo - q_nodes, q_nodes - hi), 0.0), K, near, fraction
     )
-    return ca.Function("ode", [x, u, s], [xdot])
+
+
+def distance_bound(distance, K, near: float, fraction: float):
+    """The injury bound (N m/s, as ``K``) at a ``distance`` (rad) from the perceived person:
+    ``K (fraction + (1 - fraction) min(1, distance / near))``, ``fraction K`` at the person
+    and ``K`` from ``near`` rad away on."""
+    return K * (fraction + (1.0 - fraction) * np.clip(np.asarray(distance) / near, 0.0, 1.0))
 
 
 def _ipopt_options() -> dict:
@@ -207,14 +198,16 @@ class MPCProblem:
     def _interval(self) -> ca.Function:
         """One interval: ``(x, u, sigma0, sigma1, dt) -> (x_end, sigma qdot at the substeps)``;
         its end state accumulated over the horizon is kept as ``_roll`` (the guess's)."""
-        ode = _joint_ode(self.joint)
+        # The plant's ODE (the injury limit given does not enter it) by the transcription's RK4.
+        ode = joint_plant(self.joint, SpeedLimit(K_sigma=1.0)).ode
+        step = rk4_function(ode, 1, self.m, "mpc_rk4")
         xk, u1, s0k, s1k, dts = (ca.SX.sym(n, d) for n, d in (("x", 4), ("u", 1), ("a", 1),
                                                                ("b", 1), ("dt", 1)))  # fmt: skip
-        subs = _rk4(ode, xk, u1, s0k, s1k, dts, self.m)
-        ratios = [(s0k + (i + 1) / self.m * (s1k - s0k)) * subs[i][1] for i in range(self.m)]
-        end = ca.Function("end", [xk, u1, s0k, s1k, dts], [subs[-1]])
+        x_end, subs = step(xk, u1, s0k, s1k, dts)
+        ratios = [(s0k + (i + 1) / self.m * (s1k - s0k)) * subs[1, i] for i in range(self.m)]
+        end = ca.Function("end", [xk, u1, s0k, s1k, dts], [x_end])
         self._roll = end.mapaccum("roll", self.N).expand()
-        return ca.Function("interval", [xk, u1, s0k, s1k, dts], [subs[-1], ca.horzcat(*ratios)])
+        return ca.Function("interval", [xk, u1, s0k, s1k, dts], [x_end, ca.horzcat(*ratios)])
 
     def _build(self) -> None:
         """The scaled NLP (module docstring), its cold IPOPT solver and its warm SQP."""
@@ -303,6 +296,20 @@ class MPCProblem:
         k = np.clip((mids / plan.T * plan.N).astype(int), 0, plan.N - 1)
         return self.pack(T_new, sigma, plan.u[k])
 
+    def reset(self) -> None:
+        """Drop the warm re-solves' qpOASES memory (its working set): the next warm
+        re-solve's QP starts from an empty working set, as on a fresh horizon."""
+        self._sqp.reset()
+
+    def fresh(self) -> MPCProblem:
+        """A horizon of its own for another user: the built CasADi functions (and IPOPT's
+        cold solver, which keeps nothing between solves) shared, its own qpOASES memory
+        (reset), so that no user's re-solve hot-starts from another's working set."""
+        new = copy.copy(self)
+        new._sqp = copy.copy(self._sqp)
+        new.reset()
+        return new
+
     def solve(
         self,
         x0: np.ndarray,
@@ -347,6 +354,8 @@ class MPCProblem:
             converged and bool(np.all(np.isfinite(z))) and excess <= FEASIBLE
             and terminal <= TERMINAL
         )  # fmt: skip
+        if warm is not None and not success:
+            self._sqp.reset()  # a failed re-solve's working set is no start for the next
         T, x, sigma, u = self.unpack(z, x0)
         return MPCPlan(
             t0=float(t0), T=T, x=x, sigma=sigma, u=u, success=success, status=status,

@@ -23,13 +23,19 @@ active constraints' null space to be positive definite, and ``delta`` is a small
 regularisation, not a convexification). The QP's sparsity is fixed, so qpOASES
 (Ferreau et al., "qpOASES: a parametric active-set algorithm for quadratic
 programming", Math. Prog. Comp. 6, 2014) is set up once and its matrices are
-re-evaluated from one expanded CasADi function per step.
+re-evaluated from one expanded CasADi function per step; each QP hot-starts from the
+previous one's working set, dropped after a failed re-solve (:meth:`SQPStepper.reset`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
+import io
 import os
 import sys
+import threading
 from dataclasses import dataclass
 
 import casadi as ca
@@ -59,18 +65,51 @@ class SQPResult:
     qp_ok: bool
 
 
-def _quiet(call):
-    """``call()`` with the C library's standard output sent to standard error (qpOASES
-    prints a licence banner when set up and its errors whatever its print level, and
-    ``--json`` output goes to standard output)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
+#: One fd swap at a time: file descriptor 1 is the process's, shared by its threads.
+_SWAP = threading.Lock()
+
+
+@functools.cache
+def _c_flush():
+    """The C library's ``fflush``, loaded once when first needed; a no-op where the process
+    cannot load its own C library (``ctypes.CDLL(None)`` fails on Windows)."""
     try:
-        os.dup2(2, 1)
-        return call()
+        flush = ctypes.CDLL(None).fflush
+    except (OSError, AttributeError, TypeError):
+        return lambda _stream: 0
+    return flush
+
+
+def _quiet(call, sink: int | None = None):
+    """``call()`` with its standard output sent to ``sink`` (a file descriptor; standard
+    error when ``None``), at both levels that CasADi's plugins print at: the C library's
+    file descriptor 1 and Python's ``sys.stdout`` (CasADi's messages go through it).
+    qpOASES prints its licence banner each time a solver is set up (discarded: set-ups
+    recur after every failed re-solve) and its errors whatever its print level (sent to
+    standard error, as ``--json`` output goes to standard output)."""
+    flush = _c_flush()
+    with _SWAP:
+        sys.stdout.flush()
+        flush(None)  # what the C library buffered before goes where it was meant to
+        saved = os.dup(1)
+        python_sink = sys.stderr if sink is None else io.StringIO()
+        try:
+            os.dup2(2 if sink is None else sink, 1)
+            with contextlib.redirect_stdout(python_sink):
+                return call()
+        finally:
+            flush(None)  # what the C library buffered goes to ``sink``, not after it
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+def _without_banner(call):
+    """``call()`` with the C library's standard output discarded (:func:`_quiet`)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        return _quiet(call, devnull)
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        os.close(devnull)
 
 
 class SQPStepper:
@@ -95,21 +134,37 @@ class SQPStepper:
         n = z.size1()
         self._eye = regularization * ca.DM.eye(n)
         h_sparsity = (ca.DM(hess.sparsity(), 1.0) + ca.DM.eye(n)).sparsity()
-        options = {"printLevel": "none", "sparse": False, "error_on_fail": False}
-        self._qp = _quiet(
-            lambda: ca.conic("mpc_qp", "qpoases", {"h": h_sparsity, "a": jac.sparsity()}, options)
-        )
+        self._structure = {"h": h_sparsity, "a": jac.sparsity()}
+        self._qp = self._new_qp()
         self.lbx, self.ubx = np.asarray(lbx, float), np.asarray(ubx, float)
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
         # One run at a dummy point sets up the functions' and the QP's work memory, so
         # that the first re-solve of a controller is timed as the later ones.
         self.run(np.zeros(n), np.ones(p.size1()), np.zeros(g.size1()), 2, step_tol=0.0)
+        self.reset()  # the dummy point's working set is no start for a real re-solve
+
+    def reset(self) -> None:
+        """Set up the QP anew (about 0.1 ms): its next solve starts from an empty working set
+        (qpOASES prints its banner again, on standard error)."""
+        self._qp = self._new_qp()
+
+    def _new_qp(self) -> ca.Function:
+        """A qpOASES QP of the fixed structure, not yet called (its first solve starts
+        from an empty working set)."""
+        options = {"printLevel": "none", "sparse": False, "error_on_fail": False}
+        return _without_banner(lambda: ca.conic("mpc_qp", "qpoases", self._structure, options))
 
     def run(
         self, z: np.ndarray, p: np.ndarray, lam_g: np.ndarray, iterations: int, step_tol: float
     ) -> SQPResult:
         """At most ``iterations`` full steps from ``(z, lam_g)``; stops once a step's
-        largest component is below ``step_tol`` (in the scaled variables)."""
+        largest component is below ``step_tol`` (in the scaled variables).
+
+        CasADi's qpOASES hot-starts every call after the first from the working set of
+        the previous call: from the last re-solve's, the QP takes a few ms, from scratch
+        about 20 ms (compare's joint, N = 20). With an indefinite Hessian a stale working
+        set can end the active-set method at a useless stationary point, so
+        :meth:`reset` drops it after a failed re-solve."""
         z = np.clip(np.asarray(z, float), self.lbx, self.ubx)
         lam_g = np.asarray(lam_g, float)
         lam_x = np.zeros_like(z)

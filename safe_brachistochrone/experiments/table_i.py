@@ -314,11 +314,6 @@ def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
     }
 
 
-def _K_sigma(arm: Arm, setup: Table1Setup) -> np.ndarray:
-    """V-VST's injury bound, the safety filter's (module docstring), N m/s per joint."""
-    return np.full(arm.nq, float(setup.K_sigma))
-
-
 class LawController:
     """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given.
 
@@ -336,7 +331,8 @@ class LawController:
         self.law = law
         self.cforce = cforce
         self.zero = np.zeros(arm.nq)
-        self.safety = FilterStage.for_arm(arm, _K_sigma(arm, setup), setup.safety_filter)
+        K_sigma = np.full(arm.nq, float(setup.K_sigma))  # V-VST's bound, the filter's, N m/s
+        self.safety = FilterStage.for_arm(arm, K_sigma, setup.safety_filter)
 
     @property
     def activity(self) -> dict:
@@ -347,27 +343,28 @@ class LawController:
         """The command at ``t`` (s) for the state ``(q, qdot)`` (rad, rad/s)."""
         tau = self.arimoto(t, q, qdot).tau
         F_R = self.zero if self.cforce is None else self.cforce.force(q)
-        tau, sigma = self.safety(tau, self.law.stiffness(qdot, F_R), qdot)
+        tau, sigma = self.safety(tau, self.stiffness(t, q, qdot, F_R), qdot)
         return Command(tau=tau, sigma=sigma)
+
+    def stiffness(self, t: float, q: np.ndarray, qdot: np.ndarray, F_R: np.ndarray):
+        """The law's stiffness (N m/rad) at ``t`` (s), before the safety filter."""
+        return self.law.stiffness(qdot, F_R)
 
 
 def run_column(
-    arm: Arm,
-    setup: Table1Setup,
-    name: str,
-    law: StiffnessLaw,
-    cforce,
+    arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce, controller=LawController
 ) -> ColumnRun:
-    """Both runs of one column and its four figures."""
+    """Both runs of one column and its four figures (``controller``: a
+    :class:`LawController` class)."""
     q0 = np.zeros(arm.nq)
     q_ref = np.asarray(setup.q_ref, dtype=float)
     free_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt)
-    free_control = LawController(arm, setup, law, None)
+    free_control = controller(arm, setup, law, None)
     free = free_sim.run(q0, setup.free_duration, free_control)
     moved = np.abs(q_ref - q0) > 1e-9
     overshoot = float(np.max(free.overshoot(q_ref)[moved]))
     mean_error = float(np.mean(np.linalg.norm(free.q - q_ref, axis=1)))
-    clamped = clamped_column(arm, setup, name, law, cforce)
+    clamped = clamped_column(arm, setup, name, law, cforce, controller)
     activity = {"free": free_control.activity, "clamped": clamped.filter_activity["clamped"]}
     return replace(
         clamped,
@@ -378,7 +375,9 @@ def run_column(
     )
 
 
-def clamped_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce) -> ColumnRun:
+def clamped_column(
+    arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce, controller=LawController
+) -> ColumnRun:
     """The clamped run alone: the arm lifts into the sensor and keeps pressing.
 
     Returns a :class:`ColumnRun` without its free run (``free`` None, its
@@ -393,7 +392,7 @@ def clamped_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, c
         arm, joint_model="mckibben", physics_dt=setup.physics_dt, contacts=[body]
     )
     duration = setup.approach_limit + setup.clamp_window
-    controller = LawController(arm, setup, law, cforce, q_ref=setup.clamp_q_ref)
+    controller = controller(arm, setup, law, cforce, q_ref=setup.clamp_q_ref)
     clamped = clamp_sim.run(np.zeros(arm.nq), duration, controller)
     touching = np.nonzero(clamped.contact_force[:, 0] > 0)[0]
     impact = float(clamped.t[touching[0]]) if touching.size else math.inf

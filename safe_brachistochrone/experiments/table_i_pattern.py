@@ -211,8 +211,13 @@ def table1_pattern(figures: dict, paper: dict = PAPER_TABLE_I) -> list[PatternCl
     The free-run claims need the overshoot and mean error of MAX, MIN and
     V-VST, and are left out when they are missing or NaN (clamped runs only);
     the clamped-run claims need MAX, MIN, V-VST and CF-VSTb among the columns
-    of the peak force and impulse, and are left out otherwise.
+    of the peak force and impulse, and are left out otherwise. Only the paper's columns
+    (those of ``paper``) are judged: a column the paper has not (MPC-VST) is left out.
     """
+    ours = set(paper["peak_force_N"])
+    figures = {
+        k: {n: v for n, v in figures[k].items() if n in ours} for k in METRICS if k in figures
+    }
     columns = set(figures.get("peak_force_N", {}))
     free = figures.get("overshoot_pct", {})
     out: list[PatternClaim] = []

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
+import ctypes
+import os
 from dataclasses import replace
 
+import casadi as ca
 import numpy as np
 import pytest
 
+from safe_brachistochrone.control import mpc_sqp
 from safe_brachistochrone.control.mpc import FEASIBLE, MPCProblem, person_bound
 from safe_brachistochrone.experiments.compare import full_range, solve_optimum
 from safe_brachistochrone.experiments.mpc_vst import MPCSettings, simulate_mpc, time_in_band
@@ -129,3 +134,42 @@ def test_free_motion_is_within_5_percent_of_its_like_for_like_optimum(arm):
     assert run.failures <= 2  # measured: 0-1 of 19-20 re-solves
     assert run.T / own.T <= 1.05  # measured: 1.034
     assert run.max_injury_ratio <= 1.0 + ROUNDING
+
+
+def test_setting_up_and_resetting_the_qp_prints_nothing(capfd):
+    """qpOASES prints its licence banner whenever a solver is set up; a reset (after
+    each failed re-solve) must not print it again to standard output or error."""
+    z, p = ca.SX.sym("z", 2), ca.SX.sym("p", 1)
+    nlp = {"x": z, "p": p, "f": ca.sumsqr(z - p), "g": z[0] + z[1]}
+    stepper = mpc_sqp.SQPStepper(nlp, [-5.0, -5.0], [5.0, 5.0], [-1.0], [1.0])
+    stepper.reset()
+    captured = capfd.readouterr()
+    assert "qpOASES" not in captured.out + captured.err
+
+
+def test_quiet_swaps_the_descriptor_one_thread_at_a_time_and_without_a_c_library(
+    capfd, monkeypatch
+):
+    """The fd swap is serialised (threads printing at the C level at once all land in the
+    sink, the process's standard output restored), and where the process cannot load its
+    own C library (Windows) the flush degrades to a no-op."""
+
+    def shout(k: int) -> int:
+        os.write(1, f"quiet {k}\n".encode())
+        return k
+
+    with cf.ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda k: mpc_sqp._quiet(lambda: shout(k)), range(16)))
+    assert got == list(range(16))
+    captured = capfd.readouterr()
+    assert "quiet" not in captured.out and captured.err.count("quiet") == 16
+    mpc_sqp._c_flush.cache_clear()
+
+    def no_library(_name):
+        raise OSError("no C library")
+
+    monkeypatch.setattr(ctypes, "CDLL", no_library)
+    try:
+        assert mpc_sqp._quiet(lambda: 7) == 7
+    finally:
+        mpc_sqp._c_flush.cache_clear()
