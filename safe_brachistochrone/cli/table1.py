@@ -13,7 +13,11 @@ from safe_brachistochrone.experiments.table_i import (
     Table1Setup,
     ratios_to_max,
 )
-from safe_brachistochrone.experiments.table_i_mpc import MPC_COLUMN, mpc_figures, table1_with_mpc
+from safe_brachistochrone.experiments.table_i_mpc import (
+    MPC_COLUMN,
+    mpc_column_figures,
+    table1_with_mpc,
+)
 from safe_brachistochrone.plotting.table1 import plot_table1
 
 
@@ -95,7 +99,7 @@ def run(args: argparse.Namespace) -> None:
     result = table1_with_mpc(setup, columns=args.laws, progress=not args.quiet)
     out = result.to_json(with_paper=not args.no_paper)
     if MPC_COLUMN in result.columns:
-        out["mpc"] = mpc_figures(result)
+        out["mpc"] = mpc_column_figures(result)
     if args.plot:
         out["plots"] = [str(p) for p in plot_table1(result, args.plot)]
     if args.json:

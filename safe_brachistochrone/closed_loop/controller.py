@@ -27,7 +27,6 @@ from safe_brachistochrone.closed_loop.perception import DepthPipeline
 from safe_brachistochrone.closed_loop.person_track import PersonTrack
 from safe_brachistochrone.control.filter_activity import FilterStage
 from safe_brachistochrone.control.law_step import JointStiffness
-from safe_brachistochrone.control.mpc_arm import MPCArmLaw
 from safe_brachistochrone.errors import NonFiniteStateError
 from safe_brachistochrone.hardware.arm import Arm
 from safe_brachistochrone.sim.contact import ContactBody
@@ -100,7 +99,8 @@ class ControllerParts:
         arm: the :class:`~safe_brachistochrone.hardware.arm.Arm`.
         pipeline: the vision pipeline (camera frames to C-obstacles).
         force: the C-force (a ``cforce.forces`` object: ``observe``, ``force``).
-        law: the stiffness law (``stiffness(qdot, F_R)``, N m/rad).
+        law: the stiffness law, asked through its hook
+            (:meth:`~safe_brachistochrone.control.laws.StiffnessLaw.stiffness_at`, N m/rad).
         fallback_law: the law used while the fallback acts (the blended law).
         person: the person's capsules.
         monitor: decides the outcome.
@@ -225,8 +225,8 @@ class ClosedLoopController:
         self.safety = FilterStage.for_arm(arm, config.law.K_sigma, config.safety_filter)
         # The laws on Python floats (the same numbers); the reference asks the laws themselves.
         laws = (parts.law, parts.fallback_law)
-        self._stiffness, self._fallback_stiffness = (
-            law.stiffness if parts.reference else JointStiffness(law) for law in laws
+        self._law, self._fallback_law = (
+            law if parts.reference else JointStiffness(law) for law in laws
         )
 
     # ------------------------------------------------------------------ vision
@@ -318,12 +318,10 @@ class ClosedLoopController:
         if fallback:
             tau_pd = tau_pd - fb.damping * qdot
         tau_C = tau_pd + gravity
-        if fallback:
-            sigma = self._fallback_stiffness(qdot, np.abs(F_R) + fb.F_blind)
-        elif isinstance(self.parts.law, MPCArmLaw):
-            sigma = self.parts.law.stiffness_at(t, q, qdot, self.force.occupied)
-        else:
-            sigma = self._stiffness(qdot, F_R)
+        law, F_law = (
+            (self._fallback_law, np.abs(F_R) + fb.F_blind) if fallback else (self._law, F_R)
+        )
+        sigma = law.stiffness_at(t, q, qdot, F_law, self.force.occupied)
         if self.config.force.metric is ForceMetric.INERTIA:
             M = pin.crba(self._model, self._data, q)  # the upper triangle is filled
             M[self._lower] = M.T[self._lower]
@@ -394,10 +392,11 @@ class ClosedLoopController:
             raise StopRun(outcome.value)
         return Command(tau=step.tau, sigma=step.sigma)
 
-    def mpc_figures(self) -> dict:
-        """MPC-VST's figures (:meth:`MPCArmLaw.figures`), or ``{}`` for another law."""
-        law = self.parts.law
-        return law.figures() if isinstance(law, MPCArmLaw) else {}
+    def law_figures(self) -> dict:
+        """What the law counted over the run
+        (:meth:`~safe_brachistochrone.control.laws.StiffnessLaw.figures`: MPC-VST's re-solves
+        and fallbacks), or ``{}`` for a law that counts nothing."""
+        return self.parts.law.figures() or {}
 
     def logged(self) -> dict[str, np.ndarray]:
         """The logs of the steps run so far (:meth:`ControlLog.logged`)."""

@@ -256,7 +256,7 @@ def _result(spec: TrialSpec, controller: ClosedLoopController, faults, wall: flo
         failure_at=monitor.failure_at,
         occupied_snapshots=controller.snapshots,
         filter_activity=controller.safety.activity.as_dict(),
-        mpc=controller.mpc_figures(),
+        mpc=controller.law_figures(),
         timing=dict(
             controller.seconds,
             render=pipeline.render_seconds,

@@ -3,7 +3,8 @@
 The Arimoto controller of the paper's free motion
 (:mod:`~safe_brachistochrone.control.free_motion`), the real-time stiffness
 laws of Sec. IV-B with the MAX and MIN settings of Table I (Sec. VI-A):
-V-VST, CF-VST and the blended law (:mod:`~safe_brachistochrone.control.laws`),
+V-VST, CF-VST and the blended law (:mod:`~safe_brachistochrone.control.laws`, the
+actuators' range they saturate to in :mod:`~safe_brachistochrone.control.stiffness_range`),
 and a per-step safety filter holding the injury bound of Eq. 1 and the
 stiffness-dependent torque capacity (:mod:`~safe_brachistochrone.control.safety_filter`,
 its quadratic program's closed form in :mod:`~safe_brachistochrone.control.filter_qp`,
@@ -33,11 +34,10 @@ from safe_brachistochrone.control.laws import (
     MaxStiffness,
     MinStiffness,
     StiffnessLaw,
-    StiffnessRange,
     VelocityVST,
-    resolve_range,
 )
 from safe_brachistochrone.control.safety_filter import SafetyFilter
+from safe_brachistochrone.control.stiffness_range import StiffnessRange, resolve_range
 
 __all__ = [
     "ArimotoController",

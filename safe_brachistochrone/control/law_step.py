@@ -5,7 +5,10 @@
 same operations in the same order, on Python floats instead of NumPy arrays
 (for three joints several times cheaper than a dozen NumPy calls on 3-vectors),
 so the result is equal bit for bit. MAX, MIN, V-VST, CF-VST and the blended
-law are covered; any other law object is asked its own ``stiffness``.
+law are covered; any other law object is asked its own ``stiffness``. The hook the
+controllers call for every law, :meth:`JointStiffness.stiffness_at`, is the law's own
+:meth:`~safe_brachistochrone.control.laws.StiffnessLaw.stiffness_at` for the laws not
+covered (MPC-VST), this fast path for the others.
 """
 
 from __future__ import annotations
@@ -80,6 +83,13 @@ class JointStiffness:
                 raw = _saturating_ratio(self._spp[j] * allowance, abs(qd[j]), hi[j])
             out.append(min(max(raw, lo[j]), hi[j]))
         return np.array(out)
+
+    def stiffness_at(self, t: float, q, qdot, F_R=None, occupied=None) -> np.ndarray:
+        """``law.stiffness_at(t, q, qdot, F_R, occupied)`` (N m/rad): for the laws covered,
+        maps of ``(qdot, F_R)``, the fast path; any other law is asked its own hook."""
+        if self._kind is None:
+            return self.law.stiffness_at(t, q, qdot, F_R, occupied)
+        return self(qdot, F_R)
 
 
 def _saturating_ratio(numerator: float, denominator: float, hi: float) -> float:

@@ -41,9 +41,9 @@ from safe_brachistochrone.control.laws import (
     MaxStiffness,
     MinStiffness,
     StiffnessLaw,
-    StiffnessRange,
     VelocityVST,
 )
+from safe_brachistochrone.control.stiffness_range import StiffnessRange
 from safe_brachistochrone.errors import InvalidInputError, SolverError
 from safe_brachistochrone.experiments.cascade import (
     Approach,

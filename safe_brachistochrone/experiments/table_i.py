@@ -317,6 +317,10 @@ def make_laws(arm: Arm, setup: Table1Setup) -> dict[str, StiffnessLaw]:
 class LawController:
     """Arimoto torque and the law's stiffness; ``F_R`` from the C-force if one is given.
 
+    The stiffness is the law's hook
+    (:meth:`~safe_brachistochrone.control.laws.StiffnessLaw.stiffness_at`), the law made
+    for this run's motion (:meth:`~safe_brachistochrone.control.laws.StiffnessLaw.for_motion`,
+    from ``q = 0`` to ``q_ref``), with the C-force's fixed C-obstacle as the one perceived.
     Both go through the safety filter of ``setup.safety_filter`` before the
     actuators; its record is :attr:`activity`.
     """
@@ -328,43 +332,41 @@ class LawController:
         self.arimoto = ArimotoController(
             arm, np.array(q_ref, dtype=float), Kp=np.array(setup.Kp), Kd=np.array(setup.Kd)
         )
-        self.law = law
+        self.law = law.for_motion(np.zeros(arm.nq), q_ref)
         self.cforce = cforce
+        self.occupied = None if cforce is None else cforce.occupied
         self.zero = np.zeros(arm.nq)
         K_sigma = np.full(arm.nq, float(setup.K_sigma))  # V-VST's bound, the filter's, N m/s
         self.safety = FilterStage.for_arm(arm, K_sigma, setup.safety_filter)
 
     @property
     def activity(self) -> dict:
-        """What the safety filter did so far (``FilterActivity.as_dict``)."""
-        return self.safety.activity.as_dict()
+        """What the safety filter did so far (``FilterActivity.as_dict``), and what the law
+        counted (:meth:`~safe_brachistochrone.control.laws.StiffnessLaw.figures`, MPC-VST's)
+        under ``"mpc"`` when it counts anything."""
+        record, figures = self.safety.activity.as_dict(), self.law.figures()
+        return record if figures is None else {**record, "mpc": figures}
 
     def __call__(self, t: float, q: np.ndarray, qdot: np.ndarray) -> Command:
         """The command at ``t`` (s) for the state ``(q, qdot)`` (rad, rad/s)."""
         tau = self.arimoto(t, q, qdot).tau
         F_R = self.zero if self.cforce is None else self.cforce.force(q)
-        tau, sigma = self.safety(tau, self.stiffness(t, q, qdot, F_R), qdot)
+        sigma = self.law.stiffness_at(t, q, qdot, F_R, self.occupied)
+        tau, sigma = self.safety(tau, sigma, qdot)
         return Command(tau=tau, sigma=sigma)
 
-    def stiffness(self, t: float, q: np.ndarray, qdot: np.ndarray, F_R: np.ndarray):
-        """The law's stiffness (N m/rad) at ``t`` (s), before the safety filter."""
-        return self.law.stiffness(qdot, F_R)
 
-
-def run_column(
-    arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce, controller=LawController
-) -> ColumnRun:
-    """Both runs of one column and its four figures (``controller``: a
-    :class:`LawController` class)."""
+def run_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce) -> ColumnRun:
+    """Both runs of one column and its four figures."""
     q0 = np.zeros(arm.nq)
     q_ref = np.asarray(setup.q_ref, dtype=float)
     free_sim = ArmSimulator(arm, joint_model="mckibben", physics_dt=setup.physics_dt)
-    free_control = controller(arm, setup, law, None)
+    free_control = LawController(arm, setup, law, None)
     free = free_sim.run(q0, setup.free_duration, free_control)
     moved = np.abs(q_ref - q0) > 1e-9
     overshoot = float(np.max(free.overshoot(q_ref)[moved]))
     mean_error = float(np.mean(np.linalg.norm(free.q - q_ref, axis=1)))
-    clamped = clamped_column(arm, setup, name, law, cforce, controller)
+    clamped = clamped_column(arm, setup, name, law, cforce)
     activity = {"free": free_control.activity, "clamped": clamped.filter_activity["clamped"]}
     return replace(
         clamped,
@@ -375,9 +377,7 @@ def run_column(
     )
 
 
-def clamped_column(
-    arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce, controller=LawController
-) -> ColumnRun:
+def clamped_column(arm: Arm, setup: Table1Setup, name: str, law: StiffnessLaw, cforce) -> ColumnRun:
     """The clamped run alone: the arm lifts into the sensor and keeps pressing.
 
     Returns a :class:`ColumnRun` without its free run (``free`` None, its
@@ -392,7 +392,7 @@ def clamped_column(
         arm, joint_model="mckibben", physics_dt=setup.physics_dt, contacts=[body]
     )
     duration = setup.approach_limit + setup.clamp_window
-    controller = controller(arm, setup, law, cforce, q_ref=setup.clamp_q_ref)
+    controller = LawController(arm, setup, law, cforce, q_ref=setup.clamp_q_ref)
     clamped = clamp_sim.run(np.zeros(arm.nq), duration, controller)
     touching = np.nonzero(clamped.contact_force[:, 0] > 0)[0]
     impact = float(clamped.t[touching[0]]) if touching.size else math.inf

@@ -6,9 +6,10 @@ them, run through the same two motions, simulator and Arimoto controller
 (:class:`~safe_brachistochrone.experiments.table_i.LawController`): each joint's plan goes
 from ``q = 0`` to the run's reference (the free step's ``q_ref``, the clamp's
 ``clamp_q_ref``) under V-VST's bound ``K_sigma``, tightened near the force sensor's
-C-obstacle, which the column sees as the CF-VST columns do. The law gives the stiffness;
-the torque is the Arimoto controller's. Its re-solves and fallbacks per run are
-:func:`mpc_figures`.
+C-obstacle, which the column sees as the CF-VST columns do. The law gives the stiffness
+through the hooks every law has (``stiffness_at``, ``for_motion``, ``figures``); the
+torque is the Arimoto controller's. Its re-solves and fallbacks per run are
+:func:`mpc_column_figures`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import (
     COLUMNS,
     ColumnRun,
-    LawController,
     Table1Result,
     Table1Setup,
     clamped_column,
@@ -34,30 +34,11 @@ from safe_brachistochrone.experiments.table_i import (
 )
 from safe_brachistochrone.hardware.arm import Arm, load_arm
 
-__all__ = ["MPC_COLUMN", "MPCLawController", "mpc_column", "mpc_figures", "table1_with_mpc"]
+__all__ = ["MPC_COLUMN", "mpc_column", "mpc_column_figures", "table1_with_mpc"]
 
 MPC_COLUMN = Law.MPC_VST.value
 """The opt-in column's name (the law's name in
 :class:`~safe_brachistochrone.control.laws.Law`)."""
-
-
-class MPCLawController(LawController):
-    """:class:`LawController` with MPC-VST's stiffness, planned for this run's motion."""
-
-    def __init__(self, arm: Arm, setup: Table1Setup, law: MPCArmLaw, cforce=None, q_ref=None):
-        super().__init__(arm, setup, law, cforce, q_ref)
-        q_ref = setup.q_ref if q_ref is None else q_ref
-        self.law = law.for_motion(np.zeros(arm.nq), q_ref)
-        self.occupied = None if cforce is None else cforce.occupied
-
-    def stiffness(self, t: float, q: np.ndarray, qdot: np.ndarray, F_R: np.ndarray):
-        """MPC-VST's stiffness (N m/rad) at ``t`` (s), before the safety filter."""
-        return self.law.stiffness_at(t, q, qdot, self.occupied)
-
-    @property
-    def activity(self) -> dict:
-        """The safety filter's record, and the MPC's figures under ``"mpc"``."""
-        return {**super().activity, "mpc": self.law.figures()}
 
 
 def mpc_column(arm: Arm, setup: Table1Setup, free_run: bool = True) -> ColumnRun:
@@ -65,7 +46,7 @@ def mpc_column(arm: Arm, setup: Table1Setup, free_run: bool = True) -> ColumnRun
     _, grid = sensor_c_obstacle(arm.name, setup)
     law = MPCArmLaw(arm, np.zeros(arm.nq), setup.q_ref, setup.K_sigma, grid=grid)
     run = run_column if free_run else clamped_column
-    return run(arm, setup, MPC_COLUMN, law, sensor_c_force(arm, setup), MPCLawController)
+    return run(arm, setup, MPC_COLUMN, law, sensor_c_force(arm, setup))
 
 
 def table1_with_mpc(
@@ -91,7 +72,7 @@ def table1_with_mpc(
     return result
 
 
-def mpc_figures(result: Table1Result) -> dict:
+def mpc_column_figures(result: Table1Result) -> dict:
     """The MPC-VST column's figures per run, ``{"free": ..., "clamped": ...}``
     (:meth:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw.figures`; ``None`` for a run
     not made), or ``{}`` without the column."""

@@ -9,7 +9,11 @@ from safe_brachistochrone.cli import main
 from safe_brachistochrone.control.mpc_arm import MPCArmSettings
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import COLUMNS, ColumnRun, Table1Result, Table1Setup
-from safe_brachistochrone.experiments.table_i_mpc import MPC_COLUMN, mpc_figures, table1_with_mpc
+from safe_brachistochrone.experiments.table_i_mpc import (
+    MPC_COLUMN,
+    mpc_column_figures,
+    table1_with_mpc,
+)
 from safe_brachistochrone.experiments.table_i_pattern import PAPER_TABLE_I, table1_pattern
 
 
@@ -27,7 +31,7 @@ def test_mpc_vst_column_clamps_the_sensor_and_counts_its_fallbacks():
     result = table1_with_mpc(columns=[MPC_COLUMN], free_run=False)
     column = result.columns[MPC_COLUMN]
     assert np.isfinite(column.impact_time) and column.peak_force_N > 0
-    figures = mpc_figures(result)
+    figures = mpc_column_figures(result)
     assert figures["free"] is None
     clamped = figures["clamped"]
     # the yaw drives into the sensor and presses for 3.6 s: 180 periods, the yaw off its
