@@ -247,7 +247,7 @@ def filter_figures(trials: Sequence[TrialSummary]) -> dict:
     }
 
 
-def mpc_figures(trials: Sequence[TrialSummary]) -> dict:
+def mpc_trial_figures(trials: Sequence[TrialSummary]) -> dict:
     """MPC-VST over ``trials``: the runs it drove, their re-solves and fallbacks (failed or
     late re-solves), and the median and largest of their median and p99 re-solve CPU
     times, ms (``None`` without an MPC-VST run)."""

@@ -41,7 +41,7 @@ from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.faults import FAULT_NAMES
 from safe_brachistochrone.closed_loop.intrusion import sample_intrusions
 from safe_brachistochrone.closed_loop.perception import cell_footprint
-from safe_brachistochrone.closed_loop.result import TrialSummary, filter_figures, mpc_figures
+from safe_brachistochrone.closed_loop.result import TrialSummary, filter_figures, mpc_trial_figures
 from safe_brachistochrone.closed_loop.run import TrialSpec, run_trial_spec
 from safe_brachistochrone.control.laws import Law
 from safe_brachistochrone.errors import InvalidInputError
@@ -142,9 +142,9 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
     (trials that reached the target), ``time_to_target_s`` (quantiles),
     ``outcomes`` (count per outcome), ``failure_modes_declared`` (count of
     the first failure mode declared, also in runs that went on),
-    ``slow_person`` (the trials at or below
-    0.2 m/s: count and collisions), ``safety_filter``
-    (:func:`~safe_brachistochrone.closed_loop.result.filter_figures`), ``mpc`` (``mpc_figures``).
+    ``slow_person`` (the trials at or below 0.2 m/s: count and collisions), ``safety_filter``
+    (:func:`~safe_brachistochrone.closed_loop.result.filter_figures`), ``mpc``
+    (:func:`~safe_brachistochrone.closed_loop.result.mpc_trial_figures`).
     """
     trials = list(trials)
     outcomes: dict[str, int] = {}
@@ -173,7 +173,7 @@ def summarize(trials: Sequence[TrialSummary]) -> dict:
             "collisions": sum(t.collided for t in slow),
         },
         "safety_filter": filter_figures(trials),
-        "mpc": mpc_figures(trials),
+        "mpc": mpc_trial_figures(trials),
     }
 
 

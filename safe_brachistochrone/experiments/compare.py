@@ -80,7 +80,7 @@ import numpy as np
 from cforce.progress import track
 from safe_brachistochrone.control.laws import BlendedVST, StiffnessLaw
 from safe_brachistochrone.errors import InvalidInputError
-from safe_brachistochrone.experiments.mpc_vst import mpc_figures
+from safe_brachistochrone.experiments.mpc_vst import mpc_compare_entry
 from safe_brachistochrone.experiments.one_joint import (
     CompareScenario,
     Controller,
@@ -206,7 +206,7 @@ class Comparison:
             whole range (the gap's yardsticks).
         gamma_sweep: the blended law's ``gamma`` sweep (module docstring).
         mpc: MPC-VST's figures
-            (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_figures`), or ``None``.
+            (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_compare_entry`), or ``None``.
     """
 
     scenario: CompareScenario
@@ -335,7 +335,7 @@ def _mpc_record(setup: OneJointSetup, optima: dict, capacity, ideal) -> dict:
     """MPC-VST's record against its like-for-like optimum (the whole range with the
     McKibben capacity, the comparison's own, timed by the same clock)."""
     own, T_ideal = optima[capacity.label], optima[ideal.label].T
-    record = mpc_figures(setup, optimum=(own.T, float(own.solution.T)))
+    record = mpc_compare_entry(setup, optimum=(own.T, float(own.solution.T)))
     return record | {
         "T_opt_problem": capacity.label,
         "T_opt_solver": float(own.solution.T),
@@ -359,8 +359,9 @@ def compare_laws(
     keeps the laws (and ``extra`` controllers) so named, with their runs with the vision
     failed; ``None`` keeps all.
 
-    ``mpc`` also drives MPC-VST (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_figures`,
-    against its own like-for-like optimum) as ``laws["MPC-VST"]``.
+    ``mpc`` also drives MPC-VST
+    (:func:`~safe_brachistochrone.experiments.mpc_vst.mpc_compare_entry`, against its own
+    like-for-like optimum) as ``laws["MPC-VST"]``.
 
     ``progress`` reports the runs on standard error (:mod:`cforce.progress`).
 

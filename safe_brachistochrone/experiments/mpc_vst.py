@@ -47,9 +47,9 @@ from safe_brachistochrone.ocp.problem import SafeBrachistochrone
 __all__ = [
     "MPCRun",
     "MPCSettings",
-    "mpc_figures",
-    "reference_ms",
     "like_for_like_optimum",
+    "mpc_compare_entry",
+    "reference_ms",
     "simulate_mpc",
     "time_in_band",
 ]
@@ -286,7 +286,7 @@ def reference_ms(repeat: int = 20) -> float:
     return float(np.median(samples))
 
 
-def mpc_figures(
+def mpc_compare_entry(
     setup: OneJointSetup,
     settings: MPCSettings | None = None,
     optimum: tuple[float, float] | None = None,
