@@ -4,8 +4,9 @@ The loop (all SI units): every ``period`` s (50 Hz by default) the controller me
 the joint's state, predicts it one period ahead under the plan being applied, and
 re-solves the horizon (:class:`~safe_brachistochrone.control.mpc.MPCProblem`) from the
 predicted state, warm-started from the newest plan (the last re-solve's, accepted or
-not, unless its QP failed); the new plan takes over at the next period, so the solve
-has one period to finish. Between updates the plan's torque and
+not, unless its QP failed or it misses rest at the goal by ``iterate_terminal`` or more:
+then from the last accepted plan); the new plan takes over at the next period, so the
+solve has one period to finish. Between updates the plan's torque and
 stiffness are applied at the scenario's ``control_dt`` (zero-order hold) and the joint
 is integrated by RK4 at ``physics_dt``, the model of
 :func:`~safe_brachistochrone.experiments.one_joint.simulate_law`.
@@ -18,7 +19,10 @@ default), the last accepted plan's torque goes on being applied with the stiffne
 every control step, ``v`` the measured ``|qdot|`` plus the most the link can speed up
 within the step (the spring at ``sigma_max``): a plan made from a prediction is
 re-checked against the measured speed; how often this ceiling acts is counted. The
-V-VST of the fallback uses the same ``v``.
+V-VST of the fallback uses the same ``v``. That ``v`` leaves out the spring's stretching
+within the step, so the step is also run on the controller's model (the simulator's
+RK4), and where ``sigma`` times its fastest substep's speed exceeds ``K_k`` the stiffness
+is lowered to ``K_k`` over that speed (the torque held, at most twice).
 
 *Ground truth*: the injury ratio ``sigma |qdot| / K`` at every physics step.
 
@@ -72,6 +76,10 @@ class MPCSettings:
         stop_horizon: no re-solve once the plan has less than this left, s.
         sqp_iterations: most SQP steps per re-solve
             (:class:`~safe_brachistochrone.control.mpc.MPCProblem`).
+        iterate_terminal: a failed re-solve's iterate that misses rest at the goal by less
+            than this (scaled) is the next warm start; a farther one is dropped, and the
+            next re-solve starts again from the last accepted plan (the arm's rule,
+            :class:`~safe_brachistochrone.control.mpc_arm_settings.MPCArmSettings`).
     """
 
     period: float = 0.02
@@ -84,6 +92,7 @@ class MPCSettings:
     near_fraction: float = 0.5
     stop_horizon: float = 0.04
     sqp_iterations: int = 2
+    iterate_terminal: float = 1.0
 
     def __post_init__(self) -> None:
         if not (self.period > 0 and 0 < self.margin <= 1 and 0 < self.near_fraction <= 1):
@@ -150,6 +159,9 @@ class _Controller:
         self.joint = setup.joint
         self.K = setup.scenario.K_sigma
         self.ceiling_acts = 0
+        s = setup.scenario
+        self.sub = max(1, int(round(s.control_dt / s.physics_dt)))
+        self.h = s.control_dt / self.sub
 
     def bound(self, q) -> np.ndarray:
         st = self.settings
@@ -186,10 +198,25 @@ class _Controller:
         sigma = float(np.clip(sigma, j.sigma_min, j.sigma_max))
         if t >= plan.t0 + plan.T:
             u = self.hold(x, sigma)
+        u = self._capped(u, sigma)
+        # The estimate leaves out the spring's own stretching within the step (measured:
+        # up to 0.02 % of the bound): the step is checked on the model, and the stiffness
+        # lowered to the bound at its fastest substep (twice at most; the torque held).
+        for _ in range(2):
+            _, fastest = _step(x, u, sigma, j, self.h, self.sub)
+            if sigma * fastest <= K_here or sigma <= j.sigma_min:
+                break
+            sigma = max(K_here / fastest, j.sigma_min)
+            u = self._capped(u, sigma)
+        return u, sigma
+
+    def _capped(self, u: float, sigma: float) -> float:
+        """``u`` (N m) within the capacity at ``sigma``: ``torque_max``, ``c sigma``."""
+        j = self.joint
         limit = j.torque_max
         if j.torque_per_stiffness is not None:
             limit = min(limit, j.torque_per_stiffness * sigma)
-        return float(np.clip(u, -limit, limit)), sigma
+        return float(np.clip(u, -limit, limit))
 
 
 def _predict(ctrl: _Controller, x, t, plan, fallback, steps, h, sub):
@@ -223,7 +250,7 @@ def simulate_mpc(
     steps = int(round(s.duration / s.control_dt))
     log = np.zeros((steps + 1, 6))
     times, fallback, pending, counts = [], False, None, {"failures": 0, "late": 0}
-    latest = plan  # the newest iterate: the next re-solve goes on from it
+    latest = plan  # the next warm start: the newest iterate near a plan, or the plan
     for k in range(steps + 1):
         t = k * s.control_dt
         if k % per == 0 and k > 0 and pending is not None:
@@ -233,8 +260,11 @@ def simulate_mpc(
             x_pred = _predict(ctrl, x.copy(), t, plan, fallback, per, h, sub)
             new = problem.solve(x_pred, plan.controls_at(t_next)[1], t_next,
                                 K_plan(plan.x[0]), warm=latest)  # fmt: skip
-            if np.all(np.isfinite(new.z)) and new.status != "qp failed":
+            near = np.all(np.isfinite(new.z)) and new.status != "qp failed"
+            if new.success or (near and new.terminal_error < st.iterate_terminal):
                 latest = new
+            else:
+                latest = plan  # the last accepted plan (the one applied)
             times.append((1e3 * new.cpu_time_s, 1e3 * new.solve_time_s))
             late = new.cpu_time_s > deadline
             counts["failures"] += not new.success

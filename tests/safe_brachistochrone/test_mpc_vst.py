@@ -45,6 +45,24 @@ def test_mpc_keeps_the_injury_bound_near_the_comparison(arm, qf, K):
     assert run.resolve_ms.size > 5
 
 
+def test_the_bound_holds_within_the_step_where_the_spring_stretches_most(arm):
+    """K = 9 N m/s with the controller's own horizon: in the third period the spring's
+    stretching within one control step took the link 0.014 % past the bound before the
+    ceiling was checked on the model's step; now the ratio stays <= 1 (to the rounding)."""
+    run = simulate_mpc(_setup(arm, 1.2, 9.0), MPCSettings(deadline=1e9))
+    assert np.max(run.injury) <= 1.0 + ROUNDING
+
+
+def test_a_far_off_iterate_is_no_warm_start(arm):
+    """K = 8 N m/s: one re-solve's iterate missed rest at the goal by 5.5 (scaled); taken
+    as the next warm start it made 17 of the 18 re-solves fail. Dropped (the last accepted
+    plan is the warm start instead), 2 fail (measured, no clock: the same on every run;
+    one more allowed for another machine's floating point)."""
+    run = simulate_mpc(_setup(arm, 1.2, 8.0), MPCSettings(deadline=1e9))
+    assert run.failures <= 3 < run.resolve_ms.size
+    assert np.max(run.injury) <= 1.0 + ROUNDING
+
+
 def test_fallback_when_every_resolve_is_late_keeps_the_bound(arm):
     """A deadline no solve can meet: every re-solve counts as a fallback (V-VST on the last
     plan), and the bound still holds."""
