@@ -15,14 +15,15 @@ is integrated by RK4 at ``physics_dt``, the model of
 default), the last accepted plan's torque goes on being applied with the stiffness of V-VST,
 ``sigma = clip(K / v)`` over the actuator's range; the fallbacks are counted.
 
-*The stiffness applied* is ``min(sigma_plan, K_k / v)`` (at least ``sigma_min``) at
-every control step, ``v`` the measured ``|qdot|`` plus the most the link can speed up
-within the step (the spring at ``sigma_max``): a plan made from a prediction is
-re-checked against the measured speed; how often this ceiling acts is counted. The
-V-VST of the fallback uses the same ``v``. That ``v`` leaves out the spring's stretching
-within the step, so the step is also run on the controller's model (the simulator's
-RK4), and where ``sigma`` times its fastest substep's speed exceeds ``K_k`` the stiffness
-is lowered to ``K_k`` over that speed (the torque held, at most twice).
+*The stiffness applied* at every control step is the plan's, checked on the controller's
+model of the step (the simulator's RK4 over the control step from the measured state):
+where ``sigma`` times the fastest substep's ``|qdot|`` exceeds ``K_k`` it is lowered to
+``K_k`` over that speed, at least ``sigma_min`` (up to four rounds, the torque held within
+the capacity); a plan made from a prediction is so re-checked against the measured
+state, and how often this ceiling acts is counted. Should the rounds not settle, the
+stiffness is first capped at ``K_k / v``, ``v`` the measured ``|qdot|`` plus the most the
+link can speed up within the step (the spring at ``sigma_max``), and checked again. The
+V-VST of the fallback starts from ``K_k / v`` and is checked the same way.
 
 *Ground truth*: the injury ratio ``sigma |qdot| / K`` at every physics step.
 
@@ -190,25 +191,28 @@ class _Controller:
         speed = abs(float(x[1])) + self.setup.scenario.control_dt * accel
         K_here = float(self.bound(np.array([x[0]]))[0])
         safe = K_here / speed if speed > 0 else j.sigma_max
-        if fallback:
-            sigma = safe
-        elif safe < sigma:
-            self.ceiling_acts += 1
-            sigma = safe
-        sigma = float(np.clip(sigma, j.sigma_min, j.sigma_max))
+        planned = sigma = float(np.clip(safe if fallback else sigma, j.sigma_min, j.sigma_max))
         if t >= plan.t0 + plan.T:
             u = self.hold(x, sigma)
-        u = self._capped(u, sigma)
-        # The estimate leaves out the spring's own stretching within the step (measured:
-        # up to 0.02 % of the bound): the step is checked on the model, and the stiffness
-        # lowered to the bound at its fastest substep (twice at most; the torque held).
-        for _ in range(2):
-            _, fastest = _step(x, u, sigma, j, self.h, self.sub)
-            if sigma * fastest <= K_here or sigma <= j.sigma_min:
-                break
-            sigma = max(K_here / fastest, j.sigma_min)
-            u = self._capped(u, sigma)
+        u, sigma, ok = self._bounded(x, self._capped(u, sigma), sigma, K_here)
+        if not ok:  # the model's rounds did not settle: the estimate's cap, then again
+            sigma = float(np.clip(min(sigma, safe), j.sigma_min, j.sigma_max))
+            u, sigma, _ = self._bounded(x, self._capped(u, sigma), sigma, K_here)
+        self.ceiling_acts += int(not fallback and sigma < planned)
         return u, sigma
+
+    def _bounded(self, x, u: float, sigma: float, K: float) -> tuple[float, float, bool]:
+        """The stiffness lowered until the model's step (the simulator's RK4) keeps ``sigma
+        |qdot| <= K`` at its fastest substep (three rounds at most; the torque held within
+        the capacity): ``(u, sigma, whether it holds)``; ``sigma_min`` ends the search."""
+        j = self.joint
+        for _ in range(4):
+            _, fastest = _step(x, u, sigma, j, self.h, self.sub)
+            if sigma * fastest <= K or sigma <= j.sigma_min:
+                return u, sigma, True
+            sigma = float(max(K / fastest, j.sigma_min))
+            u = self._capped(u, sigma)
+        return u, sigma, False
 
     def _capped(self, u: float, sigma: float) -> float:
         """``u`` (N m) within the capacity at ``sigma``: ``torque_max``, ``c sigma``."""

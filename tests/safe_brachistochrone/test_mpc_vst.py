@@ -14,7 +14,12 @@ import pytest
 from safe_brachistochrone.control import mpc_sqp
 from safe_brachistochrone.control.mpc import FEASIBLE, MPCProblem, person_bound
 from safe_brachistochrone.experiments.compare import full_range, solve_optimum
-from safe_brachistochrone.experiments.mpc_vst import MPCSettings, simulate_mpc, time_in_band
+from safe_brachistochrone.experiments.mpc_vst import (
+    MPCSettings,
+    like_for_like_optimum,
+    simulate_mpc,
+    time_in_band,
+)
 from safe_brachistochrone.experiments.one_joint import CompareScenario, OneJointSetup
 from safe_brachistochrone.hardware.arm import load_arm
 
@@ -47,10 +52,23 @@ def test_mpc_keeps_the_injury_bound_near_the_comparison(arm, qf, K):
 
 def test_the_bound_holds_within_the_step_where_the_spring_stretches_most(arm):
     """K = 9 N m/s with the controller's own horizon: in the third period the spring's
-    stretching within one control step took the link 0.014 % past the bound before the
-    ceiling was checked on the model's step; now the ratio stays <= 1 (to the rounding)."""
+    stretching within one control step took the link 0.014 % past the bound under the
+    speed estimate's cap alone; checked on the model's step, the ratio stays <= 1 (to the
+    rounding)."""
     run = simulate_mpc(_setup(arm, 1.2, 9.0), MPCSettings(deadline=1e9))
     assert np.max(run.injury) <= 1.0 + ROUNDING
+
+
+def test_the_ceiling_does_not_brake_the_joint_past_its_goal_band(arm):
+    """K = 10 N m/s, the comparison's joint and clock: the speed estimate's cap lowered the
+    stiffness while braking, the joint overshot the 0.01 rad band by 0.6 mrad and
+    T / T_opt was 1.19; with the model's check it enters the band and stays (measured
+    1.000; 1.05 is the goal)."""
+    setup = OneJointSetup(CompareScenario(qf=1.2, K_sigma=10.0, duration=0.8), arm)
+    run = simulate_mpc(setup, MPCSettings(deadline=1e9))
+    assert run.T / like_for_like_optimum(setup)[0] <= 1.05
+    assert np.max(run.q) - 1.2 <= setup.scenario.reach_tol
+    assert type(run.ceiling_acts) is int  # compare --json writes it
 
 
 def test_a_far_off_iterate_is_no_warm_start(arm):
