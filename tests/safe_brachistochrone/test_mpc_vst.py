@@ -167,8 +167,8 @@ def test_free_motion_is_within_5_percent_of_its_like_for_like_optimum(arm):
     setup = OneJointSetup(CompareScenario(), arm)
     own = solve_optimum(setup, full_range(setup, ideal=False))
     run = simulate_mpc(setup, MPCSettings(deadline=1e9))
-    assert run.failures <= 2  # measured: 0-1 of 19-20 re-solves
-    assert run.T / own.T <= 1.05  # measured: 1.034
+    assert run.failures <= 2  # measured: 0-2 of 19-20 re-solves
+    assert run.T / own.T <= 1.05  # measured: 1.039
     assert run.max_injury_ratio <= 1.0 + ROUNDING
 
 
