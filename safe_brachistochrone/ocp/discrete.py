@@ -95,6 +95,7 @@ class DiscreteProblem:
         plain_guard: the variable-stiffness guard always runs its third solve, from the
             optimum at ``sigma_min`` (default ``False``: only when the solve from the
             guess failed or was slower than that optimum; :func:`~.solve.solve_cold`).
+        reference_lp: the certificate's previous LP (:mod:`~.feasibility`; default ``False``).
     """
 
     ON_PATH = 1e-4
@@ -116,10 +117,8 @@ class DiscreteProblem:
         self.segments = self._pick_segments() if segments is None else _count(segments)
         self._nlps: dict[StartKind, NLP] = {}
         self._solvers: dict[tuple[StartKind, SolverProfile, bool], ca.Function] = {}
-        self._fine = None
-        self._guess_step = None
-        self.lift_time = True
-        self.plain_guard = False
+        self._fine = self._guess_step = None
+        self.lift_time, self.plain_guard, self.reference_lp = True, False, False
 
     def _pick_substeps(self) -> int:
         """The smallest even count with ``omega_max h <= 0.25`` on the guess's grid, and at

@@ -15,10 +15,10 @@ from dataclasses import replace
 
 import numpy as np
 from scipy import sparse
-from scipy.optimize import linprog
 
 from safe_brachistochrone.errors import InfeasibleProblem, SolverError
 from safe_brachistochrone.ocp.discrete import DiscreteProblem
+from safe_brachistochrone.ocp.feasibility import feasible_point
 from safe_brachistochrone.ocp.modes import Solver, SolverProfile, StartKind
 from safe_brachistochrone.ocp.recheck import CHECK_TOLERANCES, describe_failure, extract_solution
 from safe_brachistochrone.ocp.solution import Solution, WarmStart
@@ -247,7 +247,11 @@ def lp_motion(problem, profile, expand, z, T, bounds, params):
     the states and torques (the flow, the rest conditions, ``qdot / v_max(sigma)``,
     ``u - c sigma``), so ``g(z) = g(z_0) + J (z - z_0)`` exactly with the solver's own
     constraint Jacobian ``J``, and the question is a linear program, which HiGHS decides
-    globally. ``z`` is a physical decision vector to linearise at.
+    globally (:func:`~.feasibility.feasible_point`). ``z`` is a physical decision vector
+    to linearise at.
+
+    Raises:
+        SolverError: no LP method decided.
     """
     nlp = problem.nlp(StartKind.REST)
     lbx, ubx = _fixed(problem, bounds, T=T)
@@ -262,16 +266,9 @@ def lp_motion(problem, profile, expand, z, T, bounds, params):
     eq = lbg == ubg
     up, down = ~eq & np.isfinite(hi), ~eq & np.isfinite(lo)
     A_ub = sparse.vstack([J[up], -J[down]]).tocsc()
-    res = linprog(
-        np.zeros(z0.size),
-        A_ub=A_ub if A_ub.shape[0] else None,
-        b_ub=np.concatenate([hi[up], -lo[down]]) if A_ub.shape[0] else None,
-        A_eq=J[eq],
-        b_eq=lo[eq],
-        bounds=np.column_stack([lbx, ubx]),
-        method="highs",
-    )
-    return res.x if res.status == 0 else None
+    b_ub = np.concatenate([hi[up], -lo[down]])
+    box = np.column_stack([lbx, ubx])
+    return feasible_point(A_ub, b_ub, J[eq], lo[eq], box, reference=problem.reference_lp)
 
 
 def _bisect(problem, profile, expand, sol, bounds, params):
