@@ -37,6 +37,15 @@ at fixed (200) and variable stiffness (5-200 N m/rad) and ``N`` = 50, 200, 400;
 ``formulation_*`` the first problems of :func:`family_problems` solved at each of those
 ``N``: median and worst; ``arm_cold_cpu_s`` and ``arm_plain_formulation_cpu_s`` the arm's
 (below) built and solved cold in both formulations.
+``speed_*``: the one-joint cold solve (a new problem each time, its solver built and
+nothing cached, so every figure is a first build plus its solve; CPU seconds of this
+process) with the fixed-stiffness certificate's linear program
+(:mod:`~safe_brachistochrone.ocp.feasibility`) beside the previous LP, the reference
+(``reference_lp``), on the same problems in the same run: the issue's joint at fixed
+and variable stiffness (``speed_issue_*``) and the first problems of
+:func:`family_problems` (``speed_family_*``: median and worst) at ``N`` = 50, 200, 400,
+with the ratios ``reference / new``, the largest relative difference of ``T``, and how
+many solves met the goal of 1 s (``speed_within_goal``).
 All other times are wall-clock seconds (keys ending in ``_s``).
 """
 
@@ -325,9 +334,67 @@ def _formulations(quick: bool) -> dict:
     return out
 
 
+SPEED_GOAL_S = 1.0
+"""The issue's goal for a one-joint cold solve at any ``N <= 400``, CPU s of one core."""
+
+
+def _cold_cpu_lp(make, reference: bool):
+    """``(CPU s, solution)`` of building ``make()`` and its cold solve with the certificate's
+    new LP or the reference one."""
+    start = time.process_time()
+    problem = make()
+    problem.reference_lp = reference
+    sol = problem.solve()
+    return time.process_time() - start, sol
+
+
+def _speed(quick: bool) -> dict:
+    """The ``speed_*`` figures of the module docstring."""
+    out: dict = {}
+    cases = [
+        ("issue_fixed", VSAJoint(0.05, 0.05, 10.0, 200.0, 200.0), 60.0, 1.0),
+        ("issue_variable", VSAJoint(0.05, 0.05, 10.0, 5.0, 200.0), 60.0, 1.0),
+    ]
+    family = [(None, j, K, dq) for j, K, dq, _ in family_problems(2026, 2 if quick else 6)]
+    all_new = []
+    for N in (50,) if quick else (50, 200, 400):
+        rows = []
+        for label, joint, K, dq in cases + family:
+            make = lambda j=joint, k=K, d=dq, n=N: SafeBrachistochrone(  # noqa: E731
+                j, LinearSafety(K_sigma=k), 0.0, d, N=n
+            )
+            (new_s, new), (ref_s, ref) = _cold_cpu_lp(make, False), _cold_cpu_lp(make, True)
+            row = (new_s, ref_s, abs(new.T / ref.T - 1.0), bool(new.success and ref.success))
+            all_new.append(new_s)
+            if label is None:
+                rows.append(row)
+                continue
+            key = f"speed_{label}_N{N}"
+            out |= {f"{key}_cpu_s": new_s, f"{key}_reference_cpu_s": ref_s}
+            out |= {f"{key}_speedup_vs_reference": ref_s / new_s, f"{key}_T_rel_diff": row[2]}
+            out[f"{key}_success"] = row[3]
+        new, ref, diff, ok = (np.array(c) for c in zip(*rows, strict=True))
+        key = f"speed_family_N{N}"
+        out |= {
+            f"{key}_solves": len(rows),
+            f"{key}_successes": int(ok.sum()),
+            f"{key}_median_cpu_s": float(np.median(new)),
+            f"{key}_worst_cpu_s": float(np.max(new)),
+            f"{key}_reference_median_cpu_s": float(np.median(ref)),
+            f"{key}_reference_worst_cpu_s": float(np.max(ref)),
+            f"{key}_worst_speedup_vs_reference": float(np.max(ref) / np.max(new)),
+            f"{key}_T_rel_diff_max": float(np.max(diff[ok])) if ok.any() else math.nan,
+        }
+    out["speed_goal_s"] = SPEED_GOAL_S
+    out["speed_solves"] = len(all_new)
+    out["speed_within_goal"] = int(np.sum(np.array(all_new) <= SPEED_GOAL_S))
+    out["speed_worst_cpu_s"] = float(np.max(all_new))
+    return out
+
+
 def run(quick: bool = False) -> dict:
     """The figures of the module docstring (the arm left out when ``quick``)."""
-    out = _joint(quick) | _formulations(quick) | _family(quick) | _mpc(quick)
+    out = _joint(quick) | _formulations(quick) | _speed(quick) | _family(quick) | _mpc(quick)
     if not quick:
         out |= _arm()
     return out
