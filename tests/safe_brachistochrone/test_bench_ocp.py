@@ -26,6 +26,17 @@ def test_quick_benchmark_reports_agreeing_solves():
     assert out["formulation_successes"] == out["formulation_solves"] == 2
     assert out["formulation_T_rel_diff_max"] < 1e-4
     assert out["formulation_median_speedup_vs_plain"] > 0
+    # The certificate's new LP against the reference LP, same problems in the same run: the
+    # same T (where the LP only certifies, the same IPOPT solves; 1e-6 as in
+    # test_certificate_lp.py), every solve a success, each figure a cold solve's CPU time.
+    for kind in ("fixed", "variable"):
+        assert out[f"speed_issue_{kind}_N50_success"]
+        assert out[f"speed_issue_{kind}_N50_T_rel_diff"] <= 1e-6
+        assert out[f"speed_issue_{kind}_N50_cpu_s"] > 0
+    assert out["speed_family_N50_successes"] == out["speed_family_N50_solves"] == 2
+    assert out["speed_family_N50_T_rel_diff_max"] <= 1e-6
+    assert out["speed_solves"] == 4 and 0 <= out["speed_within_goal"] <= 4
+    assert out["speed_worst_cpu_s"] >= out["speed_family_N50_worst_cpu_s"]
     # MPC-VST's horizon: the warm SQP re-solve off its plan reaches the cold solve's T
     # (both to 1e-6; held to 1e-4 as the re-solves above, measured below 1e-5).
     for label in ("near", "perturbed"):
