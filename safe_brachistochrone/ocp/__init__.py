@@ -3,9 +3,10 @@ variable-stiffness joints under an injury bound at every instant, as an optimal 
 problem solved by CasADi. The plant of one VSA joint or of the arm (:mod:`.plant`,
 :mod:`.arm`), its transcription by direct multiple shooting or Hermite-Simpson
 collocation (:mod:`.transcription`), the solver options (:mod:`.solver_options`), the cold
-solve (:mod:`.solve`), the warm re-solve from the current state (:mod:`.resolve`,
-:mod:`.multipliers`), the fine re-check (:mod:`.recheck`) and the result types
-(:mod:`.solution`); :class:`SafeBrachistochrone` (:mod:`.problem`) ties them together.
+solve (:mod:`.solve`, its certificate's linear program in :mod:`.feasibility`), the warm
+re-solve from the current state (:mod:`.resolve`, :mod:`.multipliers`), the fine re-check
+(:mod:`.recheck`) and the result types (:mod:`.solution`); :class:`SafeBrachistochrone`
+(:mod:`.problem`) ties them together.
 """
 
 from .arm import DEFAULT_IMPACT_FRAMES, arm_plant, frame_position
