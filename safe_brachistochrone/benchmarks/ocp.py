@@ -39,9 +39,10 @@ at fixed (200) and variable stiffness (5-200 N m/rad) and ``N`` = 50, 200, 400;
 (below) built and solved cold in both formulations.
 ``speed_*``: the one-joint cold solve (a new problem each time, its solver built and
 nothing cached, so every figure is a first build plus its solve; CPU seconds of this
-process) with the fixed-stiffness certificate's linear program
-(:mod:`~safe_brachistochrone.ocp.feasibility`) beside the previous LP, the reference
-(``reference_lp``), on the same problems in the same run: the issue's joint at fixed
+process) on the new path (the fixed-stiffness certificate's linear program of
+:mod:`~safe_brachistochrone.ocp.feasibility`; at fixed stiffness IPOPT's adaptive barrier
+never falling back to monotone mode) beside the previous path, the reference
+(``reference_path``), on the same problems in the same run: the issue's joint at fixed
 and variable stiffness (``speed_issue_*``) and the first problems of
 :func:`family_problems` (``speed_family_*``: median and worst) at ``N`` = 50, 200, 400,
 with the ratios ``reference / new``, the largest relative difference of ``T``, and how
@@ -339,11 +340,11 @@ SPEED_GOAL_S = 1.0
 
 
 def _cold_cpu_lp(make, reference: bool):
-    """``(CPU s, solution)`` of building ``make()`` and its cold solve with the certificate's
-    new LP or the reference one."""
+    """``(CPU s, solution)`` of building ``make()`` and its cold solve on the new path or
+    the reference one."""
     start = time.process_time()
     problem = make()
-    problem.reference_lp = reference
+    problem.reference_path = reference
     sol = problem.solve()
     return time.process_time() - start, sol
 

@@ -19,7 +19,7 @@ from safe_brachistochrone.errors import InfeasibleProblem, InvalidInputError
 from safe_brachistochrone.ocp.modes import Scheme, SolverProfile, StartKind
 from safe_brachistochrone.ocp.plant import Plant
 from safe_brachistochrone.ocp.recheck import fine_check_function
-from safe_brachistochrone.ocp.solver_options import nlpsol_options
+from safe_brachistochrone.ocp.solver_options import plant_options
 from safe_brachistochrone.ocp.transcription import (
     BUILD_LOCK,
     NLP,
@@ -95,7 +95,8 @@ class DiscreteProblem:
         plain_guard: the variable-stiffness guard always runs its third solve, from the
             optimum at ``sigma_min`` (default ``False``: only when the solve from the
             guess failed or was slower than that optimum; :func:`~.solve.solve_cold`).
-        reference_lp: the certificate's previous LP (:mod:`~.feasibility`; default ``False``).
+        reference_path: the previous cold solve, kept as the reference: the certificate's
+            previous LP (:mod:`~.feasibility`) and IPOPT's previous barrier (default ``False``).
     """
 
     ON_PATH = 1e-4
@@ -116,9 +117,9 @@ class DiscreteProblem:
         self.substeps = self._pick_substeps() if substeps is None else substeps
         self.segments = self._pick_segments() if segments is None else _count(segments)
         self._nlps: dict[StartKind, NLP] = {}
-        self._solvers: dict[tuple[StartKind, SolverProfile, bool], ca.Function] = {}
+        self._solvers: dict[tuple, ca.Function] = {}
         self._fine = self._guess_step = None
-        self.lift_time, self.plain_guard, self.reference_lp = True, False, False
+        self.lift_time, self.plain_guard, self.reference_path = True, False, False
 
     def _pick_substeps(self) -> int:
         """The smallest even count with ``omega_max h <= 0.25`` on the guess's grid, and at
@@ -240,17 +241,13 @@ class DiscreteProblem:
         self, start: StartKind, profile: SolverProfile, expand: bool = True
     ) -> ca.Function:
         """The CasADi ``nlpsol`` of ``nlp(start)`` with ``profile``'s options (built once)."""
-        key = (start, profile, expand)
+        key = (start, profile, expand, self.reference_path)
         if key not in self._solvers:
             nlp = self.nlp(start)
-            # MUMPS's pivot tolerance: 1e-2 for the arm's collocation (at the default
-            # 1e-6 IPOPT crawled for thousands of iterations); the default for the one
-            # joint (1e-2 made each of its iterations 10 times slower). The arm's cold
-            # solve with a monotone barrier: the adaptive one took 116 iterations where
-            # the monotone took 36, to the same T, on a seeded motion of the arm.
             collocation = self.plant.scheme is Scheme.HERMITE_SIMPSON
-            pivtol = 1e-2 if collocation else None
-            opts = nlpsol_options(profile, self.tol, expand, pivtol, monotone=collocation)
+            fixed = bool(np.all(self.plant.sigma_min == self.plant.sigma_max))
+            never = fixed and not (collocation or self.reference_path)
+            opts = plant_options(profile, self.tol, expand, collocation, never)
             name = f"sb_{start.value}_{profile.value.replace('-', '_')}"
             with BUILD_LOCK:
                 self._solvers[key] = ca.nlpsol(name, profile.plugin, nlp.nlp, opts)

@@ -268,7 +268,7 @@ def lp_motion(problem, profile, expand, z, T, bounds, params):
     A_ub = sparse.vstack([J[up], -J[down]]).tocsc()
     b_ub = np.concatenate([hi[up], -lo[down]])
     box = np.column_stack([lbx, ubx])
-    return feasible_point(A_ub, b_ub, J[eq], lo[eq], box, reference=problem.reference_lp)
+    return feasible_point(A_ub, b_ub, J[eq], lo[eq], box, reference=problem.reference_path)
 
 
 def _bisect(problem, profile, expand, sol, bounds, params):

@@ -11,12 +11,22 @@ from safe_brachistochrone.ocp.modes import SolverProfile
 
 
 def ipopt_options(
-    profile: SolverProfile, tol: float, pivtol: float | None = None, monotone: bool = False
+    profile: SolverProfile,
+    tol: float,
+    pivtol: float | None = None,
+    monotone: bool = False,
+    never_monotone: bool = False,
 ) -> dict:
     """IPOPT's options for a cold (``IPOPT``), warm (``IPOPT_WARM``) or primal
     (``IPOPT_PRIMAL``) start, tolerance ``tol``, MUMPS's pivot tolerance ``pivtol``
     (``None``: MUMPS's default, 1e-6); ``monotone``: the barrier parameter of a cold or
-    primal start decreases monotonically (Fiacco-McCormick) instead of adaptively."""
+    primal start decreases monotonically (Fiacco-McCormick) instead of adaptively;
+    ``never_monotone``: the adaptive barrier of a cold start never falls back to the
+    monotone mode (``adaptive_mu_globalization``). Measured on the one joint (the
+    issue's two joints and six seeded problems of the benchmark's family at ``N = 50,
+    200, 400``, one core): 12.3 s in all against 14.3 s, the worst solve 1.12 s against
+    1.27 s, every ``T`` the same to seven digits; the issue's fixed joint at ``N = 400``
+    in 24 iterations instead of 45."""
     ipopt = {
         "print_level": 0,
         "sb": "yes",
@@ -28,6 +38,8 @@ def ipopt_options(
         ipopt["mumps_pivtol"] = pivtol
     if profile is not SolverProfile.IPOPT_WARM:
         ipopt["mu_strategy"] = "monotone" if monotone else "adaptive"
+    if never_monotone and not monotone and profile is SolverProfile.IPOPT:
+        ipopt["adaptive_mu_globalization"] = "never-monotone-mode"
     if profile is SolverProfile.IPOPT_PRIMAL:
         # From a converged coarser mesh the default start (barrier 0.1, the point pushed
         # 1 % into its bounds) undid the solution: 152 iterations on the finer mesh of a
@@ -84,13 +96,34 @@ def nlpsol_options(
     expand: bool,
     pivtol: float | None = None,
     monotone: bool = False,
+    never_monotone: bool = False,
 ) -> dict:
     """The options of ``casadi.nlpsol`` for ``profile``; ``expand`` turns the MX graph into SX;
-    ``pivtol`` is MUMPS's pivot tolerance and ``monotone`` the barrier strategy for IPOPT."""
+    ``pivtol`` is MUMPS's pivot tolerance, ``monotone`` and ``never_monotone`` the barrier
+    strategy for IPOPT (:func:`ipopt_options`)."""
     if profile.plugin == "ipopt":
         return {
             "expand": expand,
             "print_time": False,
-            "ipopt": ipopt_options(profile, tol, pivtol, monotone),
+            "ipopt": ipopt_options(profile, tol, pivtol, monotone, never_monotone),
         }
     return sqp_options(profile, expand)
+
+
+def plant_options(
+    profile: SolverProfile, tol: float, expand: bool, collocation: bool, never_monotone: bool
+) -> dict:
+    """:func:`nlpsol_options` for the arm's collocation or the one joint's multiple shooting.
+
+    MUMPS's pivot tolerance: 1e-2 for the arm's collocation (at the default 1e-6 IPOPT
+    crawled for thousands of iterations); the default for the one joint (1e-2 made each
+    of its iterations 10 times slower). The arm's cold solve with a monotone barrier: the
+    adaptive one took 116 iterations where the monotone took 36, to the same T, on a
+    seeded motion of the arm. ``never_monotone``: the adaptive barrier never falls back
+    to the monotone mode (:func:`ipopt_options`), set for the one joint at fixed
+    stiffness: with variable stiffness it was seen to end a fast-family problem of the
+    tests 2.3e-6 over its stiffness-rate bound (the re-check allows 1e-6), which the
+    previous options met.
+    """
+    pivtol = 1e-2 if collocation else None
+    return nlpsol_options(profile, tol, expand, pivtol, collocation, never_monotone)

@@ -1,9 +1,11 @@
-"""The fixed-stiffness certificate's linear program (:mod:`safe_brachistochrone.ocp.feasibility`).
+"""The one joint's faster cold solve against the previous one, kept as the reference.
 
-The new LP (HiGHS's interior point, then its dual simplex) on polytopes decided by hand,
-and the cold solve with it against the cold solve with the previous LP
-(``reference_lp``, HiGHS's default choice) on the fast family of
-``test_optimum_families.py`` and on the issue's joint at ``N = 400``.
+The certificate's new linear program (:mod:`safe_brachistochrone.ocp.feasibility`:
+HiGHS's interior point, then its dual simplex) on polytopes decided by hand, and the cold
+solve on the new path (that LP; at fixed stiffness IPOPT's adaptive barrier never falling
+back to monotone mode) against the previous path (``reference_path``: HiGHS's default
+choice, IPOPT's previous options) on the fast family of ``test_optimum_families.py``
+and on the issue's joint at ``N = 400``.
 """
 
 import numpy as np
@@ -15,11 +17,12 @@ from safe_brachistochrone.ocp.feasibility import feasible_point
 from tests.test_optimum_families import fast_family
 
 FEAS_TOL = 1e-7  # HiGHS's default primal feasibility tolerance: a point is feasible to it
-SAME_T = 1e-6  # |T_new / T_reference - 1|: where the LP only certifies, both paths run the
-# same IPOPT solves (measured: equal T); after a local minimum the two LPs' motions of the
-# bisection differ (an interior point against a simplex vertex), so the re-solves start
-# elsewhere and end at different KKT points of IPOPT's tol 1e-9 (measured: 6.9e-8 on the
-# issue's joint); 1e-6 keeps that margin and is far below the judge's 1 %.
+SAME_T = 1e-6  # |T_new / T_reference - 1|: at fixed stiffness the two paths' IPOPT runs
+# take different barrier steps (with variable stiffness the same ones) and the bisection's
+# LP motions differ (an interior point against a simplex vertex), so they end at different
+# points within IPOPT's tol 1e-9 of the same optimum (measured: up to 6.9e-8 on the issue's
+# joint after its local minimum, 7.4e-8 on the benchmark's family); 1e-6 keeps that margin
+# and is far below the judge's 1 %.
 
 BOX = np.array([[0.0, 1.0], [0.0, 1.0]])
 SUM = sparse.csr_matrix([[1.0, 1.0]])  # x + y
@@ -50,7 +53,7 @@ def _both(joint, safety, q0, qf, N, plain=False):
     sols = []
     for reference in (False, True):
         problem = SafeBrachistochrone(joint, safety, q0, qf, N=N)
-        problem.reference_lp = reference
+        problem.reference_path = reference
         if plain:
             problem.set_time_lifting(False)
         sols.append(problem.solve())
@@ -60,7 +63,8 @@ def _both(joint, safety, q0, qf, N, plain=False):
 def _same(new, ref, what):
     assert new.success == ref.success, f"{what}: {new.failure} / {ref.failure}"
     assert abs(new.T / ref.T - 1.0) <= SAME_T, f"{what}: T {new.T} vs {ref.T}"
-    assert new.guard.split(":")[0] == ref.guard.split(":")[0], f"{what}: {new.guard}"
+    # The same kind of guard ("certified: ..." or "best of ..."); its figures may differ.
+    assert new.guard.split()[0] == ref.guard.split()[0], f"{what}: {new.guard} / {ref.guard}"
 
 
 @pytest.mark.parametrize(
@@ -77,11 +81,12 @@ def test_the_new_lp_gives_the_reference_optimum_on_the_fast_family(kind):
 
 @pytest.mark.parametrize("plain", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_the_new_lp_gives_the_reference_optimum_on_the_issue_joint(plain):
-    # Plain (one T): IPOPT stops at a local minimum of 14.05 s, so the LP also finds the
-    # faster motions of the bisection (a point, not only infeasibility).
+    # Plain (one T): the reference path's IPOPT stops at a local minimum of 14.05 s, so its
+    # LP also finds the faster motions of the bisection (a point, not only infeasibility);
+    # the new path's IPOPT (never monotone) reaches the optimum directly (measured).
     joint = VSAJoint(0.05, 0.05, 10.0, 200.0, 200.0)
     new, ref = _both(joint, LinearSafety(K_sigma=60.0), 0.0, 1.0, 400, plain)
     _same(new, ref, "the issue's joint")
     assert new.success and new.T == pytest.approx(3.35832, abs=1e-5)  # the exact optimum
     # (the LP's, tests/reference_ocp.fixed_stiffness_time) to its five printed digits
-    assert ("local minima at 14.0" in new.guard) == plain
+    assert ("local minima at 14.0" in ref.guard) == plain
