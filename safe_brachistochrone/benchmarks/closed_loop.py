@@ -25,9 +25,9 @@ seconds, computed the default way and with
 (the ground truth computed on its own, every pair of the contact model's broad
 phase asked of Coal, the arm rendered with the person and cast anew for each
 use in a frame, the C-force's neighbourhood gathered at every step, the
-stiffness laws through NumPy), alternately, best of the repeats; ``speedup`` is
-reference over default and ``identical`` says whether the two runs logged the
-same numbers bit for bit.
+stiffness laws through NumPy, the fallback's held C-obstacle dilated at every
+step), alternately, best of the repeats; ``speedup`` is reference over default
+and ``identical`` says whether the two runs logged the same numbers bit for bit.
 """
 
 from __future__ import annotations

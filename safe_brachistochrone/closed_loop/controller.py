@@ -107,8 +107,9 @@ class ControllerParts:
         fallback_enabled: whether the degraded-perception fallback may act.
         n_steps: control steps of the longest run (sizes the log).
         reference: the obvious paths (the ground truth computed on its own, the arm
-            cast anew for each use in a frame, the laws through NumPy) that tests and
-            the benchmark compare with.
+            cast anew for each use in a frame, the laws through NumPy, the fallback's
+            held C-obstacle dilated at every step, used or not) that tests and the
+            benchmark compare with.
     """
 
     config: ClosedLoopConfig
@@ -275,12 +276,12 @@ class ClosedLoopController:
         health = self.watchdog.health(t)
         fallback = self.parts.fallback_enabled and not health.ok
         if fallback and not used:
-            held = p.held(t)
-            if (
-                held is not None
-                and self.force.t_frame is not None
-                and t - self.force.t_frame >= p.config.dilate_period
-            ):
+            due = (
+                self.force.t_frame is not None and t - self.force.t_frame >= p.config.dilate_period
+            )
+            # The held C-obstacle (a dilation) only when it is due; the reference every step.
+            held = p.held(t) if due or self.parts.reference else None
+            if held is not None and due:
                 self._observe(held, t)
         p.forget_captures_before(t - 1.0)
         self._degraded = not health.ok

@@ -24,7 +24,7 @@ from safe_brachistochrone.closed_loop.config import ClosedLoopConfig
 from safe_brachistochrone.closed_loop.controller import PersonMotion
 from safe_brachistochrone.closed_loop.ground_truth import TrueDistance
 from safe_brachistochrone.closed_loop.intrusion import Intrusion
-from safe_brachistochrone.closed_loop.perception import shared_atlas
+from safe_brachistochrone.closed_loop.perception import DepthPipeline, shared_atlas
 from safe_brachistochrone.closed_loop.run import TrialSpec, _controller, run_trial
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.campaign import run_fault_study
@@ -211,6 +211,32 @@ def test_the_reference_flag_reaches_the_simulator_and_the_pipeline(quick_config,
     assert calls["at_tick"] == 0
     run_trial(spec)
     assert calls["at_tick"] > 0
+
+
+def test_the_held_c_obstacle_is_dilated_only_when_used(quick_config, monkeypatch):
+    """Blinded with the fallback, the reference dilates the held C-obstacle at every step and
+    the default only when it is due (every ``dilate_period``); both runs log the same numbers."""
+    calls = {"held": 0}
+    original = DepthPipeline.held
+
+    def counting(self, t):
+        calls["held"] += 1
+        return original(self, t)
+
+    monkeypatch.setattr(DepthPipeline, "held", counting)
+    config = replace(quick_config, task=replace(quick_config.task, max_duration=1.0))
+    spec = TrialSpec(config, _hand(0.3), "md", "blended", "blackout", True, seed=1)
+    slow = run_trial(spec, reference=True)
+    held_slow, calls["held"] = calls["held"], 0
+    fast = run_trial(spec)
+    assert fast.fallback.any()
+    for name in LOGS:
+        assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
+    # Blind from 0.3 s to 1 s: the reference asks at each of the fallback's ~700 steps,
+    # the default once per dilate_period (0.25 s) of it, a few times.
+    period = config.perception.dilate_period
+    assert held_slow > 0.7 * int(slow.fallback.sum())
+    assert 1 <= calls["held"] <= math.ceil(0.7 / period) + 1
 
 
 def test_the_controllers_set_point_is_the_tasks_bit_for_bit(quick_config):
