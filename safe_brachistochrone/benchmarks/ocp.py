@@ -23,10 +23,10 @@ same state; ``arm_resolve_*`` the arm's
 warm re-solve from node 10 of its solution, beside IPOPT warm-started there.
 ``family_*``: a family of seeded one-joint problems nobody tuned (:func:`family_problems`:
 fixed and variable stiffness, ideal and McKibben-coupled, long motions over many
-oscillation periods, N from 25 to 400), each solved from nothing (the build included)
-with the guarded solve and with the plain one (one IPOPT run from the guess): median and
-worst time, successes, and how often the plain solve stopped more than 1 % above the
-guarded one (a local minimum).
+oscillation periods, N from 25 to 400; the quick run caps N at 50), each solved from
+nothing (the build included) with the guarded solve and with the plain one (one IPOPT run
+from the guess): median and worst time, successes, and how often the plain solve stopped
+more than 1 % above the guarded one (a local minimum).
 ``issue_*`` and ``formulation_*``: the cold solve (build included, CPU seconds of this
 process, :func:`time.process_time`) of the current formulation (one copy of ``T`` per
 interval, the variable-stiffness guard's third solve only when needed) beside the plain,
@@ -235,10 +235,20 @@ def family_problems(seed: int, count: int) -> list[tuple[VSAJoint, float, float,
     return out
 
 
+#: The quick run's family: its problems at ``N`` at most this (the full run keeps theirs).
+QUICK_FAMILY_N = 50
+
+
 def _family(quick: bool) -> dict:
-    """The guarded and the plain solve over :func:`family_problems` (module docstring)."""
+    """The guarded and the plain solve over :func:`family_problems` (module docstring).
+
+    ``quick``: the first four problems at ``N`` at most :data:`QUICK_FAMILY_N` (at their own
+    ``N``, 222-365, the first one's linear-programme certificate alone takes about 30 s).
+    """
     guarded_s, plain_s, successes, local = [], [], 0, 0
     problems = family_problems(2026, 4 if quick else 12)
+    if quick:
+        problems = [(j, K, dq, min(N, QUICK_FAMILY_N)) for j, K, dq, N in problems]
     for joint, K, dq, N in problems:
         times = {}
         for guard in (True, False):

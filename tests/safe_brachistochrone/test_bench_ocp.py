@@ -26,6 +26,9 @@ def test_quick_benchmark_reports_agreeing_solves():
     assert out["formulation_successes"] == out["formulation_solves"] == 2
     assert out["formulation_T_rel_diff_max"] < 1e-4
     assert out["formulation_median_speedup_vs_plain"] > 0
+    # The family (at N <= 50 in the quick run): the guarded solve succeeds on all four.
+    assert out["family_problems"] == out["family_successes"] == 4
+    assert 0 < out["family_median_s"] <= out["family_worst_s"]
     # MPC-VST's horizon: the warm SQP re-solve off its plan reaches the cold solve's T
     # (both to 1e-6; held to 1e-4 as the re-solves above, measured below 1e-5).
     for label in ("near", "perturbed"):
