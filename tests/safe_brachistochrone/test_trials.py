@@ -113,7 +113,9 @@ def test_an_interrupt_keeps_the_finished_trials(specs, tmp_path):
     assert done.interrupted
     assert [t.index for t in done.trials] == [0, 1, 0]
     lines = journal_lines(tmp_path / "j.jsonl")[1:]  # after the header: the 3 finished
-    assert [line["spec"]["index"] for line in lines] == [0, 1, 2]
+    # In any order: as_completed hands out the futures already done when it is first asked
+    # (all three, on a loaded machine) in no fixed order, and the journal records them so.
+    assert sorted(line["spec"]["index"] for line in lines) == [0, 1, 2]
     assert all("trial" in line for line in lines)  # the interrupt itself is no failed trial
 
 
