@@ -30,6 +30,9 @@ def test_setup_lines_run_the_main_job_and_the_tests(pytestconfig):
     first = [l for l in lines if l.startswith("python3 -m venv")]
     assert len(first) == 2
     assert "pip install . &&" in first[0] and "safe-brachistochrone reproduce" in first[0]
-    assert "pip install '.[test]'" in first[1] and first[1].endswith("pytest")
-    ci = (pytestconfig.rootpath / ".ci" / "run").read_text()
-    assert "pip install '.[test]'" in ci and ".venv/bin/pytest" in ci
+    assert "pip install '.[test]'" in first[1]
+    test_command = first[1].split(" && ")[-1]
+    assert test_command.startswith(".venv/bin/pytest"), test_command
+    ci = (pytestconfig.rootpath / ".ci" / "run").read_text().splitlines()
+    assert any("pip install '.[test]'" in line for line in ci)
+    assert test_command in ci  # CI runs the README's test command, as a line of its own
