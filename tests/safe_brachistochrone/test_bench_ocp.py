@@ -37,6 +37,9 @@ def test_quick_benchmark_reports_agreeing_solves():
     assert out["speed_family_N50_T_rel_diff_max"] <= 1e-6
     assert out["speed_solves"] == 4 and 0 <= out["speed_within_goal"] <= 4
     assert out["speed_worst_cpu_s"] >= out["speed_family_N50_worst_cpu_s"]
+    # The family (at N <= 50 in the quick run): the guarded solve succeeds on all four.
+    assert out["family_problems"] == out["family_successes"] == 4
+    assert 0 < out["family_median_s"] <= out["family_worst_s"]
     # MPC-VST's horizon: the warm SQP re-solve off its plan reaches the cold solve's T
     # (both to 1e-6; held to 1e-4 as the re-solves above, measured below 1e-5).
     for label in ("near", "perturbed"):
