@@ -317,11 +317,14 @@ class ClosedLoopController:
         tau_pd = Kp * (self.reference(t) - q) - self.Kd * qdot
         if fallback:
             tau_pd = tau_pd - fb.damping * qdot
-        tau_C = tau_pd + gravity
         law, F_law = (
             (self._fallback_law, np.abs(F_R) + fb.F_blind) if fallback else (self._law, F_R)
         )
         sigma = law.stiffness_at(t, q, qdot, F_law, self.force.occupied)
+        plan = None if fallback else self.parts.law.set_point_at(t)
+        if plan is not None:  # a planning law's motion in place of the reference
+            tau_pd = plan.torque(tau_pd, self.reference(t), Kp, self.Kd)
+        tau_C = tau_pd + gravity
         if self.config.force.metric is ForceMetric.INERTIA:
             M = pin.crba(self._model, self._data, q)  # the upper triangle is filled
             M[self._lower] = M.T[self._lower]

@@ -35,6 +35,7 @@ non-positive allowance gives ``lo``, the softest the range allows).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -65,6 +66,26 @@ class Law(Choice):
     def what(cls) -> str:
         """``"stiffness law"``."""
         return "stiffness law"
+
+
+@dataclass(frozen=True)
+class SetPoint:
+    """A planning law's motion at one instant, per joint: the angle ``q`` (rad), speed
+    ``qdot`` (rad/s) and link torque ``tau`` (N m, the feed-forward) of its plan; NaN in
+    ``q`` for a joint without a plan (the controller's own reference drives it)."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    tau: np.ndarray
+
+    def torque(self, tau_cascade, q_ref, Kp, Kd) -> np.ndarray:
+        """The controller's torque with the plan's set point in place of its reference:
+        ``tau_cascade = Kp (q_ref - q) - Kd qdot (+ g(q))`` becomes ``Kp (q_plan - q) +
+        Kd (qdot_plan - qdot) + tau_plan (+ g(q))`` on the planned joints, N m; the other
+        joints keep ``tau_cascade`` as it is."""
+        planned = np.isfinite(self.q)
+        track = tau_cascade + Kp * (self.q - q_ref) + Kd * self.qdot + self.tau
+        return np.where(planned, track, tau_cascade)
 
 
 class StiffnessLaw:
@@ -153,6 +174,12 @@ class StiffnessLaw:
     def figures(self) -> dict | None:
         """What the law counted over a run (a planning law's re-solves and fallbacks), or
         ``None``: a map counts nothing."""
+        return None
+
+    def set_point_at(self, t: float) -> SetPoint | None:
+        """The motion the law plans at time ``t`` (s), for the controller's torque
+        (:class:`SetPoint`), or ``None``: a map plans no motion, the controller's own
+        reference drives the joints."""
         return None
 
     def _raw(self, speed: np.ndarray, force: np.ndarray) -> np.ndarray:

@@ -9,9 +9,10 @@ measured joint state to that joint's goal. All units SI.
 
 *Re-solve.* Every ``period`` s (50 Hz) each joint's plan is re-solved from the measured
 ``(q_j, qdot_j)`` (the rotor is not measured: the spring is taken undeflected, ``theta_j =
-q_j``), warm-started as it is, not shifted in time (the measured state is the last plan's
-start moved a little, since the cascade drives the joint), from the last accepted plan or a
-failed re-solve's iterate near one (``iterate_terminal``), at most ``sqp_iterations`` SQP
+q_j``), warm-started from the last accepted plan or a failed re-solve's iterate near one
+(``iterate_terminal``): shifted to now while the controller tracks the plans (*Tracking*,
+below), as it is otherwise (the measured state is then the last plan's start moved a
+little, since the cascade drives the joint); at most ``sqp_iterations`` SQP
 steps; after ``cold_after`` failures in a row the joint starts again from a cold solve. The
 new plan takes over at the next period, so the solves of a period have one period to finish;
 a plan that waited longer (the loop did not call the law meanwhile: its perception fallback)
@@ -42,9 +43,17 @@ are now), and accepted only if it keeps ``sigma |qdot| <= K_j(q)`` at its own no
 *Fallback*: while a joint's re-solve failed or was late, V-VST on the same bound,
 ``sigma_j = K_j(q) / |qdot_j|`` clipped to V-VST's range (``lo``, 68 %, to 100 %);
 counted. Where ``lo`` exceeds ``K_j(q) / |qdot_j|`` the bound cannot hold: counted as
-``floor_violations``. The law gives the stiffness only: the
-torque stays the cascade's (the plan's rotor torque is not applied), so the measured
-motion departs from each plan, and the next re-solve starts again from it.
+``floor_violations``.
+
+*Tracking* (``settings.track``, while no person is perceived): :meth:`MPCArmLaw.set_point_at`
+gives the controllers each planned joint's angle and speed on its plan and its link torque
+(the link inertia times the plan's acceleration), which they follow with their own gains
+in place of their reference (:class:`~safe_brachistochrone.control.laws.SetPoint`); the
+C-force's torque is added and the safety filter clips the sum as for every law. A tracked
+joint within ``band`` of its goal at its plan's end is not re-solved for its speed: the
+plan's end and the feedback bring it to rest. With a person perceived (the C-force's
+repulsion and the tightened bound move the joints off any plan) and untracked, the law
+gives the stiffness only and the torque stays the cascade's.
 """
 
 from __future__ import annotations
@@ -56,7 +65,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from safe_brachistochrone.control.laws import Law, StiffnessLaw
+from safe_brachistochrone.control.laws import Law, SetPoint, StiffnessLaw
 from safe_brachistochrone.control.mpc import MPCPlan, MPCProblem, distance_bound
 from safe_brachistochrone.control.mpc_arm_settings import Deadline, MPCArmSettings
 from safe_brachistochrone.errors import InvalidInputError
@@ -128,15 +137,18 @@ class _Joint:
                                     st.sqp_iterations)  # fmt: skip
         return self.problem
 
-    def needs_solve(self, t: float, q: float, qdot: float) -> bool:
+    def needs_solve(self, t: float, q: float, qdot: float, tracked: bool = False) -> bool:
         """Whether the joint is re-solved at ``t``: its plan still runs, or it is not at rest
-        at its goal (off it by more than ``band``, or faster than ``v_band``)."""
+        at its goal (off it by more than ``band``, or faster than ``v_band``). Tracked, a
+        joint within ``band`` of its goal at its plan's end is not re-solved however fast:
+        the end of the plan it follows, then the controller's feedback, bring it to rest."""
         plan, st = self.plan, self.st
         if self.latest is None and t - self.last_cold < st.cold_retry:
             return False
         if plan is not None and plan.t0 + plan.T - t > st.stop_horizon + st.period:
             return True
-        return abs(q - self.qf) > st.band or abs(qdot) > st.v_band
+        off = abs(q - self.qf) > st.band
+        return off or (abs(qdot) > st.v_band and not (tracked and plan is not None))
 
 
 class MPCArmLaw(StiffnessLaw):
@@ -234,12 +246,17 @@ class MPCArmLaw(StiffnessLaw):
         Q = np.repeat(q[None, :], st.N + 1, axis=0)
         Q[:, j] = nodes
         K = st.margin * self.bound(Q)[:, j]
-        # The cascade, not the plan, drives the joint: the measured state is the last plan's
-        # start moved a little, not its state a period on, so the warm start is the last
-        # plan itself (not shifted in time), and the new plan starts now.
-        # For the same reason the first stiffness's rate allowance counts from that plan's
-        # first stiffness (the one applied is capped by the measured speed in any case).
-        t_warm, sigma0 = (t, self.sigma[j]) if warm is None else (warm.t0, warm.sigma[0])
+        # Tracked (settings.track), the joint follows the plan: the measured state is the
+        # plan's a period on, so the warm start is the last plan shifted to now and the rate
+        # allowance counts from the plan's stiffness now. Untracked, the cascade drives the
+        # joint and the measured state is the last plan's start moved a little: the warm
+        # start is that plan as it is, the allowance from its first stiffness.
+        if warm is None:
+            t_warm, sigma0 = t, self.sigma[j]
+        elif self.tracked:
+            t_warm, sigma0 = t, warm.controls_at(t)[1]
+        else:
+            t_warm, sigma0 = warm.t0, warm.sigma[0]
         plan = replace(problem.solve(x0, sigma0, t_warm, K, warm=warm), t0=t)
         near = np.all(np.isfinite(plan.z)) and plan.status != "qp failed"
         if plan.success or (near and plan.terminal_error < st.iterate_terminal):
@@ -280,7 +297,7 @@ class MPCArmLaw(StiffnessLaw):
                 jt.fallback = True  # still paying for an overrun: V-VST, not re-solved
                 self.busy_periods += 1
                 continue
-            if not jt.needs_solve(t, q[j], qdot[j]):
+            if not jt.needs_solve(t, q[j], qdot[j], self.tracked):
                 continue
             start = time.thread_time()
             plan = self._solve(j, t, q, qdot)
@@ -331,6 +348,37 @@ class MPCArmLaw(StiffnessLaw):
         # the softest stiffness lifts sigma above K / |qdot|: the bound cannot hold there
         self.floor_violations += int(np.sum(self.sigma > safe * (1 + BOUND_TOLERANCE)))
         return self.sigma.copy()
+
+    @property
+    def tracked(self) -> bool:
+        """Whether the controller follows the plans now: ``settings.track`` and no person
+        perceived (near a person the C-force's repulsion and the tightened bound move the
+        joints off their plans; there the cascade's torque drives them, as untracked)."""
+        return self.settings.track and self._distance is None
+
+    def set_point_at(self, t: float) -> SetPoint | None:
+        """Each planned joint's motion at ``t`` (s) for the controller to follow: the plan's
+        angle and speed (linear between its nodes) and its link torque, the link inertia
+        times the plan's acceleration on the interval (N m); past the plan's end, at rest
+        at the goal with no torque. NaN for a joint without a plan; ``None`` untracked."""
+        if not self.tracked:
+            return None
+        out = np.full((3, len(self.joints)), np.nan)
+        for j, jt in enumerate(self.joints):
+            plan = jt.plan
+            if plan is None:
+                continue
+            s = (t - plan.t0) / plan.T if plan.T > 0 else 1.0
+            if s >= 1.0:
+                out[:, j] = (jt.qf, 0.0, 0.0)
+                continue
+            s, N = max(s, 0.0), plan.N
+            k = min(int(s * N), N - 1)
+            a, v = s * N - k, plan.x[1]
+            q = (1 - a) * plan.x[0, k] + a * plan.x[0, k + 1]
+            qdot = (1 - a) * v[k] + a * v[k + 1]
+            out[:, j] = (q, qdot, jt.joint.link_inertia * (v[k + 1] - v[k]) * N / plan.T)
+        return SetPoint(*out)
 
     @property
     def fallbacks(self) -> int:

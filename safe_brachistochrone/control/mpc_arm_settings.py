@@ -64,12 +64,16 @@ class MPCArmSettings:
             far off is still a better start than a plan a period old.
         cold_after: after this many failed re-solves in a row the joint starts again
             from a cold solve.
+        track: whether the law gives the controller its plans' motion (the angle, speed and
+            link torque of :meth:`MPCArmLaw.set_point_at`) to follow while no person is
+            perceived, re-solving from the last plan shifted in time; ``False``: the
+            stiffness alone, the cascade's torque.
     """
 
     period: float = 0.02
     N: int = 20
     substeps: int = 2
-    sqp_iterations: int = 2
+    sqp_iterations: int = 4
     margin: float = 0.995
     near: float = 0.35
     near_fraction: float = 0.5
@@ -82,6 +86,7 @@ class MPCArmSettings:
     cold_retry: float = 0.5
     iterate_terminal: float = 1.0
     cold_after: int = 5
+    track: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "deadline", Deadline.parse(self.deadline))

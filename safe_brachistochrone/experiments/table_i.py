@@ -328,11 +328,11 @@ class LawController:
     def __init__(
         self, arm: Arm, setup: Table1Setup, law: StiffnessLaw, cforce=None, q_ref=None
     ) -> None:
-        q_ref = setup.q_ref if q_ref is None else q_ref
+        self.q_ref = np.array(setup.q_ref if q_ref is None else q_ref, dtype=float)
         self.arimoto = ArimotoController(
-            arm, np.array(q_ref, dtype=float), Kp=np.array(setup.Kp), Kd=np.array(setup.Kd)
+            arm, self.q_ref, Kp=np.array(setup.Kp), Kd=np.array(setup.Kd)
         )
-        self.law = law.for_motion(np.zeros(arm.nq), q_ref)
+        self.law = law.for_motion(np.zeros(arm.nq), self.q_ref)
         self.cforce = cforce
         self.occupied = None if cforce is None else cforce.occupied
         self.zero = np.zeros(arm.nq)
@@ -352,6 +352,8 @@ class LawController:
         tau = self.arimoto(t, q, qdot).tau
         F_R = self.zero if self.cforce is None else self.cforce.force(q)
         sigma = self.law.stiffness_at(t, q, qdot, F_R, self.occupied)
+        if (plan := self.law.set_point_at(t)) is not None:  # a planning law's motion
+            tau = plan.torque(tau, self.q_ref, self.arimoto.Kp, self.arimoto.Kd)
         tau, sigma = self.safety(tau, sigma, qdot)
         return Command(tau=tau, sigma=sigma)
 

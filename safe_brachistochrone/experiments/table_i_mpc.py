@@ -7,8 +7,10 @@ them, run through the same two motions, simulator and Arimoto controller
 from ``q = 0`` to the run's reference (the free step's ``q_ref``, the clamp's
 ``clamp_q_ref``) under V-VST's bound ``K_sigma``, tightened near the force sensor's
 C-obstacle, which the column sees as the CF-VST columns do. The law gives the stiffness
-through the hooks every law has (``stiffness_at``, ``for_motion``, ``figures``); the
-torque is the Arimoto controller's. Its re-solves and fallbacks per run are
+through the hooks every law has (``stiffness_at``, ``for_motion``, ``figures``) and, in the
+free run (nothing perceived), its plans' motion (``set_point_at``), which the Arimoto
+controller tracks in place of its reference; in the clamped run the torque is the Arimoto
+controller's. Its re-solves and fallbacks per run are
 :func:`mpc_column_figures`.
 """
 
