@@ -65,7 +65,8 @@ class MPCArmSettings:
         cold_after: after this many failed re-solves in a row the joint starts again
             from a cold solve.
         track: whether the law gives the controller its plans' motion (the angle, speed and
-            link torque of :meth:`MPCArmLaw.set_point_at`) to follow while no person is
+            link torque of :meth:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw.set_point_at`)
+            to follow while no person is
             perceived, re-solving from the last plan shifted in time; ``False``: the
             stiffness alone, the cascade's torque.
     """
