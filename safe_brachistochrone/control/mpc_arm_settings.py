@@ -64,11 +64,11 @@ class MPCArmSettings:
             far off is still a better start than a plan a period old.
         cold_after: after this many failed re-solves in a row the joint starts again
             from a cold solve.
-        track: whether the law gives the controller its plans' motion (the angle, speed and
-            link torque of :meth:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw.set_point_at`)
-            to follow while no person is
-            perceived, re-solving from the last plan shifted in time; ``False``: the
-            stiffness alone, the cascade's torque.
+        track: whether the law gives the controller its plans' motion to follow (the
+            angle, speed and link torque of
+            :meth:`~safe_brachistochrone.control.mpc_arm.MPCArmLaw.set_point_at`) while no
+            person is perceived, re-solving from the last plan shifted in time; ``False``:
+            the stiffness alone, the cascade's torque.
     """
 
     period: float = 0.02
