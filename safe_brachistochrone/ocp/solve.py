@@ -19,6 +19,7 @@ from scipy.optimize import linprog
 
 from safe_brachistochrone.errors import InfeasibleProblem, SolverError
 from safe_brachistochrone.ocp.discrete import DiscreteProblem
+from safe_brachistochrone.ocp.guard import only_the_bound, tightened_resolve
 from safe_brachistochrone.ocp.modes import Solver, SolverProfile, StartKind
 from safe_brachistochrone.ocp.recheck import CHECK_TOLERANCES, describe_failure, extract_solution
 from safe_brachistochrone.ocp.solution import Solution, WarmStart
@@ -360,8 +361,8 @@ def _solve_variable_stiffness(problem, profile, expand, z0, bounds, params):
     """The faster success of the solve from ``z0``, the certified optimum at ``sigma_min``
     (a motion of the variable-stiffness problem too) and the solve started from it; the
     last is skipped when the first succeeded no slower than the certified optimum (unless
-    ``problem.plain_guard``). Returns ``(solution, guard)``."""
-    nlp = problem.nlp(StartKind.REST)
+    ``problem.plain_guard``); when neither passes its re-check, the near misses on a bound
+    re-solved with it tightened (:func:`~.guard.tightened_resolve`). Returns ``(solution, guard)``."""
     free = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
     soft, soft_how = _solve_fixed_stiffness(
         problem, profile, expand, z0, bounds, params, sigma=problem.plant.sigma_min
@@ -369,31 +370,27 @@ def _solve_variable_stiffness(problem, profile, expand, z0, bounds, params):
     candidates, third = [free], ""
     beaten = free.success and soft.success and free.T <= soft.T
     if soft.success and (problem.plain_guard or not beaten):
-        z_soft = soft.warm.z / nlp.scale
+        z_soft = soft.warm.z / problem.nlp(StartKind.REST).scale
         candidates += [run_solver(problem, StartKind.REST, profile, expand, z_soft, bounds, params)]
         third = f"; from that optimum: {candidates[-1].T:.6g} s"
     elif beaten:
         third = "; no solve from it: the first is no slower"
-    ok = [c for c in candidates if c.success]
     how = (
         f"best of the solve from the guess ({free.T:.6g} s) and from the optimum at "
         f"sigma_min ({soft.T:.6g} s, {soft_how}{third})"
     )
+    ok = [c for c in candidates if c.success]
+    if not ok:  # a near miss on a bound is re-solved with the bound tightened
+        tight, tried = tightened_resolve(
+            problem, run_solver, profile, expand, bounds, params, candidates
+        )
+        ok, how = [tight] if tight is not None else [], how + tried
     if ok:
         best = min(ok, key=lambda c: c.T)
         return (soft if soft.success and soft.T < best.T else best), how
     if soft.success:  # a motion of the problem, but only an upper bound on its optimum
-        return replace(soft, success=False, failure=_only_the_bound(candidates)), how
+        return replace(soft, success=False, failure=only_the_bound(candidates)), how
     return free, how
-
-
-def _only_the_bound(failed: list[Solution]) -> str:
-    """Why the certified optimum at ``sigma_min`` is no success (its T only bounds the optimum)."""
-    reasons = "; ".join(c.failure or c.status for c in failed)
-    return (
-        f"no variable-stiffness solve passed its re-check ({reasons}): the motion returned is "
-        "the certified optimum at fixed sigma_min, feasible, its T only an upper bound"
-    )
 
 
 def solve_cold(
@@ -416,7 +413,9 @@ def solve_cold(
       optimum at ``sigma_min`` (a variable-stiffness motion can be no slower than a
       fixed-stiffness one) and, unless it succeeded no slower than that optimum, with a
       solve started from it; the fastest success is returned, never slower than the
-      certified optimum at ``sigma_min`` when that succeeded.
+      certified optimum at ``sigma_min`` when that succeeded; when neither solve passes
+      its re-check but one missed the rate or capacity bound by a hair, it is re-solved
+      with those bounds tightened (:mod:`~safe_brachistochrone.ocp.guard`).
 
     The arm's collocation is solved from the guess, and its mesh refined (more
     Hermite-Simpson segments per interval, up to :data:`SEGMENT_ROUNDS` times, each
