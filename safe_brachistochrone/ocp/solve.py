@@ -361,8 +361,9 @@ def _solve_variable_stiffness(problem, profile, expand, z0, bounds, params):
     """The faster success of the solve from ``z0``, the certified optimum at ``sigma_min``
     (a motion of the variable-stiffness problem too) and the solve started from it; the
     last is skipped when the first succeeded no slower than the certified optimum (unless
-    ``problem.plain_guard``); when neither passes its re-check, the near misses on a bound
-    re-solved with it tightened (:func:`~.guard.tightened_resolve`). Returns ``(solution, guard)``."""
+    ``problem.plain_guard``); when neither passes its re-check, the near misses on a
+    bound re-solved with it tightened (:func:`~.guard.tightened_resolve`). Returns
+    ``(solution, guard)``."""
     free = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
     soft, soft_how = _solve_fixed_stiffness(
         problem, profile, expand, z0, bounds, params, sigma=problem.plant.sigma_min
