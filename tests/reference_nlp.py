@@ -16,6 +16,12 @@ of the fixed-stiffness linear programme. Constraints: ``|u| <= u_max`` (and
 ``|u| <= c sigma`` at both ends of the interval, hence all along it),
 ``sigma_min <= sigma <= sigma_max``, ``|sigma_{k+1} - sigma_k| <= sigma_rate_max h``.
 
+Starts (:func:`multi_start`): the trapezoid, fixed-stiffness optima, perturbations of
+them, and motions of another optimiser (:func:`motion_start`), which the collocation
+re-solves in its own discretisation. Any iterate that meets every constraint to
+:data:`FEASIBLE` is a motion of the problem, so its ``T`` bounds the optimum from above
+and counts even when the run does not converge.
+
 Bracket (:func:`time_bounds`): ``T >= max(rigid bang-bang, dq / v_max(sigma_min))``
 (:func:`~tests.reference_ocp.time_lower_bound`) and ``T <=`` the fixed-stiffness optimum
 at any ``sigma`` in ``[sigma_min, sigma_max]`` (a constant stiffness is one of the
@@ -42,6 +48,20 @@ from tests.reference_ocp import (
 )
 
 CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
+FEASIBLE = 1e-8
+"""Largest constraint violation (scaled: defects relative to the state scales, speeds to
+the bound, torques to ``u_max``) of an iterate kept as a feasible motion: IPOPT's own
+tolerance on this problem (``tol = 1e-8``)."""
+POLISH = {
+    "ipopt.mu_strategy": "monotone",
+    "ipopt.mu_init": 1e-5,
+    "ipopt.bound_push": 1e-8,
+    "ipopt.bound_frac": 1e-8,
+}
+"""IPOPT's options for a start from a given motion (:func:`motion_start`): with the default
+barrier (0.1, the point pushed 1 % into its bounds) IPOPT left a feasible motion of the
+seeded problem ``problem_family(7, 14, "variable")[13]`` at ``T = 0.366 s`` and wandered
+near ``0.79 s`` for 3000 iterations; with these it stays near the start."""
 
 
 @dataclass(frozen=True)
@@ -71,12 +91,13 @@ class NLPReference:
     """The multi-start optimum.
 
     Attributes:
-        T: the reference time, s: the best converged run inside the bracket, or the upper
-            bound if that is lower (a fixed stiffness beat every local optimum found).
+        T: the reference time, s: the best run that counts (converged, or a feasible
+            iterate: :meth:`Collocation.solve`) inside the bracket, or the upper bound if
+            that is lower (a fixed stiffness beat every local optimum found).
         T_lower, T_upper: the bracket of :func:`time_bounds`, s.
         sigma_upper: the fixed stiffness of ``T_upper``, N m/rad.
         runs: every run, in the order tried.
-        best: the best converged run, or ``None``.
+        best: the best run that counts, or ``None``.
     """
 
     T: float
@@ -173,12 +194,38 @@ class Collocation:
             rate = (sig[1:] - sig[:-1]) / (self.T / N) / p.sigma_rate_max
             opti.subject_to(opti.bounded(-1, rate, 1))
         opti.minimize(self.Ts)
-        options = {"ipopt.tol": tol, "ipopt.max_iter": 3000, "ipopt.print_level": 0}
-        opti.solver("ipopt", {"expand": True, "print_time": False, "ipopt.sb": "yes", **options})
+        self.tol, self._polish = tol, None
+        self._feasible: tuple[float, np.ndarray] | None = None
+        self._check = ca.Function("check", [opti.x], [opti.g, opti.lbg, opti.ubg, self.T, self.sig])
+        opti.callback(self._watch)
 
-    def solve(self, start: Start) -> Run:
-        """One IPOPT solve from ``start``."""
+    def _watch(self, _iteration: int) -> None:
+        """After each IPOPT iteration: keep the fastest iterate whose constraints all hold
+        to :data:`FEASIBLE` (a motion of the discretised problem, its ``T`` an upper bound on
+        the optimum, whether or not the run converges)."""
+        g, lbg, ubg, T, sig = self._check(self.opti.debug.value(self.opti.x))
+        if float(ca.mmax(ca.fmax(lbg - g, g - ubg))) <= FEASIBLE:
+            if self._feasible is None or float(T) < self._feasible[0]:
+                self._feasible = (float(T), np.asarray(sig).ravel())
+
+    def _set_solver(self, polish: bool) -> None:
+        if self._polish is polish:
+            return
+        options = {"ipopt.tol": self.tol, "ipopt.max_iter": 3000, "ipopt.print_level": 0}
+        if polish:  # from a motion near an optimum: a small monotone barrier keeps it there
+            options |= POLISH | {"ipopt.max_iter": 1000}
+        self.opti.solver(
+            "ipopt", {"expand": True, "print_time": False, "ipopt.sb": "yes", **options}
+        )
+        self._polish = polish
+
+    def solve(self, start: Start, polish: bool = False) -> Run:
+        """One IPOPT solve from ``start`` (``polish``: with the options :data:`POLISH`). A run
+        that does not converge reports its fastest feasible iterate, if it had one, as
+        ``"feasible iterate (<status>)"``."""
         p, opti = self.p, self.opti
+        self._set_solver(polish)
+        self._feasible = None
         opti.set_initial(self.Ts, start.T / self.T_scale)
         opti.set_initial(self.X, start.x / self.xs[:, None])
         opti.set_initial(self.U, np.clip(start.u / p.u_max, -1, 1))
@@ -187,6 +234,8 @@ class Collocation:
             sol = opti.solve()
         except RuntimeError:
             status = str(opti.stats().get("return_status", "raised"))
+            if self._feasible is not None:
+                return Run(start.name, f"feasible iterate ({status})", *self._feasible)
             return Run(start.name, status, math.nan, np.zeros(0))
         status = str(sol.stats()["return_status"])
         return Run(start.name, status, float(sol.value(self.T)), np.atleast_1d(sol.value(self.sig)))
@@ -234,6 +283,25 @@ def lp_start(p: JointProblem, opt: LPMotion, name: str) -> Start:
     return Start(name, opt.T, x, u, np.full(N + 1, opt.sigma))
 
 
+def motion_start(p: JointProblem, T: float, x: np.ndarray, u: np.ndarray, sigma, name: str):
+    """A given motion as a start (another optimiser's, which this one then re-solves in its
+    own discretisation): time ``T`` (s), node states ``x`` ``(N + 1, 4)`` (rad, rad/s),
+    torques ``u`` ``(N,)`` (N m) and node stiffnesses ``sigma`` ``(N + 1,)``; the points
+    inside each interval by the exact zero-order-hold maps at the interval's mean stiffness."""
+    N, s = p.N, steps_per_interval(p)
+    sign = 1.0 if p.qf >= p.q0 else -1.0
+    nodes = sign * (np.asarray(x, float) - np.array([p.q0, 0.0, p.q0, 0.0]))
+    u, sigma = sign * np.asarray(u, float), np.asarray(sigma, float)
+    grid = np.zeros((4, N * s + 1))
+    for k in range(N):
+        maps = _substep_maps(*system_matrices(p, 0.5 * (sigma[k] + sigma[k + 1])), T / N, s)
+        grid[:, k * s] = nodes[k]
+        for j, (Phi, Gam) in enumerate(maps[:-1]):
+            grid[:, k * s + j + 1] = Phi @ nodes[k] + Gam * u[k]
+    grid[:, -1] = nodes[-1]
+    return Start(name, float(T), grid, u, sigma)
+
+
 def perturbed(p: JointProblem, start: Start, rng: np.random.Generator, name: str) -> Start:
     """``start`` with ``T`` times ``1 + 0.1 r``, the stiffness times ``exp(0.5 r)`` (``r``
     standard normal, smoothed over 5 nodes) and the torque plus ``0.2 u_max r``."""
@@ -245,13 +313,15 @@ def perturbed(p: JointProblem, start: Start, rng: np.random.Generator, name: str
 
 
 def multi_start(
-    p: JointProblem, n_random: int = 2, seed: int = 0, n_sigma: int = 5
+    p: JointProblem, n_random: int = 2, seed: int = 0, n_sigma: int = 5, motions=()
 ) -> NLPReference:
-    """The best converged collocation optimum over the starts: the trapezoid, the fixed
-    optima at ``sigma_max``, ``sigma_min`` and the best fixed stiffness, and ``n_random``
-    seeded perturbations of the best of those. A run counts if IPOPT converged and its
-    ``T`` is no lower than ``T_lower`` by more than 0.1 % (the collocation checks the
-    speed at points only, so it may beat the continuous bound by a little)."""
+    """The best collocation optimum over the starts: the trapezoid, the fixed optima at
+    ``sigma_max``, ``sigma_min`` and the best fixed stiffness, ``n_random`` seeded
+    perturbations of the best of those, and the given ``motions`` (:class:`Start`, e.g.
+    :func:`motion_start`, each solved with :data:`POLISH`). A run counts if IPOPT
+    converged or kept a feasible iterate (:meth:`Collocation.solve`) and its ``T`` is no
+    lower than ``T_lower`` by more than 0.1 % (the collocation checks the speed at points
+    only, so it may beat the continuous bound by a little)."""
     optima = fixed_optima(p, n_sigma)
     T_lower, T_upper, upper = time_bounds(p, optima)
     starts = [trapezoid_start(p), lp_start(p, optima[-1], "fixed sigma_max")]
@@ -264,7 +334,9 @@ def multi_start(
     starts += [perturbed(p, best_start, rng, f"perturbed {i}") for i in range(n_random)]
     nlp = Collocation(p, T_upper)
     runs = tuple(nlp.solve(start) for start in starts)
-    ok = [r for r in runs if r.status in CONVERGED and r.T >= T_lower * (1 - 1e-3)]
+    runs += tuple(nlp.solve(start, polish=True) for start in motions)
+    counts = [r for r in runs if r.status in CONVERGED or r.status.startswith("feasible")]
+    ok = [r for r in counts if r.T >= T_lower * (1 - 1e-3)]
     best = min(ok, key=lambda r: r.T, default=None)
     T = min(T_upper, best.T if best is not None else math.inf)
     return NLPReference(T, T_lower, T_upper, upper.sigma, runs, best)

@@ -5,7 +5,12 @@ optimum of the same discretisation, and at least 9 in 10 problems succeed.
 The reference is the exact fixed-stiffness linear programme
 (:func:`~tests.reference_ocp.fixed_stiffness_time`, a global optimum) when
 ``sigma_min == sigma_max``, else the multi-start collocation
-(:func:`~tests.reference_nlp.multi_start`, never worse than the best fixed stiffness).
+(:func:`~tests.reference_nlp.multi_start`, never worse than the best fixed stiffness),
+one of whose starts is the project's own motion: the collocation re-solves it in its own
+discretisation (:func:`~tests.reference_nlp.motion_start`), so a project motion that keeps
+the reference's constraints bounds ``T_ref`` from above, and one that breaks them does not
+(the project's seeded problem 13 of the slow variable family, 0.3664 s, is a motion every
+other start of the collocation missed: they all stopped at 3000 iterations).
 It is computed on the ``N`` of the returned solution (a solver that refines its grid is
 judged on the grid it returns). A solve that raises counts as a failure. A success more
 than 1 % *below* the reference fails too: the project then breaks a constraint that the
@@ -19,11 +24,12 @@ import math
 import time
 from dataclasses import dataclass
 
+import numpy as np
 import pytest
 
 from cforce.errors import CForceError
 from safe_brachistochrone import LinearSafety, SafeBrachistochrone, VSAJoint
-from tests.reference_nlp import multi_start
+from tests.reference_nlp import motion_start, multi_start
 from tests.reference_ocp import (
     Family,
     JointProblem,
@@ -62,26 +68,32 @@ class Outcome:
         return self.success and not abs(self.error) <= TOLERANCE
 
 
-def reference_time(p: JointProblem, quick: bool = False) -> tuple[float, str]:
+def reference_time(p: JointProblem, quick: bool = False, sol=None) -> tuple[float, str]:
     """``(T_ref (s), which reference)`` of ``p`` on its own ``N``; ``quick`` takes three
-    fixed stiffnesses and one random start in the collocation instead of five and two."""
+    fixed stiffnesses and one random start in the collocation instead of five and two;
+    the project's solution ``sol`` (on ``p.N``), if given, is one more start of the
+    collocation (:func:`~tests.reference_nlp.motion_start`)."""
     if p.fixed:
         return fixed_stiffness_time(p).T, "LP"
+    motions = []
+    if sol is not None and math.isfinite(sol.T) and sol.N == p.N:
+        x = np.column_stack([sol.q, sol.qdot, sol.theta, sol.theta_dot])
+        motions = [motion_start(p, sol.T, x, sol.u, sol.sigma, "the project's motion")]
     if quick:
-        return multi_start(p, n_random=1, n_sigma=3).T, "NLP"
-    return multi_start(p).T, "NLP"
+        return multi_start(p, n_random=1, n_sigma=3, motions=motions).T, "NLP"
+    return multi_start(p, motions=motions).T, "NLP"
 
 
 def solve(p: JointProblem, quick: bool = False) -> Outcome:
     """Solve ``p`` with the project, then with the reference on the solution's ``N``."""
-    start = time.perf_counter()
+    start, sol = time.perf_counter(), None
     try:
         sol = SafeBrachistochrone(p.joint, p.safety, p.q0, p.qf, p.N).solve()
         T, success, status, N = sol.T, bool(sol.success), sol.status, sol.N
     except CForceError as exc:
         T, success, status, N = math.nan, False, f"{type(exc).__name__}: {exc}"[:80], p.N
     elapsed = time.perf_counter() - start
-    T_ref, reference = reference_time(p if N == p.N else p.with_N(N), quick)
+    T_ref, reference = reference_time(p if N == p.N else p.with_N(N), quick, sol)
     reference_s = time.perf_counter() - start - elapsed
     return Outcome(p, T_ref, reference, T, success, status, elapsed, N, reference_s)
 
@@ -118,6 +130,19 @@ def judge(outcomes: list[Outcome]) -> tuple[list[Outcome], float]:
     """``(the wrong successes, the fraction of successes)``."""
     wrong = [o for o in outcomes if o.wrong]
     return wrong, sum(o.success for o in outcomes) / len(outcomes)
+
+
+def summary(outcomes: list[Outcome]) -> str:
+    """Successes, wrong successes, the largest ``|T / T_ref - 1|`` of a success and the
+    project's solve times (median and worst, s)."""
+    wrong, _ = judge(outcomes)
+    errors = [abs(o.error) for o in outcomes if o.success]
+    times = [o.solve_time_s for o in outcomes]
+    return (
+        f"{sum(o.success for o in outcomes)}/{len(outcomes)} succeeded, {len(wrong)} wrong; "
+        f"largest |T/T_ref - 1| of a success {max(errors, default=math.nan):.4%}; "
+        f"solve time median {np.median(times):.2f} s, worst {max(times):.2f} s"
+    )
 
 
 def _check(outcomes: list[Outcome]) -> None:
@@ -162,5 +187,8 @@ def test_the_issue_joint_at_N_400():
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", [Family.FIXED, Family.VARIABLE, Family.LONG, Family.INJURY])
 def test_slow_family(kind):
-    """Fifteen problems of each kind (60 in all), ``N`` from 25 to 400."""
-    _check([solve(p) for p in problem_family(SLOW_SEED, 15, kind)])
+    """Fifteen problems of each kind (60 in all), ``N`` from 25 to 400; the table and the
+    :func:`summary` are printed (``pytest -s`` shows them)."""
+    outcomes = [solve(p) for p in problem_family(SLOW_SEED, 15, kind)]
+    print(f"\n{kind.value}:\n{table(outcomes)}\n{summary(outcomes)}")
+    _check(outcomes)
