@@ -251,15 +251,21 @@ def _lp(p: JointProblem, sigma: float, T: float, m: int):
     bounds[-1] = [0.0, np.inf]
     c = np.zeros(nz)
     c[-1] = -1.0
-    res = linprog(
-        c,
-        A_ub=sp.vstack([inner, -inner]).tocsc(),
-        b_ub=np.full(2 * inner.shape[0], v),
-        A_eq=sp.vstack([dyn, end]).tocsc(),
-        b_eq=np.zeros(4 * N + 4),
-        bounds=bounds,
-        method="highs",
-    )
+    # HiGHS's choice (dual simplex here) stopped with status 4, numerical difficulties, on
+    # the seeded long problem ``problem_family(7, 3, "long")[2]`` at T = 2.077 s, where its
+    # interior point method solved it: the interior point method is the second try.
+    for method in ("highs", "highs-ipm"):
+        res = linprog(
+            c,
+            A_ub=sp.vstack([inner, -inner]).tocsc(),
+            b_ub=np.full(2 * inner.shape[0], v),
+            A_eq=sp.vstack([dyn, end]).tocsc(),
+            b_eq=np.zeros(4 * N + 4),
+            bounds=bounds,
+            method=method,
+        )
+        if res.status != 4:
+            break
     return res, u_w, nx
 
 
