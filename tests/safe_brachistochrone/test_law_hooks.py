@@ -17,16 +17,7 @@ from safe_brachistochrone.control.laws import Law, StiffnessLaw
 from safe_brachistochrone.control.mpc_arm import MPCArmLaw
 from safe_brachistochrone.errors import InvalidInputError
 from safe_brachistochrone.experiments.table_i import LawController, Table1Setup, make_laws
-from safe_brachistochrone.hardware.arm import load_arm
-
-MAPS = (Law.MAX, Law.MIN, Law.V_VST, Law.CF_VST_A, Law.CF_VST_B, Law.BLENDED)
-#: One motion of the MPC tests: the base yaw from -0.9 to 0.9 rad, the others at their goal.
-Q0, GOAL, K = np.array([-0.9, -0.3, 0.9]), np.array([0.9, -0.3, 0.9]), [5.0, 8.0, 5.0]
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
+from tests.law_cases import GOAL, MAPS, Q0, K
 
 
 @pytest.mark.parametrize("name", MAPS)

@@ -14,19 +14,11 @@ import pytest
 
 from safe_brachistochrone.closed_loop.config import LawConfig
 from safe_brachistochrone.closed_loop.factories import make_law
-from safe_brachistochrone.control.laws import Law, SetPoint
+from safe_brachistochrone.control.laws import SetPoint
 from safe_brachistochrone.control.mpc_arm import MPCArmLaw, MPCArmSettings
 from safe_brachistochrone.experiments.table_i import LawController, Table1Setup, sensor_c_obstacle
-from safe_brachistochrone.hardware.arm import load_arm
 from safe_brachistochrone.sim.simulator import ArmSimulator
-
-MAPS = (Law.MAX, Law.MIN, Law.V_VST, Law.CF_VST_A, Law.CF_VST_B, Law.BLENDED)
-Q0, GOAL, K = np.array([-0.9, -0.3, 0.9]), np.array([0.9, -0.3, 0.9]), [5.0, 8.0, 5.0]
-
-
-@pytest.fixture(scope="module")
-def arm():
-    return load_arm()
+from tests.law_cases import GOAL, MAPS, Q0, K
 
 
 @pytest.mark.parametrize("name", MAPS)
