@@ -176,7 +176,7 @@ class LawConfig:
         gamma_F0: the blended law's allowance reaches zero at ``|F_R| = gamma_F0`` (N m).
         cf_F0: CF-VST starts softening at ``|F_R| = cf_F0`` (N m).
         mpc: MPC-VST's settings
-            (:class:`~safe_brachistochrone.control.mpc_arm.MPCArmSettings`).
+            (:class:`~safe_brachistochrone.control.mpc_arm_settings.MPCArmSettings`).
     """
 
     K_sigma: tuple[float, ...] = (5.0, 8.0, 5.0)
