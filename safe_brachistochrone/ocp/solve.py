@@ -12,11 +12,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 from scipy import sparse
 
 from safe_brachistochrone.errors import InfeasibleProblem, SolverError
+from safe_brachistochrone.ocp.certificate import certified_how, fastest_on_grid, grid_times
 from safe_brachistochrone.ocp.discrete import DiscreteProblem
 from safe_brachistochrone.ocp.feasibility import feasible_point
 from safe_brachistochrone.ocp.guard import only_the_bound, tightened_resolve
@@ -272,51 +274,36 @@ def lp_motion(problem, profile, expand, z, T, bounds, params):
     return feasible_point(A_ub, b_ub, J[eq], lo[eq], box, reference=problem.reference_path)
 
 
-def _bisect(problem, profile, expand, sol, bounds, params):
-    """The fastest feasible time between ``T_lower`` and ``sol.T`` to 2 %, by bisection with
-    :func:`lp_motion`: ``(T (s), physical decision vector)``."""
-    nlp = problem.nlp(StartKind.REST)
-    lo, hi, z_hi = problem.T_lower, sol.T, sol.warm.z
-    while hi - lo > 0.02 * hi:
-        mid = 0.5 * (lo + hi)
-        z_mid = lp_motion(problem, profile, expand, z_hi, mid, bounds, params)
-        if z_mid is None:
-            lo = mid
-        else:
-            hi, z_hi = mid, z_mid * nlp.scale
-    return hi, z_hi
-
-
 def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=None):
-    """Minimum time at one stiffness, certified global for its discretisation.
+    """Minimum time at one stiffness, certified global for its discretisation up to the
+    grid's spacing (:mod:`~.certificate`).
 
-    After the NLP solve, the linear program :func:`lp_motion` asks for a motion of
-    ``(1 - CERTIFICATE_MARGIN) T``. If none exists the solve is certified. Otherwise it
-    was a local minimum: bisection with the same linear program (:func:`_bisect`) finds
-    the fastest feasible time to 2 %, the NLP is re-solved from that motion, and the
-    certificate is asked again (up to three rounds). Returns ``(solution, guard)``.
+    After the NLP solve, the linear program :func:`lp_motion` is asked for a motion at
+    each time of a geometric grid from ``problem.T_lower`` to ``(1 - CERTIFICATE_MARGIN)
+    T`` (:func:`~.certificate.grid_times`). If none has one the solve is certified.
+    Otherwise it was a local minimum: the fastest feasible grid time is bisected down
+    toward the infeasible one below it, the NLP is re-solved from that motion, and the
+    certificate is asked again (up to three rounds; grid times proven infeasible are not
+    asked twice). Returns ``(solution, guard)``.
     """
-    nlp = problem.nlp(StartKind.REST)
     if sigma is not None:
         bounds = _fixed(problem, bounds, sigma=sigma)
         z0 = np.clip(z0, bounds[0], bounds[1])
     sol = run_solver(problem, StartKind.REST, profile, expand, z0, bounds, params)
-    margin, local = CERTIFICATE_MARGIN, []
+    margin, local, known = CERTIFICATE_MARGIN, [], {}
     for _ in range(3):
         if not sol.success:
             return sol, "no certificate: the solve failed"
-        faster = (1 - margin) * sol.T
-        if lp_motion(problem, profile, expand, sol.warm.z, faster, bounds, params) is None:
+        grid = grid_times(problem.T_lower, (1 - margin) * sol.T)
+        lp = partial(lp_motion, problem, profile, expand, sol.warm.z, bounds=bounds, params=params)
+        found = fastest_on_grid(lp, grid, known)
+        if found is None:
             how = (
                 f" after local minima at {', '.join(f'{t:.6g}' for t in local)} s" if local else ""
             )
-            return (
-                sol,
-                f"certified: no motion at this stiffness is {100 * margin:g} % faster (LP){how}",
-            )
+            return sol, certified_how(grid, margin, problem.T_lower) + how
         local.append(sol.T)
-        _, z_hi = _bisect(problem, profile, expand, sol, bounds, params)
-        sol = run_solver(problem, StartKind.REST, profile, expand, z_hi / nlp.scale, bounds, params)
+        sol = run_solver(problem, StartKind.REST, profile, expand, found[1], bounds, params)
     failure = (
         f"local minima at {', '.join(f'{t:.6g}' for t in local)} s: the linear program finds "
         "faster motions, which three re-solves did not certify"
@@ -405,8 +392,9 @@ def solve_cold(
 
     - at fixed stiffness (``sigma_min == sigma_max``) the transcription is linear in the
       states and torques once ``T`` is fixed, so the solve is certified global (up to
-      :data:`CERTIFICATE_MARGIN`) by proving ``(1 - margin) T`` infeasible, and re-solved
-      from the faster motion when it is not;
+      :data:`CERTIFICATE_MARGIN` and the spacing of :mod:`~.certificate`'s grid) by
+      proving every grid time from ``T_lower`` to ``(1 - margin) T`` infeasible, and
+      re-solved from the fastest feasible one when one is not;
     - with variable stiffness, the solve from the guess is compared with the certified
       optimum at ``sigma_min`` (a variable-stiffness motion can be no slower than a
       fixed-stiffness one) and, unless it succeeded no slower than that optimum, with a
