@@ -18,7 +18,12 @@ import numpy as np
 from scipy import sparse
 
 from safe_brachistochrone.errors import InfeasibleProblem, SolverError
-from safe_brachistochrone.ocp.certificate import certified_how, fastest_on_grid, grid_times
+from safe_brachistochrone.ocp.certificate import (
+    certified_how,
+    fastest_on_grid,
+    grid_times,
+    resolve_from,
+)
 from safe_brachistochrone.ocp.discrete import DiscreteProblem
 from safe_brachistochrone.ocp.feasibility import feasible_point
 from safe_brachistochrone.ocp.guard import only_the_bound, tightened_resolve
@@ -282,7 +287,8 @@ def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=N
     each time of a geometric grid from ``problem.T_lower`` to ``(1 - CERTIFICATE_MARGIN)
     T`` (:func:`~.certificate.grid_times`). If none has one the solve is certified.
     Otherwise it was a local minimum: the fastest feasible grid time is bisected down
-    toward the infeasible one below it, the NLP is re-solved from that motion, and the
+    toward the infeasible one below it, that motion is re-checked (and the NLP re-solved
+    from it when it fails, :func:`~.certificate.resolve_from`), and the
     certificate is asked again (up to three rounds; grid times proven infeasible are not
     asked twice). Returns ``(solution, guard)``.
     """
@@ -303,7 +309,8 @@ def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=N
             )
             return sol, certified_how(grid, margin, problem.T_lower) + how
         local.append(sol.T)
-        sol = run_solver(problem, StartKind.REST, profile, expand, found[1], bounds, params)
+        held = _fixed(problem, bounds, T=found[0])
+        sol = resolve_from(problem, run_solver, profile, expand, found, (bounds, held), params)
     failure = (
         f"local minima at {', '.join(f'{t:.6g}' for t in local)} s: the linear program finds "
         "faster motions, which three re-solves did not certify"
