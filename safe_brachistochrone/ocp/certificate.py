@@ -40,9 +40,14 @@ GRID_POINTS_MAX = 120
 ``(1 + GRID_SPACING) ** (GRID_POINTS_MAX - 1)`` the spacing widens (and the guard says by
 how much), so that the certificate's cost stays bounded."""
 
-BISECT_TOL = 0.2 * GRID_SPACING
+BISECT_TOL = 1e-6
 """Relative width to which the bisection between an infeasible and a feasible grid time
-narrows before the NLP is re-solved from the feasible motion (0.05 %)."""
+narrows (about 11 LPs from the grid's spacing): the LP motion returned is then within
+1e-6 of the fastest time of its island, as close as two IPOPT runs to one optimum
+(``tests/safe_brachistochrone/test_certificate_lp.py``, ``SAME_T``)."""
+
+UNDECIDED_STEP = 0.1 * GRID_SPACING
+"""How much later (relative) an undecided LP is asked again (:data:`UNDECIDED_SHIFTS`)."""
 
 
 def grid_times(T_lower: float, T_top: float) -> np.ndarray:
@@ -66,7 +71,7 @@ def spacing(grid: np.ndarray) -> float:
 UNDECIDED_SHIFTS = 3
 """An LP that no method decides (HiGHS's status 4, met on the issue's joint at ``N = 50``
 at ``omega h = 0.9995 * 2 pi``, where the rotor-link mode is nearly invisible at the
-nodes) is asked again at a time ``BISECT_TOL / 2`` later, up to this many times."""
+nodes) is asked again :data:`UNDECIDED_STEP` later, up to this many times."""
 
 
 def fastest_on_grid(lp, grid: np.ndarray, known: dict):
@@ -85,7 +90,7 @@ def fastest_on_grid(lp, grid: np.ndarray, known: dict):
     def ask(T):
         if T not in known:
             for shift in range(UNDECIDED_SHIFTS + 1):
-                at = T * (1 + 0.5 * BISECT_TOL * shift)
+                at = T * (1 + UNDECIDED_STEP * shift)
                 try:
                     known[T] = (at, lp(at))
                     break
