@@ -151,7 +151,7 @@ def resolve_from(problem, run, profile, expand, found, bounds, params) -> Soluti
     infeasible time below, so a free ``T`` could gain no more than that), else the NLP
     (``run`` is :func:`~.solve.run_solver`) re-solved from it with ``T`` held, else with
     ``T`` free. ``bounds = (free, held)``: the scaled variable bounds. (On the narrow
-    feasible island of the issue's joint at ``N = 50``, IPOPT took 2761 iterations, 32 s,
+    feasible island of the issue's joint at ``N = 50``, IPOPT needed 2761 iterations, 32 s,
     with ``T`` held, and reported it infeasible after 60 s with ``T`` free.)"""
     sol = lp_solution(problem, found[1], params)
     for x_bounds in (bounds[1], bounds[0]):
