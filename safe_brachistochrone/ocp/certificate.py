@@ -164,16 +164,37 @@ def resolve_from(problem, run, profile, expand, found, bounds, params) -> Soluti
     return sol
 
 
-def certified_how(grid: np.ndarray, margin: float, T_lower: float) -> str:
-    """What the grid certificate checked, for :attr:`~.solution.Solution.guard`."""
+def previous_round(lp, grid: np.ndarray, known: dict):
+    """The previous certificate (``reference_path``), kept as the reference: the LP at the
+    grid's top only, ``(1 - margin) T``; when it has a motion, bisection between
+    ``T_lower`` (``grid[0]``) and the top to 2 %: ``(T, scaled motion)`` or ``None``.
+    ``known`` is unused (the signature of :func:`fastest_on_grid`)."""
+    if grid.size == 0 or (z := lp(float(grid[-1]))) is None:
+        return None
+    lo, hi = float(grid[0]), float(grid[-1])
+    while hi - lo > 0.02 * hi:
+        mid = 0.5 * (lo + hi)
+        z_mid = lp(mid)
+        if z_mid is None:
+            lo = mid
+        else:
+            hi, z = mid, z_mid
+    return hi, z
+
+
+def certified_how(grid: np.ndarray, margin: float, T_lower: float, previous=False) -> str:
+    """What the grid certificate checked, for :attr:`~.solution.Solution.guard`
+    (``previous``: what :func:`previous_round` checked)."""
+    if previous:
+        return f"certified: no motion at this stiffness is {100 * margin:g} % faster (LP)"
     if grid.size == 0:
         return (
             f"certified: within {100 * margin:g} % of the proven lower bound "
             f"T_lower = {T_lower:.6g} s"
         )
     return (
-        f"certified (LP): no motion at this stiffness at any of {grid.size} times from "
-        f"{grid[0]:.6g} to {grid[-1]:.6g} s (T_lower to {100 * margin:g} % below T; geometric, "
+        f"certified: no motion at this stiffness at any of {grid.size} times from "
+        f"{grid[0]:.6g} to {grid[-1]:.6g} s (LP; T_lower to {100 * margin:g} % below T; geometric, "
         f"spacing {100 * spacing(grid):.3g} %: a feasible island narrower than that could be "
         "missed)"
     )

@@ -22,6 +22,7 @@ from safe_brachistochrone.ocp.certificate import (
     certified_how,
     fastest_on_grid,
     grid_times,
+    previous_round,
     resolve_from,
 )
 from safe_brachistochrone.ocp.discrete import DiscreteProblem
@@ -290,7 +291,8 @@ def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=N
     toward the infeasible one below it, that motion is re-checked (and the NLP re-solved
     from it when it fails, :func:`~.certificate.resolve_from`), and the
     certificate is asked again (up to three rounds; grid times proven infeasible are not
-    asked twice). Returns ``(solution, guard)``.
+    asked twice); on ``problem.reference_path`` the previous certificate
+    (:func:`~.certificate.previous_round`). Returns ``(solution, guard)``.
     """
     if sigma is not None:
         bounds = _fixed(problem, bounds, sigma=sigma)
@@ -300,17 +302,21 @@ def _solve_fixed_stiffness(problem, profile, expand, z0, bounds, params, sigma=N
     for _ in range(3):
         if not sol.success:
             return sol, "no certificate: the solve failed"
-        grid = grid_times(problem.T_lower, (1 - margin) * sol.T)
         lp = partial(lp_motion, problem, profile, expand, sol.warm.z, bounds=bounds, params=params)
-        found = fastest_on_grid(lp, grid, known)
+        previous = problem.reference_path  # the previous certificate, kept as the reference
+        grid = grid_times(problem.T_lower, (1 - margin) * sol.T)
+        found = (previous_round if previous else fastest_on_grid)(lp, grid, known)
         if found is None:
             how = (
                 f" after local minima at {', '.join(f'{t:.6g}' for t in local)} s" if local else ""
             )
-            return sol, certified_how(grid, margin, problem.T_lower) + how
+            return sol, certified_how(grid, margin, problem.T_lower, previous) + how
         local.append(sol.T)
         held = _fixed(problem, bounds, T=found[0])
-        sol = resolve_from(problem, run_solver, profile, expand, found, (bounds, held), params)
+        if previous:  # the NLP re-solved from the bisection's motion, T free
+            sol = run_solver(problem, StartKind.REST, profile, expand, found[1], bounds, params)
+        else:
+            sol = resolve_from(problem, run_solver, profile, expand, found, (bounds, held), params)
     failure = (
         f"local minima at {', '.join(f'{t:.6g}' for t in local)} s: the linear program finds "
         "faster motions, which three re-solves did not certify"
