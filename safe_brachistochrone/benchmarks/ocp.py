@@ -40,13 +40,17 @@ at fixed (200) and variable stiffness (5-200 N m/rad) and ``N`` = 50, 200, 400;
 ``speed_*``: the one-joint cold solve (a new problem each time, its solver built and
 nothing cached, so every figure is a first build plus its solve; CPU seconds of this
 process) on the new path (the fixed-stiffness certificate's linear program of
-:mod:`~safe_brachistochrone.ocp.feasibility`; at fixed stiffness IPOPT's adaptive barrier
+:mod:`~safe_brachistochrone.ocp.feasibility` asked on the grid of times of
+:mod:`~safe_brachistochrone.ocp.certificate`; at fixed stiffness IPOPT's adaptive barrier
 never falling back to monotone mode) beside the previous path, the reference
 (``reference_path``), on the same problems in the same run: the issue's joint at fixed
 and variable stiffness (``speed_issue_*``) and the first problems of
 :func:`family_problems` (``speed_family_*``: median and worst) at ``N`` = 50, 200, 400,
-with the ratios ``reference / new``, the largest relative difference of ``T``, and how
-many solves met the goal of 1 s (``speed_within_goal``).
+with the ratios ``reference / new``, the largest relative difference of ``T`` and the
+largest ratio ``T_new / T_reference`` (``T_ratio``: below 1 where the previous certificate
+let a local minimum through, as on the issue's fixed joint at ``N = 50``; never above it,
+since the grid only adds faster motions), and how many solves met the goal of 1 s
+(``speed_within_goal``).
 All other times are wall-clock seconds (keys ending in ``_s``).
 """
 
@@ -375,7 +379,8 @@ def _speed(quick: bool) -> dict:
                 j, LinearSafety(K_sigma=k), 0.0, d, N=n
             )
             (new_s, new), (ref_s, ref) = _cold_cpu_lp(make, False), _cold_cpu_lp(make, True)
-            row = (new_s, ref_s, abs(new.T / ref.T - 1.0), bool(new.success and ref.success))
+            ratio = new.T / ref.T
+            row = (new_s, ref_s, abs(ratio - 1.0), bool(new.success and ref.success), ratio)
             all_new.append(new_s)
             if label is None:
                 rows.append(row)
@@ -383,8 +388,8 @@ def _speed(quick: bool) -> dict:
             key = f"speed_{label}_N{N}"
             out |= {f"{key}_cpu_s": new_s, f"{key}_reference_cpu_s": ref_s}
             out |= {f"{key}_speedup_vs_reference": ref_s / new_s, f"{key}_T_rel_diff": row[2]}
-            out[f"{key}_success"] = row[3]
-        new, ref, diff, ok = (np.array(c) for c in zip(*rows, strict=True))
+            out[f"{key}_success"], out[f"{key}_T_ratio"] = row[3], ratio
+        new, ref, diff, ok, ratio = (np.array(c) for c in zip(*rows, strict=True))
         key = f"speed_family_N{N}"
         out |= {
             f"{key}_solves": len(rows),
@@ -395,6 +400,7 @@ def _speed(quick: bool) -> dict:
             f"{key}_reference_worst_cpu_s": float(np.max(ref)),
             f"{key}_worst_speedup_vs_reference": float(np.max(ref) / np.max(new)),
             f"{key}_T_rel_diff_max": float(np.max(diff[ok])) if ok.any() else math.nan,
+            f"{key}_T_ratio_max": float(np.max(ratio[ok])) if ok.any() else math.nan,
         }
     out["speed_goal_s"] = SPEED_GOAL_S
     out["speed_solves"] = len(all_new)

@@ -26,15 +26,19 @@ def test_quick_benchmark_reports_agreeing_solves():
     assert out["formulation_successes"] == out["formulation_solves"] == 2
     assert out["formulation_T_rel_diff_max"] < 1e-4
     assert out["formulation_median_speedup_vs_plain"] > 0
-    # The certificate's new LP against the reference LP, same problems in the same run: the
-    # same T (where the LP only certifies, the same IPOPT solves; 1e-6 as in
-    # test_certificate_lp.py), every solve a success, each figure a cold solve's CPU time.
+    # The new certificate against the previous one, same problems in the same run, every
+    # solve a success, each figure a cold solve's CPU time. At variable stiffness the same T
+    # (the same IPOPT solves; 1e-6 as in test_certificate_lp.py). At fixed stiffness the grid
+    # certificate can only find faster motions (T_ratio <= 1 up to that 1e-6): on the issue's
+    # joint at N = 50 the previous one certified the local minimum 3.76252 s, the grid finds
+    # 3.51088 s (test_grid_certificate.py), so the ratio is below 1 there.
     for kind in ("fixed", "variable"):
         assert out[f"speed_issue_{kind}_N50_success"]
-        assert out[f"speed_issue_{kind}_N50_T_rel_diff"] <= 1e-6
         assert out[f"speed_issue_{kind}_N50_cpu_s"] > 0
+    assert out["speed_issue_variable_N50_T_rel_diff"] <= 1e-6
+    assert out["speed_issue_fixed_N50_T_ratio"] < 0.99
     assert out["speed_family_N50_successes"] == out["speed_family_N50_solves"] == 2
-    assert out["speed_family_N50_T_rel_diff_max"] <= 1e-6
+    assert out["speed_family_N50_T_ratio_max"] <= 1 + 1e-6
     assert out["speed_solves"] == 4 and 0 <= out["speed_within_goal"] <= 4
     assert out["speed_worst_cpu_s"] >= out["speed_family_N50_worst_cpu_s"]
     # The family (at N <= 50 in the quick run): the guarded solve succeeds on all four.
